@@ -1,0 +1,31 @@
+cmake_minimum_required(VERSION 3.25)
+project(vlight VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(VLIGHT_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(VLIGHT_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(VLIGHT_BUILD_VIEWER "Build the GLFW viewer (later issue)" OFF)
+set(VLIGHT_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(Helpers)
+include(Dependencies)
+
+add_subdirectory(lightfield)
+add_subdirectory(capture)
+add_subdirectory(apps)
+
+if(VLIGHT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(VLIGHT_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

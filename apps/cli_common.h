@@ -1,0 +1,46 @@
+// Shared pieces of the `vlight` command line: exit codes, error printing, value parsing.
+// Each subcommand parses options into a struct and calls one library function.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <glm/glm.hpp>
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <string>
+
+#include "vlight/lightfield/expected.h"
+
+namespace vlight::cli {
+
+inline constexpr int kExitOk = 0;
+inline constexpr int kExitFailed = 1;  // bad data or failed work
+inline constexpr int kExitUsage = 2;   // bad command line
+
+// Thrown by option parsers for a bad command-line value; main turns it into exit 2.
+struct UsageError {
+  std::string message;
+};
+
+// Prints "vlight: error: MESSAGE" (one line) to stderr and returns kExitFailed.
+int fail(const std::string& message);
+int fail(const Error& error);
+int usage(const std::string& message);  // same, returns kExitUsage
+
+// "X,Y,Z" -> three finite numbers, or UsageError naming the option.
+glm::dvec3 parse_vec3(const std::string& option, const std::string& text);
+// Prints a JSON document on stdout (the only thing on stdout with --json).
+void print_json(const nlohmann::json& j);
+nlohmann::json to_json(const glm::dvec3& v);
+
+// Each subcommand: add_* registers it; run_* executes it once parsed.
+struct Subcommand {
+  CLI::App* app = nullptr;
+  std::function<int()> run;
+};
+void add_capture(CLI::App& root, std::vector<Subcommand>* out);
+void add_check(CLI::App& root, std::vector<Subcommand>* out);
+void add_info(CLI::App& root, std::vector<Subcommand>* out);
+void add_render(CLI::App& root, std::vector<Subcommand>* out);
+
+}  // namespace vlight::cli

@@ -1,0 +1,157 @@
+// vlight capture plan | synth
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+
+#include "cli_common.h"
+#include "vlight/capture/plan.h"
+#include "vlight/capture/scene.h"
+#include "vlight/capture/synth.h"
+#include "vlight/lightfield/image.h"
+
+namespace vlight::cli {
+namespace fs = std::filesystem;
+using namespace vlight::capture;
+
+namespace {
+
+struct PlanCommand {
+  std::string preset, levels, output, draw;
+  double z = 0.0;
+  bool json = false;
+
+  int run() {
+    if (preset.empty() == levels.empty()) throw UsageError{"give either --preset or --levels"};
+    Expected<CapturePlan> plan = Error{};
+    if (!preset.empty()) {
+      plan = preset_plan(preset);
+      if (!plan) throw UsageError{"--preset: " + plan.message()};
+    } else {
+      auto lv = parse_levels(levels);
+      if (!lv) throw UsageError{"--levels: " + lv.message()};
+      plan = make_grid_plan(*lv, z);
+      if (!plan) return fail(plan.error());
+    }
+    if (Status s = write_plan(output, *plan); !s) return fail(s.error());
+    if (!draw.empty())
+      if (Status s = draw_plan(draw, *plan); !s) return fail(s.error());
+    const double travel = travel_length_m(*plan);
+    if (json) {
+      nlohmann::json j{{"plan", output}, {"lights", plan->positions.size()},
+                       {"travel_m", travel}, {"source", plan->source}};
+      if (!draw.empty()) j["drawing"] = draw;
+      print_json(j);
+    } else {
+      std::printf("wrote %s: %zu lights (%s), travel %.2f m\n", output.c_str(),
+                  plan->positions.size(), plan->source.c_str(), travel);
+      if (!draw.empty()) std::printf("drawing: %s\n", draw.c_str());
+    }
+    return kExitOk;
+  }
+};
+
+struct SynthCommand {
+  std::string scene, plan, output, pos, dir, size;
+  std::optional<double> cone_deg;
+  double falloff = 0.2;
+  int spp = 0;
+  bool json = false, quiet = false;
+
+  Expected<Scene> load() const {
+    Expected<Scene> s = scene.empty() ? Expected<Scene>(sample_scene()) : load_scene(scene);
+    if (!s) return s;
+    if (!size.empty()) {
+      int w = 0, h = 0;
+      char x = 0;
+      if (std::sscanf(size.c_str(), "%d%c%d", &w, &x, &h) != 3 || x != 'x' || w < 1 || h < 1 ||
+          w > kMaxImageDimension || h > kMaxImageDimension)
+        throw UsageError{"--size: expected WIDTHxHEIGHT, got '" + size + "'"};
+      // Same field of view, new size.
+      double fov_y = 2.0 * std::atan(0.5 * s->camera.height / s->camera.fy) * 180.0 / M_PI;
+      glm::dmat4 extr = s->camera.rig_to_camera;
+      s->camera = lightfield::Camera::from_fov(w, h, fov_y);
+      s->camera.rig_to_camera = extr;
+    }
+    if (spp > 0) s->samples_per_pixel = spp;
+    return s;
+  }
+
+  int run() {
+    const bool frame_mode = !pos.empty();
+    if (frame_mode == !plan.empty())
+      throw UsageError{"give either --plan (a package) or --pos (one ground-truth frame)"};
+    if (!frame_mode && (!dir.empty() || cone_deg))
+      throw UsageError{"--dir and --cone go with --pos"};
+    auto s = load();
+    if (!s) return fail(s.error());
+    if (frame_mode) {
+      lightfield::VirtualLight light;
+      light.position = parse_vec3("--pos", pos);
+      light.direction = dir.empty() ? s->object_center - light.position : parse_vec3("--dir", dir);
+      light.cone_half_angle_deg = cone_deg;
+      light.falloff = falloff;
+      std::string ext = fs::path(output).extension().string();
+      if (ext != ".exr" && ext != ".png") throw UsageError{"-o: '" + output + "' must end in .exr or .png"};
+      auto renderer = SynthRenderer::create(*s);
+      if (!renderer) return fail(renderer.error());
+      lightfield::Image img = renderer->render(light);
+      if (Status st = lightfield::write_image(output, img); !st) return fail(st.error());
+      if (json)
+        print_json({{"output", output}, {"width", img.width}, {"height", img.height},
+                    {"rays", renderer->rays_traced()}});
+      else
+        std::printf("wrote %s (%dx%d ground truth)\n", output.c_str(), img.width, img.height);
+      return kExitOk;
+    }
+    auto p = read_plan(plan);
+    if (!p) return fail(p.error());
+    SynthOptions opt;
+    opt.progress = !quiet;
+    if (Status st = synth_package(*s, *p, output, opt); !st) return fail(st.error());
+    if (json)
+      print_json({{"package", output}, {"lights", p->positions.size()},
+                  {"width", s->camera.width}, {"height", s->camera.height}});
+    else
+      std::printf("wrote %s: %zu images, %dx%d\n", output.c_str(), p->positions.size(),
+                  s->camera.width, s->camera.height);
+    return kExitOk;
+  }
+};
+
+}  // namespace
+
+void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
+  CLI::App* capture = root.add_subcommand("capture", "Plan and synthesise captures");
+  capture->require_subcommand(1);
+
+  auto plan = std::make_shared<PlanCommand>();
+  CLI::App* p = capture->add_subcommand("plan", "Write a capture plan (light positions in capture order)");
+  p->add_option("--preset", plan->preset, "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m)");
+  p->add_option("--levels", plan->levels, "Multi-level grid, e.g. 8x8@0.18,8x8@0.09 (metres)");
+  p->add_option("--z", plan->z, "Plane Z of the lights (m)")->capture_default_str();
+  p->add_option("-o,--output", plan->output, "PLAN.json")->required();
+  p->add_option("--draw", plan->draw, "Also draw the plan to this PNG");
+  p->add_flag("--json", plan->json, "Print a JSON report on stdout");
+  out->push_back({p, [plan]() { return plan->run(); }});
+
+  auto synth = std::make_shared<SynthCommand>();
+  CLI::App* s = capture->add_subcommand(
+      "synth", "Synthetic capture (Embree): a package from a plan, or one ground-truth frame");
+  s->add_option("--scene", synth->scene, "Scene JSON (default: the embedded sample scene)");
+  s->add_option("--plan", synth->plan, "PLAN.json: render one image per planned light");
+  s->add_option("--pos", synth->pos, "Ground truth: light position X,Y,Z (m)");
+  s->add_option("--dir", synth->dir, "Ground truth: light direction X,Y,Z");
+  s->add_option("--cone", synth->cone_deg, "Ground truth: cone half-angle (degrees); none = point light")
+      ->check(CLI::Range(1e-6, 89.999));
+  s->add_option("--falloff", synth->falloff, "Fraction of the cone over which its edge fades")
+      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  s->add_option("--size", synth->size, "Override the scene's image size, WIDTHxHEIGHT");
+  s->add_option("--spp", synth->spp, "Override samples per pixel (1, 4, 9, ...)")->check(CLI::Range(1, 64));
+  s->add_option("-o,--output", synth->output, "PKG.vlight (with --plan) or OUT.exr (with --pos)")
+      ->required();
+  s->add_flag("--json", synth->json, "Print a JSON report on stdout");
+  s->add_flag("-q,--quiet", synth->quiet, "No progress on stderr");
+  out->push_back({s, [synth]() { return synth->run(); }});
+}
+
+}  // namespace vlight::cli

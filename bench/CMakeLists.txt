@@ -1,0 +1,5 @@
+vlight_add_bench(blend_bench SOURCES blend_bench.cpp LIBS vlight::lightfield TBB::tbb)
+vlight_add_bench(light_grid_bench SOURCES light_grid_bench.cpp LIBS vlight::lightfield)
+if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/synth_bench.cpp AND TARGET vlight_capture)
+  vlight_add_bench(synth_bench SOURCES synth_bench.cpp LIBS vlight::capture)
+endif()

@@ -1,0 +1,183 @@
+// Blend kernel at 1920x1080 for k = 1, 2, 4, 8 beside the memory-bandwidth bound measured in the
+// same run: a plain streaming read of the same k input images (and the same read plus the
+// float output write), both on all cores with oneTBB. Also the whole per-frame path of the
+// relighter (query, weights, blend, spot mask, ambient) on a 1080p package.
+#include <benchmark/benchmark.h>
+#include <immintrin.h>
+#include <tbb/global_control.h>
+#include <tbb/parallel_for.h>
+#include <tbb/parallel_reduce.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <random>
+#include <thread>
+
+#include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/image.h"
+#include "vlight/lightfield/package.h"
+#include "vlight/lightfield/relighter.h"
+
+namespace {
+using namespace vlight::lightfield;
+
+constexpr int kWidth = 1920, kHeight = 1080;
+constexpr size_t kElements = size_t(kWidth) * kHeight * 3;
+
+const std::vector<std::vector<uint16_t>>& images() {
+  static const std::vector<std::vector<uint16_t>> imgs = [] {
+    std::vector<std::vector<uint16_t>> v(8, std::vector<uint16_t>(kElements));
+    std::mt19937 r(7);
+    for (auto& img : v)
+      for (auto& h : img) h = float_to_half(std::uniform_real_distribution<float>(0, 1)(r));
+    return v;
+  }();
+  return imgs;
+}
+
+void set_counters(benchmark::State& state, double bytes_per_frame) {
+  state.counters["ms_per_frame"] = benchmark::Counter(
+      1e3 * double(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
+  state.counters["GB/s"] = benchmark::Counter(bytes_per_frame * double(state.iterations()) / 1e9,
+                                              benchmark::Counter::kIsRate);
+  state.counters["cores"] = double(std::thread::hardware_concurrency());
+}
+
+void BM_Blend(benchmark::State& state) {
+  const int k = int(state.range(0));
+  std::vector<BlendInput> in(k);
+  for (int i = 0; i < k; ++i) {
+    in[i].pixels = images()[i].data();
+    for (int c = 0; c < 3; ++c) in[i].weight[c] = 1.0f / k;
+  }
+  std::vector<float> out(kElements);
+  for (auto _ : state) {
+    blend(in.data(), k, kElements, out.data());
+    benchmark::DoNotOptimize(out.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state, double(k) * kElements * 2 + kElements * 4.0);
+  state.SetLabel(blend_implementation());
+}
+
+// The bound: read the same k half-float images once, on all cores (AVX2 adds of 32 bytes).
+__attribute__((target("avx2"))) uint64_t read_range(const std::vector<const uint16_t*>& src,
+                                                    size_t begin, size_t end) {
+  __m256i a = _mm256_setzero_si256();
+  for (const uint16_t* s : src) {
+    const __m256i* p = reinterpret_cast<const __m256i*>(s);
+    for (size_t i = begin; i < end; ++i) a = _mm256_add_epi64(a, _mm256_loadu_si256(p + i));
+  }
+  alignas(32) uint64_t lanes[4];
+  _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), a);
+  return lanes[0] + lanes[1] + lanes[2] + lanes[3];
+}
+
+uint64_t stream_read(const std::vector<const uint16_t*>& src) {
+  const size_t n = kElements * 2 / 32;  // 32-byte vectors per image
+  return tbb::parallel_reduce(
+      tbb::blocked_range<size_t>(0, n, 4096), uint64_t(0),
+      [&](const tbb::blocked_range<size_t>& r, uint64_t acc) {
+        return acc + read_range(src, r.begin(), r.end());
+      },
+      [](uint64_t a, uint64_t b) { return a + b; });
+}
+
+void BM_StreamReadBound(benchmark::State& state) {
+  const int k = int(state.range(0));
+  std::vector<const uint16_t*> src;
+  for (int i = 0; i < k; ++i) src.push_back(images()[i].data());
+  for (auto _ : state) benchmark::DoNotOptimize(stream_read(src));
+  set_counters(state, double(k) * kElements * 2);
+}
+
+// Read the k inputs and write a float image of the same size as the blend's output.
+__attribute__((target("avx2"))) void read_write_range(const std::vector<const uint16_t*>& src,
+                                                      float* out, size_t begin, size_t end) {
+  for (size_t i = begin; i < end; ++i) {
+    __m128i a = _mm_setzero_si128();
+    for (const uint16_t* s : src)
+      a = _mm_add_epi16(a, _mm_loadu_si128(reinterpret_cast<const __m128i*>(s) + i));
+    _mm256_storeu_si256(reinterpret_cast<__m256i*>(out) + i, _mm256_cvtepu16_epi32(a));
+  }
+}
+
+void stream_read_write(const std::vector<const uint16_t*>& src, float* out) {
+  const size_t n = kElements / 8;  // 8 output floats = 16 input bytes per image
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
+    read_write_range(src, out, r.begin(), r.end());
+  });
+}
+
+void BM_StreamReadWriteBound(benchmark::State& state) {
+  const int k = int(state.range(0));
+  std::vector<const uint16_t*> src;
+  for (int i = 0; i < k; ++i) src.push_back(images()[i].data());
+  std::vector<float> out(kElements);
+  for (auto _ : state) {
+    stream_read_write(src, out.data());
+    benchmark::ClobberMemory();
+  }
+  set_counters(state, double(k) * kElements * 2 + kElements * 4.0);
+}
+
+// The whole frame: a 1080p package of 9 smooth images (written once to a temporary directory).
+struct FramePackage {
+  std::filesystem::path dir;
+  std::unique_ptr<Package> package;
+  FramePackage() {
+    dir = std::filesystem::temp_directory_path() / ("vlight-bench-" + std::to_string(::getpid()));
+    Manifest m;
+    m.camera = Camera::from_fov(kWidth, kHeight, 20.0);
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 3; ++x) {
+        LightSample s;
+        s.position = {(x - 1) * 0.2, (y - 1) * 0.2, 0.0};
+        m.lights.push_back(s);
+      }
+    auto w = PackageWriter::begin(dir, m);
+    for (int i = 0; i < 9; ++i) {
+      Image img(kWidth, kHeight, 3);
+      for (int y = 0; y < kHeight; ++y)
+        for (int x = 0; x < kWidth; ++x)
+          for (int c = 0; c < 3; ++c) img.at(x, y, c) = 0.5f + 0.4f * std::sin(0.01f * (x + i * 37) + c) * std::cos(0.013f * y);
+      (void)w->add_image(i, img);
+    }
+    (void)w->commit();
+    package = std::make_unique<Package>(std::move(*Package::open(dir)));
+  }
+  ~FramePackage() { std::filesystem::remove_all(dir); }
+};
+
+void BM_RenderFrame(benchmark::State& state) {
+  static FramePackage fp;
+  const int k = int(state.range(0));
+  const bool cone = state.range(1) != 0;
+  RelightOptions o;
+  o.method = *parse_method(k == 1 ? "nearest" : "knn:" + std::to_string(k));
+  o.ambient_t = 0.25;
+  auto r = Relighter::create(*fp.package, o);
+  VirtualLight l;
+  l.position = {0.03, -0.05, 0.6};
+  l.direction = {0.0, 0.0, 1.0};
+  if (cone) l.cone_half_angle_deg = 20.0;
+  Image out;
+  (void)r->render(l, &out);  // loads the images
+  for (auto _ : state) {
+    l.position.x += 1e-6;  // a moving light
+    auto info = r->render(l, &out);
+    benchmark::DoNotOptimize(out.pixels.data());
+  }
+  set_counters(state, double(k + 1) * kElements * 2 + kElements * 4.0);
+  state.SetLabel(cone ? "cone, t=0.25" : "omni, t=0.25");
+}
+
+}  // namespace
+
+BENCHMARK(BM_StreamReadBound)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StreamReadWriteBound)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_Blend)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderFrame)->Args({1, 0})->Args({4, 0})->Args({4, 1})->Args({8, 1})->UseRealTime()->Unit(benchmark::kMillisecond);
+
+BENCHMARK_MAIN();

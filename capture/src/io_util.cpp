@@ -1,0 +1,71 @@
+#include "io_util.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cstring>
+#include <fstream>
+#include <system_error>
+
+namespace vlight::capture::detail {
+
+Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t max_bytes) {
+  const std::string name = file.string();
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec)) {
+    return make_error(name, "", std::filesystem::exists(file, ec) ? "not a regular file"
+                                                                  : "no such file");
+  }
+  const auto size = std::filesystem::file_size(file, ec);
+  if (ec) return make_error(name, "", "cannot read size: " + ec.message());
+  if (int64_t(size) > max_bytes) {
+    return make_error(name, "",
+                      std::to_string(size) + " bytes, more than the limit " +
+                          std::to_string(max_bytes));
+  }
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return make_error(name, "", "cannot open for reading");
+  std::string text(size_t(size), '\0');
+  in.read(text.data(), std::streamsize(size));
+  if (in.gcount() != std::streamsize(size)) return make_error(name, "", "read failed");
+  return text;
+}
+
+Status write_file_atomic(const std::filesystem::path& file, const std::string& content) {
+  static std::atomic<unsigned> counter{0};
+  const std::string name = file.string();
+  std::filesystem::path tmp = file;
+  tmp += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+  const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd < 0) return make_error(name, "", std::string("cannot create: ") + std::strerror(errno));
+  size_t done = 0;
+  while (done < content.size()) {
+    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const std::string why = std::strerror(errno);
+      ::close(fd);
+      ::unlink(tmp.c_str());
+      return make_error(name, "", "write failed: " + why);
+    }
+    done += size_t(n);
+  }
+  const bool synced = ::fsync(fd) == 0;
+  const int sync_errno = errno;
+  const bool closed = ::close(fd) == 0;
+  if (!synced || !closed) {
+    const std::string why = std::strerror(synced ? errno : sync_errno);
+    ::unlink(tmp.c_str());
+    return make_error(name, "", "write failed: " + why);
+  }
+  if (::rename(tmp.c_str(), file.c_str()) != 0) {
+    const std::string why = std::strerror(errno);
+    ::unlink(tmp.c_str());
+    return make_error(name, "", "cannot rename into place: " + why);
+  }
+  return Status::success();
+}
+
+}  // namespace vlight::capture::detail

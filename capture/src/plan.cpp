@@ -1,0 +1,366 @@
+// Capture planning: multi-level grids, presets, plan files and plan drawings.
+#include "vlight/capture/plan.h"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <cstdint>
+#include <sstream>
+#include <system_error>
+
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "io_util.h"
+#include "vlight/lightfield/image.h"
+#include "vlight/lightfield/limits.h"
+
+namespace vlight::capture {
+namespace {
+
+using nlohmann::json;
+
+constexpr int kMaxLevelCount = 1000;         // lights per axis of one level
+constexpr double kCoincidentM = 1e-9;        // positions closer than this are one position
+constexpr const char* kPlanFormat = "vlight.plan";
+constexpr int kPlanVersion = 1;
+constexpr int64_t kMaxPlanBytes = int64_t{64} << 20;
+constexpr int kMinDrawSize = 16;
+constexpr int kMaxDrawSize = 8192;
+
+std::string trim(const std::string& s) {
+  const auto b = s.find_first_not_of(" \t\r\n");
+  if (b == std::string::npos) return {};
+  const auto e = s.find_last_not_of(" \t\r\n");
+  return s.substr(b, e - b + 1);
+}
+
+bool parse_int(const std::string& s, int* out) {
+  if (s.empty()) return false;
+  const char* end = s.data() + s.size();
+  auto [p, ec] = std::from_chars(s.data(), end, *out);
+  return ec == std::errc() && p == end;
+}
+
+bool parse_double(const std::string& s, double* out) {
+  if (s.empty()) return false;
+  const char* end = s.data() + s.size();
+  auto [p, ec] = std::from_chars(s.data(), end, *out);
+  return ec == std::errc() && p == end;
+}
+
+bool finite(const glm::dvec3& p) {
+  return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.z);
+}
+
+// Shortest text that reads back as the same double (nlohmann's number formatting).
+std::string number_text(double v) { return json(v).dump(); }
+
+}  // namespace
+
+Expected<std::vector<GridLevel>> parse_levels(const std::string& text) {
+  const std::string field = "levels";
+  if (trim(text).empty()) return make_error("", field, "empty (expected e.g. \"8x8@0.18,8x8@0.09\")");
+  std::vector<GridLevel> levels;
+  std::stringstream ss(text);
+  std::string raw;
+  int index = 0;
+  while (std::getline(ss, raw, ',')) {
+    const std::string token = trim(raw);
+    const std::string where = "token " + std::to_string(index) + " \"" + token + "\"";
+    const auto x = token.find_first_of("xX");
+    const auto at = token.find('@');
+    if (x == std::string::npos || at == std::string::npos || at < x) {
+      return make_error("", field, where + ": expected NXxNY@PITCH, e.g. 8x8@0.18");
+    }
+    GridLevel level;
+    if (!parse_int(token.substr(0, x), &level.nx) ||
+        !parse_int(token.substr(x + 1, at - x - 1), &level.ny)) {
+      return make_error("", field, where + ": counts must be integers (NXxNY@PITCH)");
+    }
+    if (level.nx < 1 || level.nx > kMaxLevelCount || level.ny < 1 || level.ny > kMaxLevelCount) {
+      return make_error("", field,
+                        where + ": counts must be in 1.." + std::to_string(kMaxLevelCount));
+    }
+    if (!parse_double(token.substr(at + 1), &level.pitch_m)) {
+      return make_error("", field, where + ": pitch must be a number (metres)");
+    }
+    if (!std::isfinite(level.pitch_m) || level.pitch_m <= 0.0) {
+      return make_error("", field, where + ": pitch must be > 0 and finite");
+    }
+    levels.push_back(level);
+    ++index;
+  }
+  // getline drops a trailing empty token ("8x8@0.1,"): report it rather than ignore it.
+  if (!text.empty() && trim(text).back() == ',') {
+    return make_error("", field, "token " + std::to_string(index) + " \"\": empty");
+  }
+  return levels;
+}
+
+Expected<CapturePlan> make_grid_plan(const std::vector<GridLevel>& levels, double z_m) {
+  if (levels.empty()) return make_error("", "levels", "no levels");
+  if (!std::isfinite(z_m)) return make_error("", "z", "not a finite number");
+  int64_t total = 0;
+  for (size_t i = 0; i < levels.size(); ++i) {
+    const GridLevel& l = levels[i];
+    const std::string field = "levels[" + std::to_string(i) + "]";
+    if (l.nx < 1 || l.nx > kMaxLevelCount || l.ny < 1 || l.ny > kMaxLevelCount) {
+      return make_error("", field, "counts must be in 1.." + std::to_string(kMaxLevelCount));
+    }
+    if (!std::isfinite(l.pitch_m) || l.pitch_m <= 0.0) {
+      return make_error("", field, "pitch must be > 0 and finite");
+    }
+    total += int64_t{l.nx} * l.ny;
+  }
+  if (total > 4 * int64_t{kMaxLights}) {
+    return make_error("", "levels", "more than " + std::to_string(kMaxLights) + " lights");
+  }
+
+  std::vector<glm::dvec2> points;
+  points.reserve(size_t(total));
+  for (const GridLevel& l : levels) {
+    for (int j = 0; j < l.ny; ++j) {
+      for (int i = 0; i < l.nx; ++i) {
+        points.push_back({(i - (l.nx - 1) / 2.0) * l.pitch_m, (j - (l.ny - 1) / 2.0) * l.pitch_m});
+      }
+    }
+  }
+  std::sort(points.begin(), points.end(), [](const glm::dvec2& a, const glm::dvec2& b) {
+    return a.y != b.y ? a.y < b.y : a.x < b.x;
+  });
+
+  // Rows: runs of y within kCoincidentM of the row's first point. Each row is sorted by x and
+  // deduplicated, then emitted left-to-right or right-to-left alternately (serpentine).
+  CapturePlan plan;
+  std::string desc;
+  for (size_t i = 0; i < levels.size(); ++i) {
+    if (i) desc += ",";
+    desc += std::to_string(levels[i].nx) + "x" + std::to_string(levels[i].ny) + "@" +
+            number_text(levels[i].pitch_m);
+  }
+  plan.source = "grid " + desc + (z_m != 0.0 ? " z=" + number_text(z_m) : "");
+  bool forward = true;
+  size_t begin = 0;
+  while (begin < points.size()) {
+    size_t end = begin + 1;
+    while (end < points.size() && points[end].y - points[begin].y <= kCoincidentM) ++end;
+    std::vector<glm::dvec2> row(points.begin() + long(begin), points.begin() + long(end));
+    std::sort(row.begin(), row.end(),
+              [](const glm::dvec2& a, const glm::dvec2& b) { return a.x < b.x; });
+    std::vector<glm::dvec2> unique;
+    for (const glm::dvec2& p : row) {
+      if (unique.empty() || p.x - unique.back().x > kCoincidentM) unique.push_back(p);
+    }
+    if (!forward) std::reverse(unique.begin(), unique.end());
+    for (const glm::dvec2& p : unique) plan.positions.push_back({p.x, p.y, z_m});
+    forward = !forward;
+    begin = end;
+  }
+  if (plan.positions.size() > size_t(kMaxLights)) {
+    return make_error("", "levels", "more than " + std::to_string(kMaxLights) + " lights");
+  }
+  return plan;
+}
+
+Expected<CapturePlan> preset_plan(const std::string& name) {
+  if (name == "naemura2002") {
+    // Paper: outer 8x8 at 0.18 m (1.26 m wide) + inner 8x8 at 0.09 m (0.63 m), Z = 0.
+    auto plan = make_grid_plan({{8, 8, 0.18}, {8, 8, 0.09}}, 0.0);
+    if (plan) plan->source = "naemura2002";
+    return plan;
+  }
+  return make_error("", "preset", "unknown preset \"" + name + "\" (known: naemura2002)");
+}
+
+double travel_length_m(const CapturePlan& plan) {
+  double length = 0.0;
+  for (size_t i = 1; i < plan.positions.size(); ++i) {
+    length += glm::length(plan.positions[i] - plan.positions[i - 1]);
+  }
+  return length;
+}
+
+namespace {
+
+Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
+  const std::string name = file.string();
+  auto text = detail::read_text_file(file, kMaxPlanBytes);
+  if (!text) return text.error();
+  json doc;
+  try {
+    doc = json::parse(*text);
+  } catch (const json::exception& e) {
+    return make_error(name, "", std::string("not valid JSON: ") + e.what());
+  }
+  if (!doc.is_object()) return make_error(name, "", "not a JSON object");
+  if (!doc.contains("format") || !doc["format"].is_string() || doc["format"] != kPlanFormat) {
+    return make_error(name, "format", std::string("must be \"") + kPlanFormat + "\"");
+  }
+  if (!doc.contains("version") || !doc["version"].is_number_integer()) {
+    return make_error(name, "version", "must be an integer");
+  }
+  const int64_t version = doc["version"].get<int64_t>();
+  if (version > kPlanVersion) {
+    return make_error(name, "version",
+                      std::to_string(version) + " is newer than this build reads (" +
+                          std::to_string(kPlanVersion) + ")");
+  }
+  if (version < 1) return make_error(name, "version", "must be >= 1");
+  if (!doc.contains("lights") || !doc["lights"].is_array()) {
+    return make_error(name, "lights", "must be an array");
+  }
+  const json& lights = doc["lights"];
+  if (lights.empty()) return make_error(name, "lights", "empty (a plan needs at least one light)");
+  if (lights.size() > size_t(kMaxLights)) {
+    return make_error(name, "lights",
+                      std::to_string(lights.size()) + " lights, more than the limit " +
+                          std::to_string(kMaxLights));
+  }
+  CapturePlan plan;
+  plan.source = file.filename().string();
+  plan.positions.reserve(lights.size());
+  std::vector<int64_t> ids;
+  ids.reserve(lights.size());
+  for (size_t i = 0; i < lights.size(); ++i) {
+    const json& l = lights[i];
+    const std::string field = "lights[" + std::to_string(i) + "]";
+    if (!l.is_object()) return make_error(name, field, "must be an object");
+    if (!l.contains("id") || !l["id"].is_number_integer()) {
+      return make_error(name, field + ".id", "must be an integer");
+    }
+    const int64_t id = l["id"].get<int64_t>();
+    if (id < 0 || id >= kMaxLights) {
+      return make_error(name, field + ".id", "must be in 0.." + std::to_string(kMaxLights - 1));
+    }
+    ids.push_back(id);
+    if (!l.contains("position") || !l["position"].is_array() || l["position"].size() != 3) {
+      return make_error(name, field + ".position", "must be an array of 3 numbers");
+    }
+    glm::dvec3 p;
+    for (int k = 0; k < 3; ++k) {
+      const json& v = l["position"][size_t(k)];
+      if (!v.is_number()) return make_error(name, field + ".position", "not a number");
+      p[k] = v.get<double>();
+    }
+    if (!finite(p)) return make_error(name, field + ".position", "not a finite number");
+    plan.positions.push_back(p);
+  }
+  std::vector<int64_t> sorted = ids;
+  std::sort(sorted.begin(), sorted.end());
+  const auto dup = std::adjacent_find(sorted.begin(), sorted.end());
+  if (dup != sorted.end()) {
+    const size_t at = size_t(std::find(ids.begin(), ids.end(), *dup) - ids.begin());
+    const size_t again = size_t(std::find(ids.begin() + long(at) + 1, ids.end(), *dup) - ids.begin());
+    return make_error(name, "lights[" + std::to_string(again) + "].id",
+                      "duplicate id " + std::to_string(*dup));
+  }
+  return plan;
+}
+
+Status draw_plan_impl(const std::filesystem::path& png, const CapturePlan& plan, int size_px);
+
+}  // namespace
+
+Expected<CapturePlan> read_plan(const std::filesystem::path& file) {
+  try {
+    return read_plan_impl(file);
+  } catch (const std::exception& e) {  // defensive: nlohmann type errors, allocation
+    return make_error(file.string(), "", std::string("cannot read: ") + e.what());
+  }
+}
+
+Status write_plan(const std::filesystem::path& file, const CapturePlan& plan) {
+  const std::string name = file.string();
+  if (plan.positions.empty()) return make_error(name, "lights", "empty plan");
+  if (plan.positions.size() > size_t(kMaxLights)) {
+    return make_error(name, "lights", "more than " + std::to_string(kMaxLights) + " lights");
+  }
+  std::string out;
+  out += "{\"format\": \"" + std::string(kPlanFormat) + "\", \"version\": " +
+         std::to_string(kPlanVersion) + ",\n \"lights\": [\n";
+  for (size_t i = 0; i < plan.positions.size(); ++i) {
+    const glm::dvec3& p = plan.positions[i];
+    if (!finite(p)) {
+      return make_error(name, "lights[" + std::to_string(i) + "].position", "not a finite number");
+    }
+    out += "  {\"id\": " + std::to_string(i) + ", \"position\": [" + number_text(p.x) + ", " +
+           number_text(p.y) + ", " + number_text(p.z) + "]}";
+    out += i + 1 < plan.positions.size() ? ",\n" : "\n";
+  }
+  out += " ]}\n";
+  return detail::write_file_atomic(file, out);
+}
+
+Status draw_plan(const std::filesystem::path& png, const CapturePlan& plan, int size_px) {
+  try {
+    return draw_plan_impl(png, plan, size_px);
+  } catch (const std::exception& e) {  // cv::Exception, allocation
+    return make_error(png.string(), "", std::string("cannot draw the plan: ") + e.what());
+  }
+}
+
+namespace {
+
+Status draw_plan_impl(const std::filesystem::path& png, const CapturePlan& plan, int size_px) {
+  const std::string name = png.string();
+  if (size_px < kMinDrawSize || size_px > kMaxDrawSize) {
+    return make_error(name, "size",
+                      "must be in " + std::to_string(kMinDrawSize) + ".." +
+                          std::to_string(kMaxDrawSize) + " pixels");
+  }
+  if (plan.positions.empty()) return make_error(name, "", "empty plan");
+  glm::dvec2 lo(1e300), hi(-1e300);
+  for (const glm::dvec3& p : plan.positions) {
+    if (!finite(p)) return make_error(name, "", "plan has a non-finite position");
+    lo = glm::min(lo, glm::dvec2(p));
+    hi = glm::max(hi, glm::dvec2(p));
+  }
+  // Seen from the camera: rig +X right, +Y down, as image axes. Equal scale on both axes.
+  const glm::dvec2 mid = 0.5 * (lo + hi);
+  double span = std::max(hi.x - lo.x, hi.y - lo.y);
+  if (!(span > 1e-12)) span = 1.0;
+  const double margin = 0.08 * size_px;
+  const double scale = (size_px - 2.0 * margin) / span;
+  auto to_px = [&](const glm::dvec3& p) {
+    return cv::Point2d(size_px / 2.0 + (p.x - mid.x) * scale, size_px / 2.0 + (p.y - mid.y) * scale);
+  };
+  constexpr int kShift = 4;  // sub-pixel bits for cv drawing
+  auto fixed = [&](const cv::Point2d& p) {
+    return cv::Point(int(std::lround(p.x * (1 << kShift))), int(std::lround(p.y * (1 << kShift))));
+  };
+
+  cv::Mat image(size_px, size_px, CV_8UC3, cv::Scalar(255, 255, 255));  // channels are R, G, B
+  const int thick = std::max(1, size_px / 400);
+  // Rig origin (the camera) as a faint cross.
+  const cv::Point2d o = to_px(glm::dvec3(0.0));
+  const double arm = 0.02 * size_px;
+  cv::line(image, fixed(o - cv::Point2d(arm, 0)), fixed(o + cv::Point2d(arm, 0)),
+           cv::Scalar(225, 225, 225), thick, cv::LINE_AA, kShift);
+  cv::line(image, fixed(o - cv::Point2d(0, arm)), fixed(o + cv::Point2d(0, arm)),
+           cv::Scalar(225, 225, 225), thick, cv::LINE_AA, kShift);
+  for (size_t i = 1; i < plan.positions.size(); ++i) {
+    cv::line(image, fixed(to_px(plan.positions[i - 1])), fixed(to_px(plan.positions[i])),
+             cv::Scalar(200, 200, 200), thick, cv::LINE_AA, kShift);
+  }
+  // Points coloured by capture order, blue (first) to red (last).
+  const double radius = std::max(2.0, 0.006 * size_px);
+  const size_t n = plan.positions.size();
+  for (size_t i = 0; i < n; ++i) {
+    const double t = n > 1 ? double(i) / double(n - 1) : 0.0;
+    const cv::Scalar colour(255.0 * t, 60.0, 255.0 * (1.0 - t));
+    cv::circle(image, fixed(to_px(plan.positions[i])), int(radius * (1 << kShift)), colour,
+               cv::FILLED, cv::LINE_AA, kShift);
+  }
+  // The first light: a black ring.
+  cv::circle(image, fixed(to_px(plan.positions[0])), int(2.2 * radius * (1 << kShift)),
+             cv::Scalar(0, 0, 0), std::max(1, thick + 1), cv::LINE_AA, kShift);
+
+  std::vector<uint8_t> data(image.data, image.data + size_t(size_px) * size_px * 3);
+  return lightfield::write_png8(png, size_px, size_px, 3, data);
+}
+
+}  // namespace
+
+}  // namespace vlight::capture

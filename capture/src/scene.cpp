@@ -1,0 +1,412 @@
+// The "vlight.scene" v1 parser and the embedded sample scene.
+//
+// Schema (every object may also hold a "comment" string):
+//   format "vlight.scene", version 1, description (string, optional)
+//   camera {width, height, fov_y_deg, rig_to_camera (optional 4x4 rows, rigid)}
+//   object_center [x,y,z], light_intensity (> 0), samples_per_pixel (1, 4, 9, ... <= 256)
+//   materials [{name, albedo (number | [r,g,b] in [0,1]), specular (same), shininess (> 0)}]
+//   shapes [{type: plane  {center, normal, u_axis (optional), size [half u, half v]}
+//                  box    {center, size [half x, y, z], rotation_deg (optional)}
+//                  sphere {center, radius}
+//                  mesh   {file (relative to the scene file), translation, scale, rotation_deg},
+//            material: a material's name, name (optional label)}]
+#include "vlight/capture/scene.h"
+
+#include <algorithm>
+#include <cassert>
+#include <cmath>
+#include <cstdint>
+#include <initializer_list>
+#include <map>
+
+#include <nlohmann/json.hpp>
+
+#include "io_util.h"
+#include "sample_scene_json.h"
+#include "vlight/lightfield/limits.h"
+
+namespace vlight::capture {
+namespace {
+
+using nlohmann::json;
+
+constexpr const char* kSceneFormat = "vlight.scene";
+constexpr int kSceneVersion = 1;
+constexpr int64_t kMaxSceneBytes = int64_t{64} << 20;
+constexpr int kMaxSamplesPerPixel = 256;
+constexpr size_t kMaxShapes = 100000;
+constexpr size_t kMaxMaterials = 10000;
+constexpr double kMaxShininess = 1e5;
+constexpr const char* kEmbeddedName = "sample_scene.json (embedded)";
+
+#define VLIGHT_TRY(expr)                \
+  do {                                  \
+    Status status_ = (expr);            \
+    if (!status_.ok()) return status_.error(); \
+  } while (0)
+
+// Reads fields of one JSON document, naming `file` and the field path in every error.
+class Reader {
+ public:
+  explicit Reader(std::string file) : file_(std::move(file)) {}
+
+  Error error(const std::string& field, const std::string& what) const {
+    return make_error(file_, field, what);
+  }
+
+  // Rejects keys outside `allowed` (typos would otherwise silently fall back to defaults).
+  Status keys(const json& obj, const std::string& field,
+              std::initializer_list<const char*> allowed) const {
+    for (auto it = obj.begin(); it != obj.end(); ++it) {
+      bool known = it.key() == "comment";
+      for (const char* a : allowed) known = known || it.key() == a;
+      if (!known) return error(join(field, it.key()), "unknown field");
+    }
+    return {};
+  }
+
+  Status object(const json& parent, const char* key, const std::string& field,
+                const json** out) const {
+    if (!parent.contains(key)) return error(join(field, key), "missing");
+    if (!parent[key].is_object()) return error(join(field, key), "must be an object");
+    *out = &parent[key];
+    return {};
+  }
+
+  Status number(const json& obj, const char* key, const std::string& field, bool required,
+                double* out) const {
+    if (!obj.contains(key)) return required ? error(join(field, key), "missing") : Status{};
+    const json& v = obj[key];
+    if (!v.is_number()) return error(join(field, key), "not a number");
+    const double d = v.get<double>();
+    if (!std::isfinite(d)) return error(join(field, key), "not a finite number");
+    *out = d;
+    return {};
+  }
+
+  Status integer(const json& obj, const char* key, const std::string& field, bool required,
+                 int64_t lo, int64_t hi, int64_t* out) const {
+    if (!obj.contains(key)) return required ? error(join(field, key), "missing") : Status{};
+    const json& v = obj[key];
+    if (!v.is_number_integer()) return error(join(field, key), "must be an integer");
+    const bool in_range = v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(hi)
+                                                 : (v.get<int64_t>() >= lo && v.get<int64_t>() <= hi);
+    if (!in_range || (v.is_number_unsigned() && lo > 0 && v.get<uint64_t>() < uint64_t(lo))) {
+      return error(join(field, key),
+                   "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
+    }
+    *out = v.get<int64_t>();
+    return {};
+  }
+
+  // An array of `n` finite numbers; with `scalar_ok` a single number fills all components.
+  Status vector(const json& obj, const char* key, const std::string& field, bool required,
+                int n, bool scalar_ok, double* out) const {
+    if (!obj.contains(key)) return required ? error(join(field, key), "missing") : Status{};
+    const json& v = obj[key];
+    const std::string f = join(field, key);
+    if (scalar_ok && v.is_number()) {
+      const double d = v.get<double>();
+      if (!std::isfinite(d)) return error(f, "not a finite number");
+      for (int i = 0; i < n; ++i) out[i] = d;
+      return {};
+    }
+    if (!v.is_array() || v.size() != size_t(n)) {
+      return error(f, "must be an array of " + std::to_string(n) + " numbers" +
+                          (scalar_ok ? " or one number" : ""));
+    }
+    for (int i = 0; i < n; ++i) {
+      const json& e = v[size_t(i)];
+      const std::string fi = f + "[" + std::to_string(i) + "]";
+      if (!e.is_number()) return error(fi, "not a number");
+      const double d = e.get<double>();
+      if (!std::isfinite(d)) return error(fi, "not a finite number");
+      out[i] = d;
+    }
+    return {};
+  }
+
+  Status vec3(const json& obj, const char* key, const std::string& field, bool required,
+              glm::dvec3* out, bool scalar_ok = false) const {
+    double v[3] = {(*out)[0], (*out)[1], (*out)[2]};
+    VLIGHT_TRY(vector(obj, key, field, required, 3, scalar_ok, v));
+    *out = glm::dvec3(v[0], v[1], v[2]);
+    return {};
+  }
+
+  static std::string join(const std::string& field, const std::string& key) {
+    return field.empty() ? key : field + "." + key;
+  }
+
+ private:
+  std::string file_;
+};
+
+Status parse_camera(const Reader& r, const json& cam, double* fov_y_deg,
+                    lightfield::Camera* camera) {
+  const std::string f = "camera";
+  VLIGHT_TRY(r.keys(cam, f, {"width", "height", "fov_y_deg", "rig_to_camera"}));
+  int64_t w = 0, h = 0;
+  VLIGHT_TRY(r.integer(cam, "width", f, true, 1, kMaxImageDimension, &w));
+  VLIGHT_TRY(r.integer(cam, "height", f, true, 1, kMaxImageDimension, &h));
+  if (w * h > kMaxImagePixels) {
+    return r.error(f, std::to_string(w) + "x" + std::to_string(h) + " is more than " +
+                          std::to_string(kMaxImagePixels) + " pixels");
+  }
+  double fov = 0.0;
+  VLIGHT_TRY(r.number(cam, "fov_y_deg", f, true, &fov));
+  if (!(fov > 0.0 && fov < 180.0)) return r.error(f + ".fov_y_deg", "must be in (0, 180)");
+  *fov_y_deg = fov;
+  *camera = lightfield::Camera::from_fov(int(w), int(h), fov);
+  if (cam.contains("rig_to_camera")) {
+    const std::string fm = f + ".rig_to_camera";
+    const json& m = cam["rig_to_camera"];
+    if (!m.is_array() || m.size() != 4) return r.error(fm, "must be 4 rows of 4 numbers");
+    glm::dmat4 t(1.0);
+    for (int row = 0; row < 4; ++row) {
+      const json& rj = m[size_t(row)];
+      if (!rj.is_array() || rj.size() != 4) return r.error(fm, "must be 4 rows of 4 numbers");
+      for (int col = 0; col < 4; ++col) {
+        const json& e = rj[size_t(col)];
+        const std::string fe = fm + "[" + std::to_string(row) + "][" + std::to_string(col) + "]";
+        if (!e.is_number()) return r.error(fe, "not a number");
+        const double d = e.get<double>();
+        if (!std::isfinite(d)) return r.error(fe, "not a finite number");
+        t[col][row] = d;  // glm is column-major; the JSON lists rows
+      }
+    }
+    const glm::dmat3 rot(t);
+    const glm::dmat3 err = glm::transpose(rot) * rot - glm::dmat3(1.0);
+    double max_err = 0.0;
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) max_err = std::max(max_err, std::abs(err[i][j]));
+    if (max_err > 1e-6 || glm::determinant(rot) < 0.0 ||
+        glm::dvec4(t[0][3], t[1][3], t[2][3], t[3][3]) != glm::dvec4(0, 0, 0, 1)) {
+      return r.error(fm, "not a rigid transform (rotation rows orthonormal, last row 0 0 0 1)");
+    }
+    camera->rig_to_camera = t;
+  }
+  return {};
+}
+
+Status parse_material(const Reader& r, const json& m, const std::string& f, Material* out) {
+  if (!m.is_object()) return r.error(f, "must be an object");
+  VLIGHT_TRY(r.keys(m, f, {"name", "albedo", "specular", "shininess"}));
+  if (!m.contains("name") || !m["name"].is_string() || m["name"].get<std::string>().empty()) {
+    return r.error(f + ".name", "must be a non-empty string");
+  }
+  out->name = m["name"].get<std::string>();
+  VLIGHT_TRY(r.vec3(m, "albedo", f, false, &out->albedo, true));
+  VLIGHT_TRY(r.vec3(m, "specular", f, false, &out->specular, true));
+  for (int i = 0; i < 3; ++i) {
+    if (out->albedo[i] < 0.0 || out->albedo[i] > 1.0) {
+      return r.error(f + ".albedo", "must be in [0, 1]");
+    }
+    if (out->specular[i] < 0.0 || out->specular[i] > 1.0) {
+      return r.error(f + ".specular", "must be in [0, 1]");
+    }
+  }
+  VLIGHT_TRY(r.number(m, "shininess", f, false, &out->shininess));
+  if (!(out->shininess > 0.0 && out->shininess <= kMaxShininess)) {
+    return r.error(f + ".shininess", "must be in (0, 1e5]");
+  }
+  return {};
+}
+
+Status parse_shape(const Reader& r, const json& s, const std::string& f,
+                   const std::map<std::string, int>& materials,
+                   const std::filesystem::path& base_dir, Shape* out) {
+  if (!s.is_object()) return r.error(f, "must be an object");
+  if (!s.contains("type") || !s["type"].is_string()) {
+    return r.error(f + ".type", "must be one of plane, box, sphere, mesh");
+  }
+  const std::string type = s["type"].get<std::string>();
+  if (!s.contains("material") || !s["material"].is_string()) {
+    return r.error(f + ".material", "must be a material's name");
+  }
+  const auto mat = materials.find(s["material"].get<std::string>());
+  if (mat == materials.end()) {
+    return r.error(f + ".material",
+                   "unknown material \"" + s["material"].get<std::string>() + "\"");
+  }
+  out->material = mat->second;
+
+  auto positive = [&](double v, const char* key) -> Status {
+    if (!(v > 0.0)) return r.error(f + "." + key, "must be > 0");
+    return {};
+  };
+  if (type == "plane") {
+    out->kind = Shape::Kind::kPlane;
+    VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "center", "normal", "u_axis", "size"}));
+    VLIGHT_TRY(r.vec3(s, "center", f, true, &out->center));
+    VLIGHT_TRY(r.vec3(s, "normal", f, true, &out->normal));
+    const double len = glm::length(out->normal);
+    if (!(len > 1e-12)) return r.error(f + ".normal", "must not be zero");
+    out->normal /= len;
+    const bool has_u = s.contains("u_axis");
+    if (has_u) {
+      VLIGHT_TRY(r.vec3(s, "u_axis", f, true, &out->u_axis));
+    } else {
+      // Any in-plane axis: the world axis least aligned with the normal, projected.
+      const glm::dvec3 a = glm::abs(out->normal);
+      out->u_axis = a.x <= a.y && a.x <= a.z ? glm::dvec3(1, 0, 0)
+                    : a.y <= a.z             ? glm::dvec3(0, 1, 0)
+                                             : glm::dvec3(0, 0, 1);
+    }
+    glm::dvec3 u = out->u_axis - glm::dot(out->u_axis, out->normal) * out->normal;
+    const double ulen = glm::length(u);
+    if (!(ulen > 1e-9 * std::max(1.0, glm::length(out->u_axis)))) {
+      return r.error(f + ".u_axis", "must not be zero or parallel to the normal");
+    }
+    out->u_axis = u / ulen;
+    double half[2] = {0, 0};
+    VLIGHT_TRY(r.vector(s, "size", f, true, 2, false, half));
+    if (!(half[0] > 0.0 && half[1] > 0.0)) return r.error(f + ".size", "must be > 0");
+    out->size = glm::dvec3(half[0], half[1], 0.0);
+  } else if (type == "box") {
+    out->kind = Shape::Kind::kBox;
+    VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "center", "size", "rotation_deg"}));
+    VLIGHT_TRY(r.vec3(s, "center", f, true, &out->center));
+    VLIGHT_TRY(r.vec3(s, "size", f, true, &out->size, true));
+    if (!(out->size.x > 0.0 && out->size.y > 0.0 && out->size.z > 0.0)) {
+      return r.error(f + ".size", "must be > 0");
+    }
+    VLIGHT_TRY(r.vec3(s, "rotation_deg", f, false, &out->rotation_deg));
+  } else if (type == "sphere") {
+    out->kind = Shape::Kind::kSphere;
+    VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "center", "radius"}));
+    VLIGHT_TRY(r.vec3(s, "center", f, true, &out->center));
+    VLIGHT_TRY(r.number(s, "radius", f, true, &out->radius));
+    VLIGHT_TRY(positive(out->radius, "radius"));
+  } else if (type == "mesh") {
+    out->kind = Shape::Kind::kMesh;
+    VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "file", "translation", "scale",
+                             "rotation_deg"}));
+    if (!s.contains("file") || !s["file"].is_string() || s["file"].get<std::string>().empty()) {
+      return r.error(f + ".file", "must be a non-empty string (an OBJ file)");
+    }
+    const std::filesystem::path file = s["file"].get<std::string>();
+    out->file = file.is_absolute() ? file : base_dir / file;
+    out->center = glm::dvec3(0.0);
+    VLIGHT_TRY(r.vec3(s, "translation", f, false, &out->center));
+    VLIGHT_TRY(r.number(s, "scale", f, false, &out->scale));
+    VLIGHT_TRY(positive(out->scale, "scale"));
+    VLIGHT_TRY(r.vec3(s, "rotation_deg", f, false, &out->rotation_deg));
+  } else {
+    return r.error(f + ".type", "unknown type \"" + type + "\" (known: plane, box, sphere, mesh)");
+  }
+  return {};
+}
+
+Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesystem::path& source,
+                                 double* fov_y_deg) {
+  const Reader r(source.empty() ? std::string(kEmbeddedName) : source.string());
+  json doc;
+  try {
+    doc = json::parse(json_text);
+  } catch (const json::exception& e) {
+    return r.error("", std::string("not valid JSON: ") + e.what());
+  }
+  try {
+    if (!doc.is_object()) return r.error("", "not a JSON object");
+    if (!doc.contains("format") || !doc["format"].is_string() || doc["format"] != kSceneFormat) {
+      return r.error("format", std::string("must be \"") + kSceneFormat + "\"");
+    }
+    int64_t version = 0;
+    VLIGHT_TRY(r.integer(doc, "version", "", true, INT64_MIN, INT64_MAX, &version));
+    if (version > kSceneVersion) {
+      return r.error("version", std::to_string(version) + " is newer than this build reads (" +
+                                    std::to_string(kSceneVersion) + ")");
+    }
+    if (version < 1) return r.error("version", "must be >= 1");
+    VLIGHT_TRY(r.keys(doc, "", {"format", "version", "description", "camera", "object_center",
+                                "light_intensity", "samples_per_pixel", "materials", "shapes"}));
+
+    Scene scene;
+    scene.source = source;
+    const json* cam = nullptr;
+    VLIGHT_TRY(r.object(doc, "camera", "", &cam));
+    VLIGHT_TRY(parse_camera(r, *cam, fov_y_deg, &scene.camera));
+    VLIGHT_TRY(r.vec3(doc, "object_center", "", false, &scene.object_center));
+    VLIGHT_TRY(r.number(doc, "light_intensity", "", false, &scene.light_intensity));
+    if (!(scene.light_intensity > 0.0)) return r.error("light_intensity", "must be > 0");
+    int64_t spp = scene.samples_per_pixel;
+    VLIGHT_TRY(r.integer(doc, "samples_per_pixel", "", false, 1, kMaxSamplesPerPixel, &spp));
+    const auto side = int64_t(std::lround(std::sqrt(double(spp))));
+    if (side * side != spp) {
+      return r.error("samples_per_pixel", "must be a square (1, 4, 9, ...)");
+    }
+    if (spp * scene.camera.width * scene.camera.height > kMaxImagePixels) {
+      return r.error("samples_per_pixel", "width x height x samples is more than " +
+                                              std::to_string(kMaxImagePixels));
+    }
+    scene.samples_per_pixel = int(spp);
+
+    if (!doc.contains("materials") || !doc["materials"].is_array() || doc["materials"].empty()) {
+      return r.error("materials", "must be a non-empty array");
+    }
+    if (doc["materials"].size() > kMaxMaterials) return r.error("materials", "too many materials");
+    std::map<std::string, int> by_name;
+    for (size_t i = 0; i < doc["materials"].size(); ++i) {
+      const std::string f = "materials[" + std::to_string(i) + "]";
+      Material m;
+      VLIGHT_TRY(parse_material(r, doc["materials"][i], f, &m));
+      if (!by_name.emplace(m.name, int(i)).second) {
+        return r.error(f + ".name", "duplicate material \"" + m.name + "\"");
+      }
+      scene.materials.push_back(std::move(m));
+    }
+
+    if (!doc.contains("shapes") || !doc["shapes"].is_array() || doc["shapes"].empty()) {
+      return r.error("shapes", "must be a non-empty array");
+    }
+    if (doc["shapes"].size() > kMaxShapes) return r.error("shapes", "too many shapes");
+    const std::filesystem::path base_dir = source.empty() ? std::filesystem::path()
+                                                          : source.parent_path();
+    for (size_t i = 0; i < doc["shapes"].size(); ++i) {
+      Shape s;
+      VLIGHT_TRY(parse_shape(r, doc["shapes"][i], "shapes[" + std::to_string(i) + "]", by_name,
+                             base_dir, &s));
+      scene.shapes.push_back(std::move(s));
+    }
+    return scene;
+  } catch (const std::exception& e) {  // defensive: nlohmann type errors, allocation
+    return r.error("", std::string("cannot read: ") + e.what());
+  }
+}
+
+}  // namespace
+
+Expected<Scene> parse_scene(const std::string& json_text, const std::filesystem::path& source) {
+  double fov = 0.0;
+  return parse_scene_impl(json_text, source, &fov);
+}
+
+Expected<Scene> load_scene(const std::filesystem::path& file) {
+  auto text = detail::read_text_file(file, kMaxSceneBytes);
+  if (!text) return text.error();
+  return parse_scene(*text, file);
+}
+
+Scene sample_scene() {
+  double fov = 0.0;
+  auto scene = parse_scene_impl(detail::kSampleSceneJson, {}, &fov);
+  assert(scene.ok() && "samples/sample_scene.json must parse");
+  return std::move(scene).value();
+}
+
+Scene sample_scene(int width, int height) {
+  assert(width >= 1 && height >= 1 && width <= kMaxImageDimension &&
+         height <= kMaxImageDimension);
+  double fov = 0.0;
+  auto parsed = parse_scene_impl(detail::kSampleSceneJson, {}, &fov);
+  assert(parsed.ok() && "samples/sample_scene.json must parse");
+  Scene scene = std::move(parsed).value();
+  const glm::dmat4 rig_to_camera = scene.camera.rig_to_camera;
+  scene.camera = lightfield::Camera::from_fov(std::clamp(width, 1, kMaxImageDimension),
+                                              std::clamp(height, 1, kMaxImageDimension), fov);
+  scene.camera.rig_to_camera = rig_to_camera;
+  return scene;
+}
+
+}  // namespace vlight::capture

@@ -1,0 +1,27 @@
+vlight_add_library(lightfield
+  SOURCES
+    src/blend.cpp
+    src/camera.cpp
+    src/compositor.cpp
+    src/file_util.cpp
+    src/image.cpp
+    src/interpolants.cpp
+    src/light_grid.cpp
+    src/package.cpp
+    src/pose_path.cpp
+    src/progress.cpp
+    src/relighter.cpp
+    src/spot.cpp
+  PUBLIC_LIBS
+    glm::glm
+  PRIVATE_LIBS
+    OpenImageIO::OpenImageIO
+    Imath::Imath
+    PkgConfig::OCIO
+    flann::flann_cpp
+    PkgConfig::LZ4
+    ${OpenCV_LIBS}
+    TBB::tbb
+    nlohmann_json::nlohmann_json
+    OpenSSL::Crypto
+    Threads::Threads)

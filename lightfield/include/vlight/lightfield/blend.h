@@ -1,0 +1,38 @@
+// The blend kernel: a weighted sum of k half-float images into scene-linear float, with one
+// weight per image and channel (RGB weights fold in each light's intensity). Vectorised
+// (AVX2 + F16C when the CPU has them, chosen once at start-up; portable code otherwise);
+// allocates nothing.
+#pragma once
+
+#include <cstddef>
+#include <cstdint>
+
+namespace vlight::lightfield {
+
+inline constexpr int kBlendChannels = 3;
+inline constexpr int kMaxBlendInputs = 80;  // kMaxK images + the ambient view, with room
+
+struct BlendInput {
+  const uint16_t* pixels = nullptr;  // interleaved RGB binary16, same layout for every input
+  float weight[kBlendChannels] = {0, 0, 0};
+};
+
+// out[j] = sum_i inputs[i].weight[j % 3] * half_to_float(inputs[i].pixels[j]) for
+// j in [begin, end), begin and end multiples of 3. `count` may be 0 (out = 0).
+void blend_span(const BlendInput* inputs, int count, size_t begin, size_t end, float* out);
+
+// The whole image of `elements` values (width * height * 3), in parallel (oneTBB).
+void blend(const BlendInput* inputs, int count, size_t elements, float* out);
+
+// Which implementation blend_span uses on this CPU: "avx2+f16c" or "portable".
+const char* blend_implementation();
+
+}  // namespace vlight::lightfield
+
+namespace vlight::lightfield {
+
+// The rest of Eq. 1 on a span of pixels, in place: out = K * out + t * A, with K one float per
+// pixel (null = 1) and A interleaved RGB binary16 (null = 0). `pixels` pixels.
+void mask_and_ambient_span(float* out, const float* K, const uint16_t* A, float t, size_t pixels);
+
+}  // namespace vlight::lightfield

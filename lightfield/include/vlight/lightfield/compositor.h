@@ -1,0 +1,57 @@
+// The compositor, one per-pixel kernel for every mode (DESIGN.md "Compositor"):
+//   Eq. 1 (extended with the spot mask K):  I = (1 - t) * M * K * S + t * A
+// and Eq. 2, the shadow image of a filmed real object. Scene-linear float, parallel (oneTBB).
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/image.h"
+
+namespace vlight::lightfield {
+
+// The layers a mode produces and the compositor consumes. Null M or K means 1 everywhere;
+// null A means 0. S and A have 3 channels; M and K one float per pixel.
+struct Layers {
+  int width = 0;
+  int height = 0;
+  const float* S = nullptr;
+  const float* M = nullptr;
+  const float* K = nullptr;
+  const float* A = nullptr;
+};
+
+// Eq. 1 into `out` (width * height * 3 floats). t in [0, 1]. Non-finite inputs give 0.
+void composite(const Layers& layers, double t, float* out);
+
+// Eq. 2: Ml = M0 for l < t1; M0 + (1 - M0)(l - t1)/(t2 - t1) for t1 <= l < t2; 1 for l >= t2.
+// Requires 0 <= t1 < t2, 0 <= M0 <= 1.
+float shadow_factor(float l, float t1, float t2, float m0);
+// Applies Eq. 2 to `count` brightness values.
+void shadow_image(const float* brightness, size_t count, float t1, float t2, float m0, float* out);
+
+// Scene-linear Rec.709 -> display-referred sRGB, through OpenColorIO: the config named by
+// $OCIO when set (scene_linear role -> its default display and view), otherwise a raw config
+// with the sRGB transfer function built in code (OCIO 2.1 ships no built-in configs).
+class DisplayTransform {
+ public:
+  static Expected<DisplayTransform> create();
+  DisplayTransform(DisplayTransform&&) noexcept;
+  DisplayTransform& operator=(DisplayTransform&&) noexcept;
+  ~DisplayTransform();
+
+  std::string description() const;
+  // In place on interleaved RGB floats; results clamped to [0, 1], NaN -> 0.
+  void apply(Image& rgb) const;
+  // To 8-bit, rounding; `out` resized to width * height * 3.
+  void to_srgb8(const Image& linear_rgb, std::vector<uint8_t>* out) const;
+
+ private:
+  struct Impl;
+  explicit DisplayTransform(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace vlight::lightfield

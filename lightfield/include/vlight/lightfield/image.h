@@ -1,0 +1,88 @@
+// Images: interleaved channels, row-major, top row first, no padding. Pixel values are
+// scene-linear (Rec.709 primaries) unless a function says otherwise.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/limits.h"
+
+namespace vlight::lightfield {
+
+struct Image {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  std::vector<float> pixels;  // width * height * channels
+
+  Image() = default;
+  Image(int w, int h, int c, float fill = 0.0f)
+      : width(w), height(h), channels(c), pixels(size_t(w) * h * c, fill) {}
+  size_t size() const { return pixels.size(); }
+  bool empty() const { return pixels.empty(); }
+  float* row(int y) { return pixels.data() + size_t(y) * width * channels; }
+  const float* row(int y) const { return pixels.data() + size_t(y) * width * channels; }
+  float& at(int x, int y, int c) { return pixels[(size_t(y) * width + x) * channels + c]; }
+  float at(int x, int y, int c) const { return pixels[(size_t(y) * width + x) * channels + c]; }
+};
+
+// IEEE 754 binary16 bit patterns, as stored in the package's half-float OpenEXR files.
+struct HalfImage {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  std::vector<uint16_t> pixels;
+
+  size_t size() const { return pixels.size(); }
+  size_t bytes() const { return pixels.size() * sizeof(uint16_t); }
+};
+
+float half_to_float(uint16_t h);
+uint16_t float_to_half(float f);
+HalfImage to_half(const Image& image);
+Image to_float(const HalfImage& image);
+
+struct ImageHeader {
+  int width = 0;
+  int height = 0;
+  int channels = 0;
+  std::string format;  // "openexr", "png", ...
+};
+
+// Reads only the header. Fails on unreadable files.
+Expected<ImageHeader> read_image_header(const std::filesystem::path& file);
+
+// Reads any format OpenImageIO reads, as float, refusing (before decoding) an image whose
+// declared size exceeds max_pixels. Values are as stored (EXR: linear; PNG: display-encoded).
+Expected<Image> read_image(const std::filesystem::path& file, int64_t max_pixels = kMaxImagePixels);
+Expected<HalfImage> read_half_image(const std::filesystem::path& file,
+                                    int64_t max_pixels = kMaxImagePixels);
+
+enum class ExrPixelType { kHalf, kFloat };
+
+// Writes scene-linear OpenEXR (lossless ZIP compression). Written to a temporary sibling and
+// renamed into place, so an existing file is replaced whole or not at all.
+Status write_exr(const std::filesystem::path& file, const Image& image,
+                 ExrPixelType type = ExrPixelType::kHalf, bool sync = false);
+
+// Writes 8-bit PNG. `display_encoded` already holds display-referred values in [0, 1].
+Status write_png_display(const std::filesystem::path& file, const Image& display_encoded);
+
+// Writes 8-bit PNG of raw 8-bit data (channels 1, 3 or 4).
+Status write_png8(const std::filesystem::path& file, int width, int height, int channels,
+                  const std::vector<uint8_t>& data);
+
+// Writes by extension: .exr scene-linear half; .png display-referred sRGB through the display
+// transform (display.h).
+Status write_image(const std::filesystem::path& file, const Image& linear);
+
+// Box-filtered resize (OpenImageIO), any channel count.
+Image resize(const Image& image, int width, int height);
+// Thumbnails (all the same size) tiled row by row, `columns` wide, with `gap` pixels of
+// `background` between and around them.
+Image tile_images(const std::vector<Image>& thumbs, int columns, int gap, float background);
+
+}  // namespace vlight::lightfield

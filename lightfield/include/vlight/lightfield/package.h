@@ -1,0 +1,122 @@
+// The dataset package (DESIGN.md "Dataset package"): NAME.vlight/ with manifest.json,
+// images/NNNN.exr (half-float RGB, lossless) and an optional ambient.exr. Written into a
+// temporary sibling directory, fsync'd, then renamed into place.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/image.h"
+#include "vlight/lightfield/types.h"
+
+namespace vlight::lightfield {
+
+inline constexpr const char* kDatasetFormat = "vlight.dataset";
+inline constexpr int kDatasetVersion = 1;  // newest manifest version this build reads
+
+struct FileEntry {
+  std::string file;
+  uint64_t bytes = 0;
+  std::string sha256;
+};
+
+struct Manifest {
+  int version = kDatasetVersion;
+  std::string units = "m";
+  std::string frame = "rig";  // x right, y down, z forward (camera optical frame at the grid centre)
+  LightDomain domain;
+  Camera camera;
+  std::string color_space = "lin_rec709";  // scene-linear, Rec.709 primaries
+  std::string color_encoding = "half";     // OpenEXR half float
+  std::optional<FileEntry> ambient;
+  std::vector<LightSample> lights;
+  std::string capture_plan;     // the plan it was captured from (file name or preset)
+  std::string capture_device;   // e.g. "vlight capture synth"
+  std::string capture_created;  // ISO 8601 UTC
+  std::map<std::string, std::string> provenance;
+};
+
+// One problem found by check_package: the file it concerns (relative to the package, or the
+// package itself), the manifest field (may be empty) and what is wrong.
+struct Problem {
+  std::string file;
+  std::string field;
+  std::string what;
+  std::string to_string() const;  // "FILE: FIELD: WHAT"
+};
+
+// Parses and validates a manifest's JSON text (schema, version, finite numbers, duplicate
+// lights). `file` names it in messages. Returns all problems found; `manifest` is filled
+// when there are none.
+std::vector<Problem> parse_manifest(const std::string& json_text, const std::string& file,
+                                    Manifest* manifest);
+std::string manifest_to_json(const Manifest& manifest);
+
+// Full verification: the manifest, every file's presence, byte size, SHA-256, readability,
+// dimensions and channel counts. Empty result = the package is good.
+std::vector<Problem> check_package(const std::filesystem::path& package);
+
+// Hex SHA-256 of a file's bytes.
+Expected<std::string> sha256_file(const std::filesystem::path& file);
+
+// Writes a package atomically. Images go into a temporary sibling directory as they are added
+// (so a large capture never sits in memory); commit() writes the manifest with sizes and
+// checksums, fsyncs everything and renames the directory into place (replacing an existing
+// package with renameat2(RENAME_EXCHANGE)). Destroying an uncommitted writer removes the
+// temporary directory; a killed process leaves at most that temporary directory, never a
+// half package at the destination.
+class PackageWriter {
+ public:
+  // `manifest` gives everything but the lights' files, sizes and checksums.
+  static Expected<PackageWriter> begin(const std::filesystem::path& destination,
+                                       Manifest manifest);
+  PackageWriter(PackageWriter&&) noexcept;
+  PackageWriter& operator=(PackageWriter&&) noexcept;
+  ~PackageWriter();
+
+  // Writes light `index`'s image (scene-linear RGB) as images/NNNN.exr. Thread-safe for
+  // distinct indices.
+  Status add_image(int index, const Image& image);
+  Status set_ambient(const Image& image);
+  Status commit();
+  const std::filesystem::path& temporary_directory() const;
+
+ private:
+  struct Impl;
+  explicit PackageWriter(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+// An opened package: the validated manifest and its images, loaded lazily (thread-safe) and
+// kept. Opening checks the manifest and every image's byte size; check_package also verifies
+// checksums and decodes every image.
+class Package {
+ public:
+  static Expected<Package> open(const std::filesystem::path& package);
+  Package(Package&&) noexcept;
+  Package& operator=(Package&&) noexcept;
+  ~Package();
+
+  const Manifest& manifest() const;
+  const std::filesystem::path& path() const;
+  int size() const;  // number of lights
+  // Light `index`'s image; loads it on first use. Fails on an unreadable or mis-sized file.
+  Expected<const HalfImage*> image(int index) const;
+  // The ambient view: ambient.exr when the package has one, else the mean of all images
+  // (a "dim average", computed once on first use).
+  Expected<const HalfImage*> ambient() const;
+  bool is_loaded(int index) const;
+
+ private:
+  struct Impl;
+  explicit Package(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace vlight::lightfield

@@ -1,0 +1,47 @@
+// Image-based relighting (the VV mode): virtual light -> query -> weights -> blend of captured
+// images (S) x spot mask (K), composited with the ambient view (Eq. 1, M = 1).
+#pragma once
+
+#include <memory>
+
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/image.h"
+#include "vlight/lightfield/interpolants.h"
+#include "vlight/lightfield/light_grid.h"
+#include "vlight/lightfield/package.h"
+
+namespace vlight::lightfield {
+
+struct RelightOptions {
+  MethodSpec method;
+  double ambient_t = 0.0;  // t of Eq. 1, in [0, 1]
+  Status check() const;    // first invalid field
+};
+
+struct FrameInfo {
+  LightQuery query;
+  Weights weights;
+};
+
+// Holds the light grid, the interpolant and every per-frame buffer: render() allocates
+// nothing after the first frame at a given size. The package must outlive the relighter.
+class Relighter {
+ public:
+  static Expected<Relighter> create(const Package& package, const RelightOptions& options);
+  Relighter(Relighter&&) noexcept;
+  Relighter& operator=(Relighter&&) noexcept;
+  ~Relighter();
+
+  const LightGrid& grid() const;
+  const RelightOptions& options() const;
+  // Renders one frame, scene-linear RGB, into `out` (resized on first use). Fails only when a
+  // needed image cannot be read.
+  Expected<FrameInfo> render(const VirtualLight& light, Image* out);
+
+ private:
+  struct Impl;
+  explicit Relighter(std::unique_ptr<Impl> impl);
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace vlight::lightfield

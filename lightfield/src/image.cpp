@@ -1,0 +1,223 @@
+#include "vlight/lightfield/image.h"
+
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <Imath/half.h>
+#include <OpenImageIO/imagebuf.h>
+#include <OpenImageIO/imagebufalgo.h>
+#include <OpenImageIO/imageio.h>
+
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <string>
+
+#include "vlight/lightfield/compositor.h"
+#include "file_util.h"
+
+namespace vlight::lightfield {
+namespace fs = std::filesystem;
+
+float half_to_float(uint16_t h) {
+  Imath::half v;
+  v.setBits(h);
+  return float(v);
+}
+
+uint16_t float_to_half(float f) { return Imath::half(f).bits(); }
+
+HalfImage to_half(const Image& image) {
+  HalfImage out;
+  out.width = image.width;
+  out.height = image.height;
+  out.channels = image.channels;
+  out.pixels.resize(image.pixels.size());
+  for (size_t i = 0; i < image.pixels.size(); ++i) out.pixels[i] = float_to_half(image.pixels[i]);
+  return out;
+}
+
+Image to_float(const HalfImage& image) {
+  Image out(image.width, image.height, image.channels);
+  for (size_t i = 0; i < image.pixels.size(); ++i) out.pixels[i] = half_to_float(image.pixels[i]);
+  return out;
+}
+
+namespace {
+
+std::string oiio_error(const std::unique_ptr<OIIO::ImageInput>& in) {
+  std::string e = in ? in->geterror() : OIIO::geterror();
+  if (e.empty()) e = OIIO::geterror();
+  auto nl = e.find('\n');
+  if (nl != std::string::npos) e.resize(nl);
+  return e.empty() ? "cannot be read" : e;
+}
+
+Expected<std::unique_ptr<OIIO::ImageInput>> open_checked(const fs::path& file, int64_t max_pixels,
+                                                         ImageHeader* header) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
+  auto in = OIIO::ImageInput::open(file.string());
+  if (!in) return make_error(file.string(), "", "cannot be read: " + oiio_error(in));
+  const OIIO::ImageSpec& spec = in->spec();
+  if (spec.width <= 0 || spec.height <= 0 || spec.width > kMaxImageDimension ||
+      spec.height > kMaxImageDimension || spec.nchannels <= 0 || spec.nchannels > 16) {
+    return make_error(file.string(), "",
+                      "declared size " + std::to_string(spec.width) + "x" +
+                          std::to_string(spec.height) + "x" + std::to_string(spec.nchannels) +
+                          " is out of range");
+  }
+  if (int64_t(spec.width) * spec.height > max_pixels) {
+    return make_error(file.string(), "",
+                      "declared size " + std::to_string(spec.width) + "x" +
+                          std::to_string(spec.height) + " exceeds the limit of " +
+                          std::to_string(max_pixels) + " pixels");
+  }
+  if (header) {
+    header->width = spec.width;
+    header->height = spec.height;
+    header->channels = spec.nchannels;
+    header->format = in->format_name();
+  }
+  return in;
+}
+
+}  // namespace
+
+Expected<ImageHeader> read_image_header(const fs::path& file) {
+  ImageHeader header;
+  auto in = open_checked(file, kMaxImagePixels, &header);
+  if (!in) return in.error();
+  (*in)->close();
+  return header;
+}
+
+template <class Out, class T>
+static Expected<Out> read_as(const fs::path& file, int64_t max_pixels, OIIO::TypeDesc type) {
+  ImageHeader header;
+  auto in = open_checked(file, max_pixels, &header);
+  if (!in) return in.error();
+  Out out;
+  out.width = header.width;
+  out.height = header.height;
+  out.channels = header.channels;
+  out.pixels.resize(size_t(header.width) * header.height * header.channels);
+  bool ok = (*in)->read_image(0, 0, 0, header.channels, type, out.pixels.data());
+  if (!ok) return make_error(file.string(), "", "cannot be decoded: " + oiio_error(*in));
+  (*in)->close();
+  return out;
+}
+
+Expected<Image> read_image(const fs::path& file, int64_t max_pixels) {
+  return read_as<Image, float>(file, max_pixels, OIIO::TypeDesc::FLOAT);
+}
+
+Expected<HalfImage> read_half_image(const fs::path& file, int64_t max_pixels) {
+  return read_as<HalfImage, uint16_t>(file, max_pixels, OIIO::TypeDesc::HALF);
+}
+
+namespace {
+
+// Writes through OIIO into a temporary sibling, then renames into place.
+Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
+                  OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data,
+                  bool sync) {
+  if (w <= 0 || h <= 0 || c <= 0) return make_error(file.string(), "", "empty image");
+  fs::path tmp = detail::temporary_sibling(file);
+  auto out = OIIO::ImageOutput::create(format);
+  if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
+  OIIO::ImageSpec spec(w, h, c, file_type);
+  if (std::strcmp(format, "openexr") == 0) spec.attribute("compression", "zip");
+  if (!out->open(tmp.string(), spec)) {
+    std::string e = out->geterror();
+    return make_error(file.string(), "", "cannot be written: " + e.substr(0, e.find('\n')));
+  }
+  bool ok = out->write_image(data_type, data);
+  ok = out->close() && ok;
+  if (!ok) {
+    std::error_code ec;
+    fs::remove(tmp, ec);
+    return make_error(file.string(), "", "cannot be written: " + out->geterror());
+  }
+  if (sync) detail::fsync_path(tmp);
+  std::error_code ec;
+  fs::rename(tmp, file, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    return make_error(file.string(), "", "cannot be renamed into place: " + ec.message());
+  }
+  return {};
+}
+
+}  // namespace
+
+Status write_exr(const fs::path& file, const Image& image, ExrPixelType type, bool sync) {
+  if (image.pixels.size() != size_t(image.width) * image.height * image.channels)
+    return make_error(file.string(), "", "image buffer does not match its size");
+  return write_oiio(file, "openexr", image.width, image.height, image.channels,
+                    type == ExrPixelType::kHalf ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT,
+                    OIIO::TypeDesc::FLOAT, image.pixels.data(), sync);
+}
+
+Status write_png8(const fs::path& file, int width, int height, int channels,
+                  const std::vector<uint8_t>& data) {
+  if (data.size() != size_t(width) * height * channels)
+    return make_error(file.string(), "", "image buffer does not match its size");
+  return write_oiio(file, "png", width, height, channels, OIIO::TypeDesc::UINT8,
+                    OIIO::TypeDesc::UINT8, data.data(), false);
+}
+
+Status write_png_display(const fs::path& file, const Image& display_encoded) {
+  std::vector<uint8_t> bytes(display_encoded.pixels.size());
+  for (size_t i = 0; i < bytes.size(); ++i) {
+    float v = display_encoded.pixels[i];
+    v = std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
+    bytes[i] = uint8_t(std::lround(v * 255.0f));
+  }
+  return write_png8(file, display_encoded.width, display_encoded.height, display_encoded.channels,
+                    bytes);
+}
+
+Status write_image(const fs::path& file, const Image& linear) {
+  std::string ext = file.extension().string();
+  for (auto& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
+  if (ext == ".exr") return write_exr(file, linear);
+  if (ext == ".png") {
+    auto display = DisplayTransform::create();
+    if (!display) return display.error();
+    std::vector<uint8_t> bytes;
+    if (linear.channels != 3) return make_error(file.string(), "", "PNG output needs RGB");
+    display->to_srgb8(linear, &bytes);
+    return write_png8(file, linear.width, linear.height, 3, bytes);
+  }
+  return make_error(file.string(), "", "unknown image extension '" + ext + "' (use .exr or .png)");
+}
+
+Image resize(const Image& image, int width, int height) {
+  OIIO::ImageSpec in_spec(image.width, image.height, image.channels, OIIO::TypeDesc::FLOAT);
+  OIIO::ImageBuf src(in_spec, const_cast<float*>(image.pixels.data()));
+  OIIO::ImageSpec out_spec(width, height, image.channels, OIIO::TypeDesc::FLOAT);
+  OIIO::ImageBuf dst(out_spec);
+  OIIO::ImageBufAlgo::resize(dst, src, "box");
+  Image out(width, height, image.channels);
+  dst.get_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, out.pixels.data());
+  return out;
+}
+
+Image tile_images(const std::vector<Image>& thumbs, int columns, int gap, float background) {
+  if (thumbs.empty()) return {};
+  const int tw = thumbs[0].width, th = thumbs[0].height, c = thumbs[0].channels;
+  columns = std::max(1, std::min(columns, int(thumbs.size())));
+  const int rows = (int(thumbs.size()) + columns - 1) / columns;
+  Image sheet(gap + columns * (tw + gap), gap + rows * (th + gap), c, background);
+  for (size_t i = 0; i < thumbs.size(); ++i) {
+    const Image& t = thumbs[i];
+    const int x0 = gap + int(i % columns) * (tw + gap), y0 = gap + int(i / columns) * (th + gap);
+    for (int y = 0; y < std::min(th, t.height); ++y)
+      std::copy(t.row(y), t.row(y) + size_t(std::min(tw, t.width)) * c,
+                sheet.row(y0 + y) + size_t(x0) * c);
+  }
+  return sheet;
+}
+
+}  // namespace vlight::lightfield

@@ -1,0 +1,846 @@
+#include "vlight/lightfield/package.h"
+
+#include <fcntl.h>
+#include <openssl/evp.h>
+#include <stdio.h>
+#include <unistd.h>
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <set>
+#include <sstream>
+#include <unordered_map>
+
+#include "file_util.h"
+
+namespace vlight::lightfield {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+std::string Problem::to_string() const {
+  std::string s = file;
+  if (!field.empty()) s += (s.empty() ? "" : ": ") + field;
+  return s + (s.empty() ? "" : ": ") + what;
+}
+
+// ---------------------------------------------------------------------------------------------
+// SHA-256
+
+Expected<std::string> sha256_file(const fs::path& file) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) return make_error(file.string(), "", "cannot be opened");
+  EVP_MD_CTX* ctx = EVP_MD_CTX_new();
+  EVP_DigestInit_ex(ctx, EVP_sha256(), nullptr);
+  std::vector<unsigned char> buf(1 << 20);
+  size_t n;
+  while ((n = std::fread(buf.data(), 1, buf.size(), f)) > 0) EVP_DigestUpdate(ctx, buf.data(), n);
+  bool read_error = std::ferror(f) != 0;
+  std::fclose(f);
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_DigestFinal_ex(ctx, md, &len);
+  EVP_MD_CTX_free(ctx);
+  if (read_error) return make_error(file.string(), "", "read error");
+  static const char* kHex = "0123456789abcdef";
+  std::string hex;
+  for (unsigned i = 0; i < len; ++i) {
+    hex += kHex[md[i] >> 4];
+    hex += kHex[md[i] & 15];
+  }
+  return hex;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Manifest parsing
+
+namespace {
+
+// Replaces bare NaN / Infinity / -Infinity tokens (as Python's json writes them) by null, so
+// that such a manifest is reported as "not a finite number" at its field, not as a syntax error.
+std::string replace_non_finite_tokens(const std::string& text) {
+  std::string out;
+  out.reserve(text.size());
+  bool in_string = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    char c = text[i];
+    if (in_string) {
+      out += c;
+      if (c == '\\' && i + 1 < text.size()) out += text[++i];
+      else if (c == '"') in_string = false;
+      continue;
+    }
+    if (c == '"') {
+      in_string = true;
+      out += c;
+      continue;
+    }
+    for (const char* token : {"-Infinity", "Infinity", "NaN"}) {
+      size_t len = std::strlen(token);
+      if (text.compare(i, len, token) == 0) {
+        out += "null";
+        i += len - 1;
+        c = 0;
+        break;
+      }
+    }
+    if (c) out += c;
+  }
+  return out;
+}
+
+class ManifestParser {
+ public:
+  ManifestParser(std::string file, std::vector<Problem>* problems)
+      : file_(std::move(file)), problems_(problems) {}
+
+  void problem(const std::string& field, const std::string& what) {
+    problems_->push_back({file_, field, what});
+  }
+
+  const json* member(const json& obj, const char* key, const std::string& field, bool required) {
+    auto it = obj.find(key);
+    if (it == obj.end() || it->is_null()) {
+      if (required) problem(field, "missing");
+      return nullptr;
+    }
+    return &*it;
+  }
+
+  bool number(const json& obj, const char* key, const std::string& field, double* out,
+              bool required = true) {
+    const json* v = member(obj, key, field, required);
+    if (!v) return false;
+    if (!v->is_number() || !std::isfinite(v->get<double>())) {
+      problem(field, "not a finite number");
+      return false;
+    }
+    *out = v->get<double>();
+    return true;
+  }
+
+  bool integer(const json& obj, const char* key, const std::string& field, int64_t* out,
+               bool required = true) {
+    const json* v = member(obj, key, field, required);
+    if (!v) return false;
+    if (!v->is_number_integer()) {
+      problem(field, "not an integer");
+      return false;
+    }
+    *out = v->get<int64_t>();
+    return true;
+  }
+
+  bool string(const json& obj, const char* key, const std::string& field, std::string* out,
+              bool required = true) {
+    const json* v = member(obj, key, field, required);
+    if (!v) return false;
+    if (!v->is_string()) {
+      problem(field, "not a string");
+      return false;
+    }
+    *out = v->get<std::string>();
+    return true;
+  }
+
+  bool vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out,
+            bool required = true) {
+    const json* v = member(obj, key, field, required);
+    if (!v) return false;
+    if (!v->is_array() || v->size() != 3) {
+      problem(field, "not an array of 3 numbers");
+      return false;
+    }
+    for (int i = 0; i < 3; ++i) {
+      const json& e = (*v)[i];
+      if (!e.is_number() || !std::isfinite(e.get<double>())) {
+        problem(field + "[" + std::to_string(i) + "]", "not a finite number");
+        return false;
+      }
+      (*out)[i] = e.get<double>();
+    }
+    return true;
+  }
+
+  bool relative_file(const std::string& name, const std::string& field) {
+    fs::path p(name);
+    if (name.empty() || p.is_absolute()) {
+      problem(field, "must be a relative path inside the package");
+      return false;
+    }
+    for (const auto& part : p)
+      if (part == "..") {
+        problem(field, "must not leave the package ('..')");
+        return false;
+      }
+    return true;
+  }
+
+  bool file_entry(const json& obj, const std::string& prefix, FileEntry* e) {
+    bool ok = string(obj, "file", prefix + ".file", &e->file);
+    ok = ok && relative_file(e->file, prefix + ".file");
+    int64_t bytes = 0;
+    if (integer(obj, "bytes", prefix + ".bytes", &bytes)) {
+      if (bytes < 0) problem(prefix + ".bytes", "negative");
+      e->bytes = uint64_t(std::max<int64_t>(bytes, 0));
+    } else {
+      ok = false;
+    }
+    if (string(obj, "sha256", prefix + ".sha256", &e->sha256)) {
+      bool hex = e->sha256.size() == 64 &&
+                 std::all_of(e->sha256.begin(), e->sha256.end(),
+                             [](char c) { return std::isxdigit(static_cast<unsigned char>(c)); });
+      if (!hex) problem(prefix + ".sha256", "not 64 hexadecimal digits");
+      std::transform(e->sha256.begin(), e->sha256.end(), e->sha256.begin(), ::tolower);
+    } else {
+      ok = false;
+    }
+    return ok;
+  }
+
+  void parse(const json& j, Manifest* m) {
+    if (!j.is_object()) {
+      problem("", "not a JSON object");
+      return;
+    }
+    std::string format;
+    if (string(j, "format", "format", &format) && format != kDatasetFormat)
+      problem("format", "is '" + format + "', expected '" + kDatasetFormat + "'");
+    int64_t version = 0;
+    if (integer(j, "version", "version", &version)) {
+      if (version > kDatasetVersion) {
+        problem("version", "version " + std::to_string(version) +
+                               " is newer than this vlight reads (" +
+                               std::to_string(kDatasetVersion) + "); upgrade vlight");
+        return;  // the rest may mean something else
+      }
+      if (version < 1) problem("version", "must be >= 1");
+      m->version = int(version);
+    }
+    string(j, "units", "units", &m->units, false);
+    if (m->units != "m") problem("units", "is '" + m->units + "', only 'm' is supported");
+    string(j, "frame", "frame", &m->frame, false);
+
+    // domain
+    if (const json* d = member(j, "domain", "domain", true)) {
+      std::string type;
+      if (string(*d, "type", "domain.type", &type)) {
+        if (type == "planar") m->domain.kind = DomainKind::kPlanar;
+        else if (type == "directional") m->domain.kind = DomainKind::kDirectional;
+        else problem("domain.type", "is '" + type + "', expected 'planar' or 'directional'");
+      }
+      vec3(*d, "origin", "domain.origin", &m->domain.origin, false);
+      vec3(*d, "normal", "domain.normal", &m->domain.normal, false);
+      vec3(*d, "u_axis", "domain.u_axis", &m->domain.u_axis, false);
+      vec3(*d, "v_axis", "domain.v_axis", &m->domain.v_axis, false);
+      vec3(*d, "object_center", "domain.object_center", &m->domain.object_center, false);
+      for (auto [v, name] : {std::pair{&m->domain.normal, "normal"},
+                             std::pair{&m->domain.u_axis, "u_axis"},
+                             std::pair{&m->domain.v_axis, "v_axis"}}) {
+        double len = glm::length(*v);
+        if (!(len > 1e-12)) problem(std::string("domain.") + name, "zero-length vector");
+        else *v /= len;
+      }
+    }
+
+    // camera
+    if (const json* c = member(j, "camera", "camera", true)) {
+      int64_t w = 0, h = 0;
+      bool size_ok = integer(*c, "width", "camera.width", &w) &
+                     integer(*c, "height", "camera.height", &h);
+      if (size_ok) {
+        if (w <= 0 || h <= 0 || w > kMaxImageDimension || h > kMaxImageDimension ||
+            w * h > kMaxImagePixels) {
+          problem("camera.width", std::to_string(w) + "x" + std::to_string(h) +
+                                      " is outside the limits (1.." +
+                                      std::to_string(kMaxImageDimension) + " per side, " +
+                                      std::to_string(kMaxImagePixels) + " pixels)");
+        } else {
+          m->camera.width = int(w);
+          m->camera.height = int(h);
+        }
+      }
+      if (number(*c, "fx", "camera.fx", &m->camera.fx) && m->camera.fx <= 0)
+        problem("camera.fx", "must be > 0");
+      if (number(*c, "fy", "camera.fy", &m->camera.fy) && m->camera.fy <= 0)
+        problem("camera.fy", "must be > 0");
+      number(*c, "cx", "camera.cx", &m->camera.cx);
+      number(*c, "cy", "camera.cy", &m->camera.cy);
+      if (const json* r = member(*c, "rig_to_camera", "camera.rig_to_camera", false)) {
+        if (!r->is_array() || r->size() != 16) {
+          problem("camera.rig_to_camera", "not an array of 16 numbers (row-major 4x4)");
+        } else {
+          for (int i = 0; i < 16; ++i) {
+            const json& e = (*r)[i];
+            if (!e.is_number() || !std::isfinite(e.get<double>())) {
+              problem("camera.rig_to_camera[" + std::to_string(i) + "]", "not a finite number");
+              break;
+            }
+            m->camera.rig_to_camera[i % 4][i / 4] = e.get<double>();  // glm is column-major
+          }
+        }
+      }
+    }
+
+    // color
+    if (const json* c = member(j, "color", "color", false)) {
+      string(*c, "space", "color.space", &m->color_space, false);
+      string(*c, "encoding", "color.encoding", &m->color_encoding, false);
+    }
+
+    // ambient
+    if (const json* a = member(j, "ambient", "ambient", false)) {
+      if (!a->is_object()) {
+        problem("ambient", "not an object");
+      } else {
+        FileEntry e;
+        if (file_entry(*a, "ambient", &e)) m->ambient = e;
+      }
+    }
+
+    // lights
+    const json* lights = member(j, "lights", "lights", true);
+    if (lights) {
+      if (!lights->is_array()) {
+        problem("lights", "not an array");
+      } else if (lights->empty()) {
+        problem("lights", "no lights: a package needs at least one");
+      } else if (lights->size() > size_t(kMaxLights)) {
+        problem("lights", std::to_string(lights->size()) + " lights exceed the limit of " +
+                              std::to_string(kMaxLights));
+      } else {
+        parse_lights(*lights, m);
+      }
+    }
+
+    if (const json* c = member(j, "capture", "capture", false)) {
+      if (c->is_object()) {
+        string(*c, "plan", "capture.plan", &m->capture_plan, false);
+        string(*c, "device", "capture.device", &m->capture_device, false);
+        string(*c, "created", "capture.created", &m->capture_created, false);
+      }
+    }
+    if (const json* p = member(j, "provenance", "provenance", false)) {
+      if (p->is_object()) {
+        for (auto it = p->begin(); it != p->end(); ++it)
+          m->provenance[it.key()] = it->is_string() ? it->get<std::string>() : it->dump();
+      }
+    }
+  }
+
+  void parse_lights(const json& lights, Manifest* m) {
+    const bool planar = m->domain.kind == DomainKind::kPlanar;
+    m->lights.resize(lights.size());
+    std::unordered_map<std::string, size_t> files;
+    std::map<std::array<int64_t, 3>, size_t> coords;
+    for (size_t i = 0; i < lights.size(); ++i) {
+      const std::string prefix = "lights[" + std::to_string(i) + "]";
+      const json& l = lights[i];
+      LightSample& s = m->lights[i];
+      if (!l.is_object()) {
+        problem(prefix, "not an object");
+        continue;
+      }
+      int64_t id = int64_t(i);
+      integer(l, "id", prefix + ".id", &id, false);
+      s.id = int(id);
+      FileEntry e;
+      if (file_entry(l, prefix, &e)) {
+        s.file = e.file;
+        s.bytes = e.bytes;
+        s.sha256 = e.sha256;
+        auto [it, inserted] = files.emplace(s.file, i);
+        if (!inserted)
+          problem(prefix + ".file", "'" + s.file + "' is also lights[" +
+                                        std::to_string(it->second) + "].file");
+      }
+      glm::dvec3 coord(0.0);
+      bool have = false;
+      if (planar) {
+        have = vec3(l, "position", prefix + ".position", &s.position);
+        coord = s.position;
+      } else {
+        have = vec3(l, "direction", prefix + ".direction", &s.direction);
+        if (have) {
+          double len = glm::length(s.direction);
+          if (!(len > 1e-12)) {
+            problem(prefix + ".direction", "zero-length vector");
+            have = false;
+          } else {
+            s.direction /= len;
+          }
+        }
+        coord = s.direction;
+      }
+      if (have) {
+        // Duplicates: positions equal to 0.1 micrometre (or directions to 1e-7).
+        std::array<int64_t, 3> key;
+        for (int k = 0; k < 3; ++k) key[k] = std::llround(coord[k] * 1e7);
+        auto [it, inserted] = coords.emplace(key, i);
+        if (!inserted)
+          problem(prefix + (planar ? ".position" : ".direction"),
+                  "duplicates lights[" + std::to_string(it->second) + "]");
+      }
+      if (vec3(l, "intensity", prefix + ".intensity", &s.intensity, false) &&
+          (s.intensity.x < 0 || s.intensity.y < 0 || s.intensity.z < 0))
+        problem(prefix + ".intensity", "must not be negative");
+      if (number(l, "exposure", prefix + ".exposure", &s.exposure, false) && !(s.exposure > 0))
+        problem(prefix + ".exposure", "must be > 0");
+    }
+  }
+
+ private:
+  std::string file_;
+  std::vector<Problem>* problems_;
+};
+
+json vec_json(const glm::dvec3& v) { return json::array({v.x, v.y, v.z}); }
+
+}  // namespace
+
+std::vector<Problem> parse_manifest(const std::string& text, const std::string& file,
+                                    Manifest* manifest) {
+  std::vector<Problem> problems;
+  json j;
+  try {
+    j = json::parse(replace_non_finite_tokens(text));
+  } catch (const json::exception& e) {
+    std::string what = e.what();
+    auto pos = what.find("] ");
+    problems.push_back({file, "", "not valid JSON: " + (pos != std::string::npos ? what.substr(pos + 2) : what)});
+    return problems;
+  }
+  Manifest m;
+  ManifestParser(file, &problems).parse(j, &m);
+  if (problems.empty() && manifest) *manifest = std::move(m);
+  return problems;
+}
+
+std::string manifest_to_json(const Manifest& m) {
+  json j;
+  j["format"] = kDatasetFormat;
+  j["version"] = m.version;
+  j["units"] = m.units;
+  j["frame"] = m.frame;
+  json d;
+  d["type"] = to_string(m.domain.kind);
+  d["origin"] = vec_json(m.domain.origin);
+  d["normal"] = vec_json(m.domain.normal);
+  d["u_axis"] = vec_json(m.domain.u_axis);
+  d["v_axis"] = vec_json(m.domain.v_axis);
+  d["object_center"] = vec_json(m.domain.object_center);
+  j["domain"] = d;
+  json c;
+  c["width"] = m.camera.width;
+  c["height"] = m.camera.height;
+  c["fx"] = m.camera.fx;
+  c["fy"] = m.camera.fy;
+  c["cx"] = m.camera.cx;
+  c["cy"] = m.camera.cy;
+  json r = json::array();
+  for (int i = 0; i < 16; ++i) r.push_back(m.camera.rig_to_camera[i % 4][i / 4]);
+  c["rig_to_camera"] = r;
+  j["camera"] = c;
+  j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
+  if (m.ambient)
+    j["ambient"] = {{"file", m.ambient->file}, {"bytes", m.ambient->bytes},
+                    {"sha256", m.ambient->sha256}};
+  else
+    j["ambient"] = nullptr;
+  json lights = json::array();
+  for (const auto& s : m.lights) {
+    json l;
+    l["id"] = s.id;
+    l["file"] = s.file;
+    if (m.domain.kind == DomainKind::kPlanar) l["position"] = vec_json(s.position);
+    else l["direction"] = vec_json(s.direction);
+    l["intensity"] = vec_json(s.intensity);
+    if (s.exposure != 1.0) l["exposure"] = s.exposure;
+    l["bytes"] = s.bytes;
+    l["sha256"] = s.sha256;
+    lights.push_back(l);
+  }
+  j["lights"] = lights;
+  j["capture"] = {{"plan", m.capture_plan}, {"device", m.capture_device},
+                  {"created", m.capture_created}};
+  json p = json::object();
+  for (const auto& [k, v] : m.provenance) p[k] = v;
+  j["provenance"] = p;
+  return j.dump(2) + "\n";
+}
+
+namespace {
+
+Expected<std::string> read_text_file(const fs::path& file, int64_t limit) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
+  auto size = fs::file_size(file, ec);
+  if (ec) return make_error(file.string(), "", "cannot be read: " + ec.message());
+  if (int64_t(size) > limit)
+    return make_error(file.string(), "", "is " + std::to_string(size) +
+                                             " bytes, over the limit of " + std::to_string(limit));
+  std::ifstream in(file, std::ios::binary);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  if (!in && !in.eof()) return make_error(file.string(), "", "read error");
+  return ss.str();
+}
+
+// Verifies one image file against its manifest entry; appends problems.
+void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
+                      uint64_t bytes, const std::string& sha, const Camera& camera,
+                      std::vector<Problem>* out) {
+  fs::path path = root / rel;
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) {
+    out->push_back({rel, field + ".file", "missing file"});
+    return;
+  }
+  uint64_t size = fs::file_size(path, ec);
+  if (size != bytes) {
+    out->push_back({rel, field + ".bytes",
+                    "file has " + std::to_string(size) + " bytes, manifest says " +
+                        std::to_string(bytes) + (size < bytes ? " (truncated)" : "")});
+  }
+  auto digest = sha256_file(path);
+  if (!digest) out->push_back({rel, field + ".file", digest.message()});
+  else if (*digest != sha) out->push_back({rel, field + ".sha256", "does not match the file"});
+  auto img = read_half_image(path);
+  if (!img) {
+    std::string m = img.message();
+    if (m.rfind(path.string(), 0) == 0) m = m.substr(path.string().size() + 2);
+    out->push_back({rel, field + ".file", m});
+    return;
+  }
+  if (img->width != camera.width || img->height != camera.height) {
+    out->push_back({rel, field + ".file",
+                    "wrong dimensions " + std::to_string(img->width) + "x" +
+                        std::to_string(img->height) + ", camera is " +
+                        std::to_string(camera.width) + "x" + std::to_string(camera.height)});
+  }
+  if (img->channels != 3)
+    out->push_back({rel, field + ".file",
+                    std::to_string(img->channels) + " channels, expected 3 (RGB)"});
+  for (uint16_t h : img->pixels) {
+    if ((h & 0x7c00) == 0x7c00) {
+      out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
+      break;
+    }
+  }
+}
+
+}  // namespace
+
+std::vector<Problem> check_package(const fs::path& package) {
+  std::vector<Problem> problems;
+  std::error_code ec;
+  if (!fs::is_directory(package, ec)) {
+    problems.push_back({package.string(), "", "is not a package directory"});
+    return problems;
+  }
+  auto text = read_text_file(package / "manifest.json", kMaxManifestBytes);
+  if (!text) {
+    problems.push_back({"manifest.json", "", fs::exists(package / "manifest.json")
+                                                 ? text.message()
+                                                 : std::string("missing file")});
+    return problems;
+  }
+  Manifest m;
+  problems = parse_manifest(*text, "manifest.json", &m);
+  if (!problems.empty()) return problems;
+
+  struct Item {
+    std::string rel, field, sha;
+    uint64_t bytes;
+  };
+  std::vector<Item> items;
+  for (size_t i = 0; i < m.lights.size(); ++i)
+    items.push_back({m.lights[i].file, "lights[" + std::to_string(i) + "]", m.lights[i].sha256,
+                     m.lights[i].bytes});
+  if (m.ambient) items.push_back({m.ambient->file, "ambient", m.ambient->sha256, m.ambient->bytes});
+  std::vector<std::vector<Problem>> per(items.size());
+  tbb::parallel_for(size_t(0), items.size(), [&](size_t i) {
+    check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha,
+                     m.camera, &per[i]);
+  });
+  for (auto& p : per) problems.insert(problems.end(), p.begin(), p.end());
+  return problems;
+}
+
+// ---------------------------------------------------------------------------------------------
+// PackageWriter
+
+struct PackageWriter::Impl {
+  fs::path destination;
+  fs::path tmp;
+  Manifest manifest;
+  std::vector<bool> written;
+  std::mutex mutex;
+  bool committed = false;
+
+  ~Impl() {
+    if (!committed && !tmp.empty()) {
+      std::error_code ec;
+      fs::remove_all(tmp, ec);
+    }
+  }
+
+  Status write_entry(const Image& image, const std::string& rel, FileEntry* entry) {
+    const Camera& c = manifest.camera;
+    if (image.width != c.width || image.height != c.height || image.channels != 3)
+      return make_error((destination / rel).string(), "",
+                        "image is " + std::to_string(image.width) + "x" +
+                            std::to_string(image.height) + "x" + std::to_string(image.channels) +
+                            ", the package camera is " + std::to_string(c.width) + "x" +
+                            std::to_string(c.height) + "x3");
+    for (float v : image.pixels)
+      if (!std::isfinite(v))
+        return make_error((destination / rel).string(), "", "image contains NaN or infinity");
+    fs::path path = tmp / rel;
+    Status s = write_exr(path, image, ExrPixelType::kHalf, /*sync=*/true);
+    if (!s) return s;
+    std::error_code ec;
+    entry->file = rel;
+    entry->bytes = fs::file_size(path, ec);
+    auto sha = sha256_file(path);
+    if (!sha) return sha.error();
+    entry->sha256 = *sha;
+    return {};
+  }
+};
+
+PackageWriter::PackageWriter(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+PackageWriter::PackageWriter(PackageWriter&&) noexcept = default;
+PackageWriter& PackageWriter::operator=(PackageWriter&&) noexcept = default;
+PackageWriter::~PackageWriter() = default;
+
+Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manifest manifest) {
+  const std::string dest = destination.string();
+  if (manifest.lights.empty()) return make_error(dest, "lights", "no lights to write");
+  if (manifest.lights.size() > size_t(kMaxLights))
+    return make_error(dest, "lights", "more than " + std::to_string(kMaxLights) + " lights");
+  if (manifest.camera.width <= 0 || manifest.camera.height <= 0)
+    return make_error(dest, "camera", "no image size");
+  std::error_code ec;
+  fs::path abs = fs::absolute(destination, ec);
+  if (abs.filename().empty()) abs = abs.parent_path();
+  if (fs::exists(abs, ec) && !fs::exists(abs / "manifest.json", ec))
+    return make_error(dest, "", "exists and is not a vlight package; refusing to replace it");
+  fs::create_directories(abs.parent_path(), ec);
+  if (ec) return make_error(abs.parent_path().string(), "", "cannot be created: " + ec.message());
+  auto impl = std::make_unique<Impl>();
+  impl->destination = abs;
+  impl->tmp = detail::temporary_sibling(abs);
+  fs::create_directories(impl->tmp / "images", ec);
+  if (ec) return make_error(impl->tmp.string(), "", "cannot be created: " + ec.message());
+  manifest.version = kDatasetVersion;
+  for (size_t i = 0; i < manifest.lights.size(); ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "images/%04zu.exr", i);
+    manifest.lights[i].file = name;
+    manifest.lights[i].id = int(i);
+  }
+  manifest.ambient.reset();
+  impl->written.assign(manifest.lights.size(), false);
+  impl->manifest = std::move(manifest);
+  return PackageWriter(std::move(impl));
+}
+
+const fs::path& PackageWriter::temporary_directory() const { return impl_->tmp; }
+
+Status PackageWriter::add_image(int index, const Image& image) {
+  if (index < 0 || size_t(index) >= impl_->manifest.lights.size())
+    return make_error(impl_->destination.string(), "lights", "image index out of range");
+  FileEntry e;
+  Status s = impl_->write_entry(image, impl_->manifest.lights[index].file, &e);
+  if (!s) return s;
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->manifest.lights[index].bytes = e.bytes;
+  impl_->manifest.lights[index].sha256 = e.sha256;
+  impl_->written[index] = true;
+  return {};
+}
+
+Status PackageWriter::set_ambient(const Image& image) {
+  FileEntry e;
+  Status s = impl_->write_entry(image, "ambient.exr", &e);
+  if (!s) return s;
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->manifest.ambient = e;
+  return {};
+}
+
+Status PackageWriter::commit() {
+  Impl& im = *impl_;
+  const std::string dest = im.destination.string();
+  if (im.committed) return make_error(dest, "", "already committed");
+  for (size_t i = 0; i < im.written.size(); ++i)
+    if (!im.written[i])
+      return make_error(dest, "lights[" + std::to_string(i) + "]", "no image was written");
+  {
+    std::ofstream out(im.tmp / "manifest.json", std::ios::binary);
+    out << manifest_to_json(im.manifest);
+    out.close();
+    if (!out) return make_error(dest, "manifest.json", "cannot be written");
+  }
+  detail::fsync_path(im.tmp / "manifest.json");
+  detail::fsync_path(im.tmp / "images");
+  detail::fsync_path(im.tmp);
+  std::error_code ec;
+  if (fs::exists(im.destination, ec)) {
+    // Swap atomically, then remove the old package (now at the temporary path).
+    if (::renameat2(AT_FDCWD, im.tmp.c_str(), AT_FDCWD, im.destination.c_str(),
+                    RENAME_EXCHANGE) != 0)
+      return make_error(dest, "", std::string("cannot replace the existing package: ") +
+                                      std::strerror(errno));
+    im.committed = true;
+    fs::remove_all(im.tmp, ec);
+  } else {
+    if (::rename(im.tmp.c_str(), im.destination.c_str()) != 0)
+      return make_error(dest, "", std::string("cannot be renamed into place: ") +
+                                      std::strerror(errno));
+    im.committed = true;
+  }
+  detail::fsync_path(im.destination.parent_path());
+  return {};
+}
+
+// ---------------------------------------------------------------------------------------------
+// Package
+
+struct Package::Impl {
+  fs::path path;
+  Manifest manifest;
+  struct Slot {
+    std::once_flag once;
+    HalfImage image;
+    std::string error;
+  };
+  std::vector<std::unique_ptr<Slot>> slots;  // lights, then the ambient view
+  std::vector<std::atomic<bool>> loaded;
+
+  Expected<const HalfImage*> load(size_t i, const fs::path& rel) {
+    Slot& s = *slots[i];
+    std::call_once(s.once, [&] {
+      auto img = read_half_image(path / rel);
+      if (!img) {
+        s.error = img.message();
+        return;
+      }
+      if (img->width != manifest.camera.width || img->height != manifest.camera.height ||
+          img->channels != 3) {
+        s.error = (path / rel).string() + ": is " + std::to_string(img->width) + "x" +
+                  std::to_string(img->height) + "x" + std::to_string(img->channels) +
+                  ", the package camera is " + std::to_string(manifest.camera.width) + "x" +
+                  std::to_string(manifest.camera.height) + "x3";
+        return;
+      }
+      // Non-finite pixels would poison the blend: zero them (vlight check reports them).
+      for (auto& h : img->pixels)
+        if ((h & 0x7c00) == 0x7c00) h = 0;
+      s.image = std::move(*img);
+      loaded[i] = true;
+    });
+    if (!s.error.empty()) return Error{s.error};
+    return &s.image;
+  }
+};
+
+Package::Package(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Package::Package(Package&&) noexcept = default;
+Package& Package::operator=(Package&&) noexcept = default;
+Package::~Package() = default;
+
+Expected<Package> Package::open(const fs::path& package) {
+  const std::string p = package.string();
+  std::error_code ec;
+  if (!fs::is_directory(package, ec)) return make_error(p, "", "is not a package directory");
+  auto text = read_text_file(package / "manifest.json", kMaxManifestBytes);
+  if (!text) return text.error();
+  auto impl = std::make_unique<Impl>();
+  auto problems = parse_manifest(*text, (package / "manifest.json").string(), &impl->manifest);
+  if (!problems.empty()) {
+    std::string m = problems[0].to_string();
+    if (problems.size() > 1)
+      m += " (and " + std::to_string(problems.size() - 1) + " more; run vlight check)";
+    return Error{m};
+  }
+  impl->path = package;
+  const Manifest& m = impl->manifest;
+  auto check_size = [&](const std::string& rel, uint64_t bytes,
+                        const std::string& field) -> Status {
+    fs::path f = package / rel;
+    if (!fs::is_regular_file(f, ec)) return make_error(f.string(), field, "missing file");
+    uint64_t size = fs::file_size(f, ec);
+    if (size != bytes)
+      return make_error(f.string(), field,
+                        "file has " + std::to_string(size) + " bytes, manifest says " +
+                            std::to_string(bytes) + (size < bytes ? " (truncated)" : ""));
+    return {};
+  };
+  for (size_t i = 0; i < m.lights.size(); ++i) {
+    Status s = check_size(m.lights[i].file, m.lights[i].bytes, "lights[" + std::to_string(i) + "]");
+    if (!s) return s.error();
+  }
+  if (m.ambient) {
+    Status s = check_size(m.ambient->file, m.ambient->bytes, "ambient");
+    if (!s) return s.error();
+  }
+  size_t n = m.lights.size() + 1;
+  impl->slots.resize(n);
+  for (auto& s : impl->slots) s = std::make_unique<Impl::Slot>();
+  impl->loaded = std::vector<std::atomic<bool>>(n);
+  return Package(std::move(impl));
+}
+
+const Manifest& Package::manifest() const { return impl_->manifest; }
+const fs::path& Package::path() const { return impl_->path; }
+int Package::size() const { return int(impl_->manifest.lights.size()); }
+bool Package::is_loaded(int index) const {
+  return index >= 0 && index < size() && impl_->loaded[index];
+}
+
+Expected<const HalfImage*> Package::image(int index) const {
+  if (index < 0 || index >= size())
+    return make_error(impl_->path.string(), "lights", "index " + std::to_string(index) + " out of range");
+  return impl_->load(size_t(index), impl_->manifest.lights[index].file);
+}
+
+Expected<const HalfImage*> Package::ambient() const {
+  Impl& im = *impl_;
+  const size_t slot = im.manifest.lights.size();
+  if (im.manifest.ambient) return im.load(slot, im.manifest.ambient->file);
+  // No ambient photograph: the mean of all images ("a dim average", DESIGN.md).
+  Impl::Slot& s = *im.slots[slot];
+  std::call_once(s.once, [&] {
+    const Camera& c = im.manifest.camera;
+    std::vector<float> sum(size_t(c.width) * c.height * 3, 0.0f);
+    for (int i = 0; i < size(); ++i) {
+      auto img = image(i);
+      if (!img) {
+        s.error = img.message();
+        return;
+      }
+      const auto& px = (*img)->pixels;
+      tbb::parallel_for(tbb::blocked_range<size_t>(0, sum.size(), 1 << 16), [&](auto r) {
+        for (size_t j = r.begin(); j < r.end(); ++j) sum[j] += half_to_float(px[j]);
+      });
+    }
+    s.image.width = c.width;
+    s.image.height = c.height;
+    s.image.channels = 3;
+    s.image.pixels.resize(sum.size());
+    const float inv = 1.0f / float(size());
+    for (size_t j = 0; j < sum.size(); ++j) s.image.pixels[j] = float_to_half(sum[j] * inv);
+    im.loaded[slot] = true;
+  });
+  if (!s.error.empty()) return Error{s.error};
+  return &s.image;
+}
+
+}  // namespace vlight::lightfield

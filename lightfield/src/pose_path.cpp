@@ -1,0 +1,101 @@
+#include "vlight/lightfield/pose_path.h"
+
+#include <cmath>
+#include <fstream>
+#include <sstream>
+
+#include "file_util.h"
+
+namespace vlight::lightfield {
+
+Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
+                                                    const std::string& file,
+                                                    std::optional<double> default_cone) {
+  static const char* kNames[] = {"px", "py", "pz", "dx", "dy", "dz", "cone_deg"};
+  std::vector<VirtualLight> poses;
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  bool first_content = true;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    size_t start = line.find_first_not_of(" \t");
+    if (start == std::string::npos || line[start] == '#') continue;
+    std::vector<std::string> fields;
+    std::stringstream ls(line);
+    std::string f;
+    while (std::getline(ls, f, ',')) fields.push_back(f);
+    if (!line.empty() && line.back() == ',') fields.push_back("");
+    const std::string where = file + ":" + std::to_string(line_no);
+    // A header: the first content line whose first field is not a number.
+    if (first_content) {
+      first_content = false;
+      char* end = nullptr;
+      std::strtod(fields.empty() ? "" : fields[0].c_str(), &end);
+      if (!fields.empty() && end == fields[0].c_str()) continue;
+    }
+    if (fields.size() < 6 || fields.size() > 7)
+      return Error{where + ": expected 6 or 7 fields (px,py,pz,dx,dy,dz[,cone_deg]), got " +
+                   std::to_string(fields.size())};
+    double v[7];
+    for (size_t i = 0; i < fields.size(); ++i) {
+      const char* s = fields[i].c_str();
+      char* end = nullptr;
+      v[i] = std::strtod(s, &end);
+      while (end && (*end == ' ' || *end == '\t')) ++end;
+      if (end == s || *end != '\0' || !std::isfinite(v[i]))
+        return Error{where + ": " + kNames[i] + ": not a finite number ('" + fields[i] + "')"};
+    }
+    VirtualLight l;
+    l.position = {v[0], v[1], v[2]};
+    l.direction = {v[3], v[4], v[5]};
+    if (glm::length(l.direction) == 0.0)
+      return Error{where + ": dx,dy,dz: zero-length direction"};
+    if (fields.size() == 7) {
+      if (!(v[6] > 0 && v[6] < 90))
+        return Error{where + ": cone_deg: must be in (0, 90) degrees, got " + fields[6]};
+      l.cone_half_angle_deg = v[6];
+    } else {
+      l.cone_half_angle_deg = default_cone;
+    }
+    poses.push_back(l);
+    if (poses.size() > size_t(kMaxPathRows))
+      return Error{file + ": more than " + std::to_string(kMaxPathRows) + " poses"};
+  }
+  if (poses.empty()) return Error{file + ": no poses"};
+  return poses;
+}
+
+Expected<std::vector<VirtualLight>> read_pose_path(const std::filesystem::path& file,
+                                                   std::optional<double> default_cone) {
+  std::ifstream in(file, std::ios::binary);
+  if (!in) return make_error(file.string(), "", "cannot be opened");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return parse_pose_path(ss.str(), file.string(), default_cone);
+}
+
+Status write_pose_path(const std::filesystem::path& file, const std::vector<VirtualLight>& poses) {
+  std::filesystem::path tmp = detail::temporary_sibling(file);
+  {
+    std::ofstream out(tmp, std::ios::binary);
+    out << "px,py,pz,dx,dy,dz,cone_deg\n";
+    char buf[256];
+    for (const auto& p : poses) {
+      int n = std::snprintf(buf, sizeof(buf), "%.6f,%.6f,%.6f,%.6f,%.6f,%.6f", p.position.x,
+                            p.position.y, p.position.z, p.direction.x, p.direction.y,
+                            p.direction.z);
+      out.write(buf, n);
+      if (p.cone_half_angle_deg) out << "," << *p.cone_half_angle_deg;
+      out << "\n";
+    }
+    if (!out) return make_error(file.string(), "", "cannot be written");
+  }
+  std::error_code ec;
+  std::filesystem::rename(tmp, file, ec);
+  if (ec) return make_error(file.string(), "", "cannot be renamed into place: " + ec.message());
+  return {};
+}
+
+}  // namespace vlight::lightfield

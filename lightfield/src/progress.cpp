@@ -1,0 +1,52 @@
+#include "vlight/lightfield/progress.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+
+namespace vlight {
+
+Progress::Progress(std::string label, int64_t total, bool enabled)
+    : label_(std::move(label)), total_(total), enabled_(enabled), tty_(::isatty(2) != 0) {
+  start_ = last_ = std::chrono::steady_clock::now();
+}
+
+Progress::~Progress() { finish(); }
+
+void Progress::advance(int64_t n) {
+  std::lock_guard<std::mutex> lock(mutex_);
+  done_ += n;
+  if (!enabled_ || finished_) return;
+  auto now = std::chrono::steady_clock::now();
+  auto since = std::chrono::duration<double>(now - last_).count();
+  if ((tty_ && since > 0.1) || (!tty_ && since > 5.0) || done_ == total_) {
+    last_ = now;
+    draw(false);
+  }
+}
+
+void Progress::finish() {
+  std::lock_guard<std::mutex> lock(mutex_);
+  if (!enabled_ || finished_) return;
+  finished_ = true;
+  draw(true);
+}
+
+void Progress::draw(bool final) {
+  double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+  int pct = total_ > 0 ? int(100 * done_ / total_) : 100;
+  if (tty_) {
+    constexpr int kWidth = 30;
+    int filled = total_ > 0 ? int(kWidth * done_ / total_) : kWidth;
+    std::fprintf(stderr, "\r%s [%.*s%*s] %lld/%lld %.1fs", label_.c_str(), filled,
+                 "##############################", kWidth - filled, "", (long long)done_,
+                 (long long)total_, secs);
+    if (final) std::fputc('\n', stderr);
+  } else {
+    std::fprintf(stderr, "%s: %lld/%lld (%d%%) %.1fs\n", label_.c_str(), (long long)done_,
+                 (long long)total_, pct, secs);
+  }
+  std::fflush(stderr);
+}
+
+}  // namespace vlight

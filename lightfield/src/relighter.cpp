@@ -1,0 +1,113 @@
+#include "vlight/lightfield/relighter.h"
+
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <cmath>
+
+#include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/spot.h"
+
+namespace vlight::lightfield {
+
+Status RelightOptions::check() const {
+  if (!(ambient_t >= 0.0 && ambient_t <= 1.0))
+    return Error{"ambient: t must be in [0, 1]"};
+  if (method.kind == MethodSpec::Kind::kKnn && (method.k < 1 || method.k > kMaxK))
+    return Error{"method: K must be in 1.." + std::to_string(kMaxK)};
+  return {};
+}
+
+struct Relighter::Impl {
+  const Package* package = nullptr;
+  RelightOptions options;
+  LightGrid grid;
+  std::unique_ptr<Interpolant> interpolant;
+  // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
+  tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
+
+  explicit Impl(LightGrid g) : grid(std::move(g)) {}
+};
+
+Relighter::Relighter(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+Relighter::Relighter(Relighter&&) noexcept = default;
+Relighter& Relighter::operator=(Relighter&&) noexcept = default;
+Relighter::~Relighter() = default;
+
+Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
+  if (Status s = options.check(); !s) return s.error();
+  auto grid = LightGrid::build(package.manifest().domain, package.manifest().lights);
+  if (!grid) return Error{package.path().string() + ": " + grid.message()};
+  auto impl = std::make_unique<Impl>(std::move(*grid));
+  impl->package = &package;
+  impl->options = options;
+  impl->interpolant = make_interpolant(impl->grid, options.method);
+  return Relighter(std::move(impl));
+}
+
+const LightGrid& Relighter::grid() const { return impl_->grid; }
+const RelightOptions& Relighter::options() const { return impl_->options; }
+
+Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
+  Impl& im = *impl_;
+  const Manifest& m = im.package->manifest();
+  const Camera& cam = m.camera;
+  FrameInfo info;
+  info.query = im.grid.query(light);
+  im.interpolant->weights(info.query, &info.weights);
+
+  const float t = float(im.options.ambient_t);
+  BlendInput inputs[kMaxBlendInputs];
+  int count = 0;
+  for (const Weight& w : info.weights) {
+    auto img = im.package->image(w.sample);
+    if (!img) return img.error();
+    const LightSample& s = im.grid.sample(w.sample);
+    BlendInput& in = inputs[count++];
+    in.pixels = (*img)->pixels.data();
+    for (int c = 0; c < 3; ++c) {
+      // Normalise each photograph by the intensity and exposure it was captured with.
+      double captured = s.intensity[c] * s.exposure;
+      double scale = captured > 0 ? light.intensity[c] / captured : 0.0;
+      float v = float((1.0 - t) * w.weight * scale);
+      in.weight[c] = std::isfinite(v) ? v : 0.0f;
+    }
+  }
+  const uint16_t* ambient = nullptr;
+  if (t > 0) {
+    auto a = im.package->ambient();
+    if (!a) return a.error();
+    ambient = (*a)->pixels.data();
+  }
+  const bool spot = info.query.lit && light.cone_half_angle_deg.has_value();
+  // Without a spot mask, Eq. 1 is one weighted sum: the ambient view is one more input.
+  if (!spot && ambient) {
+    inputs[count].pixels = ambient;
+    inputs[count].weight[0] = inputs[count].weight[1] = inputs[count].weight[2] = t;
+    ++count;
+    ambient = nullptr;
+  }
+
+  if (out->width != cam.width || out->height != cam.height || out->channels != 3)
+    *out = Image(cam.width, cam.height, 3);
+  const size_t row = size_t(cam.width) * 3;
+  constexpr int kRows = 8;  // rows per task: a few tens of KiB, stays in cache between passes
+  tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, kRows), [&](auto r) {
+    float* dst = out->pixels.data();
+    blend_span(inputs, count, r.begin() * row, r.end() * row, dst);
+    if (!spot && !ambient) return;
+    const float* K = nullptr;
+    if (spot) {
+      auto& rows = im.mask_rows.local();
+      const size_t need = size_t(r.end() - r.begin()) * cam.width;
+      if (rows.size() < need) rows.resize(need);
+      spot_mask_rows(cam, m.domain, light, r.begin(), r.end(), rows.data());
+      K = rows.data();
+    }
+    mask_and_ambient_span(dst + r.begin() * row, K, ambient ? ambient + r.begin() * row : nullptr,
+                          t, size_t(r.end() - r.begin()) * cam.width);
+  });
+  return info;
+}
+
+}  // namespace vlight::lightfield

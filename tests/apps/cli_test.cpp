@@ -1,0 +1,300 @@
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "test_support.h"
+#include "vlight/lightfield/image.h"
+#include "vlight/lightfield/package.h"
+
+namespace vlight::test {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+struct CliRun {
+  int status = -1;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// Runs `vlight ARGS` (a shell command line), capturing stdout and stderr separately.
+CliRun vlight(const std::string& args, const std::string& env = "") {
+  static int n = 0;
+  const fs::path dir = fs::temp_directory_path();
+  const fs::path out = dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n) + ".out");
+  const fs::path err = dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ".err");
+  std::string cmd = env + " " + VLIGHT_BINARY + " " + args + " >" + out.string() + " 2>" + err.string() + " </dev/null";
+  int raw = std::system(cmd.c_str());
+  CliRun r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  r.out = slurp(out);
+  r.err = slurp(err);
+  fs::remove(out);
+  fs::remove(err);
+  return r;
+}
+
+int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }
+
+// One synthesised package shared by the tests (small: 3x3 lights, 48x36 pixels).
+class Cli : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    CliRun plan = vlight("capture plan --levels 3x3@0.2 -o " + (*dir_ / "plan.json").string());
+    ASSERT_EQ(plan.status, 0) << plan.err;
+    CliRun synth = vlight("capture synth --plan " + (*dir_ / "plan.json").string() +
+                       " --size 48x36 -q -o " + (*dir_ / "s.vlight").string());
+    ASSERT_EQ(synth.status, 0) << synth.err;
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static std::string pkg() { return (*dir_ / "s.vlight").string(); }
+  static fs::path path(const std::string& s) { return *dir_ / s; }
+  static TempDir* dir_;
+};
+TempDir* Cli::dir_ = nullptr;
+
+TEST_F(Cli, HelpEverywhere) {
+  for (const char* sub : {"", "capture", "capture plan", "capture synth", "check", "info", "render"}) {
+    CliRun r = vlight(std::string(sub) + " --help");
+    EXPECT_EQ(r.status, 0) << sub;
+    EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;
+  }
+  EXPECT_NE(vlight("render --help").out.find("--pos"), std::string::npos);
+  EXPECT_EQ(vlight("--version").status, 0);
+}
+
+TEST_F(Cli, UsageErrorsExitTwoWithOneLine) {
+  const std::string p = pkg(), o = path("u.png").string();
+  const char* bad[] = {
+      "",                                                  // no subcommand
+      "frobnicate",                                        // unknown subcommand
+      "render",                                            // missing package
+      "render PKG --pos 1,2 -o OUT",                       // malformed vector
+      "render PKG --pos 0,0,nan -o OUT",                   // non-finite
+      "render PKG --pos 0,0,1 --method knn:0 -o OUT",      // bad method
+      "render PKG --pos 0,0,1 --ambient 1.5 -o OUT",       // t out of range
+      "render PKG --pos 0,0,1 --cone 95 -o OUT",           // cone out of range
+      "render PKG --pos 0,0,1 -o out.jpg",                 // unknown output type
+      "render PKG -o OUT",                                 // neither --pos nor --path
+      "capture plan -o x.json",                            // neither preset nor levels
+      "capture plan --preset nosuch -o x.json",            // unknown preset
+      "capture plan --levels 8y8@0.1 -o x.json",           // malformed levels
+      "capture synth -o x.vlight",                         // neither plan nor pos
+      "capture synth --pos 0,0,1 --size 0x5 -o x.exr",     // bad size
+  };
+  for (std::string args : bad) {
+    for (auto [from, to] : {std::pair<std::string, std::string>{"PKG", p}, {"OUT", o}}) {
+      auto at = args.find(from);
+      if (at != std::string::npos) args.replace(at, from.size(), to);
+    }
+    CliRun r = vlight(args);
+    EXPECT_EQ(r.status, 2) << args << "\n" << r.err;
+    EXPECT_EQ(r.err.rfind("vlight: error: ", 0), 0u) << args << ": " << r.err;
+    EXPECT_EQ(count_lines(r.err), 1) << args << ": " << r.err;
+    EXPECT_TRUE(r.out.empty()) << args;
+  }
+  EXPECT_FALSE(fs::exists(o));
+}
+
+TEST_F(Cli, CapturePlanPresetAndDrawing) {
+  CliRun r = vlight("capture plan --preset naemura2002 --json -o " + path("n.json").string() +
+                 " --draw " + path("n.png").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["lights"], 128);
+  EXPECT_GT(j["travel_m"].get<double>(), 0.0);
+  json plan = json::parse(slurp(path("n.json")));
+  EXPECT_EQ(plan["format"], "vlight.plan");
+  EXPECT_EQ(plan["version"], 1);
+  EXPECT_EQ(plan["lights"].size(), 128u);
+  EXPECT_EQ(plan["lights"][0]["position"][2], 0.0);
+  auto h = lightfield::read_image_header(path("n.png"));
+  ASSERT_TRUE(h.ok()) << h.message();
+  EXPECT_EQ(h->format, "png");
+}
+
+TEST_F(Cli, CheckAndInfoOnAGoodPackage) {
+  CliRun c = vlight("check --json " + pkg());
+  ASSERT_EQ(c.status, 0) << c.err;
+  json j = json::parse(c.out);
+  EXPECT_EQ(j["ok"], true);
+  EXPECT_TRUE(j["problems"].empty());
+  CliRun i = vlight("info --json " + pkg());
+  ASSERT_EQ(i.status, 0) << i.err;
+  json info = json::parse(i.out);
+  EXPECT_EQ(info["lights"], 9);
+  EXPECT_EQ(info["width"], 48);
+  EXPECT_EQ(info["height"], 36);
+  EXPECT_EQ(info["domain"], "planar");
+  EXPECT_EQ(vlight("info " + pkg()).status, 0);
+}
+
+TEST_F(Cli, CheckReportsProblemsWithFileAndField) {
+  fs::copy(pkg(), path("broken.vlight"), fs::copy_options::recursive);
+  fs::remove(path("broken.vlight/images/0002.exr"));
+  std::string img = slurp(path("broken.vlight/images/0005.exr"));
+  std::ofstream(path("broken.vlight/images/0005.exr"), std::ios::binary) << img.substr(0, 100);
+  CliRun r = vlight("check --json " + path("broken.vlight").string());
+  EXPECT_EQ(r.status, 1);
+  json j = json::parse(r.out);  // stdout holds only the JSON document
+  EXPECT_EQ(j["ok"], false);
+  bool missing = false, truncated = false;
+  for (const auto& p : j["problems"]) {
+    if (p["file"] == "images/0002.exr" && p["field"] == "lights[2].file" && p["what"] == "missing file")
+      missing = true;
+    if (p["file"] == "images/0005.exr" && p["field"] == "lights[5].bytes") truncated = true;
+  }
+  EXPECT_TRUE(missing) << r.out;
+  EXPECT_TRUE(truncated) << r.out;
+  CliRun text = vlight("check " + path("broken.vlight").string());
+  EXPECT_EQ(text.status, 1);
+  EXPECT_NE(text.err.find("vlight: error: " + path("broken.vlight/images/0002.exr").string() +
+                          ": lights[2].file: missing file"),
+            std::string::npos)
+      << text.err;
+  // Rendering from it fails with the file named, and writes nothing.
+  CliRun render = vlight("render " + path("broken.vlight").string() + " --pos 0,0,0.5 -o " +
+                      path("never.png").string());
+  EXPECT_EQ(render.status, 1);
+  EXPECT_NE(render.err.find("images/0002.exr"), std::string::npos) << render.err;
+  EXPECT_EQ(count_lines(render.err), 1);
+  EXPECT_FALSE(fs::exists(path("never.png")));
+  EXPECT_EQ(vlight("check " + path("nonexistent.vlight").string()).status, 1);
+}
+
+TEST_F(Cli, RenderOneFrameAsPngAndExr) {
+  CliRun r = vlight("render " + pkg() + " --pos 0.05,0.02,0.6 --dir 0,0,1 --cone 20 --method delaunay "
+                 "--ambient 0.25 --json -o " + path("f.png").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["status"], "ok");
+  EXPECT_EQ(j["lit"], true);
+  EXPECT_EQ(j["method"], "delaunay");
+  double sum = 0;
+  for (const auto& w : j["weights"]) sum += w["weight"].get<double>();
+  EXPECT_NEAR(sum, 1.0, 1e-9);
+  auto png = lightfield::read_image(path("f.png"));
+  ASSERT_TRUE(png.ok());
+  EXPECT_EQ(png->width, 48);
+  EXPECT_EQ(png->channels, 3);
+  // EXR is scene-linear: at a captured light with t = 0 it is the captured image.
+  auto pkgo = lightfield::Package::open(pkg());
+  ASSERT_TRUE(pkgo.ok());
+  glm::dvec3 p = pkgo->manifest().lights[4].position;
+  char pos[128];
+  std::snprintf(pos, sizeof(pos), "%.17g,%.17g,%.17g", p.x, p.y, p.z);
+  ASSERT_EQ(vlight("render " + pkg() + " --pos " + pos + " --dir 0,0,1 -o " + path("f.exr").string()).status, 0);
+  auto exr = lightfield::read_image(path("f.exr"));
+  auto captured = lightfield::read_image(fs::path(pkg()) / "images/0004.exr");
+  ASSERT_TRUE(exr.ok() && captured.ok());
+  EXPECT_EQ(exr->pixels, captured->pixels);
+}
+
+TEST_F(Cli, FailureCasesRenderAmbientAndSayWhy) {
+  CliRun r = vlight("render " + pkg() + " --pos 0,0,0.5 --dir 0,0,-1 --cone 20 --ambient 0.25 --json -o " +
+                 path("away.exr").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["status"], "pointing_away");
+  CliRun behind = vlight("render " + pkg() + " --pos 0,0,2.5 --json -o " + path("behind.exr").string());
+  ASSERT_EQ(behind.status, 0);
+  EXPECT_EQ(json::parse(behind.out)["status"], "behind_object");
+  CliRun far = vlight("render " + pkg() + " --pos 3,0,0.5 --dir 0,0,1 --json -o " + path("far.exr").string());
+  EXPECT_EQ(json::parse(far.out)["status"], "extrapolated");
+  CliRun parallel = vlight("render " + pkg() + " --pos 0,0,0.5 --dir 1,0,0 --json -o " + path("par.exr").string());
+  EXPECT_EQ(json::parse(parallel.out)["status"], "parallel");
+  for (const char* f : {"away.exr", "behind.exr", "far.exr", "par.exr"}) {
+    auto img = lightfield::read_image(path(f));
+    ASSERT_TRUE(img.ok());
+    for (float v : img->pixels) ASSERT_TRUE(std::isfinite(v)) << f;
+  }
+}
+
+TEST_F(Cli, RenderPathWritesFramesAndContactSheet) {
+  std::ofstream(path("p.csv")) << "px,py,pz,dx,dy,dz,cone_deg\n0,0,0.5,0,0,1,20\n0.1,0,0.5,0,0,1\n"
+                                  "0.2,0.1,0.7,-0.1,0,1,15\n";
+  CliRun r = vlight("render " + pkg() + " --path " + path("p.csv").string() + " --cone 25 -q --json -o " +
+                 path("frames").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  ASSERT_EQ(j["frames"].size(), 3u);
+  for (int i = 0; i < 3; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%04d.png", i);
+    EXPECT_TRUE(fs::exists(path("frames") / name)) << name;
+  }
+  auto sheet = lightfield::read_image_header(path("frames/contact_sheet.png"));
+  ASSERT_TRUE(sheet.ok());
+  EXPECT_GT(sheet->width, 48);
+  // A bad row is reported with its line; nothing is written.
+  std::ofstream(path("bad.csv")) << "0,0,0.5,0,0,1\n0,0,oops,0,0,1\n";
+  CliRun bad = vlight("render " + pkg() + " --path " + path("bad.csv").string() + " -o " + path("bad_frames").string());
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_NE(bad.err.find("bad.csv:2: pz: not a finite number"), std::string::npos) << bad.err;
+  EXPECT_FALSE(fs::exists(path("bad_frames")));
+}
+
+TEST_F(Cli, FailedRenderLeavesExistingOutputUntouched) {
+  std::ofstream(path("keep.png")) << "precious";
+  CliRun r = vlight("render " + path("nonexistent.vlight").string() + " --pos 0,0,0.5 -o " + path("keep.png").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("nonexistent.vlight"), std::string::npos);
+  EXPECT_EQ(slurp(path("keep.png")), "precious");
+}
+
+TEST_F(Cli, GroundTruthFrame) {
+  CliRun r = vlight("capture synth --pos 0,0,0.5 --dir 0,0,1 --cone 20 --size 40x30 --json -o " +
+                 path("gt.exr").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  auto img = lightfield::read_image(path("gt.exr"));
+  ASSERT_TRUE(img.ok());
+  EXPECT_EQ(img->width, 40);
+  EXPECT_EQ(img->height, 30);
+}
+
+TEST_F(Cli, BadSceneAndPlanFilesNameTheirFields) {
+  std::ofstream(path("bad_plan.json")) << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, "x", 0]}]})";
+  CliRun r = vlight("capture synth --plan " + path("bad_plan.json").string() + " -o " + path("x.vlight").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("bad_plan.json"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("lights[0].position"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("x.vlight")));
+  std::ofstream(path("bad_scene.json")) << "{not json";
+  CliRun s = vlight("capture synth --scene " + path("bad_scene.json").string() + " --pos 0,0,1 -o " + path("y.exr").string());
+  EXPECT_EQ(s.status, 1);
+  EXPECT_NE(s.err.find("bad_scene.json"), std::string::npos) << s.err;
+  EXPECT_FALSE(fs::exists(path("y.exr")));
+}
+
+// The README's first command, in a reduced form: the demo script on a small image size, with the
+// binary already built.
+TEST(Demo, ReadmeFirstCommandProducesFramesAndContactSheet) {
+  TempDir dir;
+  std::string cmd = std::string("VLIGHT=") + VLIGHT_BINARY + " bash " + VLIGHT_SOURCE_DIR +
+                    "/scripts/demo.sh --no-install --no-build --size 80x60 --out " +
+                    dir.path().string() + " > " + (dir / "log.txt").string() + " 2>&1";
+  int raw = std::system(cmd.c_str());
+  ASSERT_EQ(WEXITSTATUS(raw), 0) << slurp(dir / "log.txt");
+  std::string log = slurp(dir / "log.txt");
+  EXPECT_NE(log.find("contact sheet: " + (dir / "frames/contact_sheet.png").string()), std::string::npos) << log;
+  int frames = 0;
+  for (auto& e : fs::directory_iterator(dir / "frames"))
+    frames += e.path().filename().string().rfind("frame_", 0) == 0;
+  EXPECT_EQ(frames, 48);
+  auto sheet = lightfield::read_image_header(dir / "frames/contact_sheet.png");
+  ASSERT_TRUE(sheet.ok());
+  EXPECT_EQ(sheet->format, "png");
+  EXPECT_TRUE(fs::exists(dir / "plan.png"));
+  EXPECT_TRUE(lightfield::check_package(dir / "sample.vlight").empty());
+}
+
+}  // namespace
+}  // namespace vlight::test

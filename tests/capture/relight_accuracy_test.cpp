@@ -1,0 +1,138 @@
+// Relighting accuracy on the synthetic sample scene, against ground truth rendered by the same
+// synthetic capture: exact at captured lights; at held-out grid midpoints, delaunay and knn:4
+// beat the paper's nearest selection by a measured margin.
+#include <gtest/gtest.h>
+
+#include <cstdio>
+#include <map>
+
+#include "image_metrics.h"
+#include "test_support.h"
+#include "vlight/capture/plan.h"
+#include "vlight/capture/synth.h"
+#include "vlight/lightfield/relighter.h"
+
+namespace vlight::test {
+namespace {
+using namespace vlight::lightfield;
+using namespace vlight::capture;
+
+// Margins asserted over nearest (mean 8-bit sRGB PSNR at grid midpoints); see the measured
+// values printed by the test and recorded in the README.
+constexpr double kDelaunayMarginDb = 1.5;  // measured 2.45 dB (25.02 vs 22.57)
+constexpr double kKnnMarginDb = 1.5;       // measured 2.36 dB (24.93 vs 22.57)
+
+class RelightAccuracy : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    scene_ = new Scene(sample_scene(160, 120));
+    auto plan = preset_plan("naemura2002");
+    ASSERT_TRUE(plan.ok());
+    plan_ = new CapturePlan(*plan);
+    SynthOptions o;
+    o.progress = false;
+    ASSERT_TRUE(synth_package(*scene_, *plan_, *dir_ / "acc.vlight", o).ok());
+    auto p = Package::open(*dir_ / "acc.vlight");
+    ASSERT_TRUE(p.ok()) << p.message();
+    package_ = new Package(std::move(*p));
+    auto r = SynthRenderer::create(*scene_);
+    ASSERT_TRUE(r.ok());
+    truth_ = new SynthRenderer(std::move(*r));
+  }
+  static void TearDownTestSuite() {
+    delete truth_;
+    delete package_;
+    delete plan_;
+    delete scene_;
+    delete dir_;
+  }
+
+  static Relighter relighter(const std::string& method) {
+    RelightOptions o;
+    o.method = *parse_method(method);
+    auto r = Relighter::create(*package_, o);
+    EXPECT_TRUE(r.ok());
+    return std::move(*r);
+  }
+
+  // Held-out lights on the plane: midpoints of horizontally, vertically and diagonally
+  // adjacent lights of each level of the grid.
+  static std::vector<glm::dvec3> midpoints() {
+    std::vector<glm::dvec3> m;
+    for (double pitch : {0.18, 0.09})
+      for (int y = 0; y < 7; ++y)
+        for (int x = 0; x < 7; ++x) {
+          const double x0 = (x - 3.5) * pitch, y0 = (y - 3.5) * pitch;
+          m.push_back({x0 + pitch / 2, y0, 0.0});
+          m.push_back({x0, y0 + pitch / 2, 0.0});
+          m.push_back({x0 + pitch / 2, y0 + pitch / 2, 0.0});
+        }
+    // Every third one keeps the test quick (98 truth renders).
+    std::vector<glm::dvec3> some;
+    for (size_t i = 0; i < m.size(); i += 3) some.push_back(m[i]);
+    return some;
+  }
+
+  static VirtualLight point_light(const glm::dvec3& p) {
+    VirtualLight l;
+    l.position = p;
+    l.direction = {0, 0, 1};
+    return l;
+  }
+
+  static TempDir* dir_;
+  static Scene* scene_;
+  static CapturePlan* plan_;
+  static Package* package_;
+  static SynthRenderer* truth_;
+};
+TempDir* RelightAccuracy::dir_ = nullptr;
+Scene* RelightAccuracy::scene_ = nullptr;
+CapturePlan* RelightAccuracy::plan_ = nullptr;
+Package* RelightAccuracy::package_ = nullptr;
+SynthRenderer* RelightAccuracy::truth_ = nullptr;
+
+TEST_F(RelightAccuracy, AtAGridPointReproducesTheCapturedImage) {
+  for (const char* m : {"nearest", "knn:4", "delaunay"}) {
+    Relighter r = relighter(m);
+    Image out;
+    for (int i = 0; i < package_->size(); i += 9) {
+      ASSERT_TRUE(r.render(point_light(plan_->positions[i]), &out).ok());
+      Image captured = to_float(**package_->image(i));
+      EXPECT_EQ(out.pixels, captured.pixels) << m << " light " << i;
+      // And the captured image is the ground truth to half precision.
+      Image truth = truth_->render(point_light(plan_->positions[i]));
+      EXPECT_GT(psnr_linear(out, truth), 60.0) << m;
+    }
+  }
+}
+
+TEST_F(RelightAccuracy, AtGridMidpointsInterpolationBeatsNearest) {
+  const auto mids = midpoints();
+  std::vector<Image> truth;
+  for (const auto& p : mids) truth.push_back(truth_->render(point_light(p)));
+  std::map<std::string, double> mean_psnr, worst_psnr;
+  for (const char* m : {"nearest", "knn:4", "delaunay"}) {
+    Relighter r = relighter(m);
+    Image out;
+    double sum = 0, worst = 1e9;
+    for (size_t i = 0; i < mids.size(); ++i) {
+      ASSERT_TRUE(r.render(point_light(mids[i]), &out).ok());
+      double p = psnr_srgb8(out, truth[i]);
+      sum += p;
+      worst = std::min(worst, p);
+    }
+    mean_psnr[m] = sum / mids.size();
+    worst_psnr[m] = worst;
+    std::printf("midpoints (%zu, 160x120): %-9s mean %.2f dB, worst %.2f dB (8-bit sRGB PSNR)\n",
+                mids.size(), m, mean_psnr[m], worst);
+  }
+  // Measured on the sample scene at 160x120 (see README): the margins asserted here are below
+  // the measured ones so that the test is stable, and far above zero so that it can fail.
+  EXPECT_GT(mean_psnr["delaunay"], mean_psnr["nearest"] + kDelaunayMarginDb);
+  EXPECT_GT(mean_psnr["knn:4"], mean_psnr["nearest"] + kKnnMarginDb);
+}
+
+}  // namespace
+}  // namespace vlight::test

@@ -1,0 +1,88 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "test_support.h"
+#include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/image.h"
+
+namespace vlight::test {
+namespace {
+using namespace vlight::lightfield;
+
+std::vector<uint16_t> random_halves(size_t n, unsigned salt) {
+  std::mt19937 r(seed() + salt);
+  std::uniform_real_distribution<float> u(0.0f, 4.0f);
+  std::vector<uint16_t> v(n);
+  for (auto& h : v) h = float_to_half(u(r));
+  return v;
+}
+
+TEST(Half, ConversionRoundTrips) {
+  for (float f : {0.0f, 1.0f, 0.5f, 0.18f, 65504.0f, 1e-5f, -2.0f}) {
+    float back = half_to_float(float_to_half(f));
+    EXPECT_NEAR(back, f, std::abs(f) * 1e-3 + 1e-7) << f;
+  }
+  EXPECT_EQ(half_to_float(0x3c00), 1.0f);
+}
+
+// Reference blend in double.
+void reference(const std::vector<BlendInput>& in, size_t n, std::vector<double>* out) {
+  out->assign(n, 0.0);
+  for (const auto& b : in)
+    for (size_t j = 0; j < n; ++j) (*out)[j] += double(b.weight[j % 3]) * half_to_float(b.pixels[j]);
+}
+
+TEST(Blend, MatchesReferenceForEveryKAndOddSizes) {
+  std::printf("blend implementation: %s\n", blend_implementation());
+  for (int k : {0, 1, 2, 3, 4, 8, 17}) {
+    for (size_t pixels : {size_t(1), size_t(7), size_t(16), size_t(33), size_t(1000), size_t(4099)}) {
+      const size_t n = pixels * 3;
+      std::vector<std::vector<uint16_t>> data;
+      std::vector<BlendInput> in(k);
+      for (int i = 0; i < k; ++i) {
+        data.push_back(random_halves(n, unsigned(i * 131 + pixels)));
+        in[i].pixels = data.back().data();
+        for (int c = 0; c < 3; ++c) in[i].weight[c] = 0.1f * float(i + 1) + 0.05f * float(c);
+      }
+      std::vector<double> ref;
+      reference(in, n, &ref);
+      std::vector<float> out(n, -1.0f);
+      blend(in.data(), k, n, out.data());
+      for (size_t j = 0; j < n; ++j)
+        ASSERT_NEAR(out[j], ref[j], 1e-5 * (1.0 + std::abs(ref[j]))) << "k=" << k << " j=" << j;
+      // A sub-span touches only its own elements.
+      std::vector<float> part(n, -7.0f);
+      if (pixels > 4) {
+        blend_span(in.data(), k, 3, n - 3, part.data());
+        EXPECT_EQ(part[0], -7.0f);
+        EXPECT_EQ(part[n - 1], -7.0f);
+        for (size_t j = 3; j < n - 3; ++j) ASSERT_NEAR(part[j], ref[j], 1e-5 * (1.0 + std::abs(ref[j])));
+      }
+    }
+  }
+}
+
+TEST(Blend, SingleImageWithUnitWeightIsExact) {
+  auto h = random_halves(3 * 999, 5);
+  BlendInput in;
+  in.pixels = h.data();
+  in.weight[0] = in.weight[1] = in.weight[2] = 1.0f;
+  std::vector<float> out(h.size());
+  blend(&in, 1, h.size(), out.data());
+  for (size_t j = 0; j < h.size(); ++j) ASSERT_EQ(out[j], half_to_float(h[j]));
+}
+
+TEST(Blend, MaskAndAmbient) {
+  const size_t pixels = 37;
+  auto a = random_halves(pixels * 3, 9);
+  std::vector<float> K(pixels), out(pixels * 3), orig(pixels * 3);
+  for (size_t p = 0; p < pixels; ++p) K[p] = float(p) / pixels;
+  for (size_t j = 0; j < out.size(); ++j) out[j] = orig[j] = 0.01f * float(j);
+  mask_and_ambient_span(out.data(), K.data(), a.data(), 0.25f, pixels);
+  for (size_t j = 0; j < out.size(); ++j)
+    ASSERT_NEAR(out[j], K[j / 3] * orig[j] + 0.25f * half_to_float(a[j]), 1e-5);
+}
+
+}  // namespace
+}  // namespace vlight::test

@@ -1,0 +1,118 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "lightfield_fixtures.h"
+#include "vlight/lightfield/relighter.h"
+
+namespace vlight::test {
+namespace {
+using namespace vlight::lightfield;
+
+class RelighterTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    images_ = write_test_package(dir_ / "r.vlight", grid_positions(4, 0.1), 24, 16, true);
+    auto p = Package::open(dir_ / "r.vlight");
+    ASSERT_TRUE(p.ok()) << p.message();
+    pkg_ = std::make_unique<Package>(std::move(*p));
+  }
+  Relighter make(const std::string& method, double t = 0.0) {
+    RelightOptions o;
+    o.method = *parse_method(method);
+    o.ambient_t = t;
+    auto r = Relighter::create(*pkg_, o);
+    EXPECT_TRUE(r.ok());
+    return std::move(*r);
+  }
+  static VirtualLight at(glm::dvec3 p, std::optional<double> cone = {}) {
+    VirtualLight l;
+    l.position = p;
+    l.direction = {0, 0, 1};
+    l.cone_half_angle_deg = cone;
+    return l;
+  }
+  TempDir dir_;
+  std::vector<Image> images_;
+  std::unique_ptr<Package> pkg_;
+};
+
+TEST_F(RelighterTest, AtACapturedLightReproducesItsImage) {
+  for (const char* m : {"nearest", "knn:4", "delaunay"}) {
+    Relighter r = make(m);
+    Image out;
+    for (int i = 0; i < 16; ++i) {
+      auto info = r.render(at(pkg_->manifest().lights[i].position), &out);
+      ASSERT_TRUE(info.ok()) << info.message();
+      auto img = pkg_->image(i);
+      for (size_t j = 0; j < out.pixels.size(); ++j)
+        ASSERT_EQ(out.pixels[j], half_to_float((*img)->pixels[j])) << m << " light " << i;
+    }
+  }
+}
+
+TEST_F(RelighterTest, BlendsWithTheWeightsAndAmbient) {
+  Relighter r = make("knn:4", 0.25);
+  Image out;
+  auto info = r.render(at({0.01, 0.02, 0.3}), &out);
+  ASSERT_TRUE(info.ok());
+  ASSERT_EQ(info->weights.count, 4);
+  auto amb = pkg_->ambient();
+  ASSERT_TRUE(amb.ok());
+  for (size_t j = 0; j < out.pixels.size(); j += 37) {
+    double expect = 0.25 * half_to_float((*amb)->pixels[j]);
+    for (const auto& w : info->weights)
+      expect += 0.75 * w.weight * half_to_float((*pkg_->image(w.sample))->pixels[j]);
+    ASSERT_NEAR(out.pixels[j], expect, 1e-5);
+  }
+}
+
+TEST_F(RelighterTest, ConeMasksTheImage) {
+  Relighter r = make("nearest", 0.0);
+  Image out;
+  ASSERT_TRUE(r.render(at({0.0, 0.0, 1.2}, 10.0), &out).ok());
+  // A narrow cone close to the object: the centre lit, the corners dark.
+  const int w = out.width, h = out.height;
+  EXPECT_GT(out.at(w / 2, h / 2, 0) + out.at(w / 2, h / 2, 1), 0.0f);
+  EXPECT_EQ(out.at(0, 0, 0), 0.0f);
+  EXPECT_EQ(out.at(w - 1, h - 1, 2), 0.0f);
+}
+
+TEST_F(RelighterTest, FailureCasesGiveAmbientOnlyAndNoNaN) {
+  Relighter r = make("delaunay", 0.25);
+  auto amb = pkg_->ambient();
+  Image out;
+  VirtualLight bad[4] = {at({NAN, 0, 1}), at({0, 0, 1}, 20.0), at({0, 0, 3.0}), at({0, 0, 1})};
+  bad[1].direction = {0, 0, -1};  // pointing away
+  bad[3].direction = {0, 0, 0};   // zero-length
+  for (const auto& l : bad) {
+    auto info = r.render(l, &out);
+    ASSERT_TRUE(info.ok());
+    EXPECT_FALSE(info->query.lit);
+    for (size_t j = 0; j < out.pixels.size(); ++j) {
+      ASSERT_TRUE(std::isfinite(out.pixels[j]));
+      ASSERT_NEAR(out.pixels[j], 0.25 * half_to_float((*amb)->pixels[j]), 1e-6);
+    }
+  }
+}
+
+TEST_F(RelighterTest, IntensityScales) {
+  Relighter r = make("nearest");
+  Image a, b;
+  VirtualLight l = at({0.05, 0.05, 0.5});
+  ASSERT_TRUE(r.render(l, &a).ok());
+  l.intensity = glm::dvec3(2.0);
+  ASSERT_TRUE(r.render(l, &b).ok());
+  for (size_t j = 0; j < a.pixels.size(); ++j) ASSERT_FLOAT_EQ(b.pixels[j], 2 * a.pixels[j]);
+}
+
+TEST(RelightOptions, CheckNamesTheField) {
+  RelightOptions o;
+  o.ambient_t = 1.5;
+  EXPECT_NE(o.check().message().find("ambient"), std::string::npos);
+  o.ambient_t = 0.5;
+  EXPECT_TRUE(o.check().ok());
+}
+
+}  // namespace
+}  // namespace vlight::test
