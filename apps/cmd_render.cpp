@@ -1,5 +1,6 @@
 // vlight render PKG --pos X,Y,Z [--dir X,Y,Z] [--cone DEG] ... -o OUT.(exr|png)
 // vlight render PKG --path PATH.csv -o DIR/   (one frame per pose, plus a contact sheet)
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -113,14 +114,15 @@ struct RenderCommand {
     std::vector<Image> thumbs;
     nlohmann::json frames = nlohmann::json::array();
     Progress progress("render", n, !quiet);
-    double render_ms = 0;
+    std::vector<double> render_ms;  // per frame; the first ones include loading images
     for (int i = 0; i < n; ++i) {
       VirtualLight light = (*poses)[i];
       light.falloff = falloff;
       light.intensity = base.intensity;
       auto t0 = std::chrono::steady_clock::now();
       auto info = relighter->render(light, &frame);
-      render_ms += std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+      render_ms.push_back(
+          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       if (!info) return fail(info.error());
       char name[64];
       std::snprintf(name, sizeof(name), "frame_%04d.%s", i, format.c_str());
@@ -134,17 +136,19 @@ struct RenderCommand {
       progress.advance();
     }
     progress.finish();
+    std::sort(render_ms.begin(), render_ms.end());
+    const double median_ms = render_ms[render_ms.size() / 2];
     Image sheet = tile_images(thumbs, columns, 4, 0.1f);
     fs::path sheet_file = dir_out / "contact_sheet.png";
     if (Status s = write_png_display(sheet_file, sheet); !s) return fail(s.error());
     if (json) {
       print_json({{"frames", frames}, {"contact_sheet", sheet_file.string()},
-                  {"method", ropt.method.name()}, {"mean_render_ms", render_ms / n}});
+                  {"method", ropt.method.name()}, {"median_render_ms", median_ms}});
     } else {
       std::printf("wrote %d frames to %s/ (frame_0000.%s ... frame_%04d.%s)\n", n,
                   dir_out.string().c_str(), format.c_str(), n - 1, format.c_str());
       std::printf("contact sheet: %s\n", sheet_file.string().c_str());
-      std::printf("mean render time %.2f ms/frame (%dx%d, %s)\n", render_ms / n, cam.width,
+      std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", median_ms, cam.width,
                   cam.height, ropt.method.name().c_str());
     }
     return kExitOk;

@@ -37,9 +37,9 @@ const std::vector<std::vector<uint16_t>>& images() {
 }
 
 void set_counters(benchmark::State& state, double bytes_per_frame) {
-  state.counters["ms_per_frame"] = benchmark::Counter(
-      1e3 * double(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
-  state.counters["GB/s"] = benchmark::Counter(bytes_per_frame * double(state.iterations()) / 1e9,
+  // Time per frame is the Time column (ms); frames per second and bytes moved per second here.
+  state.counters["fps"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["GBps"] = benchmark::Counter(bytes_per_frame * double(state.iterations()) / 1e9,
                                               benchmark::Counter::kIsRate);
   state.counters["cores"] = double(std::thread::hardware_concurrency());
 }

@@ -1,4 +1,4 @@
-// LightGrid queries: microseconds per k-nearest query for the paper's 128 lights and for 10,000,
+// LightGrid queries: time per k-nearest query (the Time column, ns) for the paper's 128 lights and for 10,000,
 // and the whole selection (virtual light -> query -> weights) per method.
 #include <benchmark/benchmark.h>
 
@@ -58,8 +58,6 @@ void BM_Knn(benchmark::State& state) {
   for (auto _ : state) {
     benchmark::DoNotOptimize(g.knn(q[i++ & 1023], k, idx, dist));
   }
-  state.counters["us_per_query"] = benchmark::Counter(
-      1e6 * double(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 void BM_Select(benchmark::State& state, const char* method) {
@@ -75,8 +73,6 @@ void BM_Select(benchmark::State& state, const char* method) {
     interp->weights(g.query(l), &w);
     benchmark::DoNotOptimize(w.count);
   }
-  state.counters["us_per_query"] = benchmark::Counter(
-      1e6 * double(state.iterations()), benchmark::Counter::kIsRate | benchmark::Counter::kInvert);
 }
 
 void BM_Build(benchmark::State& state) {

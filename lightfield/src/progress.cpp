@@ -19,7 +19,7 @@ void Progress::advance(int64_t n) {
   if (!enabled_ || finished_) return;
   auto now = std::chrono::steady_clock::now();
   auto since = std::chrono::duration<double>(now - last_).count();
-  if ((tty_ && since > 0.1) || (!tty_ && since > 5.0) || done_ == total_) {
+  if ((tty_ && since > 0.1) || (!tty_ && since > 5.0)) {
     last_ = now;
     draw(false);
   }

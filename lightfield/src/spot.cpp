@@ -1,7 +1,10 @@
 #include "vlight/lightfield/spot.h"
 
+#include <immintrin.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 
 namespace vlight::lightfield {
 
@@ -37,6 +40,72 @@ double spot_factor(const VirtualLight& light, const glm::dvec3& point) {
   return p.value_from_cos(glm::dot(v, p.axis) / len);
 }
 
+namespace {
+
+// One row of the spot mask: pixel x's ray is rd + x * ddx (unnormalised, rig frame); it meets
+// the proxy plane at s = od / (n.rd + x n.ddx); X - P = op + s * ray.
+struct MaskRow {
+  glm::vec3 rd, ddx, op, axis;
+  float nrd, ndx, od, cos_outer, inv_band;
+};
+
+inline float mask_value(const MaskRow& r, float fx) {
+  const float dxv = r.rd.x + fx * r.ddx.x, dyv = r.rd.y + fx * r.ddx.y, dzv = r.rd.z + fx * r.ddx.z;
+  const float denom = r.nrd + fx * r.ndx;
+  if (!(denom > 1e-12f)) return 0.0f;  // the ray misses the proxy plane
+  const float s = r.od / denom;
+  if (!(s > 0.0f)) return 0.0f;
+  const float vx = r.op.x + s * dxv, vy = r.op.y + s * dyv, vz = r.op.z + s * dzv;
+  const float len = std::sqrt(std::max(vx * vx + vy * vy + vz * vz, 1e-30f));
+  const float c = (vx * r.axis.x + vy * r.axis.y + vz * r.axis.z) / len;
+  const float t = std::clamp((c - r.cos_outer) * r.inv_band, 0.0f, 1.0f);
+  return t * t * (3.0f - 2.0f * t);  // smoothstep, as SpotProfile::value_from_cos
+}
+
+void mask_row_portable(const MaskRow& r, int x0, int width, float* out) {
+  for (int x = x0; x < width; ++x) out[x] = mask_value(r, float(x));
+}
+
+__attribute__((target("avx2,fma"))) void mask_row_avx2(const MaskRow& r, int width, float* out) {
+  const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
+  const __m256 rdx = _mm256_set1_ps(r.rd.x), rdy = _mm256_set1_ps(r.rd.y), rdz = _mm256_set1_ps(r.rd.z);
+  const __m256 ddx = _mm256_set1_ps(r.ddx.x), ddy = _mm256_set1_ps(r.ddx.y), ddz = _mm256_set1_ps(r.ddx.z);
+  const __m256 opx = _mm256_set1_ps(r.op.x), opy = _mm256_set1_ps(r.op.y), opz = _mm256_set1_ps(r.op.z);
+  const __m256 ax = _mm256_set1_ps(r.axis.x), ay = _mm256_set1_ps(r.axis.y), az = _mm256_set1_ps(r.axis.z);
+  const __m256 nrd = _mm256_set1_ps(r.nrd), ndx = _mm256_set1_ps(r.ndx), od = _mm256_set1_ps(r.od);
+  const __m256 co = _mm256_set1_ps(r.cos_outer), ib = _mm256_set1_ps(r.inv_band);
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), three = _mm256_set1_ps(3.0f);
+  const __m256 two = _mm256_set1_ps(2.0f), eps = _mm256_set1_ps(1e-12f), tiny = _mm256_set1_ps(1e-30f);
+  int x = 0;
+  for (; x + 8 <= width; x += 8) {
+    const __m256 fx = _mm256_add_ps(_mm256_set1_ps(float(x)), lane);
+    const __m256 dxv = _mm256_fmadd_ps(fx, ddx, rdx), dyv = _mm256_fmadd_ps(fx, ddy, rdy),
+                 dzv = _mm256_fmadd_ps(fx, ddz, rdz);
+    const __m256 denom = _mm256_fmadd_ps(fx, ndx, nrd);
+    const __m256 s = _mm256_div_ps(od, denom);
+    const __m256 valid = _mm256_and_ps(_mm256_cmp_ps(denom, eps, _CMP_GT_OQ), _mm256_cmp_ps(s, zero, _CMP_GT_OQ));
+    const __m256 vx = _mm256_fmadd_ps(s, dxv, opx), vy = _mm256_fmadd_ps(s, dyv, opy),
+                 vz = _mm256_fmadd_ps(s, dzv, opz);
+    const __m256 len2 = _mm256_max_ps(
+        _mm256_fmadd_ps(vx, vx, _mm256_fmadd_ps(vy, vy, _mm256_mul_ps(vz, vz))), tiny);
+    const __m256 dot = _mm256_fmadd_ps(vx, ax, _mm256_fmadd_ps(vy, ay, _mm256_mul_ps(vz, az)));
+    const __m256 c = _mm256_div_ps(dot, _mm256_sqrt_ps(len2));
+    __m256 t = _mm256_mul_ps(_mm256_sub_ps(c, co), ib);
+    t = _mm256_min_ps(_mm256_max_ps(t, zero), one);
+    const __m256 k = _mm256_mul_ps(_mm256_mul_ps(t, t), _mm256_fnmadd_ps(two, t, three));
+    _mm256_storeu_ps(out + x, _mm256_and_ps(k, valid));
+  }
+  mask_row_portable(r, x, width, out);
+}
+
+bool have_avx2_fma() {
+  static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+                          !std::getenv("VLIGHT_PORTABLE_KERNELS");
+  return yes;
+}
+
+}  // namespace
+
 void spot_mask(const Camera& camera, const LightDomain& domain, const VirtualLight& light,
                float* mask) {
   spot_mask_rows(camera, domain, light, 0, camera.height, mask);
@@ -64,26 +133,21 @@ void spot_mask_rows(const Camera& camera, const LightDomain& domain, const Virtu
   const glm::dvec3 op = o - p.position;  // X - P = (o - P) + s * d
   const float cos_outer = float(p.cos_outer), cos_inner = float(p.cos_inner);
   const float inv_band = cos_inner > cos_outer ? 1.0f / (cos_inner - cos_outer) : 1e30f;
-  const glm::vec3 axis(p.axis);
   for (int y = y_begin; y < y_end; ++y) {
-    const glm::dvec3 row_d = d0 + (y + 0.5) * dy;
+    const glm::dvec3 rd = d0 + (y + 0.5) * dy + 0.5 * dx;  // ray of pixel (0, y)'s centre
+    MaskRow row;
+    row.rd = glm::vec3(rd);
+    row.ddx = glm::vec3(dx);
+    row.op = glm::vec3(op);
+    row.axis = glm::vec3(p.axis);
+    row.nrd = float(glm::dot(nrm, rd));
+    row.ndx = float(glm::dot(nrm, dx));
+    row.od = float(od);
+    row.cos_outer = cos_outer;
+    row.inv_band = inv_band;
     float* out = mask + size_t(y - y_begin) * camera.width;
-    // Per-row float math so the loop vectorises.
-    const glm::vec3 rd(row_d + 0.5 * dx), ddx(dx), fop(op);
-    const float nrd = float(glm::dot(nrm, row_d + 0.5 * dx)), ndx = float(glm::dot(nrm, dx));
-    const float fod = float(od);
-    for (int x = 0; x < camera.width; ++x) {
-      const float fx = float(x);
-      const float dxv = rd.x + fx * ddx.x, dyv = rd.y + fx * ddx.y, dzv = rd.z + fx * ddx.z;
-      const float denom = nrd + fx * ndx;
-      const float s = denom > 1e-12f ? fod / denom : -1.0f;
-      const float vx = fop.x + s * dxv, vy = fop.y + s * dyv, vz = fop.z + s * dzv;
-      const float len2 = vx * vx + vy * vy + vz * vz;
-      const float c = (vx * axis.x + vy * axis.y + vz * axis.z) / std::sqrt(std::max(len2, 1e-30f));
-      float t = std::clamp((c - cos_outer) * inv_band, 0.0f, 1.0f);
-      float k = t * t * (3.0f - 2.0f * t);
-      out[x] = s > 0.0f ? k : 0.0f;
-    }
+    if (have_avx2_fma()) mask_row_avx2(row, camera.width, out);
+    else mask_row_portable(row, 0, camera.width, out);
   }
 }
 
