@@ -549,6 +549,10 @@ Status synth_package(const Scene& scene, const CapturePlan& plan,
     manifest.domain = lightfield::LightDomain{};
     manifest.domain.kind = lightfield::DomainKind::kPlanar;
     manifest.domain.object_center = scene.object_center;
+    // The light plane Z = const through the plan's lights (a plan made with --z stands there).
+    double mean_z = 0.0;
+    for (const auto& p : plan.positions) mean_z += p.z / double(n);
+    manifest.domain.origin = {0.0, 0.0, mean_z};
     manifest.camera = scene.camera;
     manifest.capture_plan = plan.source;
     manifest.capture_device = "vlight capture synth";
