@@ -29,6 +29,8 @@ int usage(const std::string& message);  // same, returns kExitUsage
 
 // "X,Y,Z" -> three finite numbers, or UsageError naming the option.
 glm::dvec3 parse_vec3(const std::string& option, const std::string& text);
+// CLI11's Range lets NaN through: this validator refuses NaN and infinities.
+CLI::Validator finite_number();
 // Prints a JSON document on stdout (the only thing on stdout with --json).
 void print_json(const nlohmann::json& j);
 nlohmann::json to_json(const glm::dvec3& v);

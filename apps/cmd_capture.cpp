@@ -8,6 +8,7 @@
 #include "vlight/capture/scene.h"
 #include "vlight/capture/synth.h"
 #include "vlight/lightfield/image.h"
+#include "vlight/lightfield/limits.h"
 
 namespace vlight::cli {
 namespace fs = std::filesystem;
@@ -32,9 +33,10 @@ struct PlanCommand {
       plan = make_grid_plan(*lv, z);
       if (!plan) return fail(plan.error());
     }
-    if (Status s = write_plan(output, *plan); !s) return fail(s.error());
+    // The drawing first: if it fails, no plan is written either.
     if (!draw.empty())
       if (Status s = draw_plan(draw, *plan); !s) return fail(s.error());
+    if (Status s = write_plan(output, *plan); !s) return fail(s.error());
     const double travel = travel_length_m(*plan);
     if (json) {
       nlohmann::json j{{"plan", output}, {"lights", plan->positions.size()},
@@ -128,7 +130,10 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   CLI::App* p = capture->add_subcommand("plan", "Write a capture plan (light positions in capture order)");
   p->add_option("--preset", plan->preset, "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m)");
   p->add_option("--levels", plan->levels, "Multi-level grid, e.g. 8x8@0.18,8x8@0.09 (metres)");
-  p->add_option("--z", plan->z, "Plane Z of the lights (m)")->capture_default_str();
+  p->add_option("--z", plan->z, "Plane Z of the lights (m)")
+      ->check(finite_number())
+      ->check(CLI::Range(-kMaxCoordinateM, kMaxCoordinateM))
+      ->capture_default_str();
   p->add_option("-o,--output", plan->output, "PLAN.json")->required();
   p->add_option("--draw", plan->draw, "Also draw the plan to this PNG");
   p->add_flag("--json", plan->json, "Print a JSON report on stdout");
@@ -142,9 +147,9 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   s->add_option("--pos", synth->pos, "Ground truth: light position X,Y,Z (m)");
   s->add_option("--dir", synth->dir, "Ground truth: light direction X,Y,Z");
   s->add_option("--cone", synth->cone_deg, "Ground truth: cone half-angle (degrees); none = point light")
-      ->check(CLI::Range(1e-6, 89.999));
+      ->check(finite_number())->check(CLI::Range(1e-6, 89.999));
   s->add_option("--falloff", synth->falloff, "Fraction of the cone over which its edge fades")
-      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   s->add_option("--size", synth->size, "Override the scene's image size, WIDTHxHEIGHT");
   s->add_option("--spp", synth->spp, "Override samples per pixel (1, 4, 9, ...)")->check(CLI::Range(1, 64));
   s->add_option("-o,--output", synth->output, "PKG.vlight (with --plan) or OUT.exr (with --pos)")

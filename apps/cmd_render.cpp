@@ -5,9 +5,13 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <optional>
+
+#include <unistd.h>
 
 #include "cli_common.h"
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
 #include "vlight/lightfield/progress.h"
@@ -67,8 +71,16 @@ struct RenderCommand {
     if (!pkg) return fail(pkg.error());
     auto relighter = Relighter::create(*pkg, ropt);
     if (!relighter) return fail(relighter.error());
-    auto display = DisplayTransform::create();
-    if (!display) return fail(display.error());
+    // The display transform only where display-referred output is written (PNG frames, the
+    // contact sheet), so that EXR output does not depend on $OCIO.
+    const bool needs_display =
+        !path.empty() || fs::path(output).extension() == ".png" || fs::path(output).extension() == ".PNG";
+    std::optional<DisplayTransform> display;
+    if (needs_display) {
+      auto d = DisplayTransform::create();
+      if (!d) return fail(d.error());
+      display.emplace(std::move(*d));
+    }
 
     auto write_frame = [&](const fs::path& file, const Image& frame) -> Status {
       std::string ext = file.extension().string();
@@ -100,15 +112,31 @@ struct RenderCommand {
 
     auto poses = read_pose_path(path, cone_deg);
     if (!poses) return fail(poses.error());
-    fs::path dir_out(output);
+    fs::path dir_out = fs::path(output).lexically_normal();
+    if (dir_out.filename().empty()) dir_out = dir_out.parent_path();
     std::error_code ec;
-    fs::create_directories(dir_out, ec);
-    if (ec || !fs::is_directory(dir_out))
-      return fail(output + ": cannot create the output directory" +
-                  (ec ? ": " + ec.message() : ""));
+    if (fs::exists(dir_out, ec) && !fs::is_directory(dir_out, ec))
+      return fail(output + ": exists and is not a directory");
+    // Frames are written into a staging directory beside the output and moved in only when
+    // all of them have been rendered: a failure leaves the output directory as it was.
+    const fs::path staging = (dir_out.has_parent_path() ? dir_out.parent_path() : fs::path(".")) /
+                             ("." + dir_out.filename().string() + ".tmp-" + std::to_string(::getpid()));
+    fs::remove_all(staging, ec);
+    fs::create_directories(staging, ec);
+    if (ec) return fail(staging.string() + ": cannot be created: " + ec.message());
+    struct Cleanup {
+      fs::path dir;
+      ~Cleanup() {
+        std::error_code e;
+        fs::remove_all(dir, e);
+      }
+    } cleanup{staging};
     const Camera& cam = pkg->manifest().camera;
     const int n = int(poses->size());
-    const int columns = std::max(1, int(std::ceil(std::sqrt(n * 1.5))));
+    // The contact sheet shows at most kMaxContactSheetFrames frames, evenly spaced.
+    const int shown = std::min(n, kMaxContactSheetFrames);
+    auto on_sheet = [&](int i) { return (int64_t(i) * shown) / n != (int64_t(i - 1) * shown) / n || i == 0; };
+    const int columns = std::max(1, int(std::ceil(std::sqrt(shown * 1.5))));
     const int tw = sheet_width > 0 ? sheet_width : std::min(cam.width, std::max(64, 1600 / columns));
     const int th = std::max(1, int(std::lround(double(tw) * cam.height / cam.width)));
     std::vector<Image> thumbs;
@@ -126,10 +154,12 @@ struct RenderCommand {
       if (!info) return fail(info.error());
       char name[64];
       std::snprintf(name, sizeof(name), "frame_%04d.%s", i, format.c_str());
-      if (Status s = write_frame(dir_out / name, frame); !s) return fail(s.error());
-      Image thumb = resize(frame, tw, th);
-      display->apply(thumb);
-      thumbs.push_back(std::move(thumb));
+      if (Status s = write_frame(staging / name, frame); !s) return fail(s.error());
+      if (on_sheet(i)) {
+        Image thumb = resize(frame, tw, th);
+        display->apply(thumb);
+        thumbs.push_back(std::move(thumb));
+      }
       nlohmann::json f = frame_json(*info, *relighter);
       f["file"] = (dir_out / name).string();
       frames.push_back(f);
@@ -139,8 +169,15 @@ struct RenderCommand {
     std::sort(render_ms.begin(), render_ms.end());
     const double median_ms = render_ms[render_ms.size() / 2];
     Image sheet = tile_images(thumbs, columns, 4, 0.1f);
-    fs::path sheet_file = dir_out / "contact_sheet.png";
-    if (Status s = write_png_display(sheet_file, sheet); !s) return fail(s.error());
+    if (Status s = write_png_display(staging / "contact_sheet.png", sheet); !s) return fail(s.error());
+    fs::create_directories(dir_out, ec);
+    if (ec || !fs::is_directory(dir_out))
+      return fail(output + ": cannot create the output directory" + (ec ? ": " + ec.message() : ""));
+    for (const auto& e : fs::directory_iterator(staging)) {
+      fs::rename(e.path(), dir_out / e.path().filename(), ec);
+      if (ec) return fail((dir_out / e.path().filename()).string() + ": cannot be moved into place: " + ec.message());
+    }
+    const fs::path sheet_file = dir_out / "contact_sheet.png";
     if (json) {
       print_json({{"frames", frames}, {"contact_sheet", sheet_file.string()},
                   {"method", ropt.method.name()}, {"median_render_ms", median_ms}});
@@ -166,14 +203,14 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--dir", cmd->dir, "Light direction X,Y,Z (default: towards the object centre)");
   app->add_option("--cone", cmd->cone_deg, "Cone half-angle in degrees, (0, 90); none = "
                                            "omnidirectional point light")
-      ->check(CLI::Range(1e-6, 89.999));
+      ->check(finite_number())->check(CLI::Range(1e-6, 89.999));
   app->add_option("--falloff", cmd->falloff, "Fraction of the cone over which its edge fades")
-      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--intensity", cmd->intensity, "Light intensity relative to the captured lights")
-      ->check(CLI::Range(0.0, 1e6))->capture_default_str();
+      ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
   app->add_option("--method", cmd->method, "nearest | knn:K | delaunay")->capture_default_str();
   app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1]")
-      ->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--path", cmd->path, "Pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row");
   app->add_option("-o,--output", cmd->output, "OUT.exr / OUT.png, or a directory with --path")
       ->required();

@@ -5,8 +5,10 @@ set(VLIGHT_WARNINGS -Wall -Wextra)
 function(vlight_apply_common target)
   target_compile_options(${target} PRIVATE ${VLIGHT_WARNINGS})
   if(VLIGHT_SANITIZE)
-    target_compile_options(${target} PRIVATE -fsanitize=${VLIGHT_SANITIZE} -fno-omit-frame-pointer)
-    target_link_options(${target} PRIVATE -fsanitize=${VLIGHT_SANITIZE})
+    # No recovery: a sanitizer report fails the test that triggered it.
+    target_compile_options(${target} PRIVATE -fsanitize=${VLIGHT_SANITIZE} -fno-sanitize-recover=all
+                           -fno-omit-frame-pointer)
+    target_link_options(${target} PRIVATE -fsanitize=${VLIGHT_SANITIZE} -fno-sanitize-recover=all)
   endif()
 endfunction()
 

@@ -2,6 +2,8 @@
 #include "vlight/capture/plan.h"
 
 #include <algorithm>
+#include <array>
+#include <map>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
@@ -245,6 +247,8 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
       p[k] = v.get<double>();
     }
     if (!finite(p)) return make_error(name, field + ".position", "not a finite number");
+    if (glm::any(glm::greaterThan(glm::abs(p), glm::dvec3(kMaxCoordinateM))))
+      return make_error(name, field + ".position", "beyond the limit of +-1e6 m");
     plan.positions.push_back(p);
   }
   std::vector<int64_t> sorted = ids;
@@ -255,6 +259,18 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
     const size_t again = size_t(std::find(ids.begin() + long(at) + 1, ids.end(), *dup) - ids.begin());
     return make_error(name, "lights[" + std::to_string(again) + "].id",
                       "duplicate id " + std::to_string(*dup));
+  }
+  // Two photographs under one light position would make a package that cannot be read.
+  {
+    std::map<std::array<int64_t, 3>, size_t> seen;
+    for (size_t i = 0; i < plan.positions.size(); ++i) {
+      std::array<int64_t, 3> key;
+      for (int k = 0; k < 3; ++k) key[k] = std::llround(plan.positions[i][k] * 1e7);
+      auto [it, inserted] = seen.emplace(key, i);
+      if (!inserted)
+        return make_error(name, "lights[" + std::to_string(i) + "].position",
+                          "duplicates lights[" + std::to_string(it->second) + "]");
+    }
   }
   return plan;
 }

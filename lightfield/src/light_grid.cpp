@@ -92,6 +92,16 @@ struct LightGrid::Impl {
     return glm::normalize(std::cos(theta) * pole + std::sin(theta) * (u.x * e1 + u.y * e2));
   }
 
+  // A point astronomically far away (a nearly parallel line) is first clamped, coordinate by
+  // coordinate, to the hull's bounding box widened by a million times its size, so that squared
+  // distances stay finite; that moves neither the nearest edge nor the position along it.
+  void pull_in(glm::dvec2* p) const {
+    glm::dvec2 lo(INFINITY), hi(-INFINITY);
+    for (const auto& h : hull) lo = glm::min(lo, h), hi = glm::max(hi, h);
+    const glm::dvec2 margin = 1e6 * (hi - lo) + glm::dvec2(1.0);
+    *p = glm::clamp(*p, lo - margin, hi + margin);
+  }
+
   // Clamps a layout point into the captured hull; true if it moved.
   bool clamp(glm::dvec2* p) const {
     if (hull.size() == 1) {
@@ -100,6 +110,7 @@ struct LightGrid::Impl {
       return moved;
     }
     if (hull.size() == 2) {
+      pull_in(p);
       glm::dvec2 c = closest_on_segment(*p, hull[0], hull[1]);
       bool moved = glm::length(*p - c) > 1e-9;
       *p = c;
@@ -109,15 +120,16 @@ struct LightGrid::Impl {
     for (size_t i = 0; i < hull.size(); ++i)
       if (cross2(hull[i], hull[(i + 1) % hull.size()], *p) < -1e-12) inside = false;
     if (inside) return false;
+    pull_in(p);
     glm::dvec2 best = hull[0];
-    double best_d = INFINITY;
+    double best_d2 = INFINITY;
     for (size_t i = 0; i < hull.size(); ++i) {
-      glm::dvec2 c = closest_on_segment(*p, hull[i], hull[(i + 1) % hull.size()]);
-      double d = glm::length(c - *p);
-      if (d < best_d) best_d = d, best = c;
+      glm::dvec2 q = closest_on_segment(*p, hull[i], hull[(i + 1) % hull.size()]);
+      double d2 = glm::dot(q - *p, q - *p);
+      if (d2 < best_d2) best_d2 = d2, best = q;
     }
     *p = best;
-    return best_d > 1e-9;
+    return best_d2 > 1e-18;
   }
 };
 
@@ -140,8 +152,11 @@ Expected<LightGrid> LightGrid::build(const LightDomain& domain, std::vector<Ligh
     const LightSample& s = samples[i];
     glm::dvec3 c;
     if (planar) {
-      if (!finite3(s.position))
-        return Error{"light grid: lights[" + std::to_string(i) + "].position is not finite"};
+      if (!finite3(s.position) || glm::any(glm::greaterThan(glm::abs(s.position),
+                                                             glm::dvec3(kMaxCoordinateM))))
+        return Error{"light grid: lights[" + std::to_string(i) +
+                     "].position is not finite or beyond " + std::to_string(int(kMaxCoordinateM)) +
+                     " m"};
       glm::dvec3 rel = s.position - domain.origin;
       c = {glm::dot(rel, domain.u_axis), glm::dot(rel, domain.v_axis), 0.0};
     } else {
@@ -196,7 +211,8 @@ int LightGrid::knn(const glm::dvec3& p, int k, int* indices, double* distances) 
   flann::Matrix<size_t> mi(idx, 1, size_t(k));
   flann::Matrix<float> md(dist, 1, size_t(k));
   flann::SearchParams params(flann::FLANN_CHECKS_UNLIMITED, /*eps=*/0.0f, /*sorted=*/true);
-  impl_->index->knnSearch(query, mi, md, size_t(k), params);
+  // FLANN may find fewer than k (float distances overflowing to inf): use what it returns.
+  k = std::min(k, int(impl_->index->knnSearch(query, mi, md, size_t(k), params)));
   for (int i = 0; i < k; ++i) {
     indices[i] = int(idx[i]);
     // Recompute in double from the sample's coordinates (exactness at samples).

@@ -61,8 +61,9 @@ Expected<std::string> sha256_file(const fs::path& file) {
 
 namespace {
 
-// Replaces bare NaN / Infinity / -Infinity tokens (as Python's json writes them) by null, so
-// that such a manifest is reported as "not a finite number" at its field, not as a syntax error.
+// Replaces bare NaN / Infinity / -Infinity tokens (as Python's json writes them) by a string,
+// so that such a manifest is reported as "not a finite number" at its field, not as a syntax
+// error (and not mistaken for an absent optional field).
 std::string replace_non_finite_tokens(const std::string& text) {
   std::string out;
   out.reserve(text.size());
@@ -83,7 +84,7 @@ std::string replace_non_finite_tokens(const std::string& text) {
     for (const char* token : {"-Infinity", "Infinity", "NaN"}) {
       size_t len = std::strlen(token);
       if (text.compare(i, len, token) == 0) {
-        out += "null";
+        out += "\"non-finite number\"";
         i += len - 1;
         c = 0;
         break;
@@ -92,6 +93,32 @@ std::string replace_non_finite_tokens(const std::string& text) {
     if (c) out += c;
   }
   return out;
+}
+
+// Light coordinates (positions for planar, directions for directional packages): finite, within
+// kMaxCoordinateM, and no two equal (to 0.1 micrometre, or 1e-7 for directions). Lights with
+// checked[i] false (already reported) are skipped.
+void check_light_coordinates(const Manifest& m, const std::vector<bool>& checked,
+                             const std::string& file, std::vector<Problem>* out) {
+  const bool planar = m.domain.kind == DomainKind::kPlanar;
+  const char* name = planar ? ".position" : ".direction";
+  std::map<std::array<int64_t, 3>, size_t> seen;
+  for (size_t i = 0; i < m.lights.size(); ++i) {
+    if (!checked[i]) continue;
+    const glm::dvec3 c = planar ? m.lights[i].position : m.lights[i].direction;
+    const std::string field = "lights[" + std::to_string(i) + "]" + name;
+    bool ok = true;
+    for (int k = 0; k < 3; ++k)
+      if (!std::isfinite(c[k]) || std::abs(c[k]) > kMaxCoordinateM) ok = false;
+    if (!ok) {
+      out->push_back({file, field, "not finite or beyond the limit of +-1e6"});
+      continue;
+    }
+    std::array<int64_t, 3> key;
+    for (int k = 0; k < 3; ++k) key[k] = std::llround(c[k] * 1e7);
+    auto [it, inserted] = seen.emplace(key, i);
+    if (!inserted) out->push_back({file, field, "duplicates lights[" + std::to_string(it->second) + "]"});
+  }
 }
 
 class ManifestParser {
@@ -160,6 +187,11 @@ class ManifestParser {
       const json& e = (*v)[i];
       if (!e.is_number() || !std::isfinite(e.get<double>())) {
         problem(field + "[" + std::to_string(i) + "]", "not a finite number");
+        return false;
+      }
+      if (std::abs(e.get<double>()) > kMaxCoordinateM) {
+        problem(field + "[" + std::to_string(i) + "]",
+                "beyond the limit of +-" + std::to_string(int64_t(kMaxCoordinateM)));
         return false;
       }
       (*out)[i] = e.get<double>();
@@ -238,6 +270,9 @@ class ManifestParser {
       vec3(*d, "normal", "domain.normal", &m->domain.normal, false);
       vec3(*d, "u_axis", "domain.u_axis", &m->domain.u_axis, false);
       vec3(*d, "v_axis", "domain.v_axis", &m->domain.v_axis, false);
+      // Default object centre: 1.8 m in front of the light plane (the paper's rig) for planar
+      // packages, the origin (the dome's centre) for directional ones.
+      if (m->domain.kind == DomainKind::kDirectional) m->domain.object_center = glm::dvec3(0.0);
       vec3(*d, "object_center", "domain.object_center", &m->domain.object_center, false);
       for (auto [v, name] : {std::pair{&m->domain.normal, "normal"},
                              std::pair{&m->domain.u_axis, "u_axis"},
@@ -328,7 +363,9 @@ class ManifestParser {
     if (const json* p = member(j, "provenance", "provenance", false)) {
       if (p->is_object()) {
         for (auto it = p->begin(); it != p->end(); ++it)
-          m->provenance[it.key()] = it->is_string() ? it->get<std::string>() : it->dump();
+          m->provenance[it.key()] = it->is_string()      ? it->get<std::string>()
+                                    : it->is_primitive() ? it->dump()
+                                                         : std::string("(structured value)");
       }
     }
   }
@@ -337,7 +374,7 @@ class ManifestParser {
     const bool planar = m->domain.kind == DomainKind::kPlanar;
     m->lights.resize(lights.size());
     std::unordered_map<std::string, size_t> files;
-    std::map<std::array<int64_t, 3>, size_t> coords;
+    std::vector<bool> have_coord(lights.size(), false);
     for (size_t i = 0; i < lights.size(); ++i) {
       const std::string prefix = "lights[" + std::to_string(i) + "]";
       const json& l = lights[i];
@@ -359,11 +396,9 @@ class ManifestParser {
           problem(prefix + ".file", "'" + s.file + "' is also lights[" +
                                         std::to_string(it->second) + "].file");
       }
-      glm::dvec3 coord(0.0);
       bool have = false;
       if (planar) {
         have = vec3(l, "position", prefix + ".position", &s.position);
-        coord = s.position;
       } else {
         have = vec3(l, "direction", prefix + ".direction", &s.direction);
         if (have) {
@@ -375,23 +410,15 @@ class ManifestParser {
             s.direction /= len;
           }
         }
-        coord = s.direction;
       }
-      if (have) {
-        // Duplicates: positions equal to 0.1 micrometre (or directions to 1e-7).
-        std::array<int64_t, 3> key;
-        for (int k = 0; k < 3; ++k) key[k] = std::llround(coord[k] * 1e7);
-        auto [it, inserted] = coords.emplace(key, i);
-        if (!inserted)
-          problem(prefix + (planar ? ".position" : ".direction"),
-                  "duplicates lights[" + std::to_string(it->second) + "]");
-      }
+      have_coord[i] = have;
       if (vec3(l, "intensity", prefix + ".intensity", &s.intensity, false) &&
           (s.intensity.x < 0 || s.intensity.y < 0 || s.intensity.z < 0))
         problem(prefix + ".intensity", "must not be negative");
       if (number(l, "exposure", prefix + ".exposure", &s.exposure, false) && !(s.exposure > 0))
         problem(prefix + ".exposure", "must be > 0");
     }
+    check_light_coordinates(*m, have_coord, file_, problems_);
   }
 
  private:
@@ -407,12 +434,22 @@ std::vector<Problem> parse_manifest(const std::string& text, const std::string& 
                                     Manifest* manifest) {
   std::vector<Problem> problems;
   json j;
+  bool too_deep = false;
   try {
-    j = json::parse(replace_non_finite_tokens(text));
+    // Nesting is limited before anything recursive (destruction, dump) touches the document.
+    json::parser_callback_t depth_limit = [&](int depth, json::parse_event_t, json&) {
+      if (depth > kMaxJsonDepth) too_deep = true;
+      return !too_deep;
+    };
+    j = json::parse(replace_non_finite_tokens(text), depth_limit);
   } catch (const json::exception& e) {
     std::string what = e.what();
     auto pos = what.find("] ");
     problems.push_back({file, "", "not valid JSON: " + (pos != std::string::npos ? what.substr(pos + 2) : what)});
+    return problems;
+  }
+  if (too_deep) {
+    problems.push_back({file, "", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"});
     return problems;
   }
   Manifest m;
@@ -510,28 +547,47 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
   auto digest = sha256_file(path);
   if (!digest) out->push_back({rel, field + ".file", digest.message()});
   else if (*digest != sha) out->push_back({rel, field + ".sha256", "does not match the file"});
-  auto img = read_half_image(path);
-  if (!img) {
-    std::string m = img.message();
+  auto strip = [&](std::string m) {
     if (m.rfind(path.string(), 0) == 0) m = m.substr(path.string().size() + 2);
-    out->push_back({rel, field + ".file", m});
+    return m;
+  };
+  // The header first: a file of the wrong size or channel count is never decoded.
+  auto header = read_image_header(path);
+  if (!header) {
+    out->push_back({rel, field + ".file", strip(header.message())});
     return;
   }
-  if (img->width != camera.width || img->height != camera.height) {
+  if (header->width != camera.width || header->height != camera.height) {
     out->push_back({rel, field + ".file",
-                    "wrong dimensions " + std::to_string(img->width) + "x" +
-                        std::to_string(img->height) + ", camera is " +
+                    "wrong dimensions " + std::to_string(header->width) + "x" +
+                        std::to_string(header->height) + ", camera is " +
                         std::to_string(camera.width) + "x" + std::to_string(camera.height)});
+    return;
   }
-  if (img->channels != 3)
+  if (header->channels != 3) {
     out->push_back({rel, field + ".file",
-                    std::to_string(img->channels) + " channels, expected 3 (RGB)"});
+                    std::to_string(header->channels) + " channels, expected 3 (RGB)"});
+    return;
+  }
+  auto img = read_half_image(path, int64_t(camera.width) * camera.height);
+  if (!img) {
+    out->push_back({rel, field + ".file", strip(img.message())});
+    return;
+  }
   for (uint16_t h : img->pixels) {
     if ((h & 0x7c00) == 0x7c00) {
       out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
       break;
     }
   }
+}
+
+// A directory whose manifest.json declares format "vlight.dataset" (whatever else is wrong).
+bool is_vlight_package(const fs::path& dir) {
+  auto text = read_text_file(dir / "manifest.json", kMaxManifestBytes);
+  if (!text) return false;
+  json j = json::parse(*text, nullptr, /*allow_exceptions=*/false);
+  return j.is_object() && j.contains("format") && j["format"] == kDatasetFormat;
 }
 
 }  // namespace
@@ -626,10 +682,17 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
     return make_error(dest, "lights", "more than " + std::to_string(kMaxLights) + " lights");
   if (manifest.camera.width <= 0 || manifest.camera.height <= 0)
     return make_error(dest, "camera", "no image size");
+  {
+    std::vector<Problem> problems;
+    check_light_coordinates(manifest, std::vector<bool>(manifest.lights.size(), true), dest,
+                            &problems);
+    if (!problems.empty()) return Error{problems[0].to_string()};
+  }
   std::error_code ec;
   fs::path abs = fs::absolute(destination, ec);
   if (abs.filename().empty()) abs = abs.parent_path();
-  if (fs::exists(abs, ec) && !fs::exists(abs / "manifest.json", ec))
+  // Only a vlight package is ever replaced: anything else at the destination is kept.
+  if (fs::exists(abs, ec) && !is_vlight_package(abs))
     return make_error(dest, "", "exists and is not a vlight package; refusing to replace it");
   fs::create_directories(abs.parent_path(), ec);
   if (ec) return make_error(abs.parent_path().string(), "", "cannot be created: " + ec.message());
@@ -724,20 +787,32 @@ struct Package::Impl {
   std::vector<std::unique_ptr<Slot>> slots;  // lights, then the ambient view
   std::vector<std::atomic<bool>> loaded;
 
-  Expected<const HalfImage*> load(size_t i, const fs::path& rel) {
+  // Reads one image of the package: its SHA-256 against the manifest, its header against the
+  // camera, and only then decodes it. Corrupt bytes are never used.
+  Expected<HalfImage> read_package_image(const fs::path& file, const std::string& sha256,
+                                         const std::string& field) const {
+    const Camera& c = manifest.camera;
+    auto digest = sha256_file(file);
+    if (!digest) return digest.error();
+    if (*digest != sha256)
+      return make_error(file.string(), field + ".sha256",
+                        "does not match the file (run vlight check)");
+    auto header = read_image_header(file);
+    if (!header) return header.error();
+    if (header->width != c.width || header->height != c.height || header->channels != 3)
+      return Error{file.string() + ": is " + std::to_string(header->width) + "x" +
+                   std::to_string(header->height) + "x" + std::to_string(header->channels) +
+                   ", the package camera is " + std::to_string(c.width) + "x" +
+                   std::to_string(c.height) + "x3"};
+    return read_half_image(file, int64_t(c.width) * c.height);
+  }
+
+  Expected<const HalfImage*> load(size_t i, const FileEntry& entry, const std::string& field) {
     Slot& s = *slots[i];
     std::call_once(s.once, [&] {
-      auto img = read_half_image(path / rel);
+      auto img = read_package_image(path / entry.file, entry.sha256, field);
       if (!img) {
         s.error = img.message();
-        return;
-      }
-      if (img->width != manifest.camera.width || img->height != manifest.camera.height ||
-          img->channels != 3) {
-        s.error = (path / rel).string() + ": is " + std::to_string(img->width) + "x" +
-                  std::to_string(img->height) + "x" + std::to_string(img->channels) +
-                  ", the package camera is " + std::to_string(manifest.camera.width) + "x" +
-                  std::to_string(manifest.camera.height) + "x3";
         return;
       }
       // Non-finite pixels would poison the blend: zero them (vlight check reports them).
@@ -808,27 +883,42 @@ bool Package::is_loaded(int index) const {
 Expected<const HalfImage*> Package::image(int index) const {
   if (index < 0 || index >= size())
     return make_error(impl_->path.string(), "lights", "index " + std::to_string(index) + " out of range");
-  return impl_->load(size_t(index), impl_->manifest.lights[index].file);
+  const LightSample& l = impl_->manifest.lights[index];
+  return impl_->load(size_t(index), FileEntry{l.file, l.bytes, l.sha256},
+                     "lights[" + std::to_string(index) + "]");
 }
 
 Expected<const HalfImage*> Package::ambient() const {
   Impl& im = *impl_;
   const size_t slot = im.manifest.lights.size();
-  if (im.manifest.ambient) return im.load(slot, im.manifest.ambient->file);
+  if (im.manifest.ambient) return im.load(slot, *im.manifest.ambient, "ambient");
   // No ambient photograph: the mean of all images ("a dim average", DESIGN.md).
   Impl::Slot& s = *im.slots[slot];
   std::call_once(s.once, [&] {
     const Camera& c = im.manifest.camera;
     std::vector<float> sum(size_t(c.width) * c.height * 3, 0.0f);
     for (int i = 0; i < size(); ++i) {
-      auto img = image(i);
-      if (!img) {
-        s.error = img.message();
-        return;
+      // Images not loaded yet are read, summed and dropped, not kept in the cache.
+      HalfImage streamed;
+      const HalfImage* img = nullptr;
+      if (is_loaded(i)) {
+        img = *image(i);
+      } else {
+        const LightSample& l = im.manifest.lights[i];
+        auto r = im.read_package_image(im.path / l.file, l.sha256, "lights[" + std::to_string(i) + "]");
+        if (!r) {
+          s.error = r.message();
+          return;
+        }
+        streamed = std::move(*r);
+        img = &streamed;
       }
-      const auto& px = (*img)->pixels;
+      const auto& px = img->pixels;
       tbb::parallel_for(tbb::blocked_range<size_t>(0, sum.size(), 1 << 16), [&](auto r) {
-        for (size_t j = r.begin(); j < r.end(); ++j) sum[j] += half_to_float(px[j]);
+        for (size_t j = r.begin(); j < r.end(); ++j) {
+          const float v = half_to_float(px[j]);
+          if (std::isfinite(v)) sum[j] += v;
+        }
       });
     }
     s.image.width = c.width;

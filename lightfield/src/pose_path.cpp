@@ -69,6 +69,12 @@ Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
 
 Expected<std::vector<VirtualLight>> read_pose_path(const std::filesystem::path& file,
                                                    std::optional<double> default_cone) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(file, ec))
+    return make_error(file.string(), "", "no such file (or not a regular file)");
+  if (int64_t(std::filesystem::file_size(file, ec)) > kMaxPathBytes)
+    return make_error(file.string(), "", "larger than the limit of " +
+                                             std::to_string(kMaxPathBytes >> 20) + " MiB");
   std::ifstream in(file, std::ios::binary);
   if (!in) return make_error(file.string(), "", "cannot be opened");
   std::stringstream ss;

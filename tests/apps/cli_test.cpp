@@ -2,11 +2,15 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <functional>
+#include <sstream>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
 #include "test_support.h"
+#include <glm/glm.hpp>
+
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/package.h"
 
@@ -90,6 +94,11 @@ TEST_F(Cli, UsageErrorsExitTwoWithOneLine) {
       "capture plan --levels 8y8@0.1 -o x.json",           // malformed levels
       "capture synth -o x.vlight",                         // neither plan nor pos
       "capture synth --pos 0,0,1 --size 0x5 -o x.exr",     // bad size
+      "render PKG --pos 0,0,1 --cone nan -o OUT",          // NaN slips through a plain range check
+      "render PKG --pos 0,0,1 --intensity nan -o OUT",
+      "render PKG --pos 0,0,1 --falloff inf -o OUT",
+      "capture synth --pos 0,0,1 --falloff nan -o x.exr",
+      "capture plan --levels 2x2@0.1 --z nan -o x.json",
   };
   for (std::string args : bad) {
     for (auto [from, to] : {std::pair<std::string, std::string>{"PKG", p}, {"OUT", o}}) {
@@ -171,6 +180,58 @@ TEST_F(Cli, CheckReportsProblemsWithFileAndField) {
   EXPECT_EQ(vlight("check " + path("nonexistent.vlight").string()).status, 1);
 }
 
+// Every validation problem, through the command line: check exits 1 naming file and field,
+// render exits 1 with one line and writes nothing.
+TEST_F(Cli, EveryValidationProblemThroughTheCommandLine) {
+  struct Case {
+    const char* name;
+    const char* field;
+    std::function<void(json&, const fs::path&)> spoil;
+  };
+  const Case cases[] = {
+      {"missing", "lights[2].file", [](json&, const fs::path& p) { fs::remove(p / "images/0002.exr"); }},
+      {"checksum", "lights[2].sha256", [](json& j, const fs::path&) { j["lights"][2]["sha256"] = std::string(64, 'a'); }},
+      {"truncated", "lights[3].bytes",
+       [](json&, const fs::path& p) {
+         std::string b = slurp(p / "images/0003.exr");
+         std::ofstream(p / "images/0003.exr", std::ios::binary) << b.substr(0, b.size() / 2);
+       }},
+      {"dimensions", "lights[5].file",
+       [](json& j, const fs::path& p) {
+         ASSERT_TRUE(lightfield::write_exr(p / "images/0005.exr", lightfield::Image(8, 8, 3, 0.5f)).ok());
+         j["lights"][5]["bytes"] = fs::file_size(p / "images/0005.exr");
+         j["lights"][5]["sha256"] = *lightfield::sha256_file(p / "images/0005.exr");
+       }},
+      {"nan", "lights[6].position[0]", [](json& j, const fs::path&) { j["lights"][6]["position"][0] = "NaN"; }},
+      {"duplicate", "lights[7].position", [](json& j, const fs::path&) { j["lights"][7]["position"] = j["lights"][2]["position"]; }},
+      {"zero", "lights", [](json& j, const fs::path&) { j["lights"] = json::array(); }},
+      {"newer", "version", [](json& j, const fs::path&) { j["version"] = 2; }},
+  };
+  for (const auto& c : cases) {
+    const fs::path p = path(std::string("bad-") + c.name + ".vlight");
+    fs::copy(pkg(), p, fs::copy_options::recursive);
+    json j = json::parse(slurp(p / "manifest.json"));
+    c.spoil(j, p);
+    std::ofstream(p / "manifest.json", std::ios::binary) << j.dump(2);
+    CliRun check = vlight("check " + p.string());
+    EXPECT_EQ(check.status, 1) << c.name;
+    EXPECT_NE(check.err.find(std::string(": ") + c.field + ": "), std::string::npos) << c.name << ": " << check.err;
+    std::istringstream lines(check.err);
+    for (std::string line; std::getline(lines, line);)
+      EXPECT_EQ(line.rfind("vlight: error: " + p.string(), 0), 0u) << c.name << ": " << line;
+    CliRun js = vlight("check --json " + p.string());
+    EXPECT_EQ(js.status, 1);
+    EXPECT_EQ(json::parse(js.out)["ok"], false) << c.name;
+    const fs::path out = path(std::string("bad-") + c.name + ".png");
+    // The dimension and decode problems surface when the image is needed: at a light's own pose.
+    CliRun render = vlight("render " + p.string() + " --pos 0,0,0.5 --method knn:9 -o " + out.string());
+    EXPECT_EQ(render.status, 1) << c.name << ": " << render.err;
+    EXPECT_EQ(count_lines(render.err), 1) << c.name << ": " << render.err;
+    EXPECT_EQ(render.err.rfind("vlight: error: ", 0), 0u) << c.name;
+    EXPECT_FALSE(fs::exists(out)) << c.name;
+  }
+}
+
 TEST_F(Cli, RenderOneFrameAsPngAndExr) {
   CliRun r = vlight("render " + pkg() + " --pos 0.05,0.02,0.6 --dir 0,0,1 --cone 20 --method delaunay "
                  "--ambient 0.25 --json -o " + path("f.png").string());
@@ -211,11 +272,23 @@ TEST_F(Cli, FailureCasesRenderAmbientAndSayWhy) {
   EXPECT_EQ(json::parse(far.out)["status"], "extrapolated");
   CliRun parallel = vlight("render " + pkg() + " --pos 0,0,0.5 --dir 1,0,0 --json -o " + path("par.exr").string());
   EXPECT_EQ(json::parse(parallel.out)["status"], "parallel");
+  EXPECT_EQ(far.status, 0);
+  EXPECT_EQ(parallel.status, 0);
+  EXPECT_EQ(json::parse(parallel.out)["lit"], true);
+  auto ambient = lightfield::read_image(fs::path(pkg()) / "ambient.exr");
+  ASSERT_TRUE(ambient.ok());
   for (const char* f : {"away.exr", "behind.exr", "far.exr", "par.exr"}) {
     auto img = lightfield::read_image(path(f));
     ASSERT_TRUE(img.ok());
     for (float v : img->pixels) ASSERT_TRUE(std::isfinite(v)) << f;
   }
+  // Unlit: exactly t * A (to half precision); behind_object was rendered with t = 0: black.
+  auto away = lightfield::read_image(path("away.exr"));
+  for (size_t i = 0; i < away->pixels.size(); ++i)
+    ASSERT_NEAR(away->pixels[i], 0.25f * ambient->pixels[i], 2e-3f * (1 + ambient->pixels[i]));
+  auto behind_img = lightfield::read_image(path("behind.exr"));
+  ASSERT_TRUE(behind_img.ok());
+  for (float v : behind_img->pixels) ASSERT_EQ(v, 0.0f);
 }
 
 TEST_F(Cli, RenderPathWritesFramesAndContactSheet) {
@@ -240,6 +313,43 @@ TEST_F(Cli, RenderPathWritesFramesAndContactSheet) {
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.err.find("bad.csv:2: pz: not a finite number"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(path("bad_frames")));
+}
+
+TEST_F(Cli, PathThatFailsMidwayWritesNoFrames) {
+  // Light 8's image decodes badly (size and checksum "fixed" in the manifest): the second pose
+  // needs it.
+  const fs::path p = path("midway.vlight");
+  fs::copy(pkg(), p, fs::copy_options::recursive);
+  std::string b = slurp(p / "images/0008.exr");
+  std::ofstream(p / "images/0008.exr", std::ios::binary) << b.substr(0, b.size() / 2);
+  json j = json::parse(slurp(p / "manifest.json"));
+  j["lights"][8]["bytes"] = fs::file_size(p / "images/0008.exr");
+  std::ofstream(p / "manifest.json", std::ios::binary) << j.dump(2);
+  glm::dvec3 p0(j["lights"][0]["position"][0], j["lights"][0]["position"][1], 0.0);
+  glm::dvec3 p8(j["lights"][8]["position"][0], j["lights"][8]["position"][1], 0.0);
+  std::ofstream(path("midway.csv")) << p0.x << "," << p0.y << ",0.3,0,0,1\n" << p8.x << "," << p8.y << ",0.3,0,0,1\n";
+  fs::create_directories(path("midway_frames"));
+  std::ofstream(path("midway_frames/keep.txt")) << "keep";
+  CliRun r = vlight("render " + p.string() + " --path " + path("midway.csv").string() +
+                    " --method nearest -q -o " + path("midway_frames").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find("images/0008.exr"), std::string::npos) << r.err;
+  int entries = 0;
+  for (auto& e : fs::directory_iterator(path("midway_frames"))) (void)e, ++entries;
+  EXPECT_EQ(entries, 1);  // only keep.txt: no frame_0000.png
+  for (auto& e : fs::directory_iterator(dir_->path()))
+    EXPECT_EQ(e.path().filename().string().find(".midway_frames.tmp"), std::string::npos);
+}
+
+TEST_F(Cli, SynthNeverReplacesADirectoryThatIsNotAPackage) {
+  fs::create_directories(path("webapp"));
+  std::ofstream(path("webapp/manifest.json")) << R"({"name": "app"})";
+  std::ofstream(path("webapp/precious.txt")) << "precious";
+  CliRun r = vlight("capture synth --plan " + path("plan.json").string() + " --size 16x12 -q -o " +
+                    path("webapp").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("not a vlight package"), std::string::npos) << r.err;
+  EXPECT_EQ(slurp(path("webapp/precious.txt")), "precious");
 }
 
 TEST_F(Cli, FailedRenderLeavesExistingOutputUntouched) {

@@ -180,6 +180,11 @@ TEST(Plan, RejectsBadPlans) {
       {R"({"format": "vlight.plan", "version": 1, "lights": [)" + good_light + "," + good_light +
            "]}",
        "lights[1].id: duplicate id 0"},
+      {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, 0, 0]},
+          {"id": 1, "position": [0.1, 0, 0]}, {"id": 2, "position": [0, 0, 0]}]})",
+       "lights[2].position: duplicates lights[0]"},
+      {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [1e20, 0, 0]}]})",
+       "lights[0].position: beyond the limit"},
       {"{not json", "not valid JSON"},
   };
   for (const Case& c : cases) {

@@ -172,7 +172,15 @@ TEST(Interpolants, OneAndTwoSamples) {
     auto i2 = make_interpolant(two, *parse_method(name));
     i2->weights(on_plane(two, 0.05, 0.0), &w);
     EXPECT_NEAR(w.sum(), 1.0, 1e-12) << name;
-    EXPECT_EQ(as_map(w).rbegin()->first <= 1, true);
+    auto m = as_map(w);
+    if (std::string(name) == "nearest" || std::string(name) == "knn:1") {
+      EXPECT_EQ(m[0], 1.0) << name;
+    } else {
+      // Fewer samples than K (and delaunay's knn fallback): plain inverse-distance weights,
+      // 1/0.05^2 : 1/0.15^2 = 9 : 1.
+      EXPECT_NEAR(m[0], 0.9, 1e-12) << name;
+      EXPECT_NEAR(m[1], 0.1, 1e-12) << name;
+    }
   }
 }
 

@@ -98,6 +98,8 @@ TEST(LightGrid, DirectionalIndexSpaceIsTheUnitVector) {
 TEST(LightGrid, RefusesBadInput) {
   EXPECT_FALSE(LightGrid::build(LightDomain{}, {}).ok());
   EXPECT_FALSE(LightGrid::build(LightDomain{}, samples_at({{NAN, 0, 0}})).ok());
+  // Finite but absurd: float distances would overflow inside the kd-tree.
+  EXPECT_FALSE(LightGrid::build(LightDomain{}, samples_at({{0, 0, 0}, {1e20, 0, 0}})).ok());
 }
 
 // --- Virtual light -> query: the paper's ray-plane intersection and every failure case. ---
@@ -130,6 +132,11 @@ TEST_F(QueryTest, OutsideTheHullIsClampedAndReported) {
   EXPECT_TRUE(q.lit);
   EXPECT_NEAR(q.index_point.x, 0.2, 1e-12);
   EXPECT_NEAR(q.index_point.y, 0.0, 1e-12);
+  // Astronomically far: still the nearest hull point, no overflow.
+  LightQuery huge = g_.query(light_at({1e200, 0.05, 0.5}, {0, 0, 1}));
+  EXPECT_EQ(huge.status, QueryStatus::kExtrapolated);
+  EXPECT_NEAR(huge.index_point.x, 0.2, 1e-12);
+  EXPECT_NEAR(huge.index_point.y, 0.05, 1e-6);
   LightQuery far = g_.query(light_at({5, 7, 0.5}, {0, 0, 1}));
   EXPECT_EQ(far.status, QueryStatus::kExtrapolated);
   EXPECT_NEAR(far.index_point.x, 0.2, 1e-12);

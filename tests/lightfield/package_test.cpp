@@ -200,6 +200,50 @@ TEST_F(PackageTest, DuplicatePositionsAreReported) {
   EXPECT_EQ(ps[0].what, "duplicates lights[2]");
 }
 
+TEST_F(PackageTest, HostileManifestsAreReportedNotCrashedOn) {
+  auto j = read_json(pkg_ / "manifest.json");
+  // A finite but absurd position.
+  auto huge = j;
+  huge["lights"][3]["position"][0] = 1e20;
+  write_json(pkg_ / "manifest.json", huge);
+  EXPECT_TRUE(has_problem(check_package(pkg_), "lights[3].position[0]", "beyond the limit"));
+  // NaN in an optional field is not mistaken for its absence.
+  std::string s = j.dump(2);
+  s.replace(s.find("\"intensity\""), 0, "\"exposure\": NaN, ");
+  write_file(pkg_ / "manifest.json", s);
+  EXPECT_TRUE(has_problem(check_package(pkg_), "lights[0].exposure", "not a finite number"))
+      << dump(check_package(pkg_));
+  // Deep nesting anywhere (here in provenance) is refused before anything recurses over it.
+  std::string deep = j.dump();
+  std::string nest(200000, '[');
+  nest += std::string(200000, ']');
+  deep.replace(deep.rfind('}'), 1, ", \"provenance\": {\"x\": " + nest + "}}");
+  write_file(pkg_ / "manifest.json", deep);
+  auto ps = check_package(pkg_);
+  ASSERT_EQ(ps.size(), 1u) << dump(ps);
+  EXPECT_NE(ps[0].what.find("nested deeper"), std::string::npos);
+  EXPECT_FALSE(Package::open(pkg_).ok());
+}
+
+TEST_F(PackageTest, DirectionalObjectCentreDefaultsToTheOrigin) {
+  Manifest m = test_manifest({{0, 0, 0}}, 4, 4);
+  m.domain.kind = DomainKind::kDirectional;
+  m.lights[0].direction = {0, 0, -1};
+  auto j = nlohmann::json::parse(manifest_to_json(m));
+  j["domain"].erase("object_center");
+  j["lights"][0]["sha256"] = std::string(64, '0');
+  j["lights"][0]["file"] = "images/0000.exr";
+  Manifest back;
+  auto problems = parse_manifest(j.dump(), "m.json", &back);
+  ASSERT_TRUE(problems.empty()) << dump(problems);
+  EXPECT_EQ(back.domain.object_center, glm::dvec3(0.0));
+  j["domain"]["type"] = "planar";
+  j["lights"][0]["position"] = {0, 0, 0};
+  problems = parse_manifest(j.dump(), "m.json", &back);
+  ASSERT_TRUE(problems.empty()) << dump(problems);
+  EXPECT_EQ(back.domain.object_center, glm::dvec3(0, 0, 1.8));
+}
+
 TEST_F(PackageTest, ZeroLightsAreReported) {
   auto j = read_json(pkg_ / "manifest.json");
   j["lights"] = nlohmann::json::array();
@@ -290,6 +334,18 @@ TEST_F(PackageTest, WriterRefusesToReplaceANonPackage) {
   ASSERT_FALSE(w.ok());
   EXPECT_NE(w.message().find("not a vlight package"), std::string::npos);
   EXPECT_EQ(read_file(dir_ / "precious/notes.txt"), "keep me");
+  // Someone else's manifest.json (a web app's, say) does not make it a package.
+  write_file(dir_ / "precious/manifest.json", R"({"name": "my web app"})");
+  EXPECT_FALSE(PackageWriter::begin(dir_ / "precious", test_manifest({{0, 0, 0}}, 4, 4)).ok());
+  EXPECT_EQ(read_file(dir_ / "precious/notes.txt"), "keep me");
+}
+
+TEST_F(PackageTest, WriterRefusesBadLightCoordinates) {
+  auto dup = PackageWriter::begin(dir_ / "dup.vlight", test_manifest({{0, 0, 0}, {0, 0, 0}}, 4, 4));
+  ASSERT_FALSE(dup.ok());
+  EXPECT_NE(dup.message().find("lights[1].position"), std::string::npos) << dup.message();
+  EXPECT_FALSE(PackageWriter::begin(dir_ / "nan.vlight", test_manifest({{NAN, 0, 0}}, 4, 4)).ok());
+  EXPECT_FALSE(fs::exists(dir_ / "dup.vlight"));
 }
 
 TEST_F(PackageTest, AbandonedWriterLeavesNothing) {

@@ -65,21 +65,27 @@ TEST(Spot, FootprintShrinksAsTheLightApproaches) {
 }
 
 TEST(Spot, MaskAgreesWithThePointwiseProfile) {
-  Camera cam = Camera::from_fov(64, 48, 25.0);
+  // 61 wide: the vector loop and its scalar tail both run.
+  const int W = 61, H = 48;
+  Camera cam = Camera::from_fov(W, H, 25.0);
   LightDomain d;
   VirtualLight l = spot({0.1, -0.05, 0.7}, {-0.05, 0.05, 1.0}, 12.0, 0.3);
-  std::vector<float> k(64 * 48);
+  std::vector<float> k(W * H);
   spot_mask(cam, d, l, k.data());
-  for (int y = 0; y < 48; y += 3)
-    for (int x = 0; x < 64; x += 3) {
+  int partial = 0;
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
       glm::dvec3 dir = cam.ray_direction_rig(x + 0.5, y + 0.5);
       glm::dvec3 X = dir * (1.8 / dir.z);
-      ASSERT_NEAR(k[y * 64 + x], spot_factor(l, X), 2e-3) << x << "," << y;
+      const double expect = spot_factor(l, X);
+      ASSERT_NEAR(k[y * W + x], expect, 2e-3) << x << "," << y;
+      partial += expect > 0.05 && expect < 0.95;
     }
+  EXPECT_GT(partial, 10);  // the soft edge crosses the image, so the comparison has teeth
   // Rows computed separately equal the whole mask.
-  std::vector<float> rows(64 * 5);
+  std::vector<float> rows(W * 5);
   spot_mask_rows(cam, d, l, 20, 25, rows.data());
-  for (int i = 0; i < 64 * 5; ++i) EXPECT_EQ(rows[i], k[20 * 64 + i]);
+  for (int i = 0; i < W * 5; ++i) EXPECT_EQ(rows[i], k[20 * W + i]);
 }
 
 TEST(Spot, OmnidirectionalMaskIsOne) {

@@ -94,8 +94,8 @@ class PackageWriter {
 };
 
 // An opened package: the validated manifest and its images, loaded lazily (thread-safe) and
-// kept. Opening checks the manifest and every image's byte size; check_package also verifies
-// checksums and decodes every image.
+// kept. Opening checks the manifest and every image's byte size; loading an image checks its
+// SHA-256 and header before decoding it; check_package verifies everything up front.
 class Package {
  public:
   static Expected<Package> open(const std::filesystem::path& package);
