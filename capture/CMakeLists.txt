@@ -18,7 +18,6 @@ inline constexpr const char* kSampleSceneJson = R\"vlight_json(@VLIGHT_SAMPLE_SC
 
 vlight_add_library(capture
   SOURCES
-    src/io_util.cpp
     src/plan.cpp
     src/scene.cpp
     src/synth.cpp

@@ -3,7 +3,7 @@ vlight_add_library(lightfield
     src/blend.cpp
     src/camera.cpp
     src/compositor.cpp
-    src/file_util.cpp
+    src/file_io.cpp
     src/image.cpp
     src/interpolants.cpp
     src/light_grid.cpp

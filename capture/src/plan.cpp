@@ -14,7 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "io_util.h"
+#include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/limits.h"
 
@@ -188,7 +188,7 @@ namespace {
 
 Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
   const std::string name = file.string();
-  auto text = detail::read_text_file(file, kMaxPlanBytes);
+  auto text = lightfield::read_text_file(file, kMaxPlanBytes);
   if (!text) return text.error();
   json doc;
   try {
@@ -306,7 +306,7 @@ Status write_plan(const std::filesystem::path& file, const CapturePlan& plan) {
     out += i + 1 < plan.positions.size() ? ",\n" : "\n";
   }
   out += " ]}\n";
-  return detail::write_file_atomic(file, out);
+  return lightfield::write_file_atomic(file, out);
 }
 
 Status draw_plan(const std::filesystem::path& png, const CapturePlan& plan, int size_px) {

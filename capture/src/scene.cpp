@@ -21,7 +21,7 @@
 
 #include <nlohmann/json.hpp>
 
-#include "io_util.h"
+#include "vlight/lightfield/file_io.h"
 #include "sample_scene_json.h"
 #include "vlight/lightfield/limits.h"
 
@@ -383,7 +383,7 @@ Expected<Scene> parse_scene(const std::string& json_text, const std::filesystem:
 }
 
 Expected<Scene> load_scene(const std::filesystem::path& file) {
-  auto text = detail::read_text_file(file, kMaxSceneBytes);
+  auto text = lightfield::read_text_file(file, kMaxSceneBytes);
   if (!text) return text.error();
   return parse_scene(*text, file);
 }

@@ -14,7 +14,7 @@
 #include <string>
 
 #include "vlight/lightfield/compositor.h"
-#include "file_util.h"
+#include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
 namespace fs = std::filesystem;
@@ -123,7 +123,7 @@ Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
                   OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data,
                   bool sync) {
   if (w <= 0 || h <= 0 || c <= 0) return make_error(file.string(), "", "empty image");
-  fs::path tmp = detail::temporary_sibling(file);
+  fs::path tmp = temporary_sibling(file);
   auto out = OIIO::ImageOutput::create(format);
   if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
   OIIO::ImageSpec spec(w, h, c, file_type);
@@ -139,7 +139,7 @@ Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
     fs::remove(tmp, ec);
     return make_error(file.string(), "", "cannot be written: " + out->geterror());
   }
-  if (sync) detail::fsync_path(tmp);
+  if (sync) fsync_path(tmp);
   std::error_code ec;
   fs::rename(tmp, file, ec);
   if (ec) {

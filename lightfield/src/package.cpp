@@ -17,7 +17,7 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "file_util.h"
+#include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
 namespace fs = std::filesystem;
@@ -513,20 +513,6 @@ std::string manifest_to_json(const Manifest& m) {
 
 namespace {
 
-Expected<std::string> read_text_file(const fs::path& file, int64_t limit) {
-  std::error_code ec;
-  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
-  auto size = fs::file_size(file, ec);
-  if (ec) return make_error(file.string(), "", "cannot be read: " + ec.message());
-  if (int64_t(size) > limit)
-    return make_error(file.string(), "", "is " + std::to_string(size) +
-                                             " bytes, over the limit of " + std::to_string(limit));
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  if (!in && !in.eof()) return make_error(file.string(), "", "read error");
-  return ss.str();
-}
 
 // Verifies one image file against its manifest entry; appends problems.
 void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
@@ -698,7 +684,7 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
   if (ec) return make_error(abs.parent_path().string(), "", "cannot be created: " + ec.message());
   auto impl = std::make_unique<Impl>();
   impl->destination = abs;
-  impl->tmp = detail::temporary_sibling(abs);
+  impl->tmp = temporary_sibling(abs);
   fs::create_directories(impl->tmp / "images", ec);
   if (ec) return make_error(impl->tmp.string(), "", "cannot be created: " + ec.message());
   manifest.version = kDatasetVersion;
@@ -745,15 +731,10 @@ Status PackageWriter::commit() {
   for (size_t i = 0; i < im.written.size(); ++i)
     if (!im.written[i])
       return make_error(dest, "lights[" + std::to_string(i) + "]", "no image was written");
-  {
-    std::ofstream out(im.tmp / "manifest.json", std::ios::binary);
-    out << manifest_to_json(im.manifest);
-    out.close();
-    if (!out) return make_error(dest, "manifest.json", "cannot be written");
-  }
-  detail::fsync_path(im.tmp / "manifest.json");
-  detail::fsync_path(im.tmp / "images");
-  detail::fsync_path(im.tmp);
+  if (Status s = write_file_atomic(im.tmp / "manifest.json", manifest_to_json(im.manifest)); !s)
+    return s;
+  fsync_path(im.tmp / "images");
+  fsync_path(im.tmp);
   std::error_code ec;
   if (fs::exists(im.destination, ec)) {
     // Swap atomically, then remove the old package (now at the temporary path).
@@ -769,7 +750,7 @@ Status PackageWriter::commit() {
                                       std::strerror(errno));
     im.committed = true;
   }
-  detail::fsync_path(im.destination.parent_path());
+  fsync_path(im.destination.parent_path());
   return {};
 }
 

@@ -4,7 +4,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "file_util.h"
+#include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
 
@@ -69,39 +69,25 @@ Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
 
 Expected<std::vector<VirtualLight>> read_pose_path(const std::filesystem::path& file,
                                                    std::optional<double> default_cone) {
-  std::error_code ec;
-  if (!std::filesystem::is_regular_file(file, ec))
-    return make_error(file.string(), "", "no such file (or not a regular file)");
-  if (int64_t(std::filesystem::file_size(file, ec)) > kMaxPathBytes)
-    return make_error(file.string(), "", "larger than the limit of " +
-                                             std::to_string(kMaxPathBytes >> 20) + " MiB");
-  std::ifstream in(file, std::ios::binary);
-  if (!in) return make_error(file.string(), "", "cannot be opened");
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return parse_pose_path(ss.str(), file.string(), default_cone);
+  auto text = read_text_file(file, kMaxPathBytes);
+  if (!text) return text.error();
+  return parse_pose_path(*text, file.string(), default_cone);
 }
 
 Status write_pose_path(const std::filesystem::path& file, const std::vector<VirtualLight>& poses) {
-  std::filesystem::path tmp = detail::temporary_sibling(file);
-  {
-    std::ofstream out(tmp, std::ios::binary);
-    out << "px,py,pz,dx,dy,dz,cone_deg\n";
-    char buf[256];
-    for (const auto& p : poses) {
-      int n = std::snprintf(buf, sizeof(buf), "%.6f,%.6f,%.6f,%.6f,%.6f,%.6f", p.position.x,
-                            p.position.y, p.position.z, p.direction.x, p.direction.y,
-                            p.direction.z);
-      out.write(buf, n);
-      if (p.cone_half_angle_deg) out << "," << *p.cone_half_angle_deg;
-      out << "\n";
+  std::string out = "px,py,pz,dx,dy,dz,cone_deg\n";
+  char buf[256];
+  for (const auto& p : poses) {
+    std::snprintf(buf, sizeof(buf), "%.6f,%.6f,%.6f,%.6f,%.6f,%.6f", p.position.x, p.position.y,
+                  p.position.z, p.direction.x, p.direction.y, p.direction.z);
+    out += buf;
+    if (p.cone_half_angle_deg) {
+      std::snprintf(buf, sizeof(buf), ",%.6g", *p.cone_half_angle_deg);
+      out += buf;
     }
-    if (!out) return make_error(file.string(), "", "cannot be written");
+    out += "\n";
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, file, ec);
-  if (ec) return make_error(file.string(), "", "cannot be renamed into place: " + ec.message());
-  return {};
+  return write_file_atomic(file, out);
 }
 
 }  // namespace vlight::lightfield

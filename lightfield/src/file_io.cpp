@@ -1,4 +1,4 @@
-#include "io_util.h"
+#include "vlight/lightfield/file_io.h"
 
 #include <fcntl.h>
 #include <unistd.h>
@@ -9,7 +9,25 @@
 #include <fstream>
 #include <system_error>
 
-namespace vlight::capture::detail {
+namespace vlight::lightfield {
+
+std::filesystem::path temporary_sibling(const std::filesystem::path& file) {
+  static std::atomic<int> counter{0};
+  // Built with append: GCC 12 warns falsely (-Wrestrict) on "." + std::string.
+  std::string name(1, '.');
+  name.append(file.stem().string()).append(".tmp-").append(std::to_string(::getpid()));
+  name.append("-").append(std::to_string(counter++)).append(file.extension().string());
+  return file.parent_path() / name;
+}
+
+bool fsync_path(const std::filesystem::path& path) {
+  int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;
+  bool ok = ::fsync(fd) == 0;
+  ::close(fd);
+  return ok;
+}
+
 
 Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t max_bytes) {
   const std::string name = file.string();
@@ -34,10 +52,8 @@ Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t 
 }
 
 Status write_file_atomic(const std::filesystem::path& file, const std::string& content) {
-  static std::atomic<unsigned> counter{0};
   const std::string name = file.string();
-  std::filesystem::path tmp = file;
-  tmp += ".tmp-" + std::to_string(::getpid()) + "-" + std::to_string(counter++);
+  const std::filesystem::path tmp = temporary_sibling(file);
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return make_error(name, "", std::string("cannot create: ") + std::strerror(errno));
   size_t done = 0;
@@ -68,4 +84,4 @@ Status write_file_atomic(const std::filesystem::path& file, const std::string& c
   return Status::success();
 }
 
-}  // namespace vlight::capture::detail
+}  // namespace vlight::lightfield

@@ -1,0 +1,27 @@
+// File helpers for reading outside input under a size limit and for writing files so that an
+// existing one is replaced whole or not at all. Used by every module that touches files.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+
+#include "vlight/lightfield/expected.h"
+
+namespace vlight::lightfield {
+
+// Reads a whole regular file, refusing one larger than `max_bytes` before reading it. Errors
+// name the file.
+Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t max_bytes);
+
+// Writes `content` to a temporary sibling, fsyncs it and renames it over `file`.
+Status write_file_atomic(const std::filesystem::path& file, const std::string& content);
+
+// "dir/.name.tmp-PID-N.ext": a unique sibling of `file`, keeping its extension (so that
+// writers choosing a format by extension still work).
+std::filesystem::path temporary_sibling(const std::filesystem::path& file);
+
+// fsync a file or directory; false on failure.
+bool fsync_path(const std::filesystem::path& path);
+
+}  // namespace vlight::lightfield
