@@ -360,6 +360,35 @@ TEST_F(Cli, FailedRenderLeavesExistingOutputUntouched) {
   EXPECT_EQ(slurp(path("keep.png")), "precious");
 }
 
+// In a directional package (an RTI dome) --pos is the light's direction from the object.
+TEST_F(Cli, DirectionalPackageTakesTheLightDirection) {
+  lightfield::Manifest m;
+  m.camera = lightfield::Camera::from_fov(8, 6, 20.0);
+  m.domain.kind = lightfield::DomainKind::kDirectional;
+  m.domain.object_center = glm::dvec3(0.0);
+  const glm::dvec3 dirs[4] = {{0, 0, -1}, {0.6, 0, -0.8}, {0, 0.6, -0.8}, {-0.6, 0, -0.8}};
+  for (const auto& d : dirs) {
+    lightfield::LightSample s;
+    s.direction = d;
+    m.lights.push_back(s);
+  }
+  auto w = lightfield::PackageWriter::begin(path("dome.vlight"), m);
+  ASSERT_TRUE(w.ok()) << w.message();
+  for (int i = 0; i < 4; ++i) ASSERT_TRUE(w->add_image(i, lightfield::Image(8, 6, 3, 0.1f * (i + 1))).ok());
+  ASSERT_TRUE(w->commit().ok());
+  // Any distance along light 1's direction selects light 1 alone.
+  CliRun r = vlight("render " + path("dome.vlight").string() + " --pos 1.2,0,-1.6 --method delaunay --json -o " +
+                    path("dome.exr").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  ASSERT_EQ(j["weights"].size(), 1u) << r.out;
+  EXPECT_EQ(j["weights"][0]["light"], 1);
+  auto img = lightfield::read_image(path("dome.exr"));
+  ASSERT_TRUE(img.ok());
+  EXPECT_NEAR(img->pixels[0], 0.2f, 1e-3);
+  EXPECT_EQ(json::parse(vlight("info --json " + path("dome.vlight").string()).out)["domain"], "directional");
+}
+
 TEST_F(Cli, GroundTruthFrame) {
   CliRun r = vlight("capture synth --pos 0,0,0.5 --dir 0,0,1 --cone 20 --size 40x30 --json -o " +
                  path("gt.exr").string());
