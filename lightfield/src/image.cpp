@@ -1,14 +1,11 @@
 #include "vlight/lightfield/image.h"
 
-#include <fcntl.h>
-#include <unistd.h>
 
 #include <Imath/half.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 
-#include <atomic>
 #include <cmath>
 #include <cstring>
 #include <string>

@@ -1,6 +1,6 @@
 #include "vlight/lightfield/package.h"
 
-#include <fcntl.h>
+#include <fcntl.h>  // AT_FDCWD, renameat2
 #include <openssl/evp.h>
 #include <stdio.h>
 #include <unistd.h>
@@ -10,11 +10,8 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <fstream>
 #include <mutex>
 #include <nlohmann/json.hpp>
-#include <set>
-#include <sstream>
 #include <unordered_map>
 
 #include "vlight/lightfield/file_io.h"

@@ -1,7 +1,6 @@
 #include "vlight/lightfield/pose_path.h"
 
 #include <cmath>
-#include <fstream>
 #include <sstream>
 
 #include "vlight/lightfield/file_io.h"
