@@ -20,6 +20,7 @@ include(Dependencies)
 
 add_subdirectory(lightfield)
 add_subdirectory(capture)
+add_subdirectory(interop)
 add_subdirectory(apps)
 
 if(VLIGHT_BUILD_TESTS)

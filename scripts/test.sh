@@ -10,7 +10,7 @@ bash "$root/scripts/build.sh"
 
 if [ "${VLIGHT_NO_SANITIZERS:-0}" != 1 ]; then
   echo "test.sh: unit tests under ASan + UBSan" >&2
-  BUILD_DIR="$root/build-sanitize" TARGETS="lightfield_tests capture_tests" \
+  BUILD_DIR="$root/build-sanitize" TARGETS="lightfield_tests capture_tests interop_tests" \
     CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_SANITIZE=address,undefined -DVLIGHT_BUILD_BENCH=OFF" \
     bash "$root/scripts/build.sh"
   (cd "$root/build-sanitize" && ctest --output-on-failure -j"${JOBS:-2}" -L unit)

@@ -1,0 +1,8 @@
+# vlight_interop: other tools' formats and protocols (RTI .lp so far; .ptm / .rti, multi-layer
+# EXR and the OpenCV bridge come with issue 3).
+vlight_add_library(interop
+  SOURCES
+    src/lp.cpp
+  PUBLIC_LIBS
+    vlight::lightfield
+    glm::glm)

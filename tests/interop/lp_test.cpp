@@ -1,0 +1,105 @@
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "test_support.h"
+#include "vlight/interop/lp.h"
+
+namespace vlight::test {
+namespace {
+using namespace vlight::interop;
+namespace fs = std::filesystem;
+
+bool has(const std::vector<std::string>& v, const std::string& s) {
+  for (const auto& x : v)
+    if (x.find(s) != std::string::npos) return true;
+  return false;
+}
+
+TEST(Lp, ToleratesWhatRealFilesHold) {
+  // Tabs, trailing spaces, CRLF, a blank line, a non-unit vector, a wrong count.
+  const std::string text =
+      "3\r\n"
+      "a.jpg\t0.6 0 0.8   \r\n"
+      "\r\n"
+      "b.jpg  0 0.6\t0.8\r\n"
+      "c.jpg 0 0 2\r\n"
+      "d.jpg 0.8 0 0.6\r\n";
+  auto lp = parse_lp(text, "dirs.lp");
+  ASSERT_TRUE(lp.ok()) << lp.message();
+  ASSERT_EQ(lp->entries.size(), 4u);
+  EXPECT_EQ(lp->entries[0].file, "a.jpg");
+  EXPECT_EQ(lp->entries[1].line, 4);
+  EXPECT_NEAR(glm::length(lp->entries[2].direction - glm::dvec3(0, 0, 1)), 0, 1e-15);
+  EXPECT_TRUE(has(lp->warnings, "dirs.lp:5: direction not of unit length (2), normalised"));
+  EXPECT_TRUE(has(lp->warnings, "dirs.lp:1: header says 3 lights, the file has 4 rows"));
+  EXPECT_EQ(lp->warnings.size(), 2u);
+}
+
+TEST(Lp, ErrorsNameTheLine) {
+  struct Case {
+    const char* text;
+    const char* message;
+  } cases[] = {
+      {"", "dirs.lp: no light rows"},
+      {"2\n", "dirs.lp: no light rows"},
+      {"two\na.jpg 0 0 1\n", "dirs.lp:1: expected the number of lights"},
+      {"10001\na.jpg 0 0 1\n", "dirs.lp:1: 10001 lights exceed the limit of 10000"},
+      {"1\na.jpg 0 0 0\n", "dirs.lp:2: zero-length light direction"},
+      {"2\na.jpg 0 0 1\nb.jpg 0 nan 1\n", "dirs.lp:3: y: not a finite number ('nan')"},
+      {"1\na.jpg 0 0\n", "dirs.lp:2: expected 'FILE lx ly lz', got 3 fields"},
+      {"1\na.jpg 0 0 1e999\n", "dirs.lp:2: z: not a finite number"},
+  };
+  for (const auto& c : cases) {
+    auto lp = parse_lp(c.text, "dirs.lp");
+    ASSERT_FALSE(lp.ok()) << c.text;
+    EXPECT_NE(lp.message().find(c.message), std::string::npos) << lp.message();
+  }
+}
+
+TEST(Lp, RowsNamingMissingFilesAreReported) {
+  TempDir dir;
+  std::ofstream(dir / "here.jpg") << "x";
+  std::ofstream(dir / "dirs.lp") << "2\nhere.jpg 0 0 1\ngone.jpg 0.6 0 0.8\n";
+  auto lp = read_lp(dir / "dirs.lp");
+  ASSERT_TRUE(lp.ok()) << lp.message();
+  EXPECT_EQ(lp->entries.size(), 2u);
+  EXPECT_TRUE(has(lp->warnings, ":3: 'gone.jpg' does not exist"));
+  EXPECT_FALSE(has(lp->warnings, "here.jpg"));
+}
+
+TEST(Lp, WriteReadRoundTrip) {
+  TempDir dir;
+  std::vector<LpEntry> e = {{"a.jpg", glm::normalize(glm::dvec3(0.1, -0.2, 0.9)), 0},
+                            {"b.jpg", glm::dvec3(0, 0, 1), 0}};
+  ASSERT_TRUE(write_lp(dir / "out.lp", e).ok());
+  auto back = read_lp(dir / "out.lp", /*check_files=*/false);
+  ASSERT_TRUE(back.ok()) << back.message();
+  ASSERT_EQ(back->entries.size(), 2u);
+  EXPECT_TRUE(back->warnings.empty());
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_EQ(back->entries[i].file, e[i].file);
+    EXPECT_NEAR(glm::length(back->entries[i].direction - e[i].direction), 0, 1e-14);
+  }
+  EXPECT_FALSE(write_lp(dir / "bad.lp", {{"has space.jpg", {0, 0, 1}, 0}}).ok());
+  EXPECT_FALSE(fs::exists(dir / "bad.lp"));
+}
+
+TEST(Lp, ConventionsFlipYAndZ) {
+  EXPECT_EQ(rti_to_rig({0.1, 0.2, 0.9}), glm::dvec3(0.1, -0.2, -0.9));
+  EXPECT_EQ(rig_to_rti(rti_to_rig({0.1, 0.2, 0.9})), glm::dvec3(0.1, 0.2, 0.9));
+}
+
+TEST(Lp, ReadsTheRtiIconCapture) {
+  const fs::path lp_file = fs::path(VLIGHT_SHARED_DIR) / "datasets/rti-icon/dirs.lp";
+  if (!fs::exists(lp_file)) GTEST_SKIP() << lp_file << " is absent";
+  auto lp = read_lp(lp_file);
+  ASSERT_TRUE(lp.ok()) << lp.message();
+  EXPECT_EQ(lp->entries.size(), 72u);
+  EXPECT_TRUE(lp->warnings.empty()) << lp->warnings[0];
+  for (const auto& e : lp->entries) EXPECT_GT(e.direction.z, 0.0);  // all towards the camera
+}
+
+}  // namespace
+}  // namespace vlight::test
