@@ -6,3 +6,5 @@ vlight_add_library(interop
   PUBLIC_LIBS
     vlight::lightfield
     glm::glm)
+# The OpenCV bridge is header-only; whoever includes it links OpenCV.
+target_include_directories(vlight_interop PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -2,6 +2,7 @@ vlight_add_library(lightfield
   SOURCES
     src/blend.cpp
     src/camera.cpp
+    src/color.cpp
     src/compositor.cpp
     src/file_io.cpp
     src/image.cpp

@@ -5,6 +5,7 @@
 
 #include "test_support.h"
 #include "vlight/interop/lp.h"
+#include "vlight/lightfield/color.h"
 
 namespace vlight::test {
 namespace {
@@ -99,6 +100,48 @@ TEST(Lp, ReadsTheRtiIconCapture) {
   EXPECT_EQ(lp->entries.size(), 72u);
   EXPECT_TRUE(lp->warnings.empty()) << lp->warnings[0];
   for (const auto& e : lp->entries) EXPECT_GT(e.direction.z, 0.0);  // all towards the camera
+}
+
+}  // namespace
+}  // namespace vlight::test
+
+#include "vlight/interop/opencv_bridge.h"
+
+namespace vlight::test {
+namespace {
+
+TEST(OpenCvBridge, RoundTripsAndReorders) {
+  lightfield::Image img(5, 3, 3);
+  for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = float(i) / 64.0f;
+  cv::Mat m = interop::to_mat(img);
+  EXPECT_EQ(m.type(), CV_32FC3);
+  EXPECT_EQ(m.at<cv::Vec3f>(2, 4)[1], img.at(4, 2, 1));
+  EXPECT_EQ(interop::from_mat(m).pixels, img.pixels);
+  cv::Mat bgr = interop::to_mat(img, /*bgr=*/true);
+  EXPECT_EQ(bgr.at<cv::Vec3f>(1, 1)[0], img.at(1, 1, 2));
+  EXPECT_EQ(interop::from_mat(bgr, true).pixels, img.pixels);
+  cv::Mat u8(2, 2, CV_8UC1, cv::Scalar(255));
+  lightfield::Image g = interop::from_mat(u8);
+  EXPECT_EQ(g.channels, 1);
+  EXPECT_EQ(g.pixels[3], 1.0f);
+}
+
+TEST(ColorToLinear, BuiltInSpacesAndErrors) {
+  auto srgb = lightfield::ColorToLinear::create("srgb");
+  ASSERT_TRUE(srgb.ok()) << srgb.message();
+  lightfield::Image img(1, 1, 3, 0.4613561f);  // sRGB encoding of 0.18
+  srgb->apply(img);
+  EXPECT_NEAR(img.pixels[0], 0.18f, 1e-4);
+  auto lin = lightfield::ColorToLinear::create("linear");
+  ASSERT_TRUE(lin.ok());
+  lightfield::Image same(1, 1, 3, 0.5f);
+  lin->apply(same);
+  EXPECT_EQ(same.pixels[0], 0.5f);
+  unsetenv("OCIO");
+  auto unknown = lightfield::ColorToLinear::create("ACEScg");
+  ASSERT_FALSE(unknown.ok());
+  EXPECT_NE(unknown.message().find("--ocio"), std::string::npos);
+  EXPECT_FALSE(lightfield::ColorToLinear::create("ACEScg", "/nonexistent.ocio").ok());
 }
 
 }  // namespace
