@@ -19,8 +19,8 @@ include(Helpers)
 include(Dependencies)
 
 add_subdirectory(lightfield)
-add_subdirectory(capture)
 add_subdirectory(interop)
+add_subdirectory(capture)
 add_subdirectory(apps)
 
 if(VLIGHT_BUILD_TESTS)

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "cli_common.h"
+#include "vlight/capture/ingest.h"
 #include "vlight/capture/plan.h"
 #include "vlight/capture/scene.h"
 #include "vlight/capture/synth.h"
@@ -120,6 +121,40 @@ struct SynthCommand {
   }
 };
 
+struct IngestCommand {
+  IngestOptions options;
+  std::string output, crop;
+  bool json = false, quiet = false;
+
+  int run() {
+    if (!crop.empty()) {
+      std::array<int, 4> r{};
+      char tail = 0;
+      if (std::sscanf(crop.c_str(), "%d,%d,%d,%d%c", &r[0], &r[1], &r[2], &r[3], &tail) != 4)
+        throw UsageError{"--crop: expected X,Y,W,H (pixels), got '" + crop + "'"};
+      options.crop = r;
+    }
+    options.progress = !quiet;
+    // Option errors (which light file, crop, sizes) are usage errors; a missing folder is data.
+    if (Status s = options.check(); !s) {
+      if (s.message().rfind(options.folder.string(), 0) == 0) return fail(s.error());
+      throw UsageError{"--" + s.message()};
+    }
+    auto report = ingest(options, output);
+    if (!report) return fail(report.error());
+    for (const auto& w : report->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
+    for (const auto& s : report->skipped) std::fprintf(stderr, "vlight: skipped: %s\n", s.c_str());
+    if (json) {
+      print_json({{"package", output}, {"images", report->images}, {"reused", report->reused},
+                  {"skipped", report->skipped}, {"warnings", report->warnings}});
+    } else {
+      std::printf("wrote %s: %d images (%d reused from an interrupted run, %zu skipped)\n",
+                  output.c_str(), report->images, report->reused, report->skipped.size());
+    }
+    return kExitOk;
+  }
+};
+
 }  // namespace
 
 void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
@@ -157,6 +192,30 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   s->add_flag("--json", synth->json, "Print a JSON report on stdout");
   s->add_flag("-q,--quiet", synth->quiet, "No progress on stderr");
   out->push_back({s, [synth]() { return synth->run(); }});
+
+  auto ing = std::make_shared<IngestCommand>();
+  CLI::App* g = capture->add_subcommand(
+      "ingest", "Package real photographs: a folder plus a plan, an RTI .lp or a file,x,y,z CSV");
+  g->add_option("folder", ing->options.folder, "Folder of photographs (any format OpenImageIO reads)")
+      ->required();
+  g->add_option("--plan", ing->options.plan, "vlight plan: photographs in file-name order");
+  g->add_option("--lp", ing->options.lp, "RTI .lp light directions (a directional package)");
+  g->add_option("--csv", ing->options.csv, "CSV of file,x,y,z light positions (m, rig frame)");
+  g->add_option("--colorspace", ing->options.colorspace,
+                "Colour space of the photographs: srgb, linear, or one of the OCIO config's")
+      ->capture_default_str();
+  g->add_option("--ocio", ing->options.ocio_config, "OCIO config for --colorspace (default $OCIO)");
+  g->add_option("--ambient", ing->options.ambient, "Dark frame / ambient photograph: subtracted, kept");
+  g->add_flag("--normalize-exposure", ing->options.normalize_exposure,
+              "Scale each photograph by its EXIF exposure relative to the first");
+  g->add_option("--crop", ing->crop, "Crop X,Y,W,H in photograph pixels");
+  g->add_option("--max-size", ing->options.max_size, "Longest side after cropping (0 = keep)")
+      ->check(CLI::Range(0, kMaxImageDimension));
+  g->add_flag("--skip-bad", ing->options.skip_bad, "Leave out bad photographs (reported) instead of stopping");
+  g->add_option("-o,--output", ing->output, "PKG.vlight")->required();
+  g->add_flag("--json", ing->json, "Print a JSON report on stdout");
+  g->add_flag("-q,--quiet", ing->quiet, "No progress on stderr");
+  out->push_back({g, [ing]() { return ing->run(); }});
 }
 
 }  // namespace vlight::cli

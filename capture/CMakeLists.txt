@@ -18,11 +18,13 @@ inline constexpr const char* kSampleSceneJson = R\"vlight_json(@VLIGHT_SAMPLE_SC
 
 vlight_add_library(capture
   SOURCES
+    src/ingest.cpp
     src/plan.cpp
     src/scene.cpp
     src/synth.cpp
   PUBLIC_LIBS
     vlight::lightfield
+    vlight::interop
     glm::glm
   PRIVATE_LIBS
     embree

@@ -75,6 +75,10 @@ Expected<std::unique_ptr<OIIO::ImageInput>> open_checked(const fs::path& file, i
     header->height = spec.height;
     header->channels = spec.nchannels;
     header->format = in->format_name();
+    header->exposure_time_s = spec.get_float_attribute("ExposureTime", 0.0f);
+    header->f_number = spec.get_float_attribute("FNumber", 0.0f);
+    header->iso = spec.get_int_attribute("Exif:PhotographicSensitivity",
+                                         spec.get_int_attribute("Exif:ISOSpeedRatings", 0));
   }
   return in;
 }
@@ -125,6 +129,9 @@ Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
   if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
   OIIO::ImageSpec spec(w, h, c, file_type);
   if (std::strcmp(format, "openexr") == 0) spec.attribute("compression", "zip");
+  // No time stamp in the file: identical pixels give identical bytes (and checksums), so a
+  // resumed ingest or a re-run capture reproduces its package exactly.
+  spec.attribute("DateTime", "");
   if (!out->open(tmp.string(), spec)) {
     std::string e = out->geterror();
     return make_error(file.string(), "", "cannot be written: " + e.substr(0, e.find('\n')));

@@ -712,6 +712,36 @@ Status PackageWriter::add_image(int index, const Image& image) {
   return {};
 }
 
+Status PackageWriter::add_image_file(int index, const fs::path& exr) {
+  Impl& im = *impl_;
+  if (index < 0 || size_t(index) >= im.manifest.lights.size())
+    return make_error(im.destination.string(), "lights", "image index out of range");
+  auto header = read_image_header(exr);
+  if (!header) return header.error();
+  if (header->width != im.manifest.camera.width || header->height != im.manifest.camera.height ||
+      header->channels != 3 || header->format != "openexr")
+    return make_error(exr.string(), "", "not a " + std::to_string(im.manifest.camera.width) + "x" +
+                                            std::to_string(im.manifest.camera.height) +
+                                            " RGB OpenEXR file");
+  const fs::path target = im.tmp / im.manifest.lights[index].file;
+  std::error_code ec;
+  fs::remove(target, ec);
+  fs::create_hard_link(exr, target, ec);
+  if (ec) {
+    ec.clear();
+    fs::copy_file(exr, target, ec);
+    if (ec) return make_error(target.string(), "", "cannot be written: " + ec.message());
+    fsync_path(target);
+  }
+  auto sha = sha256_file(target);
+  if (!sha) return sha.error();
+  std::lock_guard<std::mutex> lock(im.mutex);
+  im.manifest.lights[index].bytes = fs::file_size(target, ec);
+  im.manifest.lights[index].sha256 = *sha;
+  im.written[index] = true;
+  return {};
+}
+
 Status PackageWriter::set_ambient(const Image& image) {
   FileEntry e;
   Status s = impl_->write_entry(image, "ambient.exr", &e);

@@ -67,7 +67,7 @@ class Cli : public ::testing::Test {
 TempDir* Cli::dir_ = nullptr;
 
 TEST_F(Cli, HelpEverywhere) {
-  for (const char* sub : {"", "capture", "capture plan", "capture synth", "check", "info", "render"}) {
+  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check", "info", "render"}) {
     CliRun r = vlight(std::string(sub) + " --help");
     EXPECT_EQ(r.status, 0) << sub;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;
@@ -387,6 +387,30 @@ TEST_F(Cli, DirectionalPackageTakesTheLightDirection) {
   ASSERT_TRUE(img.ok());
   EXPECT_NEAR(img->pixels[0], 0.2f, 1e-3);
   EXPECT_EQ(json::parse(vlight("info --json " + path("dome.vlight").string()).out)["domain"], "directional");
+}
+
+TEST_F(Cli, IngestReportsBadPhotographsByNameAndWritesNothing) {
+  fs::create_directories(path("photos"));
+  std::vector<uint8_t> px(16 * 12 * 3, 100), small(8 * 8 * 3, 100);
+  ASSERT_TRUE(lightfield::write_png8(path("photos/a.png"), 16, 12, 3, px).ok());
+  ASSERT_TRUE(lightfield::write_png8(path("photos/b.png"), 8, 8, 3, small).ok());
+  std::ofstream(path("photos/c.jpg"), std::ios::binary) << "\xff\xd8\xff\xe0 broken";
+  std::ofstream(path("photos/dirs.lp")) << "3\na.png 0 0 1\nb.png 0.6 0 0.8\nc.jpg 0 0.6 0.8\n";
+  CliRun r = vlight("capture ingest " + path("photos").string() + " --lp " + path("photos/dirs.lp").string() +
+                    " -q -o " + path("ingested.vlight").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("b.png: 8x8x3"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("c.jpg: "), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("ingested.vlight")));
+  CliRun skip = vlight("capture ingest " + path("photos").string() + " --lp " + path("photos/dirs.lp").string() +
+                       " --skip-bad -q --json -o " + path("ingested.vlight").string());
+  ASSERT_EQ(skip.status, 0) << skip.err;
+  json j = json::parse(skip.out);
+  EXPECT_EQ(j["images"], 1);
+  EXPECT_EQ(j["skipped"].size(), 2u);
+  EXPECT_EQ(vlight("check " + path("ingested.vlight").string()).status, 0);
+  EXPECT_EQ(vlight("capture ingest " + path("photos").string() + " -o x.vlight").status, 2);  // no light file
 }
 
 TEST_F(Cli, GroundTruthFrame) {

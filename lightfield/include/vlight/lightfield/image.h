@@ -50,6 +50,10 @@ struct ImageHeader {
   int height = 0;
   int channels = 0;
   std::string format;  // "openexr", "png", ...
+  // EXIF exposure, 0 where the file does not say.
+  double exposure_time_s = 0.0;
+  double f_number = 0.0;
+  double iso = 0.0;
 };
 
 // Reads only the header. Fails on unreadable files.

@@ -83,6 +83,9 @@ class PackageWriter {
   // Writes light `index`'s image (scene-linear RGB) as images/NNNN.exr. Thread-safe for
   // distinct indices.
   Status add_image(int index, const Image& image);
+  // Takes an already written half-float RGB EXR of the camera's size as light `index`'s image
+  // (hard-linked when possible, else copied): how a resumed ingest reuses finished work.
+  Status add_image_file(int index, const std::filesystem::path& exr);
   Status set_ambient(const Image& image);
   Status commit();
   const std::filesystem::path& temporary_directory() const;
