@@ -5,6 +5,6 @@ add_executable(vlight
   cmd_package.cpp
   cmd_render.cpp)
 target_link_libraries(vlight PRIVATE
-  vlight::lightfield vlight::capture CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+  vlight::lightfield vlight::capture vlight::interop CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 vlight_apply_common(vlight)
 set_target_properties(vlight PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "cli_common.h"
+#include "vlight/interop/layers_exr.h"
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
@@ -28,7 +29,7 @@ struct RenderCommand {
   std::optional<double> cone_deg;
   double falloff = 0.2, ambient = 0.0, intensity = 1.0;
   int sheet_width = 0;  // contact-sheet thumbnail width, 0 = automatic
-  bool json = false, quiet = false;
+  bool json = false, quiet = false, layers = false;
 
   nlohmann::json frame_json(const FrameInfo& info, const Relighter& r) const {
     nlohmann::json w = nlohmann::json::array();
@@ -63,9 +64,12 @@ struct RenderCommand {
       std::string ext = fs::path(output).extension().string();
       if (ext != ".png" && ext != ".exr" && ext != ".PNG" && ext != ".EXR")
         throw UsageError{"-o: '" + output + "' must end in .png or .exr"};
+      if (layers && ext != ".exr" && ext != ".EXR")
+        throw UsageError{"--layers: the output must be an OpenEXR file (.exr)"};
     } else if (!dir.empty()) {
       throw UsageError{"--dir goes with --pos (a path gives each pose's direction)"};
     }
+    if (layers && pos.empty()) throw UsageError{"--layers goes with --pos (one frame)"};
 
     auto pkg = Package::open(package);
     if (!pkg) return fail(pkg.error());
@@ -95,9 +99,17 @@ struct RenderCommand {
       VirtualLight light = base;
       light.position = *position;
       light.direction = direction ? *direction : pkg->manifest().domain.object_center - *position;
-      auto info = relighter->render(light, &frame);
-      if (!info) return fail(info.error());
-      if (Status s = write_frame(output, frame); !s) return fail(s.error());
+      Expected<FrameInfo> info = Error{};
+      if (layers) {
+        FrameLayers l;
+        info = relighter->render_layers(light, &l);
+        if (!info) return fail(info.error());
+        if (Status s = interop::write_layers_exr(output, l); !s) return fail(s.error());
+      } else {
+        info = relighter->render(light, &frame);
+        if (!info) return fail(info.error());
+        if (Status s = write_frame(output, frame); !s) return fail(s.error());
+      }
       if (json) {
         nlohmann::json j = frame_json(*info, *relighter);
         j["output"] = output;
@@ -217,6 +229,8 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--format", cmd->format, "Frame format with --path: png or exr")->capture_default_str();
   app->add_option("--sheet-width", cmd->sheet_width, "Contact-sheet thumbnail width in pixels")
       ->check(CLI::Range(8, 4096));
+  app->add_flag("--layers", cmd->layers,
+                "Write one multi-layer EXR with the layers S, M, K, A and I (S.R, S.G, ...)");
   app->add_flag("--json", cmd->json, "Print a JSON report on stdout");
   app->add_flag("-q,--quiet", cmd->quiet, "No progress on stderr");
   out->push_back({app, [cmd]() { return cmd->run(); }});

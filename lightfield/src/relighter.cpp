@@ -6,6 +6,7 @@
 #include <cmath>
 
 #include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/spot.h"
 
 namespace vlight::lightfield {
@@ -107,6 +108,42 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
     mask_and_ambient_span(dst + r.begin() * row, K, ambient ? ambient + r.begin() * row : nullptr,
                           t, size_t(r.end() - r.begin()) * cam.width);
   });
+  return info;
+}
+
+Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLayers* out) {
+  Impl& im = *impl_;
+  const Manifest& m = im.package->manifest();
+  const Camera& cam = m.camera;
+  FrameInfo info;
+  info.query = im.grid.query(light);
+  im.interpolant->weights(info.query, &info.weights);
+  BlendInput inputs[kMaxBlendInputs];
+  int count = 0;
+  for (const Weight& w : info.weights) {
+    auto img = im.package->image(w.sample);
+    if (!img) return img.error();
+    const LightSample& s = im.grid.sample(w.sample);
+    BlendInput& in = inputs[count++];
+    in.pixels = (*img)->pixels.data();
+    for (int c = 0; c < 3; ++c) {
+      const double captured = s.intensity[c] * s.exposure;
+      const float v = float(w.weight * (captured > 0 ? light.intensity[c] / captured : 0.0));
+      in.weight[c] = std::isfinite(v) ? v : 0.0f;
+    }
+  }
+  auto ambient = im.package->ambient();
+  if (!ambient) return ambient.error();
+  out->S = Image(cam.width, cam.height, 3);
+  blend(inputs, count, out->S.size(), out->S.pixels.data());
+  out->M = Image(cam.width, cam.height, 1, 1.0f);
+  out->K = Image(cam.width, cam.height, 1, 1.0f);
+  if (info.query.lit && light.cone_half_angle_deg) spot_mask(cam, m.domain, light, out->K.pixels.data());
+  out->A = to_float(**ambient);
+  out->I = Image(cam.width, cam.height, 3);
+  composite({cam.width, cam.height, out->S.pixels.data(), out->M.pixels.data(),
+             out->K.pixels.data(), out->A.pixels.data()},
+            im.options.ambient_t, out->I.pixels.data());
   return info;
 }
 

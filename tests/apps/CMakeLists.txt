@@ -1,7 +1,7 @@
 # End-to-end tests of the `vlight` command line: exit codes, messages, --json reports, files.
 vlight_add_test(cli_tests
   SOURCES cli_test.cpp
-  LIBS vlight::lightfield nlohmann_json::nlohmann_json
+  LIBS vlight::lightfield nlohmann_json::nlohmann_json OpenImageIO::OpenImageIO
   LABELS integration)
 target_compile_definitions(cli_tests PRIVATE VLIGHT_BINARY="$<TARGET_FILE:vlight>")
 add_dependencies(cli_tests vlight)

@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include "test_support.h"
+#include <OpenImageIO/imageio.h>
 #include <glm/glm.hpp>
 
 #include "vlight/lightfield/image.h"
@@ -258,6 +259,37 @@ TEST_F(Cli, RenderOneFrameAsPngAndExr) {
   auto captured = lightfield::read_image(fs::path(pkg()) / "images/0004.exr");
   ASSERT_TRUE(exr.ok() && captured.ok());
   EXPECT_EQ(exr->pixels, captured->pixels);
+}
+
+TEST_F(Cli, LayersGoIntoOneMultiLayerExr) {
+  const std::string args = " --pos 0.05,0.02,0.6 --dir 0,0,1 --cone 15 --ambient 0.25 -o ";
+  ASSERT_EQ(vlight("render " + pkg() + args + path("plain.exr").string()).status, 0);
+  CliRun r = vlight("render " + pkg() + args + path("layers.exr").string() + " --layers");
+  ASSERT_EQ(r.status, 0) << r.err;
+  auto layers = lightfield::read_image(path("layers.exr"));
+  auto plain = lightfield::read_image(path("plain.exr"));
+  ASSERT_TRUE(layers.ok() && plain.ok());
+  ASSERT_EQ(layers->channels, 11);  // S.RGB M.Y K.Y A.RGB I.RGB, in the file's channel order
+  auto in = OIIO::ImageInput::open(path("layers.exr").string());
+  ASSERT_TRUE(in);
+  auto channel = [&](const std::string& n) {
+    const auto& names = in->spec().channelnames;
+    return int(std::find(names.begin(), names.end(), n) - names.begin());
+  };
+  const int ir = channel("I.R"), ig = channel("I.G"), ib = channel("I.B"), k = channel("K.Y");
+  ASSERT_TRUE(ir < 11 && ig < 11 && ib < 11 && k < 11);
+  double max_diff = 0, k_min = 1, k_max = 0;
+  for (size_t p = 0; p < size_t(layers->width) * layers->height; ++p) {
+    const int rgb[3] = {ir, ig, ib};
+    for (int c = 0; c < 3; ++c)
+      max_diff = std::max(max_diff, double(std::abs(layers->pixels[p * 11 + rgb[c]] - plain->pixels[p * 3 + c])));
+    k_min = std::min(k_min, double(layers->pixels[p * 11 + k]));
+    k_max = std::max(k_max, double(layers->pixels[p * 11 + k]));
+  }
+  EXPECT_LT(max_diff, 2e-3);  // I is the frame render writes (both stored as half)
+  EXPECT_EQ(k_max, 1.0);      // the spot is in the picture...
+  EXPECT_EQ(k_min, 0.0);      // ...and so is its edge
+  EXPECT_EQ(vlight("render " + pkg() + args + path("layers.png").string() + " --layers").status, 2);
 }
 
 TEST_F(Cli, FailureCasesRenderAmbientAndSayWhy) {

@@ -146,3 +146,37 @@ TEST(ColorToLinear, BuiltInSpacesAndErrors) {
 
 }  // namespace
 }  // namespace vlight::test
+
+#include <OpenImageIO/imageio.h>
+
+#include "vlight/interop/layers_exr.h"
+
+namespace vlight::test {
+namespace {
+
+TEST(LayersExr, ChannelGroupsAreNamed) {
+  TempDir dir;
+  lightfield::FrameLayers l;
+  l.S = lightfield::Image(4, 2, 3, 0.5f);
+  l.M = lightfield::Image(4, 2, 1, 1.0f);
+  l.K = lightfield::Image(4, 2, 1, 0.25f);
+  l.A = lightfield::Image(4, 2, 3, 0.125f);
+  l.I = lightfield::Image(4, 2, 3, 0.75f);
+  ASSERT_TRUE(interop::write_layers_exr(dir / "l.exr", l).ok());
+  auto in = OIIO::ImageInput::open((dir / "l.exr").string());
+  ASSERT_TRUE(in);
+  const auto& names = in->spec().channelnames;
+  const std::vector<std::string> expect = {"S.R", "S.G", "S.B", "M.Y", "K.Y", "A.R", "A.G", "A.B", "I.R", "I.G", "I.B"};
+  // OpenEXR stores channels sorted by name; every one must be there.
+  ASSERT_EQ(names.size(), expect.size());
+  for (const auto& e : expect) EXPECT_NE(std::find(names.begin(), names.end(), e), names.end()) << e;
+  std::vector<float> px(4 * 2 * 11);
+  ASSERT_TRUE(in->read_image(0, 0, 0, 11, OIIO::TypeDesc::FLOAT, px.data()));
+  const int k = int(std::find(names.begin(), names.end(), "K.Y") - names.begin());
+  EXPECT_EQ(px[k], 0.25f);
+  l.K = lightfield::Image(3, 2, 1);
+  EXPECT_FALSE(interop::write_layers_exr(dir / "bad.exr", l).ok());
+}
+
+}  // namespace
+}  // namespace vlight::test

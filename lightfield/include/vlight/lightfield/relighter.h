@@ -23,6 +23,13 @@ struct FrameInfo {
   Weights weights;
 };
 
+// The compositor's layers of one frame, kept apart (for compositing applications): S the blend
+// of captured images, K the spot mask, M the shadow factor (1 in the VV mode), A the ambient
+// view, and I = (1 - t) M K S + t A. S, A, I RGB; M, K one channel.
+struct FrameLayers {
+  Image S, M, K, A, I;
+};
+
 // Holds the light grid, the interpolant and every per-frame buffer: render() allocates
 // nothing after the first frame at a given size. The package must outlive the relighter.
 class Relighter {
@@ -37,6 +44,8 @@ class Relighter {
   // Renders one frame, scene-linear RGB, into `out` (resized on first use). Fails only when a
   // needed image cannot be read.
   Expected<FrameInfo> render(const VirtualLight& light, Image* out);
+  // The same frame as separate layers (allocates; not the per-frame path). I equals render().
+  Expected<FrameInfo> render_layers(const VirtualLight& light, FrameLayers* out);
 
  private:
   struct Impl;
