@@ -3,3 +3,6 @@ vlight_add_bench(light_grid_bench SOURCES light_grid_bench.cpp LIBS vlight::ligh
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/synth_bench.cpp AND TARGET vlight_capture)
   vlight_add_bench(synth_bench SOURCES synth_bench.cpp LIBS vlight::capture)
 endif()
+if(TARGET vlight_capture)
+  vlight_add_bench(ingest_bench SOURCES ingest_bench.cpp LIBS vlight::capture OpenImageIO::OpenImageIO)
+endif()
