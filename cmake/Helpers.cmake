@@ -4,6 +4,10 @@ set(VLIGHT_WARNINGS -Wall -Wextra)
 
 function(vlight_apply_common target)
   target_compile_options(${target} PRIVATE ${VLIGHT_WARNINGS})
+  if(VLIGHT_BUILD_FUZZ)
+    # Coverage instrumentation for libFuzzer in every library the fuzz targets link.
+    target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)
+  endif()
   if(VLIGHT_SANITIZE)
     # No recovery: a sanitizer report fails the test that triggered it.
     target_compile_options(${target} PRIVATE -fsanitize=${VLIGHT_SANITIZE} -fno-sanitize-recover=all

@@ -1,17 +1,32 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the whole test suite (CTest, 2 jobs), then the unit
-# tests again under AddressSanitizer + UndefinedBehaviorSanitizer (skip that stage with
-# VLIGHT_NO_SANITIZERS=1).
+# Installs what is missing, builds, and runs every test:
+#   1. the libFuzzer targets (clang, ASan + UBSan), a bounded number of inputs each (tests/fuzz);
+#   2. the unit tests under ASan + UBSan (build-sanitize/);
+#   3. the whole suite, unit and integration, on the Release build (build/) - last, so that the
+#      closing summary is the whole suite's.
+# VLIGHT_NO_FUZZ=1 / VLIGHT_NO_SANITIZERS=1 skip stages 1 / 2.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
+jobs="${JOBS:-2}"
 bash "$root/scripts/install-deps.sh"
 bash "$root/scripts/build.sh"
-(cd "${BUILD_DIR:-$root/build}" && ctest --output-on-failure -j"${JOBS:-2}" "$@")
+
+if [ "${VLIGHT_NO_FUZZ:-0}" != 1 ] && command -v clang++ >/dev/null; then
+  echo "test.sh: fuzz targets (clang, ASan + UBSan)" >&2
+  CC=clang CXX=clang++ BUILD_DIR="$root/build-fuzz" TARGETS="fuzz_manifest fuzz_lp fuzz_pose_path" \
+    CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_BUILD_FUZZ=ON -DVLIGHT_BUILD_TESTS=OFF -DVLIGHT_BUILD_BENCH=OFF -DVLIGHT_SANITIZE=address,undefined" \
+    bash "$root/scripts/build.sh"
+  (cd "$root/build-fuzz" && ctest --output-on-failure -L fuzz)
+fi
 
 if [ "${VLIGHT_NO_SANITIZERS:-0}" != 1 ]; then
   echo "test.sh: unit tests under ASan + UBSan" >&2
   BUILD_DIR="$root/build-sanitize" TARGETS="lightfield_tests capture_tests interop_tests" \
     CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_SANITIZE=address,undefined -DVLIGHT_BUILD_BENCH=OFF" \
     bash "$root/scripts/build.sh"
-  (cd "$root/build-sanitize" && ctest --output-on-failure -j"${JOBS:-2}" -L unit)
+  (cd "$root/build-sanitize" && ctest --output-on-failure -j"$jobs" -L unit)
 fi
+
+echo "test.sh: the whole suite" >&2
+cd "${BUILD_DIR:-$root/build}"
+ctest --output-on-failure -j"$jobs" "$@"

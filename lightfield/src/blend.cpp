@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 
+#include "cpu_features.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {
@@ -115,11 +116,7 @@ void mask_ambient_portable(float* out, const float* K, const uint16_t* A, float 
     }
 }
 
-bool have_avx2() {
-  static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("f16c") &&
-                          __builtin_cpu_supports("fma") && !std::getenv("VLIGHT_PORTABLE_KERNELS");
-  return yes;
-}
+bool have_avx2() { return detail::have_avx2_fma_f16c(); }
 
 }  // namespace
 

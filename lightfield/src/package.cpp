@@ -283,8 +283,9 @@ class ManifestParser {
     // camera
     if (const json* c = member(j, "camera", "camera", true)) {
       int64_t w = 0, h = 0;
-      bool size_ok = integer(*c, "width", "camera.width", &w) &
-                     integer(*c, "height", "camera.height", &h);
+      const bool have_w = integer(*c, "width", "camera.width", &w);  // both report
+      const bool have_h = integer(*c, "height", "camera.height", &h);
+      const bool size_ok = have_w && have_h;
       if (size_ok) {
         if (w <= 0 || h <= 0 || w > kMaxImageDimension || h > kMaxImageDimension ||
             w * h > kMaxImagePixels) {

@@ -1,5 +1,7 @@
 #include "vlight/lightfield/spot.h"
 
+#include "cpu_features.h"
+
 #include <immintrin.h>
 
 #include <algorithm>
@@ -98,11 +100,7 @@ __attribute__((target("avx2,fma"))) void mask_row_avx2(const MaskRow& r, int wid
   mask_row_portable(r, x, width, out);
 }
 
-bool have_avx2_fma() {
-  static const bool yes = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
-                          !std::getenv("VLIGHT_PORTABLE_KERNELS");
-  return yes;
-}
+bool have_avx2_fma() { return detail::have_avx2_fma_f16c(); }
 
 }  // namespace
 
