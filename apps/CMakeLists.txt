@@ -2,6 +2,7 @@ add_executable(vlight
   main.cpp
   cli_common.cpp
   cmd_capture.cpp
+  cmd_interop.cpp
   cmd_package.cpp
   cmd_render.cpp)
 target_link_libraries(vlight PRIVATE

@@ -44,5 +44,7 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out);
 void add_check(CLI::App& root, std::vector<Subcommand>* out);
 void add_info(CLI::App& root, std::vector<Subcommand>* out);
 void add_render(CLI::App& root, std::vector<Subcommand>* out);
+void add_export(CLI::App& root, std::vector<Subcommand>* out);
+void add_import(CLI::App& root, std::vector<Subcommand>* out);
 
 }  // namespace vlight::cli

@@ -14,6 +14,8 @@ int main(int argc, char** argv) {
   add_check(app, &subs);
   add_info(app, &subs);
   add_render(app, &subs);
+  add_import(app, &subs);
+  add_export(app, &subs);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -10,6 +10,8 @@ root="$(cd "$(dirname "$0")/.." && pwd)"
 jobs="${JOBS:-2}"
 bash "$root/scripts/install-deps.sh"
 bash "$root/scripts/build.sh"
+# Leaks inside third-party libraries are suppressed (tests/lsan.supp); ours are not.
+export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
 
 if [ "${VLIGHT_NO_FUZZ:-0}" != 1 ] && command -v clang++ >/dev/null; then
   echo "test.sh: fuzz targets (clang, ASan + UBSan)" >&2

@@ -68,7 +68,7 @@ class Cli : public ::testing::Test {
 TempDir* Cli::dir_ = nullptr;
 
 TEST_F(Cli, HelpEverywhere) {
-  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check", "info", "render"}) {
+  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check", "info", "render", "import", "export"}) {
     CliRun r = vlight(std::string(sub) + " --help");
     EXPECT_EQ(r.status, 0) << sub;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;
@@ -443,6 +443,23 @@ TEST_F(Cli, IngestReportsBadPhotographsByNameAndWritesNothing) {
   EXPECT_EQ(j["skipped"].size(), 2u);
   EXPECT_EQ(vlight("check " + path("ingested.vlight").string()).status, 0);
   EXPECT_EQ(vlight("capture ingest " + path("photos").string() + " -o x.vlight").status, 2);  // no light file
+}
+
+TEST_F(Cli, ImportAnRtiFolderAndExportItsLights) {
+  fs::create_directories(path("rti"));
+  std::vector<uint8_t> px(16 * 12 * 3, 90);
+  ASSERT_TRUE(lightfield::write_png8(path("rti/a.png"), 16, 12, 3, px).ok());
+  ASSERT_TRUE(lightfield::write_png8(path("rti/b.png"), 16, 12, 3, px).ok());
+  std::ofstream(path("rti/dirs.lp")) << "2\na.png 0 0 1\nb.png 0.6 0 0.8\n";
+  CliRun imp = vlight("import " + path("rti").string() + " -q -o " + path("rti.vlight").string());
+  ASSERT_EQ(imp.status, 0) << imp.err;
+  CliRun exp = vlight("export " + path("rti.vlight").string() + " --lp " + path("out.lp").string());
+  ASSERT_EQ(exp.status, 0) << exp.err;
+  // The exported directions are the imported ones (RTI convention both ways).
+  std::string lp = slurp(path("out.lp"));
+  EXPECT_EQ(lp.rfind("2\n", 0), 0u) << lp;
+  EXPECT_NE(lp.find("rti.vlight/images/0001.exr 0.6 0 0.8"), std::string::npos) << lp;
+  EXPECT_EQ(vlight("import " + path("nonexistent").string() + " -o " + path("n.vlight").string()).status, 1);
 }
 
 TEST_F(Cli, GroundTruthFrame) {
