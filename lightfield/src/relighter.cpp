@@ -28,6 +28,29 @@ struct Relighter::Impl {
   tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
 
   explicit Impl(LightGrid g) : grid(std::move(g)) {}
+
+  // The selection for `light` and one blend input per weighted image, each photograph normalised
+  // by the intensity and exposure it was captured with, all weights times `scale`. Returns the
+  // number of inputs.
+  Expected<int> select(const VirtualLight& light, double scale, FrameInfo* info,
+                       BlendInput* inputs) const {
+    info->query = grid.query(light);
+    interpolant->weights(info->query, &info->weights);
+    int count = 0;
+    for (const Weight& w : info->weights) {
+      auto img = package->image(w.sample);
+      if (!img) return img.error();
+      const LightSample& s = grid.sample(w.sample);
+      BlendInput& in = inputs[count++];
+      in.pixels = (*img)->pixels.data();
+      for (int c = 0; c < 3; ++c) {
+        const double captured = s.intensity[c] * s.exposure;
+        const float v = float(scale * w.weight * (captured > 0 ? light.intensity[c] / captured : 0.0));
+        in.weight[c] = std::isfinite(v) ? v : 0.0f;
+      }
+    }
+    return count;
+  }
 };
 
 Relighter::Relighter(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -54,26 +77,11 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   const Manifest& m = im.package->manifest();
   const Camera& cam = m.camera;
   FrameInfo info;
-  info.query = im.grid.query(light);
-  im.interpolant->weights(info.query, &info.weights);
-
   const float t = float(im.options.ambient_t);
   BlendInput inputs[kMaxBlendInputs];
-  int count = 0;
-  for (const Weight& w : info.weights) {
-    auto img = im.package->image(w.sample);
-    if (!img) return img.error();
-    const LightSample& s = im.grid.sample(w.sample);
-    BlendInput& in = inputs[count++];
-    in.pixels = (*img)->pixels.data();
-    for (int c = 0; c < 3; ++c) {
-      // Normalise each photograph by the intensity and exposure it was captured with.
-      double captured = s.intensity[c] * s.exposure;
-      double scale = captured > 0 ? light.intensity[c] / captured : 0.0;
-      float v = float((1.0 - t) * w.weight * scale);
-      in.weight[c] = std::isfinite(v) ? v : 0.0f;
-    }
-  }
+  auto selected = im.select(light, 1.0 - t, &info, inputs);
+  if (!selected) return selected.error();
+  int count = *selected;
   const uint16_t* ambient = nullptr;
   if (t > 0) {
     auto a = im.package->ambient();
@@ -116,22 +124,10 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   const Manifest& m = im.package->manifest();
   const Camera& cam = m.camera;
   FrameInfo info;
-  info.query = im.grid.query(light);
-  im.interpolant->weights(info.query, &info.weights);
   BlendInput inputs[kMaxBlendInputs];
-  int count = 0;
-  for (const Weight& w : info.weights) {
-    auto img = im.package->image(w.sample);
-    if (!img) return img.error();
-    const LightSample& s = im.grid.sample(w.sample);
-    BlendInput& in = inputs[count++];
-    in.pixels = (*img)->pixels.data();
-    for (int c = 0; c < 3; ++c) {
-      const double captured = s.intensity[c] * s.exposure;
-      const float v = float(w.weight * (captured > 0 ? light.intensity[c] / captured : 0.0));
-      in.weight[c] = std::isfinite(v) ? v : 0.0f;
-    }
-  }
+  auto selected = im.select(light, 1.0, &info, inputs);
+  if (!selected) return selected.error();
+  const int count = *selected;
   auto ambient = im.package->ambient();
   if (!ambient) return ambient.error();
   out->S = Image(cam.width, cam.height, 3);
