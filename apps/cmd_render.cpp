@@ -1,16 +1,19 @@
 // vlight render PKG --pos X,Y,Z [--dir X,Y,Z] [--cone DEG] ... -o OUT.(exr|png)
 // vlight render PKG --path PATH.csv -o DIR/   (one frame per pose, plus a contact sheet)
+// vlight render MODEL.(ptm|rti|exr) ...      (a fitted model file: no package, no cone)
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <functional>
 #include <optional>
 
 #include <unistd.h>
 
 #include "cli_common.h"
 #include "vlight/interop/layers_exr.h"
+#include "vlight/interop/rti_formats.h"
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
@@ -25,21 +28,32 @@ using namespace vlight::lightfield;
 namespace {
 
 struct RenderCommand {
-  std::string package, output, pos, dir, path, method = "knn:4", format = "png";
+  std::string package, output, pos, dir, path, method = "knn:4", format = "png",
+      fit_space = to_string(kDefaultFitSpace);
+  bool method_given = false;
   std::optional<double> cone_deg;
   double falloff = 0.2, ambient = 0.0, intensity = 1.0;
   int sheet_width = 0;  // contact-sheet thumbnail width, 0 = automatic
   bool json = false, quiet = false, layers = false;
 
-  nlohmann::json frame_json(const FrameInfo& info, const Relighter& r) const {
+  // What renders the frames: a package's relighter, or a model file on its own.
+  struct Source {
+    int width = 0, height = 0;
+    std::string method;
+    std::function<Expected<FrameInfo>(const VirtualLight&, Image*)> render;
+    std::function<int(int)> light_id;  // sample index -> the light's id
+  };
+
+  static nlohmann::json frame_json(const FrameInfo& info, const Source& src) {
     nlohmann::json w = nlohmann::json::array();
-    for (const Weight& x : info.weights)
-      w.push_back({{"light", r.grid().sample(x.sample).id}, {"weight", x.weight}});
-    return {{"status", to_string(info.query.status)},
-            {"lit", info.query.lit},
-            {"fell_back", info.weights.fell_back},
-            {"plane_point", to_json(info.query.plane_point)},
-            {"weights", w}};
+    for (const Weight& x : info.weights) w.push_back({{"light", src.light_id(x.sample)}, {"weight", x.weight}});
+    nlohmann::json j = {{"status", to_string(info.query.status)},
+                        {"lit", info.query.lit},
+                        {"fell_back", info.weights.fell_back},
+                        {"plane_point", to_json(info.query.plane_point)},
+                        {"weights", w}};
+    if (glm::length(info.model_direction) > 0) j["model_direction_rti"] = to_json(info.model_direction);
+    return j;
   }
 
   int run() {
@@ -71,10 +85,46 @@ struct RenderCommand {
     }
     if (layers && pos.empty()) throw UsageError{"--layers goes with --pos (one frame)"};
 
-    auto pkg = Package::open(package);
-    if (!pkg) return fail(pkg.error());
-    auto relighter = Relighter::create(*pkg, ropt);
-    if (!relighter) return fail(relighter.error());
+    auto fs_space = parse_fit_space(fit_space);
+    if (!fs_space) throw UsageError{"--fit-space: " + fs_space.message()};
+    ropt.fit_space = *fs_space;
+    ropt.progress = !quiet;
+
+    // A model file (.ptm, .rti, a vlight model EXR) or a package directory.
+    std::error_code ec;
+    const bool model_file = fs::is_regular_file(package, ec);
+    std::optional<Package> pkg;
+    std::optional<Relighter> relighter;
+    std::optional<FittedModel> model;
+    Source src;
+    if (model_file) {
+      if (method_given) throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
+      if (cone_deg) throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
+      if (ambient > 0) throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
+      if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
+      auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package) : read_model_exr(package);
+      if (!m) return fail(m.error());
+      model.emplace(std::move(*m));
+      src.width = model->width;
+      src.height = model->height;
+      src.method = model->spec.name() + " (" + fs::path(package).filename().string() + ")";
+      src.render = [&model](const VirtualLight& l, Image* out) -> Expected<FrameInfo> {
+        return render_model(*model, l, out);
+      };
+      src.light_id = [](int i) { return i; };
+    } else {
+      auto p = Package::open(package);
+      if (!p) return fail(p.error());
+      pkg.emplace(std::move(*p));
+      auto r = Relighter::create(*pkg, ropt);
+      if (!r) return fail(r.error());
+      relighter.emplace(std::move(*r));
+      src.width = pkg->manifest().camera.width;
+      src.height = pkg->manifest().camera.height;
+      src.method = ropt.method.name();
+      src.render = [&relighter](const VirtualLight& l, Image* out) { return relighter->render(l, out); };
+      src.light_id = [&relighter](int i) { return relighter->grid().sample(i).id; };
+    }
     // The display transform only where display-referred output is written (PNG frames, the
     // contact sheet), so that EXR output does not depend on $OCIO.
     const bool needs_display =
@@ -98,7 +148,8 @@ struct RenderCommand {
     if (!pos.empty()) {
       VirtualLight light = base;
       light.position = *position;
-      light.direction = direction ? *direction : pkg->manifest().domain.object_center - *position;
+      const glm::dvec3 center = pkg ? pkg->manifest().domain.object_center : glm::dvec3(0.0);
+      light.direction = direction ? *direction : center - *position;
       Expected<FrameInfo> info = Error{};
       if (layers) {
         FrameLayers l;
@@ -106,18 +157,21 @@ struct RenderCommand {
         if (!info) return fail(info.error());
         if (Status s = interop::write_layers_exr(output, l); !s) return fail(s.error());
       } else {
-        info = relighter->render(light, &frame);
+        info = src.render(light, &frame);
         if (!info) return fail(info.error());
         if (Status s = write_frame(output, frame); !s) return fail(s.error());
       }
       if (json) {
-        nlohmann::json j = frame_json(*info, *relighter);
+        nlohmann::json j = frame_json(*info, src);
         j["output"] = output;
-        j["method"] = ropt.method.name();
+        j["method"] = src.method;
         print_json(j);
       } else {
-        std::printf("wrote %s (%s, %d light%s)\n", output.c_str(), to_string(info->query.status),
-                    info->weights.count, info->weights.count == 1 ? "" : "s");
+        if (model || ropt.method.fitted())
+          std::printf("wrote %s (%s, %s)\n", output.c_str(), to_string(info->query.status), src.method.c_str());
+        else
+          std::printf("wrote %s (%s, %d light%s)\n", output.c_str(), to_string(info->query.status),
+                      info->weights.count, info->weights.count == 1 ? "" : "s");
       }
       return kExitOk;
     }
@@ -126,7 +180,6 @@ struct RenderCommand {
     if (!poses) return fail(poses.error());
     fs::path dir_out = fs::path(output).lexically_normal();
     if (dir_out.filename().empty()) dir_out = dir_out.parent_path();
-    std::error_code ec;
     if (fs::exists(dir_out, ec) && !fs::is_directory(dir_out, ec))
       return fail(output + ": exists and is not a directory");
     // Frames are written into a staging directory beside the output and moved in only when
@@ -143,14 +196,13 @@ struct RenderCommand {
         fs::remove_all(dir, e);
       }
     } cleanup{staging};
-    const Camera& cam = pkg->manifest().camera;
     const int n = int(poses->size());
     // The contact sheet shows at most kMaxContactSheetFrames frames, evenly spaced.
     const int shown = std::min(n, kMaxContactSheetFrames);
     auto on_sheet = [&](int i) { return (int64_t(i) * shown) / n != (int64_t(i - 1) * shown) / n || i == 0; };
     const int columns = std::max(1, int(std::ceil(std::sqrt(shown * 1.5))));
-    const int tw = sheet_width > 0 ? sheet_width : std::min(cam.width, std::max(64, 1600 / columns));
-    const int th = std::max(1, int(std::lround(double(tw) * cam.height / cam.width)));
+    const int tw = sheet_width > 0 ? sheet_width : std::min(src.width, std::max(64, 1600 / columns));
+    const int th = std::max(1, int(std::lround(double(tw) * src.height / src.width)));
     std::vector<Image> thumbs;
     nlohmann::json frames = nlohmann::json::array();
     Progress progress("render", n, !quiet);
@@ -160,7 +212,7 @@ struct RenderCommand {
       light.falloff = falloff;
       light.intensity = base.intensity;
       auto t0 = std::chrono::steady_clock::now();
-      auto info = relighter->render(light, &frame);
+      auto info = src.render(light, &frame);
       render_ms.push_back(
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       if (!info) return fail(info.error());
@@ -172,7 +224,7 @@ struct RenderCommand {
         display->apply(thumb);
         thumbs.push_back(std::move(thumb));
       }
-      nlohmann::json f = frame_json(*info, *relighter);
+      nlohmann::json f = frame_json(*info, src);
       f["file"] = (dir_out / name).string();
       frames.push_back(f);
       progress.advance();
@@ -192,13 +244,13 @@ struct RenderCommand {
     const fs::path sheet_file = dir_out / "contact_sheet.png";
     if (json) {
       print_json({{"frames", frames}, {"contact_sheet", sheet_file.string()},
-                  {"method", ropt.method.name()}, {"median_render_ms", median_ms}});
+                  {"method", src.method}, {"median_render_ms", median_ms}});
     } else {
       std::printf("wrote %d frames to %s/ (frame_0000.%s ... frame_%04d.%s)\n", n,
                   dir_out.string().c_str(), format.c_str(), n - 1, format.c_str());
       std::printf("contact sheet: %s\n", sheet_file.string().c_str());
-      std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", median_ms, cam.width,
-                  cam.height, ropt.method.name().c_str());
+      std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", median_ms, src.width,
+                  src.height, src.method.c_str());
     }
     return kExitOk;
   }
@@ -209,9 +261,11 @@ struct RenderCommand {
 void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   auto cmd = std::make_shared<RenderCommand>();
   CLI::App* app = root.add_subcommand("render", "Relight a package for a virtual light (or a path of them)");
-  app->add_option("package", cmd->package, "Package directory (NAME.vlight)")->required();
+  app->add_option("package", cmd->package,
+                  "Package directory (NAME.vlight), or a model file (.ptm, .rti, model .exr)")
+      ->required();
   app->add_option("--pos", cmd->pos, "Light position X,Y,Z (m, rig frame); in a directional "
-                                     "package, the light's direction from the object");
+                                     "package or a model file, the light's direction from the object");
   app->add_option("--dir", cmd->dir, "Light direction X,Y,Z (default: towards the object centre)");
   app->add_option("--cone", cmd->cone_deg, "Cone half-angle in degrees, (0, 90); none = "
                                            "omnidirectional point light")
@@ -220,7 +274,12 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--intensity", cmd->intensity, "Light intensity relative to the captured lights")
       ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
-  app->add_option("--method", cmd->method, "nearest | knn:K | delaunay")->capture_default_str();
+  app->add_option("--method", cmd->method, "nearest | knn:K | delaunay | ptm | hsh:N (N = 2, 3, 4)")
+      ->capture_default_str()
+      ->each([cmd](const std::string&) { cmd->method_given = true; });
+  app->add_option("--fit-space", cmd->fit_space,
+                  "ptm / hsh:N: fit scene-linear or display-referred (sRGB-encoded) values")
+      ->capture_default_str();
   app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1]")
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--path", cmd->path, "Pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row");

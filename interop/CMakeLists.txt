@@ -1,9 +1,10 @@
-# vlight_interop: other tools' formats and protocols (RTI .lp so far; .ptm / .rti, multi-layer
-# EXR and the OpenCV bridge come with issue 3).
+# vlight_interop: other tools' formats: RTI .lp light files, .ptm / .rti model files, the
+# multi-layer EXR of the compositor's layers, and the header-only OpenCV bridge.
 vlight_add_library(interop
   SOURCES
     src/layers_exr.cpp
     src/lp.cpp
+    src/rti_formats.cpp
   PUBLIC_LIBS
     vlight::lightfield
     glm::glm

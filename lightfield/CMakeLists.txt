@@ -11,6 +11,7 @@ vlight_add_library(lightfield
     src/package.cpp
     src/pose_path.cpp
     src/progress.cpp
+    src/reflectance_model.cpp
     src/relighter.cpp
     src/spot.cpp
   PUBLIC_LIBS

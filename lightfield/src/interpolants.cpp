@@ -13,8 +13,17 @@ std::string MethodSpec::name() const {
     case Kind::kNearest: return "nearest";
     case Kind::kKnn: return "knn:" + std::to_string(k);
     case Kind::kDelaunay: return "delaunay";
+    case Kind::kPtm:
+    case Kind::kHsh: return model().name();
   }
   return "?";
+}
+
+ModelSpec MethodSpec::model() const {
+  ModelSpec s;
+  s.basis = kind == Kind::kPtm ? ModelSpec::Basis::kPtm : ModelSpec::Basis::kHsh;
+  s.order = order;
+  return s;
 }
 
 Expected<MethodSpec> parse_method(const std::string& text) {
@@ -29,6 +38,13 @@ Expected<MethodSpec> parse_method(const std::string& text) {
     return m;
   }
   if (text == "knn") return m;
+  if (text == "ptm" || text.rfind("hsh", 0) == 0) {
+    auto spec = parse_model_spec(text);
+    if (!spec) return spec.error();
+    m.kind = spec->basis == ModelSpec::Basis::kPtm ? MethodSpec::Kind::kPtm : MethodSpec::Kind::kHsh;
+    m.order = spec->order;
+    return m;
+  }
   if (text.rfind("knn:", 0) == 0) {
     const std::string num = text.substr(4);
     char* end = nullptr;
@@ -38,7 +54,7 @@ Expected<MethodSpec> parse_method(const std::string& text) {
     m.k = int(k);
     return m;
   }
-  return Error{"method '" + text + "': unknown (use nearest, knn:K or delaunay)"};
+  return Error{"method '" + text + "': unknown (use nearest, knn:K, delaunay, ptm or hsh:N)"};
 }
 
 namespace {
@@ -244,6 +260,8 @@ std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, const Metho
     case MethodSpec::Kind::kNearest: return std::make_unique<NearestInterpolant>(grid);
     case MethodSpec::Kind::kKnn: return std::make_unique<KnnInterpolant>(grid, spec.k);
     case MethodSpec::Kind::kDelaunay: return std::make_unique<DelaunayInterpolant>(grid);
+    case MethodSpec::Kind::kPtm:
+    case MethodSpec::Kind::kHsh: return nullptr;
   }
   return nullptr;
 }

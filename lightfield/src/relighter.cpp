@@ -4,6 +4,7 @@
 #include <tbb/parallel_for.h>
 
 #include <cmath>
+#include <optional>
 
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/compositor.h"
@@ -16,6 +17,8 @@ Status RelightOptions::check() const {
     return Error{"ambient: t must be in [0, 1]"};
   if (method.kind == MethodSpec::Kind::kKnn && (method.k < 1 || method.k > kMaxK))
     return Error{"method: K must be in 1.." + std::to_string(kMaxK)};
+  if (method.kind == MethodSpec::Kind::kHsh && (method.order < 2 || method.order > 4))
+    return Error{"method: the HSH order must be 2, 3 or 4"};
   return {};
 }
 
@@ -23,11 +26,21 @@ struct Relighter::Impl {
   const Package* package = nullptr;
   RelightOptions options;
   LightGrid grid;
-  std::unique_ptr<Interpolant> interpolant;
+  std::unique_ptr<Interpolant> interpolant;  // image-weighting methods
+  std::optional<FittedModel> model;          // fitted methods
   // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
   tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
 
   explicit Impl(LightGrid g) : grid(std::move(g)) {}
+
+  // The direction a fitted model is evaluated at: from the object centre to the (hull-clamped)
+  // query point, as the lights' directions were taken for the fit.
+  glm::dvec3 model_direction(const LightQuery& q) const {
+    const LightDomain& d = grid.domain();
+    if (d.kind == DomainKind::kDirectional) return rig_to_rti_direction(q.index_point);
+    const glm::dvec3 p = d.origin + q.index_point.x * d.u_axis + q.index_point.y * d.v_axis;
+    return rig_to_rti_direction(p - d.object_center);
+  }
 
   // The selection for `light` and one blend input per weighted image, each photograph normalised
   // by the intensity and exposure it was captured with, all weights times `scale`. Returns the
@@ -35,6 +48,10 @@ struct Relighter::Impl {
   Expected<int> select(const VirtualLight& light, double scale, FrameInfo* info,
                        BlendInput* inputs) const {
     info->query = grid.query(light);
+    if (model) {
+      info->model_direction = model_direction(info->query);
+      return 0;
+    }
     interpolant->weights(info->query, &info->weights);
     int count = 0;
     for (const Weight& w : info->weights) {
@@ -65,12 +82,23 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
   auto impl = std::make_unique<Impl>(std::move(*grid));
   impl->package = &package;
   impl->options = options;
-  impl->interpolant = make_interpolant(impl->grid, options.method);
+  if (options.method.fitted()) {
+    FitOptions fo;
+    fo.spec = options.method.model();
+    fo.space = options.fit_space;
+    fo.progress = options.progress;
+    auto model = fit_model(package, fo);
+    if (!model) return model.error();
+    impl->model = std::move(*model);
+  } else {
+    impl->interpolant = make_interpolant(impl->grid, options.method);
+  }
   return Relighter(std::move(impl));
 }
 
 const LightGrid& Relighter::grid() const { return impl_->grid; }
 const RelightOptions& Relighter::options() const { return impl_->options; }
+const FittedModel* Relighter::model() const { return impl_->model ? &*impl_->model : nullptr; }
 
 Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   Impl& im = *impl_;
@@ -89,8 +117,10 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
     ambient = (*a)->pixels.data();
   }
   const bool spot = info.query.lit && light.cone_half_angle_deg.has_value();
-  // Without a spot mask, Eq. 1 is one weighted sum: the ambient view is one more input.
-  if (!spot && ambient) {
+  const FittedModel* model = im.model && info.query.lit ? &*im.model : nullptr;
+  // Without a spot mask, Eq. 1 is one weighted sum: the ambient view is one more input (not
+  // for a model, whose output is decoded from its fit space first).
+  if (!spot && ambient && !model) {
     inputs[count].pixels = ambient;
     inputs[count].weight[0] = inputs[count].weight[1] = inputs[count].weight[2] = t;
     ++count;
@@ -103,7 +133,10 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   constexpr int kRows = 8;  // rows per task: a few tens of KiB, stays in cache between passes
   tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, kRows), [&](auto r) {
     float* dst = out->pixels.data();
-    blend_span(inputs, count, r.begin() * row, r.end() * row, dst);
+    if (model)
+      model->evaluate_rows(info.model_direction, (1.0 - t) * light.intensity, r.begin(), r.end(), dst);
+    else
+      blend_span(inputs, count, r.begin() * row, r.end() * row, dst);
     if (!spot && !ambient) return;
     const float* K = nullptr;
     if (spot) {
@@ -131,7 +164,10 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   auto ambient = im.package->ambient();
   if (!ambient) return ambient.error();
   out->S = Image(cam.width, cam.height, 3);
-  blend(inputs, count, out->S.size(), out->S.pixels.data());
+  if (im.model && info.query.lit)
+    im.model->evaluate(info.model_direction, light.intensity, &out->S);
+  else
+    blend(inputs, count, out->S.size(), out->S.pixels.data());
   out->M = Image(cam.width, cam.height, 1, 1.0f);
   out->K = Image(cam.width, cam.height, 1, 1.0f);
   if (info.query.lit && light.cone_half_angle_deg) spot_mask(cam, m.domain, light, out->K.pixels.data());
@@ -140,6 +176,33 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   composite({cam.width, cam.height, out->S.pixels.data(), out->M.pixels.data(),
              out->K.pixels.data(), out->A.pixels.data()},
             im.options.ambient_t, out->I.pixels.data());
+  return info;
+}
+
+FrameInfo render_model(const FittedModel& model, const VirtualLight& light, Image* out) {
+  FrameInfo info;
+  LightQuery& q = info.query;
+  const glm::dvec3 P = light.position;
+  const double len = glm::length(P);
+  auto finite = [](const glm::dvec3& v) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+  };
+  if (!finite(P) || !finite(light.intensity)) {
+    q.status = QueryStatus::kInvalidPose;
+  } else if (!(len > 1e-12)) {
+    q.status = QueryStatus::kZeroDirection;
+  } else if (P.z >= 0) {
+    q.status = QueryStatus::kBehindObject;
+  }
+  q.lit = q.status == QueryStatus::kOk;
+  if (!q.lit) {
+    *out = Image(model.width, model.height, 3);
+    return info;
+  }
+  q.plane_point = P / len;
+  q.index_point = P / len;
+  info.model_direction = rig_to_rti_direction(P / len);
+  model.evaluate(info.model_direction, light.intensity, out);
   return info;
 }
 

@@ -12,6 +12,7 @@
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/interpolants.h"
 #include "vlight/lightfield/package.h"
+#include "vlight/lightfield/reflectance_model.h"
 
 namespace vlight::test {
 namespace {
@@ -19,9 +20,12 @@ using namespace vlight::lightfield;
 namespace fs = std::filesystem;
 
 // Asserted mean leave-one-out PSNR (8-bit sRGB); measured values are printed and in the README.
-// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB.
+// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB; fitted in display / linear
+// values: ptm 23.44 / 19.19, hsh:2 23.46 / 18.78, hsh:3 25.57 / 19.08 dB.
 constexpr double kMinKnnDb = 28.5;
 constexpr double kMinDelaunayDb = 31.0;
+constexpr double kMinHsh3DisplayDb = 25.0;
+constexpr double kMinDisplayOverLinearDb = 3.5;  // why display-referred fits are the default
 
 TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
   const fs::path data = fs::path(VLIGHT_SHARED_DIR) / "datasets/rti-icon";
@@ -73,9 +77,50 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
     std::printf("rti-icon leave-one-out (%d photographs, 402x395): %-9s mean %.2f dB (8-bit sRGB)\n",
                 n, method, mean[method]);
   }
+  // Fitted models, both fit spaces: each photograph predicted by the fit of the other 71, in
+  // closed form (checked against explicit refits below).
+  for (const char* name : {"ptm", "hsh:2", "hsh:3"}) {
+    for (FitSpace space : {FitSpace::kLinear, FitSpace::kDisplay}) {
+      FitOptions o;
+      o.spec = *parse_model_spec(name);
+      o.space = space;
+      auto model = fit_model(*pkg, o);
+      ASSERT_TRUE(model.ok()) << model.message();
+      double sum = 0;
+      for (int held = 0; held < n; ++held) {
+        auto predicted = predict_left_out(*model, *pkg, held);
+        ASSERT_TRUE(predicted.ok()) << predicted.message();
+        sum += psnr_srgb8(*predicted, to_float(**pkg->image(held)));
+      }
+      const std::string key = std::string(name) + " " + to_string(space);
+      mean[key] = sum / n;
+      std::printf("rti-icon leave-one-out (%d photographs, 402x395): %-15s mean %.2f dB (8-bit sRGB)\n",
+                  n, key.c_str(), mean[key]);
+    }
+  }
+  // The closed form against explicit fits of 71 photographs, on two of them.
+  for (int held : {5, 40}) {
+    FitOptions o;
+    o.spec = *parse_model_spec("hsh:3");
+    auto full = fit_model(*pkg, o);
+    ASSERT_TRUE(full.ok());
+    auto closed = predict_left_out(*full, *pkg, held);
+    ASSERT_TRUE(closed.ok());
+    o.exclude = {held};
+    auto refit = fit_model(*pkg, o);
+    ASSERT_TRUE(refit.ok());
+    Image explicit_prediction;
+    refit->evaluate(full->fit_directions[held], glm::dvec3(1.0), &explicit_prediction);
+    EXPECT_GT(psnr_srgb8(*closed, explicit_prediction), 50.0) << "held " << held;
+  }
+
   EXPECT_GT(mean["knn:4"], kMinKnnDb);
   EXPECT_GT(mean["delaunay"], kMinDelaunayDb);
   EXPECT_GT(mean["delaunay"], mean["nearest"] + 4.0);
+  EXPECT_GT(mean["hsh:3 display"], kMinHsh3DisplayDb);
+  for (const char* name : {"ptm", "hsh:2", "hsh:3"})
+    EXPECT_GT(mean[std::string(name) + " display"], mean[std::string(name) + " linear"] + kMinDisplayOverLinearDb)
+        << name;
 }
 
 }  // namespace

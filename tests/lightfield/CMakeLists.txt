@@ -6,12 +6,13 @@ vlight_add_test(lightfield_tests
     light_grid_test.cpp
     package_test.cpp
     pose_path_test.cpp
+    reflectance_model_test.cpp
     relighter_test.cpp
     spot_test.cpp
   LIBS vlight::lightfield
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels
-  COMMAND lightfield_tests --gtest_filter=Blend*:Spot*:Relighter*:Half*)
+  COMMAND lightfield_tests --gtest_filter=Blend*:Spot*:Relighter*:Half*:ReflectanceModel*)
 set_tests_properties(lightfield_portable_kernels PROPERTIES
   ENVIRONMENT VLIGHT_PORTABLE_KERNELS=1 LABELS unit TIMEOUT 300)

@@ -1,5 +1,6 @@
-// Selection / interpolation methods that are weighted sums of captured images
-// (DESIGN.md "Selection and interpolation"): nearest, knn:K, delaunay.
+// Selection / interpolation methods (DESIGN.md "Selection and interpolation"): the weighted sums
+// of captured images nearest, knn:K and delaunay, and the fitted models ptm and hsh:N
+// (reflectance_model.h), which the Relighter evaluates instead of weighting images.
 #pragma once
 
 #include <memory>
@@ -7,18 +8,22 @@
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/light_grid.h"
+#include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/types.h"
 
 namespace vlight::lightfield {
 
 struct MethodSpec {
-  enum class Kind { kNearest, kKnn, kDelaunay };
+  enum class Kind { kNearest, kKnn, kDelaunay, kPtm, kHsh };
   Kind kind = Kind::kKnn;
   int k = 4;                 // knn only; 1..kMaxK
-  std::string name() const;  // the stable name: "nearest", "knn:4", "delaunay"
+  int order = 3;             // hsh only; 2..4
+  std::string name() const;  // the stable name: "nearest", "knn:4", "delaunay", "ptm", "hsh:3"
+  bool fitted() const { return kind == Kind::kPtm || kind == Kind::kHsh; }
+  ModelSpec model() const;   // fitted methods only
 };
 
-// Parses "nearest", "knn", "knn:K" (K in 1..kMaxK), "delaunay".
+// Parses "nearest", "knn", "knn:K" (K in 1..kMaxK), "delaunay", "ptm", "hsh", "hsh:N".
 Expected<MethodSpec> parse_method(const std::string& text);
 
 class Interpolant {
@@ -30,7 +35,7 @@ class Interpolant {
   virtual void weights(const LightQuery& query, Weights* out) const = 0;
 };
 
-// The grid must outlive the interpolant.
+// The grid must outlive the interpolant. Null for fitted methods (they weight no images).
 std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, const MethodSpec& spec);
 
 }  // namespace vlight::lightfield

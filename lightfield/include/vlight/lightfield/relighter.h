@@ -15,12 +15,15 @@ namespace vlight::lightfield {
 struct RelightOptions {
   MethodSpec method;
   double ambient_t = 0.0;  // t of Eq. 1, in [0, 1]
+  FitSpace fit_space = kDefaultFitSpace;  // fitted methods (ptm, hsh:N) only
+  bool progress = false;   // progress of a model fit on stderr
   Status check() const;    // first invalid field
 };
 
 struct FrameInfo {
   LightQuery query;
-  Weights weights;
+  Weights weights;                  // empty for fitted methods
+  glm::dvec3 model_direction{0.0};  // fitted methods: the light direction evaluated (RTI frame)
 };
 
 // The compositor's layers of one frame, kept apart (for compositing applications): S the blend
@@ -34,6 +37,7 @@ struct FrameLayers {
 // nothing after the first frame at a given size. The package must outlive the relighter.
 class Relighter {
  public:
+  // Fitted methods fit their model here, from every image of the package.
   static Expected<Relighter> create(const Package& package, const RelightOptions& options);
   Relighter(Relighter&&) noexcept;
   Relighter& operator=(Relighter&&) noexcept;
@@ -41,6 +45,7 @@ class Relighter {
 
   const LightGrid& grid() const;
   const RelightOptions& options() const;
+  const FittedModel* model() const;  // fitted methods only, else null
   // Renders one frame, scene-linear RGB, into `out` (resized on first use). Fails only when a
   // needed image cannot be read.
   Expected<FrameInfo> render(const VirtualLight& light, Image* out);
@@ -52,5 +57,11 @@ class Relighter {
   explicit Relighter(std::unique_ptr<Impl> impl);
   std::unique_ptr<Impl> impl_;
 };
+
+// A model file on its own (an imported .ptm / .rti, or a model EXR) has no package: the object
+// stands at the rig origin, and the light's position gives its direction (rig frame). A light
+// behind the object (z >= 0) lights nothing. Renders scene-linear RGB of the model's size;
+// cones and the ambient term need a package's camera and ambient view.
+FrameInfo render_model(const FittedModel& model, const VirtualLight& light, Image* out);
 
 }  // namespace vlight::lightfield

@@ -1,0 +1,113 @@
+// Fitted per-pixel reflectance models (DESIGN.md "Selection and interpolation": `ptm`, `hsh:N`):
+// each pixel's response to a light direction l is sum_m c_m * b_m(l), the c_m fitted by least
+// squares to the captured images. PTM (Malzbender et al. 2001) uses the biquadratic basis in
+// (lu, lv); HSH (Gautron et al. 2004) the hemispherical harmonics of order N (N*N terms), as
+// RTIViewer evaluates them. Because the design matrix depends only on the lights, the fit is
+// one pseudo-inverse applied to every pixel, and evaluation is a blend of the coefficient planes
+// with the basis values as weights: the same kernel as the image blend.
+//
+// Directions here are in the RTI convention (x right, y up, z towards the camera), unit length,
+// from the surface towards the light; the rig frame has y down and z forward.
+#pragma once
+
+#include <filesystem>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include <glm/glm.hpp>
+
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/image.h"
+
+namespace vlight::lightfield {
+
+class Package;
+
+struct ModelSpec {
+  enum class Basis { kPtm, kHsh };
+  Basis basis = Basis::kHsh;
+  int order = 3;          // HSH only: 2..4 (4, 9 or 16 terms)
+  int terms() const;      // 6 for PTM
+  std::string name() const;  // "ptm", "hsh:2", "hsh:3", "hsh:4"
+};
+inline constexpr int kMaxModelTerms = 16;
+
+// Parses "ptm", "hsh" (= hsh:3), "hsh:N".
+Expected<ModelSpec> parse_model_spec(const std::string& text);
+
+// What the fit approximates: scene-linear values, or display-referred sRGB-encoded values
+// (the IEC 61966-2-1 curve, extended above 1), which is what RTI tools fit and store.
+enum class FitSpace { kLinear, kDisplay };
+const char* to_string(FitSpace space);
+Expected<FitSpace> parse_fit_space(const std::string& text);
+// Measured on rti-icon leave-one-out (README): display fits are better for every basis.
+inline constexpr FitSpace kDefaultFitSpace = FitSpace::kDisplay;
+
+// HSH's polar angle is limited as in RTIViewer (theta <= pi/2 - 0.04): grazing lights.
+void basis_values(const ModelSpec& spec, const glm::dvec3& direction_rti, double* out);
+
+glm::dvec3 rig_to_rti_direction(const glm::dvec3& rig);
+glm::dvec3 rti_to_rig_direction(const glm::dvec3& rti);
+
+// The sRGB curve, extended: linear -> display (x < 0 -> 0) and display -> linear.
+float srgb_encode(float linear);
+float srgb_decode(float display);
+
+struct FittedModel {
+  ModelSpec spec;
+  FitSpace space = kDefaultFitSpace;
+  int width = 0, height = 0;
+  // One RGB half-float plane per basis term, in fit-space units (display: 1 = white).
+  std::vector<HalfImage> planes;
+  // From a fit (empty for an imported model): the lights' directions and the inverse of the
+  // normal matrix (A^T A)^-1, terms x terms row-major, for leave-one-out predictions.
+  std::vector<glm::dvec3> fit_directions;
+  std::vector<double> normal_inverse;
+  std::string source;  // where it came from, for messages and provenance
+
+  // Evaluates the model for a light from `direction_rti`, times `intensity` (linear RGB), into
+  // scene-linear RGB (resized on first use): blend, then decode from the fit space, clamped at 0.
+  void evaluate(const glm::dvec3& direction_rti, const glm::dvec3& intensity, Image* out) const;
+  // The same on rows [row_begin, row_end) of an image of the model's size: the per-frame path
+  // (no allocation).
+  void evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec3& intensity, int row_begin,
+                     int row_end, float* out) const;
+};
+
+struct FitOptions {
+  ModelSpec spec;
+  FitSpace space = kDefaultFitSpace;
+  std::vector<int> exclude;  // lights left out of the fit (leave-one-out protocols)
+  bool progress = false;     // progress on stderr
+  Status check() const;
+};
+
+// Inputs of a fit: images (scene-linear half RGB, all the same size), each light's direction
+// (RTI convention, unit) and the linear RGB scale that normalises its image to unit intensity
+// and exposure. Fails when there are fewer lights than terms or the lights do not determine
+// the terms (rank deficient).
+struct FitInput {
+  std::vector<const HalfImage*> images;
+  std::vector<glm::dvec3> directions_rti;
+  std::vector<glm::dvec3> scales;
+};
+Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options);
+
+// The package's lights as fit input (loads every image): planar lights give the direction from
+// the object centre to the light, directional ones their direction.
+Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exclude = {});
+Expected<FittedModel> fit_model(const Package& package, const FitOptions& options);
+
+// Light `index`'s image as predicted by the fit of all the other lights, computed in closed
+// form from the fit of all lights (`model`, fitted on `package` with nothing excluded):
+// y_loo = y - (y - y_fit) / (1 - h), h the leverage of the light. Scene-linear RGB.
+Expected<Image> predict_left_out(const FittedModel& model, const Package& package, int index);
+
+// vlight's own lossless model file: one OpenEXR with channels c00.R, c00.G, c00.B, c01.R, ...
+// (half) and string attributes vlight:model (the spec's name) and vlight:fit_space.
+Status write_model_exr(const std::filesystem::path& file, const FittedModel& model);
+Expected<FittedModel> read_model_exr(const std::filesystem::path& file);
+bool is_model_exr(const std::filesystem::path& file);
+
+}  // namespace vlight::lightfield

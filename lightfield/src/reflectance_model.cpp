@@ -1,0 +1,541 @@
+#include "vlight/lightfield/reflectance_model.h"
+
+#include <OpenImageIO/imageio.h>
+#include <tbb/enumerable_thread_specific.h>
+#include <tbb/parallel_for.h>
+
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <memory>
+#include <system_error>
+
+#include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/file_io.h"
+#include "vlight/lightfield/limits.h"
+#include "vlight/lightfield/package.h"
+#include "vlight/lightfield/progress.h"
+
+namespace vlight::lightfield {
+namespace fs = std::filesystem;
+
+int ModelSpec::terms() const { return basis == Basis::kPtm ? 6 : order * order; }
+
+std::string ModelSpec::name() const {
+  return basis == Basis::kPtm ? "ptm" : "hsh:" + std::to_string(order);
+}
+
+Expected<ModelSpec> parse_model_spec(const std::string& text) {
+  ModelSpec s;
+  if (text == "ptm") {
+    s.basis = ModelSpec::Basis::kPtm;
+    return s;
+  }
+  if (text == "hsh") return s;
+  if (text.rfind("hsh:", 0) == 0) {
+    const std::string n = text.substr(4);
+    if (n == "2" || n == "3" || n == "4") {
+      s.order = n[0] - '0';
+      return s;
+    }
+    return Error{"method '" + text + "': the HSH order N must be 2, 3 or 4"};
+  }
+  return Error{"method '" + text + "': not a fitted model (use ptm or hsh:N)"};
+}
+
+const char* to_string(FitSpace space) { return space == FitSpace::kLinear ? "linear" : "display"; }
+
+Expected<FitSpace> parse_fit_space(const std::string& text) {
+  if (text == "linear") return FitSpace::kLinear;
+  if (text == "display") return FitSpace::kDisplay;
+  return Error{"fit space '" + text + "': use linear or display"};
+}
+
+glm::dvec3 rig_to_rti_direction(const glm::dvec3& rig) { return {rig.x, -rig.y, -rig.z}; }
+glm::dvec3 rti_to_rig_direction(const glm::dvec3& rti) { return {rti.x, -rti.y, -rti.z}; }
+
+void basis_values(const ModelSpec& spec, const glm::dvec3& direction_rti, double* out) {
+  glm::dvec3 l = direction_rti;
+  const double len = glm::length(l);
+  l = len > 0 && std::isfinite(len) ? l / len : glm::dvec3(0, 0, 1);
+  if (spec.basis == ModelSpec::Basis::kPtm) {
+    // Malzbender et al. 2001, Eq. 2: a0 lu^2 + a1 lv^2 + a2 lu lv + a3 lu + a4 lv + a5.
+    const double u = l.x, v = l.y;
+    out[0] = u * u;
+    out[1] = v * v;
+    out[2] = u * v;
+    out[3] = u;
+    out[4] = v;
+    out[5] = 1.0;
+    return;
+  }
+  // Hemispherical harmonics (Gautron et al. 2004) in RTIViewer's numbering and normalisation.
+  constexpr double kPi = 3.14159265358979323846;
+  const double theta = std::min(std::acos(std::clamp(l.z, -1.0, 1.0)), kPi / 2 - 0.04);
+  const double phi = std::atan2(l.y, l.x);
+  const double ct = std::cos(theta), ct2 = ct * ct;
+  const double s = std::sqrt(std::max(0.0, ct - ct2));
+  const double cp = std::cos(phi), sp = std::sin(phi);
+  out[0] = 1 / std::sqrt(2 * kPi);
+  out[1] = std::sqrt(6 / kPi) * cp * s;
+  out[2] = std::sqrt(3 / (2 * kPi)) * (-1 + 2 * ct);
+  out[3] = std::sqrt(6 / kPi) * s * sp;
+  if (spec.order < 3) return;
+  out[4] = std::sqrt(30 / kPi) * std::cos(2 * phi) * (-ct + ct2);
+  out[5] = std::sqrt(30 / kPi) * cp * (-1 + 2 * ct) * s;
+  out[6] = std::sqrt(5 / (2 * kPi)) * (1 - 6 * ct + 6 * ct2);
+  out[7] = std::sqrt(30 / kPi) * (-1 + 2 * ct) * s * sp;
+  out[8] = std::sqrt(30 / kPi) * (-ct + ct2) * std::sin(2 * phi);
+  if (spec.order < 4) return;
+  const double s3 = s * s * s;
+  out[9] = 2 * std::sqrt(35 / kPi) * std::cos(3 * phi) * s3;
+  out[10] = std::sqrt(210 / kPi) * std::cos(2 * phi) * (-1 + 2 * ct) * (-ct + ct2);
+  out[11] = 2 * std::sqrt(21 / kPi) * cp * s * (1 - 5 * ct + 5 * ct2);
+  out[12] = std::sqrt(7 / (2 * kPi)) * (-1 + 12 * ct - 30 * ct2 + 20 * ct2 * ct);
+  out[13] = 2 * std::sqrt(21 / kPi) * s * (1 - 5 * ct + 5 * ct2) * sp;
+  out[14] = std::sqrt(210 / kPi) * (-1 + 2 * ct) * (-ct + ct2) * std::sin(2 * phi);
+  out[15] = 2 * std::sqrt(35 / kPi) * s3 * std::sin(3 * phi);
+}
+
+float srgb_encode(float x) {
+  if (!(x > 0.0f)) return 0.0f;
+  return x <= 0.0031308f ? 12.92f * x : 1.055f * std::pow(x, 1.0f / 2.4f) - 0.055f;
+}
+
+float srgb_decode(float v) {
+  if (!(v > 0.0f)) return 0.0f;
+  return v <= 0.04045f ? v / 12.92f : std::pow((v + 0.055f) / 1.055f, 2.4f);
+}
+
+namespace {
+
+// Per-bit-pattern tables: a half value in the fit space, without a scale.
+struct HalfTables {
+  std::vector<float> linear, display;
+  HalfTables() : linear(65536), display(65536) {
+    for (uint32_t h = 0; h < 65536; ++h) {
+      float f = half_to_float(uint16_t(h));
+      if (!std::isfinite(f)) f = 0.0f;
+      linear[h] = f;
+      display[h] = srgb_encode(f);
+    }
+  }
+};
+const HalfTables& half_tables() {
+  static const HalfTables t;
+  return t;
+}
+
+// srgb_decode on [0, 1] by linear interpolation in a 4096-segment table (error < 1e-6): the
+// per-frame decode of display-space models.
+struct DecodeTable {
+  static constexpr int kSegments = 4096;
+  std::array<float, kSegments + 2> v;
+  DecodeTable() {
+    for (int i = 0; i <= kSegments + 1; ++i) v[i] = srgb_decode(float(i) / kSegments);
+  }
+  float operator()(float x) const {
+    if (!(x > 0.0f)) return 0.0f;
+    if (x >= 1.0f) return srgb_decode(x);
+    const float p = x * kSegments;
+    const int i = int(p);
+    const float f = p - float(i);
+    return v[i] + f * (v[i + 1] - v[i]);
+  }
+};
+const DecodeTable& decode_table() {
+  static const DecodeTable t;
+  return t;
+}
+
+}  // namespace
+
+void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
+                                int row_begin, int row_end, float* out) const {
+  double b[kMaxModelTerms];
+  basis_values(spec, direction_rti, b);
+  const bool display = space == FitSpace::kDisplay;
+  BlendInput inputs[kMaxModelTerms];
+  const int n = int(planes.size());
+  for (int m = 0; m < n; ++m) {
+    inputs[m].pixels = planes[m].pixels.data();
+    for (int c = 0; c < 3; ++c)
+      inputs[m].weight[c] = float(display ? b[m] : b[m] * intensity[c]);
+  }
+  const size_t row = size_t(width) * 3;
+  const size_t begin = size_t(row_begin) * row, end = size_t(row_end) * row;
+  blend_span(inputs, n, begin, end, out);
+  float* p = out + begin;
+  const size_t count = end - begin;
+  if (display) {
+    const DecodeTable& decode = decode_table();
+    const float s[3] = {float(intensity.x), float(intensity.y), float(intensity.z)};
+    for (size_t j = 0; j < count; j += 3) {
+      p[j] = s[0] * decode(p[j]);
+      p[j + 1] = s[1] * decode(p[j + 1]);
+      p[j + 2] = s[2] * decode(p[j + 2]);
+    }
+  } else {
+    for (size_t j = 0; j < count; ++j) p[j] = p[j] > 0.0f ? p[j] : 0.0f;  // also NaN -> 0
+  }
+}
+
+void FittedModel::evaluate(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
+                           Image* out) const {
+  if (out->width != width || out->height != height || out->channels != 3)
+    *out = Image(width, height, 3);
+  tbb::parallel_for(tbb::blocked_range<int>(0, height, 8), [&](auto r) {
+    evaluate_rows(direction_rti, intensity, r.begin(), r.end(), out->pixels.data());
+  });
+}
+
+Status FitOptions::check() const {
+  if (spec.basis == ModelSpec::Basis::kHsh && (spec.order < 2 || spec.order > 4))
+    return Error{"method: the HSH order must be 2, 3 or 4"};
+  return {};
+}
+
+namespace {
+
+// The pseudo-inverse P = (A^T A)^-1 A^T of the design matrix A (lights x terms), row-major
+// terms x lights, and (A^T A)^-1. Fails when A^T A is (numerically) singular.
+Status pseudo_inverse(const ModelSpec& spec, const std::vector<glm::dvec3>& dirs,
+                      std::vector<double>* P, std::vector<double>* normal_inverse) {
+  const int n = int(dirs.size()), t = spec.terms();
+  cv::Mat A(n, t, CV_64F);
+  for (int i = 0; i < n; ++i) basis_values(spec, dirs[i], A.ptr<double>(i));
+  cv::Mat G = A.t() * A;
+  cv::Mat w;
+  cv::SVD::compute(G, w, cv::SVD::NO_UV);
+  double wmax = 0, wmin = 0;
+  cv::minMaxLoc(w, &wmin, &wmax);
+  if (!(wmax > 0) || wmin < 1e-10 * wmax)
+    return Error{"the " + std::to_string(n) + " light directions do not determine the " +
+                 std::to_string(t) + " terms of " + spec.name() +
+                 " (too few or too similar directions)"};
+  cv::Mat Gi;
+  cv::invert(G, Gi, cv::DECOMP_SVD);
+  cv::Mat Pm = Gi * A.t();
+  P->assign(Pm.ptr<double>(0), Pm.ptr<double>(0) + size_t(t) * n);
+  normal_inverse->assign(Gi.ptr<double>(0), Gi.ptr<double>(0) + size_t(t) * t);
+  return {};
+}
+
+// Light `image`'s values in the fit space after scaling, for elements [begin, end).
+void to_fit_space(const HalfImage& image, const glm::dvec3& scale, FitSpace space, size_t begin,
+                  size_t end, float* out) {
+  const HalfTables& tables = half_tables();
+  const uint16_t* h = image.pixels.data();
+  const bool unit = scale.x == 1.0 && scale.y == 1.0 && scale.z == 1.0;
+  if (space == FitSpace::kLinear || unit) {
+    const float* lut = space == FitSpace::kLinear ? tables.linear.data() : tables.display.data();
+    if (unit) {
+      for (size_t j = begin; j < end; ++j) out[j - begin] = lut[h[j]];
+    } else {
+      const float s[3] = {float(scale.x), float(scale.y), float(scale.z)};
+      for (size_t j = begin; j < end; ++j) out[j - begin] = lut[h[j]] * s[j % 3];
+    }
+    return;
+  }
+  const float s[3] = {float(scale.x), float(scale.y), float(scale.z)};
+  for (size_t j = begin; j < end; ++j) out[j - begin] = srgb_encode(tables.linear[h[j]] * s[j % 3]);
+}
+
+}  // namespace
+
+Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options) {
+  if (Status s = options.check(); !s) return s.error();
+  const int n_all = int(input.images.size());
+  if (n_all == 0) return Error{"no images to fit"};
+  if (int(input.directions_rti.size()) != n_all || int(input.scales.size()) != n_all)
+    return Error{"fit input: one direction and one scale per image are needed"};
+  std::vector<bool> excluded(n_all, false);
+  for (int e : options.exclude)
+    if (e >= 0 && e < n_all) excluded[e] = true;
+  std::vector<int> used;
+  for (int i = 0; i < n_all; ++i)
+    if (!excluded[i]) used.push_back(i);
+  const ModelSpec& spec = options.spec;
+  const int t = spec.terms();
+  if (int(used.size()) < t)
+    return Error{spec.name() + " needs at least " + std::to_string(t) + " lights, the fit has " +
+                 std::to_string(used.size())};
+  const HalfImage& first = *input.images[used[0]];
+  for (int i : used) {
+    const HalfImage& im = *input.images[i];
+    if (im.width != first.width || im.height != first.height || im.channels != 3)
+      return Error{"fit input: image " + std::to_string(i) + " is not RGB of the first's size"};
+  }
+  std::vector<glm::dvec3> dirs;
+  for (int i : used) {
+    const glm::dvec3 d = input.directions_rti[i];
+    if (!(glm::length(d) > 0) || !std::isfinite(glm::length(d)))
+      return Error{"fit input: light " + std::to_string(i) + " has no direction"};
+    dirs.push_back(glm::normalize(d));
+  }
+  FittedModel model;
+  model.spec = spec;
+  model.space = options.space;
+  model.width = first.width;
+  model.height = first.height;
+  model.fit_directions = dirs;
+  std::vector<double> P;
+  if (Status s = pseudo_inverse(spec, dirs, &P, &model.normal_inverse); !s) return s.error();
+  const int n = int(used.size());
+  std::vector<float> Pf(P.begin(), P.end());
+  model.planes.resize(t);
+  for (HalfImage& p : model.planes) {
+    p.width = first.width;
+    p.height = first.height;
+    p.channels = 3;
+    p.pixels.resize(first.pixels.size());
+  }
+
+  // Rows in bands: every image's band is read once and folded into all the terms' sums, which
+  // stay in cache (terms x band floats).
+  const size_t row = size_t(first.width) * 3;
+  const int band_rows = std::max(1, int(4096 / row) + 1);
+  struct Scratch {
+    std::vector<float> values, sums;
+  };
+  tbb::enumerable_thread_specific<Scratch> scratch;
+  Progress progress("fit " + spec.name(), first.height, options.progress);
+  tbb::parallel_for(tbb::blocked_range<int>(0, first.height, band_rows), [&](auto r) {
+    Scratch& s = scratch.local();
+    const size_t begin = size_t(r.begin()) * row, end = size_t(r.end()) * row;
+    const size_t count = end - begin;
+    s.values.resize(count);
+    s.sums.assign(count * t, 0.0f);
+    for (int k = 0; k < n; ++k) {
+      const int i = used[k];
+      to_fit_space(*input.images[i], input.scales[i], options.space, begin, end, s.values.data());
+      const float* v = s.values.data();
+      for (int m = 0; m < t; ++m) {
+        const float w = Pf[size_t(m) * n + k];
+        float* sum = s.sums.data() + size_t(m) * count;
+        for (size_t j = 0; j < count; ++j) sum[j] += w * v[j];
+      }
+    }
+    for (int m = 0; m < t; ++m) {
+      const float* sum = s.sums.data() + size_t(m) * count;
+      uint16_t* dst = model.planes[m].pixels.data() + begin;
+      for (size_t j = 0; j < count; ++j) dst[j] = float_to_half(std::isfinite(sum[j]) ? sum[j] : 0.0f);
+    }
+    progress.advance(r.end() - r.begin());
+  });
+  progress.finish();
+  return model;
+}
+
+Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exclude) {
+  const Manifest& m = package.manifest();
+  FitInput in;
+  for (int i = 0; i < package.size(); ++i) {
+    if (std::find(exclude.begin(), exclude.end(), i) != exclude.end()) {
+      in.images.push_back(nullptr);
+    } else {
+      auto img = package.image(i);
+      if (!img) return img.error();
+      in.images.push_back(*img);
+    }
+    const LightSample& s = m.lights[i];
+    const glm::dvec3 rig = m.domain.kind == DomainKind::kPlanar
+                               ? s.position - m.domain.object_center
+                               : s.direction;
+    in.directions_rti.push_back(rig_to_rti_direction(rig));
+    glm::dvec3 scale;
+    for (int c = 0; c < 3; ++c) {
+      const double captured = s.intensity[c] * s.exposure;
+      scale[c] = captured > 0 ? 1.0 / captured : 0.0;
+    }
+    in.scales.push_back(scale);
+  }
+  // Excluded images are never read: point them at a loaded one so the input stays rectangular.
+  const HalfImage* any = nullptr;
+  for (const HalfImage* p : in.images)
+    if (p) any = p;
+  for (const HalfImage*& p : in.images)
+    if (!p) p = any;
+  if (!any) return Error{package.path().string() + ": no lights left to fit"};
+  return in;
+}
+
+Expected<FittedModel> fit_model(const Package& package, const FitOptions& options) {
+  auto in = fit_input(package, options.exclude);
+  if (!in) return in.error();
+  auto model = fit_model(*in, options);
+  if (!model) return Error{package.path().string() + ": " + model.message()};
+  model->source = package.path().string();
+  return model;
+}
+
+Expected<Image> predict_left_out(const FittedModel& model, const Package& package, int index) {
+  if (index < 0 || index >= package.size()) return Error{"leave-one-out: no light " + std::to_string(index)};
+  const int t = model.spec.terms();
+  if (int(model.fit_directions.size()) != package.size() ||
+      int(model.normal_inverse.size()) != t * t)
+    return Error{"leave-one-out: the model is not a fit of all of this package's lights"};
+  auto in = fit_input(package);
+  if (!in) return in.error();
+  const glm::dvec3 dir = model.fit_directions[index];
+  double b[kMaxModelTerms];
+  basis_values(model.spec, dir, b);
+  double h = 0;  // leverage b^T (A^T A)^-1 b
+  for (int i = 0; i < t; ++i)
+    for (int j = 0; j < t; ++j) h += b[i] * model.normal_inverse[size_t(i) * t + j] * b[j];
+  if (!(h < 1 - 1e-9)) return Error{"leave-one-out: light " + std::to_string(index) + " alone determines the fit"};
+  const HalfImage& image = *in->images[index];
+  const glm::dvec3 scale = in->scales[index];
+  Image out(model.width, model.height, 3);
+  // y_fit from the full model (in the fit space), y from the photograph.
+  BlendInput inputs[kMaxModelTerms];
+  for (int m = 0; m < t; ++m) {
+    inputs[m].pixels = model.planes[m].pixels.data();
+    inputs[m].weight[0] = inputs[m].weight[1] = inputs[m].weight[2] = float(b[m]);
+  }
+  const float a = float(1.0 / (1.0 - h)), hf = float(h);
+  const bool display = model.space == FitSpace::kDisplay;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, out.size() / 3, 4096), [&](auto r) {
+    const size_t begin = r.begin() * 3, end = r.end() * 3;
+    blend_span(inputs, t, begin, end, out.pixels.data());
+    std::vector<float> y(end - begin);
+    to_fit_space(image, scale, model.space, begin, end, y.data());
+    for (size_t j = begin; j < end; ++j) {
+      const float fit = out.pixels[j], obs = y[j - begin];
+      float v = (fit - hf * obs) * a;  // = obs - (obs - fit) / (1 - h)
+      v = display ? srgb_decode(v) : std::max(v, 0.0f);
+      const double s = scale[int(j % 3)];
+      out.pixels[j] = s > 0 && std::isfinite(v) ? float(v / s) : 0.0f;
+    }
+  });
+  return out;
+}
+
+// ---- the model file ----
+
+namespace {
+std::string channel_name(int term, int c) {
+  char buf[16];
+  std::snprintf(buf, sizeof(buf), "c%02d.%c", term, "RGB"[c]);
+  return buf;
+}
+}  // namespace
+
+Status write_model_exr(const fs::path& file, const FittedModel& model) {
+  const int t = model.spec.terms();
+  if (int(model.planes.size()) != t || model.width <= 0 || model.height <= 0)
+    return Error{file.string() + ": the model is empty"};
+  OIIO::ImageSpec spec(model.width, model.height, 3 * t, OIIO::TypeDesc::HALF);
+  spec.channelnames.clear();
+  for (int m = 0; m < t; ++m)
+    for (int c = 0; c < 3; ++c) spec.channelnames.push_back(channel_name(m, c));
+  spec.attribute("compression", "zip");
+  spec.attribute("DateTime", "");
+  spec.attribute("vlight:model", model.spec.name());
+  spec.attribute("vlight:fit_space", to_string(model.space));
+  spec.attribute("vlight:direction_frame", "rti: x right, y up, z towards the camera");
+  std::vector<uint16_t> data(size_t(model.width) * model.height * 3 * t);
+  const size_t pixels = size_t(model.width) * model.height;
+  tbb::parallel_for(size_t(0), pixels, size_t(4096), [&](size_t p0) {
+    const size_t p1 = std::min(pixels, p0 + 4096);
+    for (size_t p = p0; p < p1; ++p)
+      for (int m = 0; m < t; ++m)
+        for (int c = 0; c < 3; ++c) data[(p * t + m) * 3 + c] = model.planes[m].pixels[p * 3 + c];
+  });
+  const fs::path tmp = temporary_sibling(file);
+  auto out = OIIO::ImageOutput::create("openexr");
+  if (!out) return Error{file.string() + ": no OpenEXR writer"};
+  bool ok = out->open(tmp.string(), spec) && out->write_image(OIIO::TypeDesc::HALF, data.data());
+  ok = out->close() && ok;
+  std::error_code ec;
+  if (!ok) {
+    fs::remove(tmp, ec);
+    std::string e = out->geterror();
+    return Error{file.string() + ": cannot be written: " + e.substr(0, e.find('\n'))};
+  }
+  fsync_path(tmp);
+  fs::rename(tmp, file, ec);
+  if (ec) {
+    fs::remove(tmp, ec);
+    return Error{file.string() + ": cannot be renamed into place: " + ec.message()};
+  }
+  return {};
+}
+
+bool is_model_exr(const fs::path& file) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return false;
+  auto in = OIIO::ImageInput::open(file.string());
+  if (!in) {
+    OIIO::geterror();  // clear
+    return false;
+  }
+  const bool yes = in->format_name() == std::string("openexr") &&
+                   !in->spec().get_string_attribute("vlight:model").empty();
+  in->close();
+  return yes;
+}
+
+Expected<FittedModel> read_model_exr(const fs::path& file) {
+  const std::string f = file.string();
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return Error{f + ": no such file"};
+  auto in = OIIO::ImageInput::open(f);
+  if (!in) {
+    std::string e = OIIO::geterror();
+    return Error{f + ": cannot be read: " + e.substr(0, e.find('\n'))};
+  }
+  const OIIO::ImageSpec& spec = in->spec();
+  FittedModel model;
+  model.source = f;
+  auto ms = parse_model_spec(spec.get_string_attribute("vlight:model"));
+  if (!ms) return Error{f + ": vlight:model: " + (spec.get_string_attribute("vlight:model").empty()
+                                                      ? std::string("missing (not a vlight model file)")
+                                                      : ms.message())};
+  model.spec = *ms;
+  auto space = parse_fit_space(spec.get_string_attribute("vlight:fit_space"));
+  if (!space) return Error{f + ": vlight:fit_space: " + space.message()};
+  model.space = *space;
+  const int t = model.spec.terms();
+  if (spec.width <= 0 || spec.height <= 0 || spec.width > kMaxImageDimension ||
+      spec.height > kMaxImageDimension || int64_t(spec.width) * spec.height > kMaxImagePixels)
+    return Error{f + ": declared size " + std::to_string(spec.width) + "x" +
+                 std::to_string(spec.height) + " is out of range"};
+  if (spec.nchannels != 3 * t)
+    return Error{f + ": channels: " + model.spec.name() + " needs " + std::to_string(3 * t) +
+                 ", the file has " + std::to_string(spec.nchannels)};
+  for (int m = 0; m < t; ++m)
+    for (int c = 0; c < 3; ++c)
+      if (spec.channelnames[size_t(m) * 3 + c] != channel_name(m, c))
+        return Error{f + ": channel " + std::to_string(m * 3 + c) + ": expected " +
+                     channel_name(m, c) + ", found " + spec.channelnames[size_t(m) * 3 + c]};
+  model.width = spec.width;
+  model.height = spec.height;
+  const size_t pixels = size_t(model.width) * model.height;
+  std::vector<uint16_t> data(pixels * 3 * t);
+  if (!in->read_image(0, 0, 0, 3 * t, OIIO::TypeDesc::HALF, data.data())) {
+    std::string e = in->geterror();
+    return Error{f + ": cannot be decoded: " + e.substr(0, e.find('\n'))};
+  }
+  in->close();
+  model.planes.resize(t);
+  for (HalfImage& p : model.planes) {
+    p.width = model.width;
+    p.height = model.height;
+    p.channels = 3;
+    p.pixels.resize(pixels * 3);
+  }
+  for (size_t p = 0; p < pixels; ++p)
+    for (int m = 0; m < t; ++m)
+      for (int c = 0; c < 3; ++c) {
+        uint16_t h = data[(p * t + m) * 3 + c];
+        if ((h & 0x7c00) == 0x7c00) h = 0;  // inf / NaN: no term
+        model.planes[m].pixels[p * 3 + c] = h;
+      }
+  return model;
+}
+
+}  // namespace vlight::lightfield
