@@ -3,6 +3,8 @@
 #include <filesystem>
 
 #include "cli_common.h"
+#include "vlight/interop/rti_formats.h"
+#include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/package.h"
 
 namespace vlight::cli {
@@ -47,10 +49,27 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
     bool json = false;
   };
   auto opt = std::make_shared<Options>();
-  CLI::App* app = root.add_subcommand("info", "Describe a package: lights, image size, domain, camera");
-  app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
+  CLI::App* app = root.add_subcommand(
+      "info", "Describe a package (lights, image size, domain, camera) or a model file");
+  app->add_option("package", opt->package, "Package directory (NAME.vlight), or a .ptm / .rti / model EXR")
+      ->required();
   app->add_flag("--json", opt->json, "Print the description as JSON on stdout");
   out->push_back({app, [opt]() {
+    std::error_code ec;
+    if (std::filesystem::is_regular_file(opt->package, ec)) {
+      auto model = interop::is_rti_model_file(opt->package) ? interop::read_rti_model(opt->package)
+                                                            : read_model_exr(opt->package);
+      if (!model) return fail(model.error());
+      nlohmann::json j = {{"model", opt->package},    {"method", model->spec.name()},
+                          {"terms", model->spec.terms()}, {"width", model->width},
+                          {"height", model->height},  {"fit_space", to_string(model->space)}};
+      if (opt->json) print_json(j);
+      else
+        std::printf("%s\n  model    %s (%d terms per channel)\n  size     %dx%d\n  fitted   %s values\n",
+                    opt->package.c_str(), model->spec.name().c_str(), model->spec.terms(), model->width,
+                    model->height, to_string(model->space));
+      return kExitOk;
+    }
     auto pkg = Package::open(opt->package);
     if (!pkg) return fail(pkg.error());
     const Manifest& m = pkg->manifest();

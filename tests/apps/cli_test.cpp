@@ -462,6 +462,77 @@ TEST_F(Cli, ImportAnRtiFolderAndExportItsLights) {
   EXPECT_EQ(vlight("import " + path("nonexistent").string() + " -o " + path("n.vlight").string()).status, 1);
 }
 
+TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
+  const std::string P = pkg();
+  // render --method ptm | hsh:N, in both fit spaces.
+  CliRun r = vlight("render " + P + " --pos 0.05,0,0 --method ptm --json -q -o " + path("ptm.png").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["method"], "ptm");
+  EXPECT_EQ(j["weights"].size(), 0u);
+  EXPECT_TRUE(j.contains("model_direction_rti"));
+  r = vlight("render " + P + " --pos 0,0.05,0 --method hsh:2 --fit-space linear --cone 25 --ambient 0.2 -q -o " +
+             path("hsh.exr").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(vlight("render " + P + " --pos 0,0,0 --method ptm --fit-space log -o x.png").status, 2);
+  EXPECT_EQ(vlight("render " + P + " --pos 0,0,0 --method hsh:7 -o x.png").status, 2);
+  // 9 lights cannot determine hsh:4's 16 terms: a clear failure, exit 1.
+  r = vlight("render " + P + " --pos 0,0,0 --method hsh:4 -q -o " + path("x.png").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("at least 16 lights"), std::string::npos) << r.err;
+
+  // export: .ptm (LRGB and RGB), .rti, a model EXR; then import and render those files.
+  r = vlight("export " + P + " -q --ptm " + path("m.ptm").string() + " --hsh " + path("m.rti").string() +
+             " --order 2 --model " + path("m.exr").string() + " --method ptm --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(slurp(path("m.ptm")).rfind("PTM_1.2\nPTM_FORMAT_LRGB\n48\n36\n", 0), 0u);
+  EXPECT_EQ(slurp(path("m.rti")).rfind("#HSH1.2\n3\n48 36 3\n4 2 1\n", 0), 0u);
+  ASSERT_EQ(vlight("export " + P + " -q --ptm " + path("rgb.ptm").string() + " --ptm-format rgb").status, 0);
+  EXPECT_EQ(slurp(path("rgb.ptm")).rfind("PTM_1.2\nPTM_FORMAT_RGB\n", 0), 0u);
+  EXPECT_EQ(vlight("export " + P + " --model " + path("n.exr").string()).status, 2);  // no --method
+  EXPECT_EQ(vlight("export " + P).status, 2);  // nothing to export
+  r = vlight("import " + path("m.ptm").string() + " --json -o " + path("imported.exr").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["method"], "ptm");
+  r = vlight("info " + path("m.rti").string() + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["method"], "hsh:2");
+  EXPECT_EQ(json::parse(r.out)["width"], 48);
+  for (const char* f : {"imported.exr", "m.rti", "m.ptm", "rgb.ptm", "m.exr"}) {
+    r = vlight("render " + path(f).string() + " --pos 0.1,-0.2,-1 -q -o " + path(std::string(f) + ".png").string());
+    EXPECT_EQ(r.status, 0) << f << ": " << r.err;
+    EXPECT_TRUE(fs::exists(path(std::string(f) + ".png"))) << f;
+  }
+  // A path of poses over a model file: frames and a contact sheet.
+  std::ofstream(path("model_path.csv")) << "0.1,0,-1,0,0,1\n-0.1,0,-1,0,0,1\n0,0,1,0,0,1\n";
+  r = vlight("render " + path("m.rti").string() + " --path " + path("model_path.csv").string() + " -q -o " +
+             path("model_frames").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(fs::exists(path("model_frames/frame_0002.png")));
+  // What a model file cannot do is a usage error; a model of the wrong kind, a failure.
+  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --cone 20 -o x.png").status, 2);
+  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --method knn:4 -o x.png").status, 2);
+  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --ambient 0.3 -o x.png").status, 2);
+  EXPECT_EQ(vlight("export " + path("m.ptm").string() + " --hsh " + path("w.rti").string()).status, 1);
+  EXPECT_FALSE(fs::exists(path("w.rti")));
+  ASSERT_EQ(vlight("export " + path("m.exr").string() + " --ptm " + path("conv.ptm").string()).status, 0);
+  EXPECT_EQ(vlight("import " + path("m.ptm").string() + " -o " + path("bad-ext.vlight").string()).status, 2);
+}
+
+TEST_F(Cli, MalformedModelFilesFailWithOneLineNamingTheFile) {
+  std::ofstream(path("bad.ptm"), std::ios::binary) << "PTM_1.2\nPTM_FORMAT_RGB\n9 9\n";
+  CliRun r = vlight("render " + path("bad.ptm").string() + " --pos 0,0,-1 -o " + path("bad.png").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("bad.ptm: scale 0"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("bad.png")));
+  std::ofstream(path("bad.rti"), std::ios::binary) << "#HSH1.2\n3\n4 4 3\n9 2 1\n";
+  r = vlight("import " + path("bad.rti").string() + " -o " + path("bad.exr").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("bad.rti: scale and bias: truncated"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("bad.exr")));
+}
+
 TEST_F(Cli, GroundTruthFrame) {
   CliRun r = vlight("capture synth --pos 0,0,0.5 --dir 0,0,1 --cone 20 --size 40x30 --json -o " +
                  path("gt.exr").string());

@@ -113,7 +113,8 @@ TEST_F(RelightAccuracy, AtGridMidpointsInterpolationBeatsNearest) {
   std::vector<Image> truth;
   for (const auto& p : mids) truth.push_back(truth_->render(point_light(p)));
   std::map<std::string, double> mean_psnr, worst_psnr;
-  for (const char* m : {"nearest", "knn:4", "delaunay"}) {
+  // The fitted models too (measured and printed; smooth bases cannot hold hard shadows).
+  for (const char* m : {"nearest", "knn:4", "delaunay", "ptm", "hsh:3"}) {
     Relighter r = relighter(m);
     Image out;
     double sum = 0, worst = 1e9;
