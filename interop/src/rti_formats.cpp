@@ -306,8 +306,14 @@ Expected<FittedModel> parse_ptm(std::string_view bytes, const std::string& name)
     if (!c.token(&tok) || !parse_float(tok, &scale[m]))
       return Error{name + ": scale " + std::to_string(m) + ": expected a finite number"};
   for (int m = 0; m < kPtmTerms; ++m)
-    if (!c.token(&tok) || !parse_long(tok, &bias[m]) || std::labs(bias[m]) > (1L << 24))
-      return Error{name + ": bias " + std::to_string(m) + ": expected an integer"};
+    if (!c.token(&tok) || !parse_long(tok, &bias[m]) || bias[m] < -(1L << 24) || bias[m] > (1L << 24))
+      return Error{name + ": bias " + std::to_string(m) + ": expected an integer in +-2^24"};
+  // Coefficients must fit the half-float planes (display units; |a| <= 65504).
+  for (int m = 0; m < kPtmTerms; ++m) {
+    const double lo = double(scale[m]) * (0.0 - bias[m]) / 255, hi = double(scale[m]) * (255.0 - bias[m]) / 255;
+    if (std::max(std::abs(lo), std::abs(hi)) > 6e4)
+      return Error{name + ": scale " + std::to_string(m) + ": with its bias, coefficients out of range"};
+  }
   if (!c.end_of_header()) return Error{name + ": header: expected a line break after the biases"};
   const size_t pixels = size_t(w) * size_t(h);
   const int blocks = format == PtmFormat::kRgb ? 3 : 1;
@@ -384,8 +390,8 @@ Expected<FittedModel> parse_hsh(std::string_view bytes, const std::string& name)
   std::memcpy(bias.data(), bytes.data() + c.pos + t * sizeof(float), t * sizeof(float));
   c.pos += 2 * t * sizeof(float);
   for (int m = 0; m < t; ++m)
-    if (!std::isfinite(scale[m]) || !std::isfinite(bias[m]) || std::abs(scale[m]) > 1e6f ||
-        std::abs(bias[m]) > 1e6f)
+    if (!std::isfinite(scale[m]) || !std::isfinite(bias[m]) ||
+        std::abs(scale[m]) + std::abs(bias[m]) > 6e4f)  // coefficients must fit half floats
       return Error{name + ": scale and bias " + std::to_string(m) + ": not a finite number in range"};
   const size_t pixels = size_t(w) * h, need = pixels * 3 * t, have = bytes.size() - c.pos;
   if (have < need)

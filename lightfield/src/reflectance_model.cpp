@@ -1,6 +1,7 @@
 #include "vlight/lightfield/reflectance_model.h"
 
 #include <OpenImageIO/imageio.h>
+#include <immintrin.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -13,6 +14,7 @@
 #include <memory>
 #include <system_error>
 
+#include "cpu_features.h"
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
@@ -151,6 +153,51 @@ const DecodeTable& decode_table() {
   return t;
 }
 
+// p[j] = s[j % 3] * srgb_decode(p[j]) for j in [0, count), p starting at a red value.
+void decode_span_portable(float* p, size_t count, const float s[3]) {
+  const DecodeTable& decode = decode_table();
+  for (size_t j = 0; j < count; ++j) p[j] = s[j % 3] * decode(p[j]);
+}
+
+// The same, eight values at a time: table lookups by gather, interpolated with one FMA; values
+// at or above 1 (rare: brighter than white) go through the exact curve.
+__attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count, const float s[3]) {
+  const DecodeTable& decode = decode_table();
+  const float* table = decode.v.data();
+  // Interleaved RGB: a block of 24 values is three vectors with the channel pattern rotated.
+  const __m256 scale[3] = {_mm256_setr_ps(s[0], s[1], s[2], s[0], s[1], s[2], s[0], s[1]),
+                           _mm256_setr_ps(s[2], s[0], s[1], s[2], s[0], s[1], s[2], s[0]),
+                           _mm256_setr_ps(s[1], s[2], s[0], s[1], s[2], s[0], s[1], s[2])};
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f),
+               segments = _mm256_set1_ps(float(DecodeTable::kSegments));
+  size_t j = 0;
+  for (; j + 24 <= count; j += 24) {
+    for (int k = 0; k < 3; ++k) {
+      float* q = p + j + 8 * k;
+      const __m256 x = _mm256_max_ps(_mm256_loadu_ps(q), zero);  // NaN -> 0
+      const __m256 over = _mm256_cmp_ps(x, one, _CMP_GE_OQ);
+      const __m256 t = _mm256_mul_ps(_mm256_min_ps(x, one), segments);
+      __m256i i = _mm256_cvttps_epi32(t);
+      i = _mm256_min_epi32(i, _mm256_set1_epi32(DecodeTable::kSegments - 1));
+      const __m256 f = _mm256_sub_ps(t, _mm256_cvtepi32_ps(i));
+      const __m256 v0 = _mm256_i32gather_ps(table, i, 4);
+      const __m256 v1 = _mm256_i32gather_ps(table + 1, i, 4);
+      const __m256 v = _mm256_mul_ps(_mm256_fmadd_ps(f, _mm256_sub_ps(v1, v0), v0), scale[k]);
+      _mm256_storeu_ps(q, v);
+      if (int m = _mm256_movemask_ps(over)) {
+        alignas(32) float raw[8];
+        _mm256_store_ps(raw, x);
+        for (int l = 0; l < 8; ++l)
+          if (m & (1 << l)) q[l] = s[(j + 8 * k + l) % 3] * srgb_decode(raw[l]);
+      }
+    }
+  }
+  if (j < count) {
+    const float rest[3] = {s[j % 3], s[(j + 1) % 3], s[(j + 2) % 3]};
+    decode_span_portable(p + j, count - j, rest);
+  }
+}
+
 }  // namespace
 
 void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
@@ -171,13 +218,9 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
   float* p = out + begin;
   const size_t count = end - begin;
   if (display) {
-    const DecodeTable& decode = decode_table();
     const float s[3] = {float(intensity.x), float(intensity.y), float(intensity.z)};
-    for (size_t j = 0; j < count; j += 3) {
-      p[j] = s[0] * decode(p[j]);
-      p[j + 1] = s[1] * decode(p[j + 1]);
-      p[j + 2] = s[2] * decode(p[j + 2]);
-    }
+    if (detail::have_avx2_fma_f16c()) decode_span_avx2(p, count, s);
+    else decode_span_portable(p, count, s);
   } else {
     for (size_t j = 0; j < count; ++j) p[j] = p[j] > 0.0f ? p[j] : 0.0f;  // also NaN -> 0
   }

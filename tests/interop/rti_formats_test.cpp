@@ -226,6 +226,8 @@ TEST(RtiFormats, MalformedFilesNameTheField) {
       {"PTM_1.2\nPTM_FORMAT_RGB\nw 1\n", "size"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 nan 1 1 1\n0 0 0 0 0 0\n", "scale 2"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0.5 0 0\n", "bias 3"},
+      {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n-9223372036854775808 0 0 0 0 0\n", "bias 0"},
+      {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1e30 1 1\n0 0 0 0 0 0\n" + std::string(18, 'x'), "scale 3"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0 x", "header"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + std::string(17, 'x'), "truncated"},
   };
@@ -250,6 +252,7 @@ TEST(RtiFormats, MalformedFilesNameTheField) {
       {"#HSH1.2\n3\n1 1 3\n4 2 2\n", "element size"},
       {hsh_head + floats({1, 1}), "truncated"},
       {hsh_head + floats({1, 1, NAN, 1, 0, 0, 0, 0}) + std::string(12, 'x'), "scale and bias 2"},
+      {hsh_head + floats({1, 1, 1, 1e6f, 0, 0, 0, 0}) + std::string(12, 'x'), "scale and bias 3"},
       {hsh_head + floats({1, 1, 1, 1, 0, 0, 0, 0}) + std::string(11, 'x'), "coefficients"},
   };
   for (const auto& c : hsh_cases) {

@@ -348,6 +348,40 @@ TEST(ReflectanceModel, RenderModelWithoutAPackage) {
   EXPECT_EQ(render_model(*model, l, &out).query.status, QueryStatus::kInvalidPose);
 }
 
+// The display decode (vectorised and portable: this suite runs under both) against the exact
+// curve, over values below 0, inside [0, 1], above 1 and NaN, with an odd-sized tail.
+TEST(ReflectanceModel, DisplayDecodeFollowsTheCurve) {
+  FittedModel m;
+  m.spec = spec_of("hsh:2");
+  m.space = FitSpace::kDisplay;
+  m.width = 37;
+  m.height = 3;
+  const size_t n = size_t(m.width) * m.height * 3;
+  const double b0 = 1 / std::sqrt(2 * M_PI);  // the constant HSH term
+  std::vector<float> want(n);
+  for (int t = 0; t < 4; ++t) {
+    HalfImage p;
+    p.width = m.width;
+    p.height = m.height;
+    p.channels = 3;
+    p.pixels.assign(n, float_to_half(0.0f));
+    if (t == 0)
+      for (size_t j = 0; j < n; ++j) {
+        const float v = j % 17 == 0 ? NAN : -0.2f + 1.6f * float(j) / float(n);
+        p.pixels[j] = float_to_half(float(v / b0));
+        want[j] = srgb_decode(float(half_to_float(p.pixels[j]) * b0));
+      }
+    m.planes.push_back(p);
+  }
+  Image out;
+  m.evaluate({0, 0, 1}, glm::dvec3(1.0, 2.0, 0.5), &out);
+  for (size_t j = 0; j < n; ++j) {
+    const float s = j % 3 == 0 ? 1.0f : j % 3 == 1 ? 2.0f : 0.5f;
+    ASSERT_TRUE(std::isfinite(out.pixels[j])) << j;
+    EXPECT_NEAR(out.pixels[j], s * want[j], 2e-6f + 1e-5f * s * want[j]) << j;
+  }
+}
+
 TEST(ReflectanceModel, SrgbCurveRoundTrips) {
   for (float v : {0.0f, 0.001f, 0.02f, 0.2f, 0.5f, 1.0f, 3.0f}) EXPECT_NEAR(srgb_decode(srgb_encode(v)), v, 1e-5f * std::max(1.0f, v));
   EXPECT_EQ(srgb_encode(-1.0f), 0.0f);
