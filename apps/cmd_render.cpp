@@ -274,7 +274,7 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--intensity", cmd->intensity, "Light intensity relative to the captured lights")
       ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
-  app->add_option("--method", cmd->method, "nearest | knn:K | delaunay | ptm | hsh:N (N = 2, 3, 4)")
+  app->add_option("--method", cmd->method, "nearest | knn:K | delaunay | rbf | nearfield | ptm | hsh:N (N = 2, 3, 4)")
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->method_given = true; });
   app->add_option("--fit-space", cmd->fit_space,

@@ -173,6 +173,31 @@ void BM_RenderFrame(benchmark::State& state) {
   state.SetLabel(cone ? "cone, t=0.25" : "omni, t=0.25");
 }
 
+// The methods side by side on the same off-plane flashlight frame (cone, t = 0.25): nearfield's
+// budget is twice the paper's knn:4 selection.
+void BM_RenderMethod(benchmark::State& state) {
+  static FramePackage fp;
+  static const char* kMethods[] = {"nearest", "knn:4", "delaunay", "nearfield"};
+  const char* method = kMethods[state.range(0)];
+  RelightOptions o;
+  o.method = *parse_method(method);
+  o.ambient_t = 0.25;
+  auto r = Relighter::create(*fp.package, o);
+  VirtualLight l;
+  l.position = {0.03, -0.05, 0.6};
+  l.direction = glm::dvec3(0.0, 0.0, 1.8) - l.position;
+  l.cone_half_angle_deg = 30.0;
+  Image out;
+  (void)r->render(l, &out);  // loads the images
+  for (auto _ : state) {
+    l.position.x += 1e-6;
+    auto info = r->render(l, &out);
+    benchmark::DoNotOptimize(out.pixels.data());
+  }
+  state.SetLabel(std::string(method) + ", 1920x1080, cone, t=0.25");
+}
+BENCHMARK(BM_RenderMethod)->DenseRange(0, 3)->UseRealTime()->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK(BM_StreamReadBound)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);

@@ -8,6 +8,7 @@ vlight_add_library(lightfield
     src/image.cpp
     src/interpolants.cpp
     src/light_grid.cpp
+    src/nearfield.cpp
     src/package.cpp
     src/pose_path.cpp
     src/progress.cpp

@@ -15,6 +15,8 @@ std::string MethodSpec::name() const {
     case Kind::kDelaunay: return "delaunay";
     case Kind::kPtm:
     case Kind::kHsh: return model().name();
+    case Kind::kNearfield: return "nearfield";
+    case Kind::kRbf: return "rbf";
   }
   return "?";
 }
@@ -37,6 +39,14 @@ Expected<MethodSpec> parse_method(const std::string& text) {
     m.kind = MethodSpec::Kind::kDelaunay;
     return m;
   }
+  if (text == "rbf") {
+    m.kind = MethodSpec::Kind::kRbf;
+    return m;
+  }
+  if (text == "nearfield") {
+    m.kind = MethodSpec::Kind::kNearfield;
+    return m;
+  }
   if (text == "knn") return m;
   if (text == "ptm" || text.rfind("hsh", 0) == 0) {
     auto spec = parse_model_spec(text);
@@ -54,7 +64,7 @@ Expected<MethodSpec> parse_method(const std::string& text) {
     m.k = int(k);
     return m;
   }
-  return Error{"method '" + text + "': unknown (use nearest, knn:K, delaunay, ptm or hsh:N)"};
+  return Error{"method '" + text + "': unknown (use nearest, knn:K, delaunay, rbf, nearfield, ptm or hsh:N)"};
 }
 
 namespace {
@@ -255,13 +265,69 @@ class DelaunayInterpolant final : public Interpolant {
 
 }  // namespace
 
+// Normalised Gaussian weights over the nearest samples, w_i = exp(-d_i^2 / (2 s^2)) / sum, with
+// the width s adapted to the local light spacing: kRbfWidth times the spacing of the nearby
+// samples (each sample's distance to its nearest neighbour), averaged with inverse-distance
+// weights so that s varies smoothly. Smooth in the light's position; not exact at samples.
+class RbfInterpolant final : public Interpolant {
+ public:
+  static constexpr int kNeighbours = 16;
+  static constexpr double kRbfWidth = 0.35;
+  explicit RbfInterpolant(const LightGrid& grid) : grid_(grid), spacing_(size_t(grid.size()), 1.0) {
+    for (int i = 0; i < grid.size(); ++i) {
+      int idx[2];
+      double dist[2];
+      const int n = grid.knn(grid.index_coord(i), 2, idx, dist);
+      double d = 0;
+      for (int j = 0; j < n; ++j)
+        if (idx[j] != i) d = dist[j];
+      spacing_[i] = d > 1e-12 ? d : 0.0;  // 0: a single sample, or duplicates only
+    }
+    double mean = 0;
+    int count = 0;
+    for (double d : spacing_)
+      if (d > 0) mean += d, ++count;
+    mean = count ? mean / count : 1.0;
+    for (double& d : spacing_)
+      if (!(d > 0)) d = mean;  // duplicates take the typical spacing
+  }
+  std::string name() const override { return "rbf"; }
+  void weights(const LightQuery& q, Weights* out) const override {
+    out->clear();
+    if (!q.lit) return;
+    int idx[kNeighbours];
+    double dist[kNeighbours];
+    const int n = grid_.knn(q.index_point, kNeighbours, idx, dist);
+    double sw = 0, ss = 0;
+    for (int i = 0; i < n; ++i) {
+      const double w = 1.0 / (dist[i] * dist[i] + 1e-12);
+      sw += w;
+      ss += w * spacing_[idx[i]];
+    }
+    const double s = kRbfWidth * ss / sw;
+    const double inv = 1.0 / (2 * s * s);
+    for (int i = 0; i < n; ++i) {
+      const double w = std::exp(-dist[i] * dist[i] * inv);
+      if (w > 1e-6) out->add(idx[i], w);
+    }
+    if (out->count == 0) out->add(idx[0], 1.0);  // far outside: the nearest
+    out->normalize();
+  }
+
+ private:
+  const LightGrid& grid_;
+  std::vector<double> spacing_;
+};
+
 std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, const MethodSpec& spec) {
   switch (spec.kind) {
     case MethodSpec::Kind::kNearest: return std::make_unique<NearestInterpolant>(grid);
     case MethodSpec::Kind::kKnn: return std::make_unique<KnnInterpolant>(grid, spec.k);
     case MethodSpec::Kind::kDelaunay: return std::make_unique<DelaunayInterpolant>(grid);
+    case MethodSpec::Kind::kRbf: return std::make_unique<RbfInterpolant>(grid);
     case MethodSpec::Kind::kPtm:
-    case MethodSpec::Kind::kHsh: return nullptr;
+    case MethodSpec::Kind::kHsh:
+    case MethodSpec::Kind::kNearfield: return nullptr;
   }
   return nullptr;
 }

@@ -8,6 +8,7 @@
 
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/nearfield.h"
 #include "vlight/lightfield/spot.h"
 
 namespace vlight::lightfield {
@@ -28,6 +29,9 @@ struct Relighter::Impl {
   LightGrid grid;
   std::unique_ptr<Interpolant> interpolant;  // image-weighting methods
   std::optional<FittedModel> model;          // fitted methods
+  std::optional<NearfieldSelector> nearfield;
+  std::vector<glm::dvec3> sample_scale;           // nearfield: per light, this frame
+  std::vector<const uint16_t*> sample_pixels;     // nearfield: the used lights' images
   // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
   tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
 
@@ -46,10 +50,28 @@ struct Relighter::Impl {
   // by the intensity and exposure it was captured with, all weights times `scale`. Returns the
   // number of inputs.
   Expected<int> select(const VirtualLight& light, double scale, FrameInfo* info,
-                       BlendInput* inputs) const {
+                       BlendInput* inputs) {
     info->query = grid.query(light);
     if (model) {
       info->model_direction = model_direction(info->query);
+      return 0;
+    }
+    if (nearfield) {
+      // Per-pixel weights: prepare the lattice and load the lights it uses.
+      for (int i = 0; i < grid.size(); ++i) {
+        const LightSample& s = grid.sample(i);
+        for (int c = 0; c < 3; ++c) {
+          const double captured = s.intensity[c] * s.exposure;
+          const double v = scale * (captured > 0 ? light.intensity[c] / captured : 0.0);
+          sample_scale[i][c] = std::isfinite(v) ? v : 0.0;
+        }
+      }
+      nearfield->prepare(light, info->query, sample_scale);
+      for (int smp : nearfield->used_samples()) {
+        auto img = package->image(smp);
+        if (!img) return img.error();
+        sample_pixels[smp] = (*img)->pixels.data();
+      }
       return 0;
     }
     interpolant->weights(info->query, &info->weights);
@@ -90,6 +112,16 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
     auto model = fit_model(package, fo);
     if (!model) return model.error();
     impl->model = std::move(*model);
+  } else if (options.method.kind == MethodSpec::Kind::kNearfield) {
+    if (package.manifest().domain.kind != DomainKind::kPlanar)
+      return Error{package.path().string() + ": nearfield needs a planar package (lights at "
+                   "positions); this one is directional"};
+    MethodSpec base;
+    base.kind = MethodSpec::Kind::kDelaunay;
+    impl->interpolant = make_interpolant(impl->grid, base);
+    impl->nearfield.emplace(impl->grid, *impl->interpolant, package.manifest().camera);
+    impl->sample_scale.assign(impl->grid.size(), glm::dvec3(0.0));
+    impl->sample_pixels.assign(impl->grid.size(), nullptr);
   } else {
     impl->interpolant = make_interpolant(impl->grid, options.method);
   }
@@ -118,9 +150,10 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   }
   const bool spot = info.query.lit && light.cone_half_angle_deg.has_value();
   const FittedModel* model = im.model && info.query.lit ? &*im.model : nullptr;
+  const NearfieldSelector* nearfield = im.nearfield ? &*im.nearfield : nullptr;
   // Without a spot mask, Eq. 1 is one weighted sum: the ambient view is one more input (not
-  // for a model, whose output is decoded from its fit space first).
-  if (!spot && ambient && !model) {
+  // for a model, whose output is decoded from its fit space first, nor for nearfield).
+  if (!spot && ambient && !model && !nearfield) {
     inputs[count].pixels = ambient;
     inputs[count].weight[0] = inputs[count].weight[1] = inputs[count].weight[2] = t;
     ++count;
@@ -135,6 +168,8 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
     float* dst = out->pixels.data();
     if (model)
       model->evaluate_rows(info.model_direction, (1.0 - t) * light.intensity, r.begin(), r.end(), dst);
+    else if (nearfield)
+      nearfield->blend_rows(r.begin(), r.end(), im.sample_pixels, dst);
     else
       blend_span(inputs, count, r.begin() * row, r.end() * row, dst);
     if (!spot && !ambient) return;
@@ -166,6 +201,10 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   out->S = Image(cam.width, cam.height, 3);
   if (im.model && info.query.lit)
     im.model->evaluate(info.model_direction, light.intensity, &out->S);
+  else if (im.nearfield)
+    tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 8), [&](auto r) {
+      im.nearfield->blend_rows(r.begin(), r.end(), im.sample_pixels, out->S.pixels.data());
+    });
   else
     blend(inputs, count, out->S.size(), out->S.pixels.data());
   out->M = Image(cam.width, cam.height, 1, 1.0f);

@@ -21,6 +21,8 @@ using namespace vlight::capture;
 // values printed by the test and recorded in the README.
 constexpr double kDelaunayMarginDb = 1.5;  // measured 2.45 dB (25.02 vs 22.57)
 constexpr double kKnnMarginDb = 1.5;       // measured 2.36 dB (24.93 vs 22.57)
+// Off the plane (the flashlight case), nearfield over the paper's knn:4 selection.
+constexpr double kNearfieldMarginDb = 5.0;  // measured 6.75 dB (20.38 vs 13.63)
 
 class RelightAccuracy : public ::testing::Test {
  protected:
@@ -106,6 +108,15 @@ TEST_F(RelightAccuracy, AtAGridPointReproducesTheCapturedImage) {
       EXPECT_GT(psnr_linear(out, truth), 60.0) << m;
     }
   }
+  // nearfield: each pixel's line to a light on the plane meets it at the light itself, so the
+  // photograph comes back, to float rounding of the weights.
+  Relighter r = relighter("nearfield");
+  Image out;
+  for (int i = 0; i < package_->size(); i += 9) {
+    ASSERT_TRUE(r.render(point_light(plan_->positions[i]), &out).ok());
+    Image captured = to_float(**package_->image(i));
+    EXPECT_GT(psnr_linear(out, captured), 90.0) << "nearfield light " << i;
+  }
 }
 
 TEST_F(RelightAccuracy, AtGridMidpointsInterpolationBeatsNearest) {
@@ -114,7 +125,7 @@ TEST_F(RelightAccuracy, AtGridMidpointsInterpolationBeatsNearest) {
   for (const auto& p : mids) truth.push_back(truth_->render(point_light(p)));
   std::map<std::string, double> mean_psnr, worst_psnr;
   // The fitted models too (measured and printed; smooth bases cannot hold hard shadows).
-  for (const char* m : {"nearest", "knn:4", "delaunay", "ptm", "hsh:3"}) {
+  for (const char* m : {"nearest", "knn:4", "delaunay", "rbf", "nearfield", "ptm", "hsh:3"}) {
     Relighter r = relighter(m);
     Image out;
     double sum = 0, worst = 1e9;
@@ -133,6 +144,40 @@ TEST_F(RelightAccuracy, AtGridMidpointsInterpolationBeatsNearest) {
   // the measured ones so that the test is stable, and far above zero so that it can fail.
   EXPECT_GT(mean_psnr["delaunay"], mean_psnr["nearest"] + kDelaunayMarginDb);
   EXPECT_GT(mean_psnr["knn:4"], mean_psnr["nearest"] + kKnnMarginDb);
+}
+
+// The flashlight case: lights off the plane, between it and the object, with cones. The paper's
+// whole-image selection uses the images around one plane point for every pixel; nearfield gives
+// each pixel the captured light on its own line to the flashlight.
+TEST_F(RelightAccuracy, OffThePlaneNearfieldBeatsTheWholeImageSelection) {
+  std::vector<VirtualLight> queries;
+  for (double z : {0.3, 0.6, 0.9})
+    for (double y : {-0.15, 0.0, 0.15})
+      for (double x : {-0.15, 0.0, 0.15}) {
+        VirtualLight l;
+        l.position = {x, y, z};
+        l.direction = package_->manifest().domain.object_center - l.position;
+        l.cone_half_angle_deg = 30.0;
+        queries.push_back(l);
+      }
+  std::vector<Image> truth;
+  for (const auto& q : queries) truth.push_back(truth_->render(q));
+  std::map<std::string, double> mean_psnr;
+  for (const char* m : {"nearest", "knn:4", "delaunay", "nearfield"}) {
+    Relighter r = relighter(m);
+    Image out;
+    double sum = 0, worst = 1e9;
+    for (size_t i = 0; i < queries.size(); ++i) {
+      ASSERT_TRUE(r.render(queries[i], &out).ok());
+      const double p = psnr_srgb8(out, truth[i]);
+      sum += p;
+      worst = std::min(worst, p);
+    }
+    mean_psnr[m] = sum / queries.size();
+    std::printf("off-plane flashlight (%zu, z 0.3-0.9 m, cone 30 deg, 160x120): %-9s mean %.2f dB, worst %.2f dB\n",
+                queries.size(), m, mean_psnr[m], worst);
+  }
+  EXPECT_GT(mean_psnr["nearfield"], mean_psnr["knn:4"] + kNearfieldMarginDb);
 }
 
 }  // namespace

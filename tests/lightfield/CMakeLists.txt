@@ -4,6 +4,7 @@ vlight_add_test(lightfield_tests
     compositor_test.cpp
     interpolants_test.cpp
     light_grid_test.cpp
+    nearfield_test.cpp
     package_test.cpp
     pose_path_test.cpp
     reflectance_model_test.cpp
@@ -13,6 +14,6 @@ vlight_add_test(lightfield_tests
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels
-  COMMAND lightfield_tests --gtest_filter=Blend*:Spot*:Relighter*:Half*:ReflectanceModel*)
+  COMMAND lightfield_tests --gtest_filter=Blend*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*)
 set_tests_properties(lightfield_portable_kernels PROPERTIES
   ENVIRONMENT VLIGHT_PORTABLE_KERNELS=1 LABELS unit TIMEOUT 300)

@@ -14,7 +14,7 @@
 namespace vlight::lightfield {
 
 struct MethodSpec {
-  enum class Kind { kNearest, kKnn, kDelaunay, kPtm, kHsh };
+  enum class Kind { kNearest, kKnn, kDelaunay, kRbf, kPtm, kHsh, kNearfield };
   Kind kind = Kind::kKnn;
   int k = 4;                 // knn only; 1..kMaxK
   int order = 3;             // hsh only; 2..4
@@ -23,7 +23,8 @@ struct MethodSpec {
   ModelSpec model() const;   // fitted methods only
 };
 
-// Parses "nearest", "knn", "knn:K" (K in 1..kMaxK), "delaunay", "ptm", "hsh", "hsh:N".
+// Parses "nearest", "knn", "knn:K" (K in 1..kMaxK), "delaunay", "rbf", "ptm", "hsh", "hsh:N",
+// "nearfield" (nearfield.h: per-pixel delaunay weights through a proxy plane).
 Expected<MethodSpec> parse_method(const std::string& text);
 
 class Interpolant {
@@ -35,7 +36,8 @@ class Interpolant {
   virtual void weights(const LightQuery& query, Weights* out) const = 0;
 };
 
-// The grid must outlive the interpolant. Null for fitted methods (they weight no images).
+// The grid must outlive the interpolant. Null for fitted methods (they weight no images) and
+// for nearfield (its weights differ per pixel).
 std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, const MethodSpec& spec);
 
 }  // namespace vlight::lightfield
