@@ -26,6 +26,7 @@ include(Dependencies)
 add_subdirectory(lightfield)
 add_subdirectory(interop)
 add_subdirectory(capture)
+add_subdirectory(eval)
 add_subdirectory(apps)
 
 if(VLIGHT_BUILD_TESTS)

@@ -2,10 +2,11 @@ add_executable(vlight
   main.cpp
   cli_common.cpp
   cmd_capture.cpp
+  cmd_eval.cpp
   cmd_interop.cpp
   cmd_package.cpp
   cmd_render.cpp)
 target_link_libraries(vlight PRIVATE
-  vlight::lightfield vlight::capture vlight::interop CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+  vlight::lightfield vlight::capture vlight::interop vlight::eval CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 vlight_apply_common(vlight)
 set_target_properties(vlight PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)

@@ -46,5 +46,6 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out);
 void add_render(CLI::App& root, std::vector<Subcommand>* out);
 void add_export(CLI::App& root, std::vector<Subcommand>* out);
 void add_import(CLI::App& root, std::vector<Subcommand>* out);
+void add_eval(CLI::App& root, std::vector<Subcommand>* out);
 
 }  // namespace vlight::cli

@@ -16,6 +16,7 @@ int main(int argc, char** argv) {
   add_render(app, &subs);
   add_import(app, &subs);
   add_export(app, &subs);
+  add_eval(app, &subs);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

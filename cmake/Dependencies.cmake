@@ -19,6 +19,24 @@ find_package(nlohmann_json CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # SHA-256 of package files (libcrypto)
+# PLplot (C API) draws the eval module's accuracy-against-speed chart; PNGs come from the pngcairo
+# device (plplot-driver-cairo), loaded at run time.
+pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)
+set(VLIGHT_PLPLOT_TARGET PkgConfig::PLPLOT)
+# PLplot looks for its data files (fonts, default palettes) in $PLPLOT_LIB, then in the current
+# directory, then in its install location; vlight sets $PLPLOT_LIB (when unset) to this directory
+# so that charts do not depend on the current directory.
+get_filename_component(VLIGHT_PLPLOT_ROOT "${PLPLOT_INCLUDEDIR}/../.." ABSOLUTE)
+find_path(VLIGHT_PLPLOT_DATA_DIR plxtnd5.fnt
+  PATHS "${VLIGHT_PLPLOT_ROOT}/share" /usr/share /usr/local/share
+  PATH_SUFFIXES "plplot${PLPLOT_VERSION}" NO_DEFAULT_PATH)
+if(VLIGHT_PLPLOT_DATA_DIR)
+  set_property(TARGET PkgConfig::PLPLOT APPEND PROPERTY
+    INTERFACE_COMPILE_DEFINITIONS "VLIGHT_PLPLOT_DATA_DIR=\"${VLIGHT_PLPLOT_DATA_DIR}\"")
+else()
+  message(WARNING "PLplot's data directory (plxtnd5.fnt) not found; charts may depend on the "
+                  "current directory")
+endif()
 
 if(VLIGHT_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)

@@ -14,6 +14,7 @@ packages=(
   nlohmann-json3-dev libcli11-dev libtinyobjloader-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev
+  libplplot-dev plplot-driver-cairo
   clang libclang-rt-14-dev
 )
 

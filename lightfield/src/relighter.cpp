@@ -30,6 +30,7 @@ struct Relighter::Impl {
   std::unique_ptr<Interpolant> interpolant;  // image-weighting methods
   std::optional<FittedModel> model;          // fitted methods
   std::optional<NearfieldSelector> nearfield;
+  std::vector<int> to_package;                    // grid sample -> package light
   std::vector<glm::dvec3> sample_scale;           // nearfield: per light, this frame
   std::vector<const uint16_t*> sample_pixels;     // nearfield: the used lights' images
   // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
@@ -68,7 +69,7 @@ struct Relighter::Impl {
       }
       nearfield->prepare(light, info->query, sample_scale);
       for (int smp : nearfield->used_samples()) {
-        auto img = package->image(smp);
+        auto img = package->image(to_package[smp]);
         if (!img) return img.error();
         sample_pixels[smp] = (*img)->pixels.data();
       }
@@ -77,7 +78,7 @@ struct Relighter::Impl {
     interpolant->weights(info->query, &info->weights);
     int count = 0;
     for (const Weight& w : info->weights) {
-      auto img = package->image(w.sample);
+      auto img = package->image(to_package[w.sample]);
       if (!img) return img.error();
       const LightSample& s = grid.sample(w.sample);
       BlendInput& in = inputs[count++];
@@ -99,9 +100,20 @@ Relighter::~Relighter() = default;
 
 Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
   if (Status s = options.check(); !s) return s.error();
-  auto grid = LightGrid::build(package.manifest().domain, package.manifest().lights);
+  const auto& all = package.manifest().lights;
+  std::vector<int> to_package = options.lights;
+  if (to_package.empty())
+    for (int i = 0; i < int(all.size()); ++i) to_package.push_back(i);
+  std::vector<LightSample> samples;
+  for (int i : to_package) {
+    if (i < 0 || i >= int(all.size()))
+      return Error{package.path().string() + ": lights: no light " + std::to_string(i)};
+    samples.push_back(all[i]);
+  }
+  auto grid = LightGrid::build(package.manifest().domain, samples);
   if (!grid) return Error{package.path().string() + ": " + grid.message()};
   auto impl = std::make_unique<Impl>(std::move(*grid));
+  impl->to_package = to_package;
   impl->package = &package;
   impl->options = options;
   if (options.method.fitted()) {
@@ -109,8 +121,17 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
     fo.spec = options.method.model();
     fo.space = options.fit_space;
     fo.progress = options.progress;
-    auto model = fit_model(package, fo);
-    if (!model) return model.error();
+    auto in = fit_input(package);
+    if (!in) return in.error();
+    FitInput subset;
+    for (int i : to_package) {
+      subset.images.push_back(in->images[i]);
+      subset.directions_rti.push_back(in->directions_rti[i]);
+      subset.scales.push_back(in->scales[i]);
+    }
+    auto model = fit_model(subset, fo);
+    if (!model) return Error{package.path().string() + ": " + model.message()};
+    model->source = package.path().string();
     impl->model = std::move(*model);
   } else if (options.method.kind == MethodSpec::Kind::kNearfield) {
     if (package.manifest().domain.kind != DomainKind::kPlanar)
@@ -131,6 +152,16 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
 const LightGrid& Relighter::grid() const { return impl_->grid; }
 const RelightOptions& Relighter::options() const { return impl_->options; }
 const FittedModel* Relighter::model() const { return impl_->model ? &*impl_->model : nullptr; }
+int Relighter::package_index(int grid_index) const { return impl_->to_package[grid_index]; }
+
+size_t Relighter::bytes_held() const {
+  const Impl& im = *impl_;
+  size_t b = im.to_package.size() * (sizeof(int) + sizeof(glm::dvec3) + sizeof(void*));
+  if (im.model)
+    for (const HalfImage& p : im.model->planes) b += p.bytes();
+  for (const auto& rows : im.mask_rows) b += rows.capacity() * sizeof(float);
+  return b;
+}
 
 Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   Impl& im = *impl_;

@@ -68,7 +68,7 @@ class Cli : public ::testing::Test {
 TempDir* Cli::dir_ = nullptr;
 
 TEST_F(Cli, HelpEverywhere) {
-  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check", "info", "render", "import", "export"}) {
+  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check", "info", "render", "import", "export", "eval"}) {
     CliRun r = vlight(std::string(sub) + " --help");
     EXPECT_EQ(r.status, 0) << sub;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;
@@ -531,6 +531,38 @@ TEST_F(Cli, MalformedModelFilesFailWithOneLineNamingTheFile) {
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("bad.rti: scale and bias: truncated"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(path("bad.exr")));
+}
+
+TEST_F(Cli, EvalWritesJsonChartReportAndPicksAMethod) {
+  const std::string P = pkg();
+  CliRun r = vlight("eval " + P + " --methods nearest,delaunay,nearfield --truth-scene sample --sets off_plane,path" +
+                    " --max-queries 4 --runs 2 --auto -q --json " + path("eval.json").string() + " --chart " +
+                    path("eval.png").string() + " --report " + path("eval.md").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("auto: "), std::string::npos) << r.out;
+  json j = json::parse(slurp(path("eval.json")));
+  EXPECT_EQ(j["protocol"], "truth_scene");
+  EXPECT_EQ(j["methods"].size(), 3u);
+  auto in = OIIO::ImageInput::open(path("eval.png").string());
+  ASSERT_TRUE(in);
+  EXPECT_EQ(in->spec().width, 960);
+  EXPECT_EQ(in->spec().height, 640);
+  in->close();
+  const std::string md = slurp(path("eval.md"));
+  EXPECT_NE(md.find("| nearfield |"), std::string::npos);
+  EXPECT_NE(md.find("(eval.png)"), std::string::npos);
+  // Leave-one-out is the default protocol.
+  r = vlight("eval " + P + " --methods knn:4 --max-queries 3 --runs 1 -q");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("knn:4"), std::string::npos);
+  // Bad command lines exit 2, bad data 1, each with one line.
+  EXPECT_EQ(vlight("eval " + P + " --methods knn:0").status, 2);
+  EXPECT_EQ(vlight("eval " + P + " --truth-scene sample --sets nowhere").status, 2);
+  EXPECT_EQ(vlight("eval " + P + " --chart x.jpg").status, 2);
+  EXPECT_EQ(vlight("eval " + P + " --queries q.csv").status, 2);
+  r = vlight("eval " + P + " --truth " + path("absent.vlight").string() + " -q");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
 }
 
 TEST_F(Cli, GroundTruthFrame) {

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <memory>
+#include <vector>
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
@@ -17,6 +18,9 @@ struct RelightOptions {
   double ambient_t = 0.0;  // t of Eq. 1, in [0, 1]
   FitSpace fit_space = kDefaultFitSpace;  // fitted methods (ptm, hsh:N) only
   bool progress = false;   // progress of a model fit on stderr
+  // The package's lights to use, by index (repeats allowed: duplicate lights); empty = all.
+  // Evaluation protocols use it for leave-one-out, sparse regions and degenerate databases.
+  std::vector<int> lights;
   Status check() const;    // first invalid field
 };
 
@@ -46,6 +50,10 @@ class Relighter {
   const LightGrid& grid() const;
   const RelightOptions& options() const;
   const FittedModel* model() const;  // fitted methods only, else null
+  // The package index of the grid's sample `grid_index` (they differ with options.lights).
+  int package_index(int grid_index) const;
+  // Bytes this relighter holds beyond the package: model planes, per-frame buffers.
+  size_t bytes_held() const;
   // Renders one frame, scene-linear RGB, into `out` (resized on first use). Fails only when a
   // needed image cannot be read.
   Expected<FrameInfo> render(const VirtualLight& light, Image* out);

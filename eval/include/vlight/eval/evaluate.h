@@ -1,0 +1,102 @@
+// `vlight eval`: every method on one dataset, accuracy against speed, and where each breaks.
+// Protocols: against ground truth rendered from the synthetic scene at any set of virtual
+// lights, against a ground-truth package (its lights are the queries), or leave-one-out on any
+// package (each captured image predicted from the others).
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vlight/capture/scene.h"
+#include "vlight/eval/metrics.h"
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/package.h"
+#include "vlight/lightfield/reflectance_model.h"
+#include "vlight/lightfield/types.h"
+
+namespace vlight::eval {
+
+// Built-in query sets. midpoints: halfway between each light and its nearest neighbour (on the
+// plane); random: uniform on the plane inside the lights' hull; off_plane: flashlights between
+// the plane and the object at 1/6, 1/3 and 1/2 of its distance, cone 30 degrees, aimed at the
+// object; path: a smooth flashlight path (a Lissajous figure at 1/3 of the distance, cone 30).
+// Directional packages: midpoints and random are directions, off_plane and path are refused.
+enum class QuerySet { kMidpoints, kRandom, kOffPlane, kPath };
+const char* to_string(QuerySet set);
+Expected<QuerySet> parse_query_set(const std::string& text);
+
+struct Query {
+  lightfield::VirtualLight light;
+  std::string set;    // the query set's name, or "custom", "leave_one_out", "truth_package"
+  int held_out = -1;  // leave-one-out / truth package: the light whose image is the reference
+};
+
+Expected<std::vector<Query>> make_queries(const lightfield::Package& package, QuerySet set,
+                                          int count, uint32_t seed = 1);
+
+enum class Protocol { kTruthScene, kTruthPackage, kLeaveOneOut };
+const char* to_string(Protocol protocol);
+
+struct EvalOptions {
+  std::vector<std::string> methods = {"nearest", "knn:4", "delaunay", "rbf", "nearfield", "ptm", "hsh:3"};
+  Protocol protocol = Protocol::kLeaveOneOut;
+  std::optional<capture::Scene> truth_scene;   // kTruthScene
+  std::filesystem::path truth_package;         // kTruthPackage
+  std::vector<QuerySet> sets = {QuerySet::kMidpoints, QuerySet::kOffPlane, QuerySet::kPath};
+  std::vector<lightfield::VirtualLight> custom_queries;  // kTruthScene: replaces `sets`
+  int max_queries = 32;        // per set (leave-one-out: lights, evenly spaced)
+  int timing_runs = 7;         // timed frames per method, after 2 warm-up frames
+  double auto_tolerance_db = 0.5;
+  lightfield::FitSpace fit_space = lightfield::kDefaultFitSpace;
+  bool progress = true;
+  Status check() const;
+};
+
+// One stability case, per method: a defined result and a status, never a crash.
+struct CaseResult {
+  std::string name;    // parallel, behind_plane, outside_hull, sparse_region, single_image, duplicate_lights
+  std::string status;  // the query status, or "error: ..." when the method cannot be built
+  bool finite = true;  // no NaN or infinity in the frame
+  std::optional<double> psnr_srgb8_db;  // against a reference where one exists
+  std::string note;
+};
+
+struct MethodResult {
+  std::string method;
+  std::string error;                   // non-empty: the method could not be built here
+  Quality mean;                        // over all queries
+  std::map<std::string, Quality> per_set;
+  double worst_psnr_srgb8_db = 0;
+  int worst_query = -1;
+  double ms_per_frame = 0;             // median of timing_runs frames after warm-up
+  uint64_t bytes_held = 0;             // the method's own buffers plus the images it loaded
+  std::optional<double> pop;           // path: largest excess frame-to-frame change (0..255)
+  std::vector<CaseResult> cases;
+  bool pareto = false;
+};
+
+struct Report {
+  std::string package;
+  int width = 0, height = 0, lights = 0;
+  std::string domain;
+  Protocol protocol = Protocol::kLeaveOneOut;
+  std::vector<Query> queries;
+  std::vector<MethodResult> methods;
+  std::string auto_method;  // the cheapest within auto_tolerance_db of the best mean
+  std::string auto_reason;
+  double auto_tolerance_db = 0.5;
+  double seconds = 0;       // the whole evaluation
+};
+
+Expected<Report> evaluate(const lightfield::Package& package, const EvalOptions& options);
+
+std::string report_json(const Report& report);  // every number
+// The report as Markdown: the table, the auto choice, the stability cases; `chart_file` (may
+// be empty) is linked as an image.
+std::string report_markdown(const Report& report, const std::string& chart_file);
+
+}  // namespace vlight::eval
