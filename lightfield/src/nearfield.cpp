@@ -11,11 +11,16 @@
 
 namespace vlight::lightfield {
 
+int nearfield_lattice_px(int image_width) {
+  const int t = int(std::lround(image_width / 30.0 / 8.0)) * 8;
+  return std::clamp(t, 16, 64);
+}
+
 NearfieldSelector::NearfieldSelector(const LightGrid& grid, const Interpolant& base,
                                      const Camera& camera)
-    : grid_(&grid), base_(&base), camera_(camera) {
-  nx_ = std::max(1, (camera.width + kNearfieldLatticePx - 1) / kNearfieldLatticePx);
-  ny_ = std::max(1, (camera.height + kNearfieldLatticePx - 1) / kNearfieldLatticePx);
+    : grid_(&grid), base_(&base), camera_(camera), lattice_px_(nearfield_lattice_px(camera.width)) {
+  nx_ = std::max(1, (camera.width + lattice_px_ - 1) / lattice_px_);
+  ny_ = std::max(1, (camera.height + lattice_px_ - 1) / lattice_px_);
 }
 
 void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& global,
@@ -37,8 +42,7 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
     Weights w;
     for (int i = 0; i < nodes_x; ++i) {
       Node& node = nodes_[size_t(j) * nodes_x + i];
-      const glm::dvec3 ray = camera_.ray_direction_rig(i * kNearfieldLatticePx + 0.5,
-                                                       j * kNearfieldLatticePx + 0.5);
+      const glm::dvec3 ray = camera_.ray_direction_rig(i * lattice_px_ + 0.5, j * lattice_px_ + 0.5);
       const double denom = glm::dot(n, ray);
       const double s = denom != 0 ? (plane_d - glm::dot(n, C)) / denom : -1;
       const Weights* use = &fallback;
@@ -69,8 +73,7 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
     }
   });
   // Cells: the union of their corners' lights, with each light's weight at the four corners.
-  std::vector<char> seen(size_t(grid_->size()), 0);
-  for (int cy = 0; cy < ny_; ++cy)
+  tbb::parallel_for(0, ny_, [&](int cy) {
     for (int cx = 0; cx < nx_; ++cx) {
       Cell& cell = cells_[size_t(cy) * nx_ + cx];
       cell.count = 0;
@@ -88,14 +91,19 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
             for (int c = 0; c < 3; ++c) cell.scale[u][c] = float(sample_scale[smp][c]);
             for (float& v : cell.w[u]) v = 0.0f;
             ++cell.count;
-            if (!seen[smp]) {
-              seen[smp] = 1;
-              used_.push_back(smp);
-            }
           }
           cell.w[u][k] = float(corner[k]->w[e]);
         }
     }
+  });
+  // The lights used: every node's (the cells' unions are made of them).
+  seen_.assign(size_t(grid_->size()), 0);
+  for (const Node& node : nodes_)
+    for (int e = 0; e < node.count; ++e)
+      if (!seen_[node.sample[e]]) {
+        seen_[node.sample[e]] = 1;
+        used_.push_back(node.sample[e]);
+      }
 }
 
 namespace {
@@ -103,9 +111,9 @@ namespace {
 // out[e] = sum_u (wl_u + (wr_u - wl_u) * fx(e)) * scale_u[e % 3] * image_u[e] over one cell's
 // row segment of `pixels` pixels, fx = pixel offset / lattice spacing.
 void blend_segment_portable(int count, const float* wl, const float* wr, const float (*scale)[3],
-                            const uint16_t* const* src, int pixels, float* out) {
+                            const uint16_t* const* src, int pixels, float inv_t, float* out) {
   for (int x = 0; x < pixels; ++x) {
-    const float fx = float(x) / kNearfieldLatticePx;
+    const float fx = float(x) * inv_t;
     float acc[3] = {0, 0, 0};
     for (int u = 0; u < count; ++u) {
       const float w = wl[u] + (wr[u] - wl[u]) * fx;
@@ -119,30 +127,42 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, cons
                                                                   const float* wr,
                                                                   const float (*scale)[3],
                                                                   const uint16_t* const* src,
-                                                                  int pixels, float* out) {
+                                                                  int pixels, float inv_t,
+                                                                  float* out) {
   const int full = pixels / 8 * 8;  // 8 pixels = 24 values = three vectors
   // fx per value: value e belongs to pixel e / 3.
   alignas(32) static const float fxe[24] = {0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3,
                                             4, 4, 4, 5, 5, 5, 6, 6, 6, 7, 7, 7};
-  const __m256 inv = _mm256_set1_ps(1.0f / kNearfieldLatticePx);
-  for (int x0 = 0; x0 < full; x0 += 8) {
-    __m256 acc[3] = {_mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps()};
+  if (full > 0) {
+    // The weights are linear along the row: per image, three vectors of weight x channel scale
+    // for the first 8 pixels, advanced by a constant step every 8 pixels.
+    __m256 ws[kMaxNearfieldCellInputs][3], step[kMaxNearfieldCellInputs][3];
+    const __m256 inv = _mm256_set1_ps(inv_t);
     for (int u = 0; u < count; ++u) {
       const float* s = scale[u];
       const __m256 sc[3] = {_mm256_setr_ps(s[0], s[1], s[2], s[0], s[1], s[2], s[0], s[1]),
                             _mm256_setr_ps(s[2], s[0], s[1], s[2], s[0], s[1], s[2], s[0]),
                             _mm256_setr_ps(s[1], s[2], s[0], s[1], s[2], s[0], s[1], s[2])};
       const __m256 base = _mm256_set1_ps(wl[u]), slope = _mm256_set1_ps(wr[u] - wl[u]);
-      const __m256 xoff = _mm256_set1_ps(float(x0));
-      const uint16_t* p = src[u] + size_t(x0) * 3;
+      const __m256 advance = _mm256_set1_ps(8.0f * (wr[u] - wl[u]) * inv_t);
       for (int k = 0; k < 3; ++k) {
-        const __m256 fx = _mm256_mul_ps(_mm256_add_ps(_mm256_load_ps(fxe + 8 * k), xoff), inv);
-        const __m256 w = _mm256_mul_ps(_mm256_fmadd_ps(slope, fx, base), sc[k]);
-        const __m256 v = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 8 * k)));
-        acc[k] = _mm256_fmadd_ps(w, v, acc[k]);
+        const __m256 fx = _mm256_mul_ps(_mm256_load_ps(fxe + 8 * k), inv);
+        ws[u][k] = _mm256_mul_ps(_mm256_fmadd_ps(slope, fx, base), sc[k]);
+        step[u][k] = _mm256_mul_ps(advance, sc[k]);
       }
     }
-    for (int k = 0; k < 3; ++k) _mm256_storeu_ps(out + size_t(x0) * 3 + 8 * k, acc[k]);
+    for (int x0 = 0; x0 < full; x0 += 8) {
+      __m256 acc[3] = {_mm256_setzero_ps(), _mm256_setzero_ps(), _mm256_setzero_ps()};
+      for (int u = 0; u < count; ++u) {
+        const uint16_t* p = src[u] + size_t(x0) * 3;
+        for (int k = 0; k < 3; ++k) {
+          const __m256 v = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 8 * k)));
+          acc[k] = _mm256_fmadd_ps(ws[u][k], v, acc[k]);
+          ws[u][k] = _mm256_add_ps(ws[u][k], step[u][k]);
+        }
+      }
+      for (int k = 0; k < 3; ++k) _mm256_storeu_ps(out + size_t(x0) * 3 + 8 * k, acc[k]);
+    }
   }
   if (full < pixels) {
     const uint16_t* rest[kMaxNearfieldCellInputs];
@@ -150,11 +170,11 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, cons
     for (int u = 0; u < count; ++u) {
       rest[u] = src[u] + size_t(full) * 3;
       // Weights re-based at the tail's first pixel.
-      const float a = float(full) / kNearfieldLatticePx;
+      const float a = float(full) * inv_t;
       wl2[u] = wl[u] + (wr[u] - wl[u]) * a;
       wr2[u] = wl2[u] + (wr[u] - wl[u]);  // same slope per lattice spacing
     }
-    blend_segment_portable(count, wl2, wr2, scale, rest, pixels - full, out + size_t(full) * 3);
+    blend_segment_portable(count, wl2, wr2, scale, rest, pixels - full, inv_t, out + size_t(full) * 3);
   }
 }
 
@@ -162,7 +182,8 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, cons
 
 void NearfieldSelector::blend_rows(int y_begin, int y_end, const std::vector<const uint16_t*>& images,
                                    float* out) const {
-  const int W = camera_.width, T = kNearfieldLatticePx;
+  const int W = camera_.width, T = lattice_px_;
+  const float inv_t = 1.0f / float(T);
   const bool avx2 = detail::have_avx2_fma_f16c();
   for (int y = y_begin; y < y_end; ++y) {
     const int cy = std::min(y / T, ny_ - 1);
@@ -182,8 +203,8 @@ void NearfieldSelector::blend_rows(int y_begin, int y_end, const std::vector<con
         wr[u] = cell.w[u][1] + (cell.w[u][3] - cell.w[u][1]) * fy;
         src[u] = images[cell.sample[u]] + (size_t(y) * W + x0) * 3;
       }
-      if (avx2) blend_segment_avx2(cell.count, wl, wr, cell.scale, src, pixels, dst);
-      else blend_segment_portable(cell.count, wl, wr, cell.scale, src, pixels, dst);
+      if (avx2) blend_segment_avx2(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
+      else blend_segment_portable(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
     }
   }
 }
@@ -191,7 +212,7 @@ void NearfieldSelector::blend_rows(int y_begin, int y_end, const std::vector<con
 std::vector<std::pair<int, double>> NearfieldSelector::weights_at(int x, int y) const {
   std::vector<std::pair<int, double>> r;
   if (cells_.empty()) return r;
-  const int T = kNearfieldLatticePx;
+  const int T = lattice_px_;
   const int cx = std::min(x / T, nx_ - 1), cy = std::min(y / T, ny_ - 1);
   const double fx = double(x - cx * T) / T, fy = double(y - cy * T) / T;
   const Cell& cell = cells_[size_t(cy) * nx_ + cx];

@@ -22,7 +22,7 @@ using namespace vlight::capture;
 constexpr double kDelaunayMarginDb = 1.5;  // measured 2.45 dB (25.02 vs 22.57)
 constexpr double kKnnMarginDb = 1.5;       // measured 2.36 dB (24.93 vs 22.57)
 // Off the plane (the flashlight case), nearfield over the paper's knn:4 selection.
-constexpr double kNearfieldMarginDb = 5.0;  // measured 6.75 dB (20.38 vs 13.63)
+constexpr double kNearfieldMarginDb = 5.0;  // measured 7.07 dB (20.70 vs 13.63)
 
 class RelightAccuracy : public ::testing::Test {
  protected:

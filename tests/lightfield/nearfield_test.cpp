@@ -17,7 +17,8 @@ using namespace vlight::lightfield;
 
 class Nearfield : public ::testing::Test {
  protected:
-  // 84 x 44 pixels: lattice cells of 32 with a partial last column (20 px) and row (12 px).
+  // 84 x 44 pixels: lattice cells of 16 (nearfield_lattice_px) with a partial last column (4 px)
+  // and row (12 px).
   void SetUp() override {
     images_ = write_test_package(dir_ / "n.vlight", grid_positions(5, 0.1), 84, 44, true);
     auto p = Package::open(dir_ / "n.vlight");

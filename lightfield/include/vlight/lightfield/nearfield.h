@@ -17,7 +17,10 @@
 
 namespace vlight::lightfield {
 
-inline constexpr int kNearfieldLatticePx = 32;  // lattice spacing, pixels (a multiple of 8)
+// Lattice spacing: about 1/30 of the image width, a multiple of 8 pixels in [16, 64] (64 at
+// 1920 wide, 16 below 600), so that the weights are sampled about equally finely at every
+// resolution.
+int nearfield_lattice_px(int image_width);
 inline constexpr int kMaxNearfieldCellInputs = 4 * 8;  // 4 corners x at most 8 lights each
 
 class NearfieldSelector {
@@ -35,6 +38,7 @@ class NearfieldSelector {
 
   // The lights the prepared frame uses (each once): load their images before blend_rows.
   const std::vector<int>& used_samples() const { return used_; }
+  int lattice_px() const { return lattice_px_; }
 
   // Blends rows [y_begin, y_end) into `out` (the whole image's base pointer, RGB float), with
   // `images[sample]` the interleaved RGB binary16 pixels of each used sample. Thread-safe.
@@ -60,10 +64,12 @@ class NearfieldSelector {
   const LightGrid* grid_;
   const Interpolant* base_;
   Camera camera_;
+  int lattice_px_ = 8;
   int nx_ = 0, ny_ = 0;  // cells
   std::vector<Node> nodes_;
   std::vector<Cell> cells_;
   std::vector<int> used_;
+  std::vector<char> seen_;
 };
 
 }  // namespace vlight::lightfield
