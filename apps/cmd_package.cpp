@@ -94,6 +94,7 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
     j[planar ? "position_min" : "direction_min"] = to_json(lo);
     j[planar ? "position_max" : "direction_max"] = to_json(hi);
     j["ambient"] = m.ambient ? m.ambient->file : "mean of the images";
+    j["depth"] = m.depth ? nlohmann::json(m.depth->file) : nlohmann::json(nullptr);
     j["image_bytes"] = bytes;
     j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
     j["capture"] = {{"plan", m.capture_plan}, {"device", m.capture_device}, {"created", m.capture_created}};

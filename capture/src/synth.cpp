@@ -527,6 +527,25 @@ lightfield::Image SynthRenderer::render_ambient(double level) const {
   return image;
 }
 
+lightfield::Image SynthRenderer::depth() const {
+  const Impl& im = *impl_;
+  const int w = im.camera.width, h = im.camera.height, spp = im.spp;
+  lightfield::Image out(w, h, 1);
+  const glm::dvec3 o = im.camera.center_rig();
+  for (size_t p = 0; p < size_t(w) * h; ++p) {
+    double sum = 0;
+    int hits = 0;
+    for (int s = 0; s < spp; ++s) {
+      const size_t i = p * spp + s;
+      if (im.material[i] < 0) continue;
+      sum += glm::length(glm::dvec3(im.position[i]) - o);
+      ++hits;
+    }
+    out.pixels[p] = hits ? float(sum / hits) : 0.0f;
+  }
+  return out;
+}
+
 Status synth_package(const Scene& scene, const CapturePlan& plan,
                      const std::filesystem::path& destination, const SynthOptions& options) {
   const std::string dest = destination.string();
@@ -591,6 +610,8 @@ Status synth_package(const Scene& scene, const CapturePlan& plan,
     lightfield::Image ambient(cam.width, cam.height, 3);
     for (size_t k = 0; k < sum.size(); ++k) ambient.pixels[k] = float(sum[k] / n);
     Status st = writer->set_ambient(ambient);
+    if (!st) return st;
+    st = writer->set_depth(renderer->depth());
     if (!st) return st;
     st = writer->commit();
     progress.finish();

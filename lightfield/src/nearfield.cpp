@@ -44,7 +44,13 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
       Node& node = nodes_[size_t(j) * nodes_x + i];
       const glm::dvec3 ray = camera_.ray_direction_rig(i * lattice_px_ + 0.5, j * lattice_px_ + 0.5);
       const double denom = glm::dot(n, ray);
-      const double s = denom != 0 ? (plane_d - glm::dot(n, C)) / denom : -1;
+      double s = denom != 0 ? (plane_d - glm::dot(n, C)) / denom : -1;
+      if (depth_) {
+        // The surface point the node's pixel sees, where the depth map has one.
+        const int px = std::min(i * lattice_px_, camera_.width - 1), py = std::min(j * lattice_px_, camera_.height - 1);
+        const float dd = half_to_float(depth_->pixels[(size_t(py) * camera_.width + px) * 3]);
+        if (dd > 0 && std::isfinite(dd)) s = dd;
+      }
       const Weights* use = &fallback;
       double ratio = 1.0;
       if (s > 0 && std::isfinite(s)) {

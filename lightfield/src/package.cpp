@@ -336,6 +336,16 @@ class ManifestParser {
       }
     }
 
+    // depth
+    if (const json* a = member(j, "depth", "depth", false)) {
+      if (!a->is_object()) {
+        problem("depth", "not an object");
+      } else {
+        FileEntry e;
+        if (file_entry(*a, "depth", &e)) m->depth = e;
+      }
+    }
+
     // lights
     const json* lights = member(j, "lights", "lights", true);
     if (lights) {
@@ -482,6 +492,8 @@ std::string manifest_to_json(const Manifest& m) {
   c["rig_to_camera"] = r;
   j["camera"] = c;
   j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
+  if (m.depth)
+    j["depth"] = {{"file", m.depth->file}, {"bytes", m.depth->bytes}, {"sha256", m.depth->sha256}};
   if (m.ambient)
     j["ambient"] = {{"file", m.ambient->file}, {"bytes", m.ambient->bytes},
                     {"sha256", m.ambient->sha256}};
@@ -603,6 +615,7 @@ std::vector<Problem> check_package(const fs::path& package) {
     items.push_back({m.lights[i].file, "lights[" + std::to_string(i) + "]", m.lights[i].sha256,
                      m.lights[i].bytes});
   if (m.ambient) items.push_back({m.ambient->file, "ambient", m.ambient->sha256, m.ambient->bytes});
+  if (m.depth) items.push_back({m.depth->file, "depth", m.depth->sha256, m.depth->bytes});
   std::vector<std::vector<Problem>> per(items.size());
   tbb::parallel_for(size_t(0), items.size(), [&](size_t i) {
     check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha,
@@ -693,6 +706,7 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
     manifest.lights[i].id = int(i);
   }
   manifest.ambient.reset();
+  manifest.depth.reset();
   impl->written.assign(manifest.lights.size(), false);
   impl->manifest = std::move(manifest);
   return PackageWriter(std::move(impl));
@@ -752,6 +766,22 @@ Status PackageWriter::set_ambient(const Image& image) {
   return {};
 }
 
+Status PackageWriter::set_depth(const Image& depth) {
+  if (depth.channels != 1 && depth.channels != 3)
+    return make_error((impl_->destination / "depth.exr").string(), "", "depth: one or three channels");
+  Image rgb(depth.width, depth.height, 3);
+  for (size_t p = 0; p < size_t(depth.width) * depth.height; ++p) {
+    const float d = depth.pixels[p * depth.channels];
+    for (int c = 0; c < 3; ++c) rgb.pixels[p * 3 + c] = std::isfinite(d) && d > 0 ? d : 0.0f;
+  }
+  FileEntry e;
+  Status s = impl_->write_entry(rgb, "depth.exr", &e);
+  if (!s) return s;
+  std::lock_guard<std::mutex> lock(impl_->mutex);
+  impl_->manifest.depth = e;
+  return {};
+}
+
 Status PackageWriter::commit() {
   Impl& im = *impl_;
   const std::string dest = im.destination.string();
@@ -793,7 +823,7 @@ struct Package::Impl {
     HalfImage image;
     std::string error;
   };
-  std::vector<std::unique_ptr<Slot>> slots;  // lights, then the ambient view
+  std::vector<std::unique_ptr<Slot>> slots;  // lights, then the ambient view and the depth map
   std::vector<std::atomic<bool>> loaded;
 
   // Reads one image of the package: its SHA-256 against the manifest, its header against the
@@ -875,7 +905,11 @@ Expected<Package> Package::open(const fs::path& package) {
     Status s = check_size(m.ambient->file, m.ambient->bytes, "ambient");
     if (!s) return s.error();
   }
-  size_t n = m.lights.size() + 1;
+  if (m.depth) {
+    Status s = check_size(m.depth->file, m.depth->bytes, "depth");
+    if (!s) return s.error();
+  }
+  size_t n = m.lights.size() + 2;  // the lights, the ambient view, the depth map
   impl->slots.resize(n);
   for (auto& s : impl->slots) s = std::make_unique<Impl::Slot>();
   impl->loaded = std::vector<std::atomic<bool>>(n);
@@ -895,6 +929,12 @@ Expected<const HalfImage*> Package::image(int index) const {
   const LightSample& l = impl_->manifest.lights[index];
   return impl_->load(size_t(index), FileEntry{l.file, l.bytes, l.sha256},
                      "lights[" + std::to_string(index) + "]");
+}
+
+Expected<const HalfImage*> Package::depth() const {
+  Impl& im = *impl_;
+  if (!im.manifest.depth) return static_cast<const HalfImage*>(nullptr);
+  return im.load(im.manifest.lights.size() + 1, *im.manifest.depth, "depth");
 }
 
 Expected<const HalfImage*> Package::ambient() const {

@@ -141,6 +141,11 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
     base.kind = MethodSpec::Kind::kDelaunay;
     impl->interpolant = make_interpolant(impl->grid, base);
     impl->nearfield.emplace(impl->grid, *impl->interpolant, package.manifest().camera);
+    if (options.nearfield_depth) {
+      auto depth = package.depth();
+      if (!depth) return depth.error();
+      impl->nearfield->set_depth(*depth);
+    }
     impl->sample_scale.assign(impl->grid.size(), glm::dvec3(0.0));
     impl->sample_pixels.assign(impl->grid.size(), nullptr);
   } else {

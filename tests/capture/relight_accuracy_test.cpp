@@ -22,7 +22,9 @@ using namespace vlight::capture;
 constexpr double kDelaunayMarginDb = 1.5;  // measured 2.45 dB (25.02 vs 22.57)
 constexpr double kKnnMarginDb = 1.5;       // measured 2.36 dB (24.93 vs 22.57)
 // Off the plane (the flashlight case), nearfield over the paper's knn:4 selection.
-constexpr double kNearfieldMarginDb = 5.0;  // measured 7.07 dB (20.70 vs 13.63)
+constexpr double kNearfieldMarginDb = 5.0;  // measured 7.87 dB (21.50 vs 13.63)
+// nearfield with the package's depth map over nearfield on the proxy plane.
+constexpr double kDepthMarginDb = 0.3;  // measured 0.80 dB (21.50 vs 20.70)
 
 class RelightAccuracy : public ::testing::Test {
  protected:
@@ -50,9 +52,11 @@ class RelightAccuracy : public ::testing::Test {
     delete dir_;
   }
 
+  // "nearfield/plane": nearfield on the proxy plane, ignoring the package's depth map.
   static Relighter relighter(const std::string& method) {
     RelightOptions o;
-    o.method = *parse_method(method);
+    o.nearfield_depth = method != "nearfield/plane";
+    o.method = *parse_method(method == "nearfield/plane" ? "nearfield" : method);
     auto r = Relighter::create(*package_, o);
     EXPECT_TRUE(r.ok());
     return std::move(*r);
@@ -163,7 +167,7 @@ TEST_F(RelightAccuracy, OffThePlaneNearfieldBeatsTheWholeImageSelection) {
   std::vector<Image> truth;
   for (const auto& q : queries) truth.push_back(truth_->render(q));
   std::map<std::string, double> mean_psnr;
-  for (const char* m : {"nearest", "knn:4", "delaunay", "nearfield"}) {
+  for (const char* m : {"nearest", "knn:4", "delaunay", "nearfield/plane", "nearfield"}) {
     Relighter r = relighter(m);
     Image out;
     double sum = 0, worst = 1e9;
@@ -174,10 +178,12 @@ TEST_F(RelightAccuracy, OffThePlaneNearfieldBeatsTheWholeImageSelection) {
       worst = std::min(worst, p);
     }
     mean_psnr[m] = sum / queries.size();
-    std::printf("off-plane flashlight (%zu, z 0.3-0.9 m, cone 30 deg, 160x120): %-9s mean %.2f dB, worst %.2f dB\n",
+    std::printf("off-plane flashlight (%zu, z 0.3-0.9 m, cone 30 deg, 160x120): %-15s mean %.2f dB, worst %.2f dB\n",
                 queries.size(), m, mean_psnr[m], worst);
   }
   EXPECT_GT(mean_psnr["nearfield"], mean_psnr["knn:4"] + kNearfieldMarginDb);
+  // The synthetic package's depth map puts each pixel's surface point where it is.
+  EXPECT_GT(mean_psnr["nearfield"], mean_psnr["nearfield/plane"] + kDepthMarginDb);
 }
 
 }  // namespace

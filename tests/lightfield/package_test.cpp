@@ -95,6 +95,33 @@ TEST_F(PackageTest, DirectionalDomainRoundTrip) {
   EXPECT_TRUE(check_package(dir_ / "d.vlight").empty());
 }
 
+TEST_F(PackageTest, DepthMapRoundTripsAndIsChecked) {
+  const fs::path d = dir_ / "depth.vlight";
+  auto writer = PackageWriter::begin(d, test_manifest(grid_positions(2, 0.1), 8, 6));
+  ASSERT_TRUE(writer.ok());
+  for (int i = 0; i < 4; ++i) ASSERT_TRUE(writer->add_image(i, test_image(8, 6, i)).ok());
+  Image depth(8, 6, 1);
+  for (size_t p = 0; p < depth.size(); ++p) depth.pixels[p] = p == 5 ? NAN : 1.5f + 0.01f * float(p);
+  ASSERT_TRUE(writer->set_depth(depth).ok());
+  ASSERT_TRUE(writer->commit().ok());
+  EXPECT_TRUE(check_package(d).empty()) << dump(check_package(d));
+  auto pkg = Package::open(d);
+  ASSERT_TRUE(pkg.ok());
+  ASSERT_TRUE(pkg->manifest().depth.has_value());
+  auto map = pkg->depth();
+  ASSERT_TRUE(map.ok());
+  ASSERT_NE(*map, nullptr);
+  EXPECT_NEAR(half_to_float((*map)->pixels[3 * 7]), 1.57f, 1e-3f);
+  EXPECT_EQ(half_to_float((*map)->pixels[3 * 5]), 0.0f);  // NaN stored as "no surface"
+  // A package without one says so; a damaged one is reported under "depth".
+  auto plain = Package::open(pkg_);
+  ASSERT_TRUE(plain.ok());
+  EXPECT_EQ(*plain->depth(), nullptr);
+  std::ofstream(d / "depth.exr", std::ios::binary | std::ios::app) << "x";
+  auto ps = check_package(d);
+  EXPECT_TRUE(has_problem(ps, "depth", "")) << dump(ps);
+}
+
 TEST_F(PackageTest, MissingFileIsReported) {
   fs::remove(pkg_ / "images/0004.exr");
   auto ps = check_package(pkg_);

@@ -33,6 +33,9 @@ class SynthRenderer {
   lightfield::Image render(const lightfield::VirtualLight& light) const;
   // The scene under uniform ambient light of radiance `level` (no shadows): albedo * level.
   lightfield::Image render_ambient(double level) const;
+  // Each pixel's distance along its camera ray to the surface (the mean of its samples' hits),
+  // metres, one channel; 0 where every sample missed.
+  lightfield::Image depth() const;
   // Rays traced so far (primary + shadow), for the rays-per-second benchmark.
   uint64_t rays_traced() const;
 

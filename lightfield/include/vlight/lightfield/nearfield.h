@@ -4,13 +4,15 @@
 // the virtual light P meets the light plane (at Q). A captured light at Q lights X from the same
 // direction as P does, so the pixel blends the images around Q, scaled by the inverse-square
 // ratio |Q - X|^2 / |P - X|^2. On the light plane at a captured light it reproduces the
-// photograph exactly. Weights are evaluated on a coarse lattice of pixels and interpolated
+// photograph exactly. With a depth map, X is the pixel's own surface point instead of the proxy
+// plane's. Weights are evaluated on a coarse lattice of pixels and interpolated
 // bilinearly, so a frame costs a few thousand queries and one blend whose inputs change per cell.
 #pragma once
 
 #include <cstdint>
 #include <vector>
 
+#include "vlight/lightfield/image.h"
 #include "vlight/lightfield/interpolants.h"
 #include "vlight/lightfield/light_grid.h"
 #include "vlight/lightfield/types.h"
@@ -35,6 +37,11 @@ class NearfieldSelector {
   // the frame is lit at all, and stands in for nodes whose pixel ray misses the proxy plane.
   void prepare(const VirtualLight& light, const LightQuery& global,
                const std::vector<glm::dvec3>& sample_scale);
+
+  // A depth map (Manifest::depth: distance along each pixel's ray, three equal half channels, the
+  // camera's size; null = none): nodes take their surface point from it where it is positive,
+  // else from the proxy plane. Must outlive the selector.
+  void set_depth(const HalfImage* depth) { depth_ = depth; }
 
   // The lights the prepared frame uses (each once): load their images before blend_rows.
   const std::vector<int>& used_samples() const { return used_; }
@@ -65,6 +72,7 @@ class NearfieldSelector {
   const Interpolant* base_;
   Camera camera_;
   int lattice_px_ = 8;
+  const HalfImage* depth_ = nullptr;
   int nx_ = 0, ny_ = 0;  // cells
   std::vector<Node> nodes_;
   std::vector<Cell> cells_;

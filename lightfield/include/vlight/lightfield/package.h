@@ -35,6 +35,10 @@ struct Manifest {
   std::string color_space = "lin_rec709";  // scene-linear, Rec.709 primaries
   std::string color_encoding = "half";     // OpenEXR half float
   std::optional<FileEntry> ambient;
+  // depth.exr: each pixel's distance along its camera ray to the surface, metres, in all three
+  // channels (half float, so the package's image checks apply); 0 where the ray meets nothing.
+  // Written by the synthetic capture; used by nearfield instead of the proxy plane.
+  std::optional<FileEntry> depth;
   std::vector<LightSample> lights;
   std::string capture_plan;     // the plan it was captured from (file name or preset)
   std::string capture_device;   // e.g. "vlight capture synth"
@@ -87,6 +91,8 @@ class PackageWriter {
   // (hard-linked when possible, else copied): how a resumed ingest reuses finished work.
   Status add_image_file(int index, const std::filesystem::path& exr);
   Status set_ambient(const Image& image);
+  // `depth`: one channel (or three equal ones), metres along each pixel's ray; 0 = no surface.
+  Status set_depth(const Image& depth);
   Status commit();
   const std::filesystem::path& temporary_directory() const;
 
@@ -114,6 +120,8 @@ class Package {
   // The ambient view: ambient.exr when the package has one, else the mean of all images
   // (a "dim average", computed once on first use).
   Expected<const HalfImage*> ambient() const;
+  // The depth map (see Manifest::depth), or null when the package has none.
+  Expected<const HalfImage*> depth() const;
   bool is_loaded(int index) const;
 
  private:

@@ -18,6 +18,7 @@ struct RelightOptions {
   double ambient_t = 0.0;  // t of Eq. 1, in [0, 1]
   FitSpace fit_space = kDefaultFitSpace;  // fitted methods (ptm, hsh:N) only
   bool progress = false;   // progress of a model fit on stderr
+  bool nearfield_depth = true;  // nearfield: the package's depth map when it has one
   // The package's lights to use, by index (repeats allowed: duplicate lights); empty = all.
   // Evaluation protocols use it for leave-one-out, sparse regions and degenerate databases.
   std::vector<int> lights;
