@@ -38,6 +38,9 @@ else()
                   "current directory")
 endif()
 
+# liblo decodes the tracker's OSC messages (the viewer's protocol).
+pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
+
 if(VLIGHT_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
   include(GoogleTest)

@@ -15,6 +15,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev
   libssl-dev
   libplplot-dev plplot-driver-cairo
+  liblo-dev
   clang libclang-rt-14-dev
 )
 

@@ -1,0 +1,53 @@
+// A tracked flashlight over OSC/UDP (the viewer's protocol): messages `/vlight/light` with six
+// numbers (position in metres, rig frame; direction) and optionally a seventh (cone half-angle,
+// degrees). Messages are decoded with liblo; anything else — not OSC, another path, wrong
+// arguments, NaN — is counted and ignored, and the last good pose holds.
+#pragma once
+
+#include <atomic>
+#include <cstdint>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <glm/glm.hpp>
+
+#include "vlight/lightfield/expected.h"
+
+namespace vlight::viewer {
+
+inline constexpr const char* kOscLightPath = "/vlight/light";
+
+struct OscPose {
+  glm::dvec3 position{0.0};
+  glm::dvec3 direction{0.0, 0.0, 1.0};  // unit
+  std::optional<double> cone_deg;
+};
+
+// One UDP datagram. Errors say why (for the counters and tests), never crash.
+Expected<OscPose> parse_osc_light(const void* data, size_t size);
+
+// Listens on UDP `port` (0 = any free port) at `bind_address` (loopback by default) in a
+// thread of its own.
+class OscReceiver {
+ public:
+  static Expected<std::unique_ptr<OscReceiver>> start(int port, const std::string& bind_address = "127.0.0.1");
+  ~OscReceiver();
+  int port() const { return port_; }
+  // The last good pose and how many good ones have arrived (0: none yet).
+  std::optional<OscPose> latest(uint64_t* sequence = nullptr) const;
+  uint64_t good() const { return good_; }
+  uint64_t malformed() const { return malformed_; }
+
+ private:
+  OscReceiver() = default;
+  void run();
+  int socket_ = -1;
+  int port_ = 0;
+  std::atomic<bool> stop_{false};
+  std::atomic<uint64_t> good_{0}, malformed_{0};
+  struct Shared;
+  std::unique_ptr<Shared> shared_;
+};
+
+}  // namespace vlight::viewer

@@ -1,0 +1,127 @@
+#include "vlight/viewer/osc.h"
+
+#include <arpa/inet.h>
+#include <lo/lo_lowlevel.h>
+#include <netinet/in.h>
+#include <poll.h>
+#include <sys/socket.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <cmath>
+#include <cstring>
+#include <mutex>
+#include <thread>
+#include <vector>
+
+namespace vlight::viewer {
+
+Expected<OscPose> parse_osc_light(const void* data, size_t size) {
+  if (size < 8 || size > 65536 || size % 4 != 0) return Error{"not an OSC message (size " + std::to_string(size) + ")"};
+  const char* bytes = static_cast<const char*>(data);
+  if (bytes[0] != '/') return Error{"not an OSC message (no address)"};
+  const size_t path_len = strnlen(bytes, size);
+  if (path_len == size) return Error{"not an OSC message (unterminated address)"};
+  const std::string path(bytes, path_len);
+  if (path != kOscLightPath) return Error{"address " + path.substr(0, 64) + " is not " + kOscLightPath};
+  std::vector<char> copy(bytes, bytes + size);  // liblo takes a mutable buffer
+  int result = 0;
+  lo_message m = lo_message_deserialise(copy.data(), copy.size(), &result);
+  if (!m) return Error{"not a well-formed OSC message (liblo error " + std::to_string(result) + ")"};
+  struct Free {
+    lo_message m;
+    ~Free() { lo_message_free(m); }
+  } free_m{m};
+  const char* types = lo_message_get_types(m);
+  const int argc = lo_message_get_argc(m);
+  if (argc != 6 && argc != 7) return Error{"expected 6 or 7 numbers, got " + std::to_string(argc)};
+  lo_arg** argv = lo_message_get_argv(m);
+  double v[7];
+  for (int i = 0; i < argc; ++i) {
+    switch (types[i]) {
+      case 'f': v[i] = argv[i]->f; break;
+      case 'd': v[i] = argv[i]->d; break;
+      case 'i': v[i] = argv[i]->i; break;
+      default: return Error{"argument " + std::to_string(i) + " is not a number (type '" + std::string(1, types[i]) + "')"};
+    }
+    if (!std::isfinite(v[i])) return Error{"argument " + std::to_string(i) + " is not finite"};
+  }
+  OscPose pose;
+  pose.position = {v[0], v[1], v[2]};
+  const glm::dvec3 d(v[3], v[4], v[5]);
+  if (!(glm::length(d) > 1e-12) || std::abs(pose.position.x) > 1e6 || std::abs(pose.position.y) > 1e6 ||
+      std::abs(pose.position.z) > 1e6)
+    return Error{"direction is zero or position out of range"};
+  pose.direction = glm::normalize(d);
+  if (argc == 7) {
+    if (!(v[6] > 0 && v[6] < 90)) return Error{"cone half-angle must be in (0, 90) degrees"};
+    pose.cone_deg = v[6];
+  }
+  return pose;
+}
+
+struct OscReceiver::Shared {
+  mutable std::mutex mutex;
+  std::optional<OscPose> latest;
+  uint64_t sequence = 0;
+  std::thread thread;
+};
+
+Expected<std::unique_ptr<OscReceiver>> OscReceiver::start(int port, const std::string& bind_address) {
+  if (port < 0 || port > 65535) return Error{"--osc: port " + std::to_string(port) + " is out of range"};
+  sockaddr_in addr{};
+  addr.sin_family = AF_INET;
+  addr.sin_port = htons(uint16_t(port));
+  if (inet_pton(AF_INET, bind_address.c_str(), &addr.sin_addr) != 1)
+    return Error{"--osc-bind: '" + bind_address + "' is not an IPv4 address"};
+  const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
+  if (fd < 0) return Error{std::string("OSC: cannot create a UDP socket: ") + std::strerror(errno)};
+  if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
+    const std::string why = std::strerror(errno);
+    ::close(fd);
+    return Error{"OSC: cannot listen on " + bind_address + ":" + std::to_string(port) + ": " + why};
+  }
+  socklen_t len = sizeof(addr);
+  ::getsockname(fd, reinterpret_cast<sockaddr*>(&addr), &len);
+  std::unique_ptr<OscReceiver> r(new OscReceiver());
+  r->socket_ = fd;
+  r->port_ = ntohs(addr.sin_port);
+  r->shared_ = std::make_unique<Shared>();
+  r->shared_->thread = std::thread([p = r.get()] { p->run(); });
+  return r;
+}
+
+OscReceiver::~OscReceiver() {
+  stop_ = true;
+  if (shared_ && shared_->thread.joinable()) shared_->thread.join();
+  if (socket_ >= 0) ::close(socket_);
+}
+
+void OscReceiver::run() {
+  std::vector<char> buf(65536);
+  while (!stop_) {
+    pollfd p{socket_, POLLIN, 0};
+    if (::poll(&p, 1, 20) <= 0) continue;
+    const ssize_t n = ::recv(socket_, buf.data(), buf.size(), 0);
+    if (n < 0) continue;
+    auto pose = parse_osc_light(buf.data(), size_t(n));
+    if (!pose) {
+      ++malformed_;
+      continue;
+    }
+    {
+      std::lock_guard<std::mutex> lock(shared_->mutex);
+      shared_->latest = *pose;
+      ++shared_->sequence;
+    }
+    ++good_;
+  }
+}
+
+std::optional<OscPose> OscReceiver::latest(uint64_t* sequence) const {
+  std::lock_guard<std::mutex> lock(shared_->mutex);
+  if (sequence) *sequence = shared_->sequence;
+  return shared_->latest;
+}
+
+}  // namespace vlight::viewer
