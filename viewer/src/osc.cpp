@@ -7,6 +7,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstring>
@@ -38,20 +39,39 @@ Expected<OscPose> parse_osc_light(const void* data, size_t size) {
   lo_arg** argv = lo_message_get_argv(m);
   double v[7];
   for (int i = 0; i < argc; ++i) {
+    // liblo's arguments are only 4-byte aligned: copy them out rather than read the union.
     switch (types[i]) {
-      case 'f': v[i] = argv[i]->f; break;
-      case 'd': v[i] = argv[i]->d; break;
-      case 'i': v[i] = argv[i]->i; break;
+      case 'f': {
+        float f;
+        std::memcpy(&f, argv[i], sizeof(f));
+        v[i] = f;
+        break;
+      }
+      case 'd': {
+        double d;
+        std::memcpy(&d, argv[i], sizeof(d));
+        v[i] = d;
+        break;
+      }
+      case 'i': {
+        int32_t n;
+        std::memcpy(&n, argv[i], sizeof(n));
+        v[i] = n;
+        break;
+      }
       default: return Error{"argument " + std::to_string(i) + " is not a number (type '" + std::string(1, types[i]) + "')"};
     }
     if (!std::isfinite(v[i])) return Error{"argument " + std::to_string(i) + " is not finite"};
   }
   OscPose pose;
   pose.position = {v[0], v[1], v[2]};
-  const glm::dvec3 d(v[3], v[4], v[5]);
-  if (!(glm::length(d) > 1e-12) || std::abs(pose.position.x) > 1e6 || std::abs(pose.position.y) > 1e6 ||
+  glm::dvec3 d(v[3], v[4], v[5]);
+  // Scaled by its largest component first, so that huge or tiny (denormal) directions normalise.
+  const double big = std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)});
+  if (!(big > 1e-30) || std::abs(pose.position.x) > 1e6 || std::abs(pose.position.y) > 1e6 ||
       std::abs(pose.position.z) > 1e6)
     return Error{"direction is zero or position out of range"};
+  d /= big;
   pose.direction = glm::normalize(d);
   if (argc == 7) {
     if (!(v[6] > 0 && v[6] < 90)) return Error{"cone half-angle must be in (0, 90) degrees"};
