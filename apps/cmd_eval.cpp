@@ -33,7 +33,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
         report, fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
     int max_queries = 32, runs = 7;
     double tolerance = 0.5;
-    bool automatic = false, quiet = false;
+    bool automatic = false, quiet = false, sets_given = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -46,7 +46,8 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
                   "Ground truth rendered from a scene (JSON, or 'sample' for the embedded one)");
   app->add_option("--queries", opt->queries, "With --truth-scene: pose CSV of the virtual lights");
   app->add_option("--sets", opt->sets, "With --truth-scene: built-in query sets (midpoints,random,off_plane,path)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->each([opt](const std::string&) { opt->sets_given = true; });
   app->add_option("--max-queries", opt->max_queries, "Queries per set (leave-one-out: lights)")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   app->add_option("--runs", opt->runs, "Timed frames per method (after 2 warm-up frames)")
@@ -73,6 +74,8 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       throw UsageError{"give --truth or --truth-scene, not both"};
     if (!opt->queries.empty() && opt->truth_scene.empty())
       throw UsageError{"--queries goes with --truth-scene"};
+    if (opt->sets_given && (opt->truth_scene.empty() || !opt->queries.empty()))
+      throw UsageError{"--sets goes with --truth-scene (and not with --queries)"};
     o.sets.clear();
     for (const auto& s : split(opt->sets)) {
       auto q = eval::parse_query_set(s);

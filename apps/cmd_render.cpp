@@ -30,7 +30,7 @@ namespace {
 struct RenderCommand {
   std::string package, output, pos, dir, path, method = "knn:4", format = "png",
       fit_space = to_string(kDefaultFitSpace);
-  bool method_given = false;
+  bool method_given = false, fit_space_given = false;
   std::optional<double> cone_deg;
   double falloff = 0.2, ambient = 0.0, intensity = 1.0;
   int sheet_width = 0;  // contact-sheet thumbnail width, 0 = automatic
@@ -87,6 +87,8 @@ struct RenderCommand {
 
     auto fs_space = parse_fit_space(fit_space);
     if (!fs_space) throw UsageError{"--fit-space: " + fs_space.message()};
+    if (fit_space_given && !ropt.method.fitted())
+      throw UsageError{"--fit-space goes with a fitted method (--method ptm or hsh:N)"};
     ropt.fit_space = *fs_space;
     ropt.progress = !quiet;
 
@@ -102,6 +104,7 @@ struct RenderCommand {
       if (cone_deg) throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
       if (ambient > 0) throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
       if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
+      if (!dir.empty()) throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
       auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package) : read_model_exr(package);
       if (!m) return fail(m.error());
       model.emplace(std::move(*m));
@@ -178,6 +181,10 @@ struct RenderCommand {
 
     auto poses = read_pose_path(path, cone_deg);
     if (!poses) return fail(poses.error());
+    if (model)
+      for (const auto& p : *poses)
+        if (p.cone_half_angle_deg)
+          return fail(path + ": cone_deg: a model file has no camera for a cone (render a package)");
     fs::path dir_out = fs::path(output).lexically_normal();
     if (dir_out.filename().empty()) dir_out = dir_out.parent_path();
     if (fs::exists(dir_out, ec) && !fs::is_directory(dir_out, ec))
@@ -279,7 +286,8 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
       ->each([cmd](const std::string&) { cmd->method_given = true; });
   app->add_option("--fit-space", cmd->fit_space,
                   "ptm / hsh:N: fit scene-linear or display-referred (sRGB-encoded) values")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->each([cmd](const std::string&) { cmd->fit_space_given = true; });
   app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1]")
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--path", cmd->path, "Pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row");

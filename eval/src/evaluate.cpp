@@ -91,7 +91,9 @@ VirtualLight aimed(const LightDomain& d, const glm::dvec3& p, std::optional<doub
 VirtualLight light_of(const Manifest& m, int i) {
   const LightSample& s = m.lights[i];
   const glm::dvec3 p = m.domain.kind == DomainKind::kPlanar ? s.position : m.domain.object_center + s.direction;
-  return aimed(m.domain, p, std::nullopt);
+  VirtualLight l = aimed(m.domain, p, std::nullopt);
+  l.intensity = s.intensity * s.exposure;  // as the photograph was taken
+  return l;
 }
 
 bool all_finite(const Image& img) {
@@ -144,7 +146,7 @@ Expected<std::vector<Query>> make_queries(const Package& package, QuerySet set, 
     return out;
   }
   if (!planar)
-    return Error{std::string(to_string(set)) + " queries need a planar package (lights at positions)"};
+    return Error{package.path().string() + ": " + to_string(set) + " queries need a planar package (lights at positions)"};
   // Off the plane: between the light plane and the object, aimed at it, with a cone.
   const double dist = glm::dot(d.normal, d.object_center - d.origin);
   glm::dvec2 lo(1e300), hi(-1e300);
@@ -258,7 +260,8 @@ std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& m
       auto r = make_relighter(pkg, method, o, kept);
       auto ref = pkg.image(removed);
       if (!r) failed("sparse_region", r.message());
-      else if (ref) {
+      else if (!ref) failed("sparse_region", ref.message());
+      else {
         Image reference = to_float(**ref);
         run(*r, "sparse_region", light_of(m, removed), &reference,
             "half the lights removed; the reference is a removed light's photograph");
@@ -325,7 +328,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
     auto r = capture::SynthRenderer::create(*o.truth_scene);
     if (!r) return r.error();
     if (r->camera().width != m.camera.width || r->camera().height != m.camera.height)
-      return Error{"truth scene: its camera is " + std::to_string(r->camera().width) + "x" +
+      return Error{"truth scene " + (o.truth_scene->source.empty() ? std::string("(the sample scene)") : o.truth_scene->source.string()) + ": camera: " + std::to_string(r->camera().width) + "x" +
                    std::to_string(r->camera().height) + ", the package's " + std::to_string(m.camera.width) +
                    "x" + std::to_string(m.camera.height)};
     truth_renderer.emplace(std::move(*r));
@@ -374,9 +377,13 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   for (int qi = 0; qi < nq; ++qi) {
     const Query& q = report.queries[qi];
     Image reference;
-    if (truth_renderer) reference = truth_renderer->render(q.light);
-    else if (truth_pkg) reference = to_float(**truth_pkg->image(q.held_out));
-    else {
+    if (truth_renderer) {
+      reference = truth_renderer->render(q.light);
+    } else if (truth_pkg) {
+      auto img = truth_pkg->image(q.held_out);
+      if (!img) return img.error();
+      reference = to_float(**img);
+    } else {
       auto img = pkg.image(q.held_out);
       if (!img) return img.error();
       reference = to_float(**img);
@@ -387,7 +394,12 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       progress.advance();
       if (!res.error.empty()) continue;
       Image out;
-      if (o.protocol == Protocol::kLeaveOneOut) {
+      if (o.protocol == Protocol::kLeaveOneOut && relighters[k]->model()) {
+        // Fitted methods: the fit of all the other lights, in closed form from the full fit.
+        auto predicted = predict_left_out(*relighters[k]->model(), pkg, q.held_out);
+        if (!predicted) return predicted.error();
+        out = std::move(*predicted);
+      } else if (o.protocol == Protocol::kLeaveOneOut) {
         std::vector<int> rest;
         for (int i = 0; i < pkg.size(); ++i)
           if (i != q.held_out) rest.push_back(i);
@@ -450,7 +462,11 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
     // What an interactive viewer of this method holds: the fitted planes, or every image.
     res.bytes_held = r.bytes_held();
     if (!r.model())
-      for (int i = 0; i < pkg.size(); ++i) res.bytes_held += (*pkg.image(i))->bytes();
+      for (int i = 0; i < pkg.size(); ++i) {
+        auto img = pkg.image(i);
+        if (!img) return img.error();
+        res.bytes_held += (*img)->bytes();
+      }
     res.cases = stability_cases(pkg, o.methods[k], o, r);
   }
 

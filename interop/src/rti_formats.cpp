@@ -64,6 +64,7 @@ Status write_bytes(const fs::path& file, const std::string& header, const std::v
 
 uint8_t quantize(float v, float scale, float offset) {
   const float q = std::nearbyint(v / scale + offset);
+  if (!std::isfinite(q)) return 0;
   return uint8_t(std::clamp(q, 0.0f, 255.0f));
 }
 

@@ -55,6 +55,12 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
       double ratio = 1.0;
       if (s > 0 && std::isfinite(s)) {
         const glm::dvec3 X = C + s * ray;
+        // The flashlight must be in front of the surface point (on the light plane's side): a
+        // light past it lights its back, which no captured light did. Such a node gets none.
+        if (!(glm::dot(n, P - X) < -1e-9)) {
+          node.count = 0;
+          continue;
+        }
         // The line from X through P, queried from a point strictly between them (X itself lies
         // on the proxy plane, where the "behind the object" test is on its edge).
         VirtualLight line;

@@ -365,10 +365,12 @@ Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options
     for (int m = 0; m < t; ++m) {
       const float* sum = s.sums.data() + size_t(m) * count;
       uint16_t* dst = model.planes[m].pixels.data() + begin;
-      for (size_t j = 0; j < count; ++j) dst[j] = float_to_half(std::isfinite(sum[j]) ? sum[j] : 0.0f);
+      // Finite and within the half range (a sum beyond it would become infinity).
+      for (size_t j = 0; j < count; ++j)
+        dst[j] = float_to_half(std::isfinite(sum[j]) ? std::clamp(sum[j], -65504.0f, 65504.0f) : 0.0f);
     }
     progress.advance(r.end() - r.begin());
-  });
+  }, tbb::simple_partitioner());  // bands of band_rows rows exactly: the sums stay small
   progress.finish();
   return model;
 }

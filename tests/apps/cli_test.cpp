@@ -517,6 +517,13 @@ TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
   EXPECT_FALSE(fs::exists(path("w.rti")));
   ASSERT_EQ(vlight("export " + path("m.exr").string() + " --ptm " + path("conv.ptm").string()).status, 0);
   EXPECT_EQ(vlight("import " + path("m.ptm").string() + " -o " + path("bad-ext.vlight").string()).status, 2);
+  // Options that would be ignored are refused.
+  EXPECT_EQ(vlight("render " + path("m.rti").string() + " --pos 0,0,-1 --dir 0,0,1 -o x.png").status, 2);
+  EXPECT_EQ(vlight("render " + P + " --pos 0,0,0 --method knn:4 --fit-space linear -o x.png").status, 2);
+  EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --ptm-format rgb").status, 2);
+  EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --method ptm").status, 2);
+  EXPECT_EQ(vlight("export " + path("m.rti").string() + " --hsh " + path("z.rti").string() + " --order 2").status, 2);
+  EXPECT_EQ(vlight("eval " + P + " --sets path").status, 2);
 }
 
 TEST_F(Cli, MalformedModelFilesFailWithOneLineNamingTheFile) {

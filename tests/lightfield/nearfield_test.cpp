@@ -145,6 +145,39 @@ TEST_F(Nearfield, FailureCasesAndLayers) {
   for (size_t j = 0; j < out.size(); ++j) ASSERT_NEAR(layers.I.pixels[j], out.pixels[j], 1e-5);
 }
 
+// With a depth map a surface point can stand in front of the proxy plane; a flashlight past it
+// (between it and the proxy plane) lights its back, which no photograph shows: dark, never the
+// mirrored light on the other side.
+TEST_F(Nearfield, ALightPastTheSurfaceLightsNothing) {
+  Manifest m = test_manifest(grid_positions(5, 0.1), 32, 24);
+  auto w = PackageWriter::begin(dir_ / "z.vlight", m);
+  ASSERT_TRUE(w.ok());
+  for (int i = 0; i < 25; ++i) ASSERT_TRUE(w->add_image(i, test_image(32, 24, i)).ok());
+  ASSERT_TRUE(w->set_depth(Image(32, 24, 1, 1.0f)).ok());  // every surface 1 m away; the proxy at 1.8
+  ASSERT_TRUE(w->commit().ok());
+  auto pkg = Package::open(dir_ / "z.vlight");
+  ASSERT_TRUE(pkg.ok());
+  RelightOptions o;
+  o.method = *parse_method("nearfield");
+  auto r = Relighter::create(*pkg, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  Image out;
+  VirtualLight past;
+  past.position = {0.0, 0.0, 1.3};
+  past.direction = {0, 0, 1};
+  ASSERT_TRUE(r->render(past, &out).ok());
+  for (float v : out.pixels) ASSERT_EQ(v, 0.0f);
+  VirtualLight before = past;
+  before.position.z = 0.5;
+  ASSERT_TRUE(r->render(before, &out).ok());
+  double sum = 0;
+  for (float v : out.pixels) {
+    ASSERT_TRUE(std::isfinite(v));
+    sum += v;
+  }
+  EXPECT_GT(sum, 0.0);
+}
+
 TEST_F(Nearfield, NeedsAPlanarPackage) {
   Manifest m = test_manifest(std::vector<glm::dvec3>(3), 8, 8);
   m.domain.kind = DomainKind::kDirectional;

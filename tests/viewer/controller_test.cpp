@@ -89,6 +89,14 @@ TEST(Controller, OutsidePosesReplaceTheMouseAndBadOnesAreIgnored) {
   EXPECT_FALSE(c.set_pose({0, 0, 0}, {0, 0, 0}, std::nullopt));
   EXPECT_FALSE(c.set_pose({0, 0, 0}, {0, 0, 1}, 95.0));
   EXPECT_EQ(c.state().light.position, glm::dvec3(0.1, 0.2, 0.5));  // the last good pose holds
+  // Keys change the settings, not the tracked pose; the mouse takes the light back.
+  c.key(Key::kConeWider);
+  c.key(Key::kAmbientUp);
+  EXPECT_EQ(c.state().light.position, glm::dvec3(0.1, 0.2, 0.5));
+  EXPECT_EQ(*c.state().light.cone_half_angle_deg, 32.0);
+  c.set_viewport(100, 100);
+  c.mouse_move(50, 50);
+  EXPECT_EQ(c.state().light.position, glm::dvec3(0.0));
 }
 
 TEST(Controller, DirectionalPackagesMapTheViewportToTheHemisphere) {

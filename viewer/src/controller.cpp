@@ -29,6 +29,7 @@ void FlashlightController::mouse_move(double x, double y) {
   const double ny = std::clamp(2.0 * y / height_ - 1.0, -1.0, 1.0);
   plane_uv_ = domain_.kind == DomainKind::kPlanar ? glm::dvec2(nx * half_extent_.x, ny * half_extent_.y)
                                                   : glm::dvec2(nx, ny);
+  external_ = false;
   update_direction();
 }
 
@@ -36,6 +37,7 @@ void FlashlightController::scroll(double steps) {
   if (!std::isfinite(steps) || domain_.kind != DomainKind::kPlanar) return;
   const double object_m = glm::dot(domain_.normal, domain_.object_center - domain_.origin);
   distance_m_ = std::clamp(distance_m_ + 0.02 * steps, 0.0, 0.9 * std::max(object_m, 0.0));
+  external_ = false;
   update_direction();
 }
 
@@ -43,6 +45,7 @@ void FlashlightController::right_drag(double dx, double dy) {
   if (!std::isfinite(dx) || !std::isfinite(dy)) return;
   yaw_deg_ = std::clamp(yaw_deg_ + 0.2 * dx, -80.0, 80.0);
   pitch_deg_ = std::clamp(pitch_deg_ + 0.2 * dy, -80.0, 80.0);
+  external_ = false;
   update_direction();
 }
 
@@ -56,6 +59,7 @@ void FlashlightController::key(Key k) {
       cone_deg_ = kDefaultConeDeg;
       cone_on_ = true;
       state_.ambient_t = 0.25;
+      external_ = false;
       break;
     case Key::kNextMethod: state_.method = (state_.method + 1) % n; break;
     case Key::kPreviousMethod: state_.method = (state_.method + n - 1) % n; break;
@@ -66,7 +70,8 @@ void FlashlightController::key(Key k) {
     case Key::kAmbientDown: state_.ambient_t = std::max(0.0, state_.ambient_t - 0.05); break;
     case Key::kLayers: state_.layers = !state_.layers; break;
   }
-  update_direction();
+  if (external_) state_.light.cone_half_angle_deg = cone_on_ ? std::optional<double>(cone_deg_) : std::nullopt;
+  else update_direction();
 }
 
 bool FlashlightController::set_pose(const glm::dvec3& p, const glm::dvec3& d, std::optional<double> cone_deg) {
@@ -80,6 +85,7 @@ bool FlashlightController::set_pose(const glm::dvec3& p, const glm::dvec3& d, st
     cone_on_ = true;
   }
   state_.light.cone_half_angle_deg = cone_on_ ? std::optional<double>(cone_deg_) : std::nullopt;
+  external_ = true;
   return true;
 }
 

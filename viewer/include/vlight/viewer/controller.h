@@ -52,7 +52,8 @@ class FlashlightController {
   void right_drag(double dx, double dy);
   void key(Key k);
   // A pose from outside (tracker, recorded path): replaces position and direction, and the cone
-  // when given. Non-finite values are ignored (the last good pose holds).
+  // when given. Non-finite values are ignored (the last good pose holds). Keys keep it; mouse,
+  // scroll and drag take the light back.
   bool set_pose(const glm::dvec3& position, const glm::dvec3& direction, std::optional<double> cone_deg);
 
   const ViewState& state() const { return state_; }
@@ -70,6 +71,7 @@ class FlashlightController {
   double yaw_deg_ = 0.0, pitch_deg_ = 0.0;  // turn from the aim at the object
   double cone_deg_ = kDefaultConeDeg;
   bool cone_on_ = true;
+  bool external_ = false;  // the pose came from set_pose: keys keep it; the mouse takes over again
   ViewState state_;
 };
 
