@@ -326,23 +326,15 @@ class ManifestParser {
       string(*c, "encoding", "color.encoding", &m->color_encoding, false);
     }
 
-    // ambient
-    if (const json* a = member(j, "ambient", "ambient", false)) {
-      if (!a->is_object()) {
-        problem("ambient", "not an object");
-      } else {
-        FileEntry e;
-        if (file_entry(*a, "ambient", &e)) m->ambient = e;
-      }
-    }
-
-    // depth
-    if (const json* a = member(j, "depth", "depth", false)) {
-      if (!a->is_object()) {
-        problem("depth", "not an object");
-      } else {
-        FileEntry e;
-        if (file_entry(*a, "depth", &e)) m->depth = e;
+    // The optional ambient view and depth map.
+    for (auto [key, entry] : {std::pair{"ambient", &m->ambient}, std::pair{"depth", &m->depth}}) {
+      if (const json* a = member(j, key, key, false)) {
+        if (!a->is_object()) {
+          problem(key, "not an object");
+        } else {
+          FileEntry e;
+          if (file_entry(*a, key, &e)) *entry = e;
+        }
       }
     }
 
