@@ -378,11 +378,8 @@ Status write_chart(const fs::path& file, const std::vector<ChartPoint>& points,
     ::unlink(tmp.c_str());
     return make_error(name, "", "write failed: " + why);
   }
-  if (::rename(tmp.c_str(), target.c_str()) != 0) {
-    const std::string why = std::strerror(errno);
-    ::unlink(tmp.c_str());
-    return make_error(name, "", "cannot rename into place: " + why);
-  }
+  // fsync'd above, through fd; renamed to the path as given, so that errors name it.
+  if (Status s = lightfield::replace_with_temporary(tmp, file, /*sync=*/false); !s) return s;
 
   if (layout) {
     layout->pixel.clear();

@@ -76,10 +76,20 @@ Status write_file_atomic(const std::filesystem::path& file, const std::string& c
     ::unlink(tmp.c_str());
     return make_error(name, "", "write failed: " + why);
   }
+  return replace_with_temporary(tmp, file, /*sync=*/false);  // fsync'd above, through fd
+}
+
+Status replace_with_temporary(const std::filesystem::path& tmp, const std::filesystem::path& file,
+                              bool sync) {
+  if (sync && !fsync_path(tmp)) {
+    const std::string why = std::strerror(errno);
+    ::unlink(tmp.c_str());
+    return make_error(file.string(), "", "write failed: " + why);
+  }
   if (::rename(tmp.c_str(), file.c_str()) != 0) {
     const std::string why = std::strerror(errno);
     ::unlink(tmp.c_str());
-    return make_error(name, "", "cannot rename into place: " + why);
+    return make_error(file.string(), "", "cannot rename into place: " + why);
   }
   return Status::success();
 }

@@ -501,13 +501,7 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
     std::string e = out->geterror();
     return Error{file.string() + ": cannot be written: " + e.substr(0, e.find('\n'))};
   }
-  fsync_path(tmp);
-  fs::rename(tmp, file, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    return Error{file.string() + ": cannot be renamed into place: " + ec.message()};
-  }
-  return {};
+  return replace_with_temporary(tmp, file);
 }
 
 bool is_model_exr(const fs::path& file) {

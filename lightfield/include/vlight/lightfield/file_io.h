@@ -21,6 +21,11 @@ Status write_file_atomic(const std::filesystem::path& file, const std::string& c
 // writers choosing a format by extension still work).
 std::filesystem::path temporary_sibling(const std::filesystem::path& file);
 
+// Moves a finished temporary sibling (temporary_sibling) over `file`, fsync'ing it first when
+// `sync`; on failure removes it and says so, naming `file`.
+Status replace_with_temporary(const std::filesystem::path& tmp, const std::filesystem::path& file,
+                              bool sync = true);
+
 // fsync a file or directory; false on failure.
 bool fsync_path(const std::filesystem::path& path);
 
