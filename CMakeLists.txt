@@ -11,7 +11,7 @@ endif()
 
 option(VLIGHT_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VLIGHT_BUILD_BENCH "Build the Google Benchmark programs" ON)
-option(VLIGHT_BUILD_VIEWER "Build the GLFW viewer (later issue)" OFF)
+option(VLIGHT_BUILD_VIEWER "Build the viewer's window (GLFW, OpenGL, Dear ImGui): vlight view" ON)
 option(VLIGHT_BUILD_FUZZ "Build the libFuzzer targets (clang; see tests/fuzz)" OFF)
 set(VLIGHT_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
 

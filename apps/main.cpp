@@ -17,6 +17,9 @@ int main(int argc, char** argv) {
   add_import(app, &subs);
   add_export(app, &subs);
   add_eval(app, &subs);
+#ifdef VLIGHT_HAVE_VIEWER
+  add_view(app, &subs);
+#endif
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

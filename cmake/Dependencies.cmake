@@ -41,6 +41,14 @@ endif()
 # liblo decodes the tracker's OSC messages (the viewer's protocol).
 pkg_check_modules(LIBLO REQUIRED IMPORTED_TARGET liblo)
 
+# The viewer's window: GLFW, OpenGL through libepoxy, the Dear ImGui overlay (Debian's static
+# libimgui with its GLFW and OpenGL 3 backends).
+if(VLIGHT_BUILD_VIEWER)
+  find_package(glfw3 CONFIG REQUIRED)
+  pkg_check_modules(EPOXY REQUIRED IMPORTED_TARGET epoxy)
+  pkg_check_modules(IMGUI REQUIRED IMPORTED_TARGET imgui)
+endif()
+
 if(VLIGHT_BUILD_TESTS)
   find_package(GTest CONFIG REQUIRED)
   include(GoogleTest)

@@ -1,11 +1,14 @@
 #include "vlight/lightfield/compositor.h"
 
 #include <OpenColorIO/OpenColorIO.h>
+#include <immintrin.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+
+#include "cpu_features.h"
 
 namespace OCIO = OCIO_NAMESPACE;
 
@@ -40,7 +43,71 @@ void shadow_image(const float* brightness, size_t count, float t1, float t2, flo
 struct DisplayTransform::Impl {
   OCIO::ConstCPUProcessorRcPtr cpu;
   std::string description;
+  // Per channel: 8-bit output for every half-float input bit pattern, R then G then B tables
+  // (empty when the transform mixes channels). NaN maps to 0, as in apply().
+  std::vector<uint8_t> table;
+
+  void build_table() {
+    constexpr int kHalves = 1 << 16;
+    std::vector<float> rgb(size_t(kHalves) * 3);
+    for (int h = 0; h < kHalves; ++h) {
+      const float v = half_to_float(uint16_t(h));
+      // Floats past the half range convert to infinity: they saturate, as apply() clamps them.
+      const float x = std::isnan(v) ? 0.0f : std::clamp(v, -65504.0f, 65504.0f);
+      rgb[3 * h] = rgb[3 * h + 1] = rgb[3 * h + 2] = x;
+    }
+    OCIO::PackedImageDesc desc(rgb.data(), kHalves, 1, 3);
+    cpu->apply(desc);
+    table.resize(size_t(kHalves) * 3);
+    for (int c = 0; c < 3; ++c)
+      for (int h = 0; h < kHalves; ++h) {
+        const float v = rgb[3 * h + c];
+        table[size_t(c) * kHalves + h] =
+            std::isfinite(v) ? uint8_t(std::lround(std::clamp(v, 0.0f, 1.0f) * 255.0f)) : 0;
+      }
+  }
 };
+
+namespace {
+
+// One row of interleaved RGB floats to RGBA8 through the per-channel tables.
+__attribute__((target("avx2,f16c"))) void rgba8_row_f16c(const float* in, int width,
+                                                         const uint8_t* table, uint8_t* out) {
+  const uint8_t* tr = table;
+  const uint8_t* tg = table + (1 << 16);
+  const uint8_t* tb = table + 2 * (1 << 16);
+  alignas(32) uint16_t h[24];
+  int x = 0;
+  for (; x + 8 <= width; x += 8) {  // 8 pixels = 24 floats = 3 conversions
+    for (int j = 0; j < 3; ++j) {
+      const __m128i v = _mm256_cvtps_ph(_mm256_loadu_ps(in + 3 * x + 8 * j), _MM_FROUND_TO_NEAREST_INT);
+      _mm_store_si128(reinterpret_cast<__m128i*>(h + 8 * j), v);
+    }
+    for (int p = 0; p < 8; ++p) {
+      uint8_t* o = out + 4 * (x + p);
+      o[0] = tr[h[3 * p]];
+      o[1] = tg[h[3 * p + 1]];
+      o[2] = tb[h[3 * p + 2]];
+      o[3] = 255;
+    }
+  }
+  for (; x < width; ++x) {
+    uint8_t* o = out + 4 * x;
+    o[0] = tr[float_to_half(in[3 * x])];
+    o[1] = tg[float_to_half(in[3 * x + 1])];
+    o[2] = tb[float_to_half(in[3 * x + 2])];
+    o[3] = 255;
+  }
+}
+
+void rgba8_row_portable(const float* in, int width, const uint8_t* table, uint8_t* out) {
+  for (int x = 0; x < width; ++x) {
+    for (int c = 0; c < 3; ++c) out[4 * x + c] = table[size_t(c) << 16 | float_to_half(in[3 * x + c])];
+    out[4 * x + 3] = 255;
+  }
+}
+
+}  // namespace
 
 DisplayTransform::DisplayTransform(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 DisplayTransform::DisplayTransform(DisplayTransform&&) noexcept = default;
@@ -75,6 +142,7 @@ Expected<DisplayTransform> DisplayTransform::create() {
       impl->description = "built-in: linear Rec.709 -> sRGB (OCIO raw config)";
     }
     impl->cpu = proc->getOptimizedCPUProcessor(OCIO::OPTIMIZATION_DEFAULT);
+    if (!proc->hasChannelCrosstalk()) impl->build_table();
   } catch (const OCIO::Exception& e) {
     return Error{std::string(env && *env ? env : "OCIO") + ": " + e.what()};
   }
@@ -101,6 +169,37 @@ void DisplayTransform::to_srgb8(const Image& linear, std::vector<uint8_t>* out) 
   out->resize(tmp.pixels.size());
   for (size_t i = 0; i < tmp.pixels.size(); ++i)
     (*out)[i] = uint8_t(std::lround(tmp.pixels[i] * 255.0f));
+}
+
+bool DisplayTransform::per_channel() const { return !impl_->table.empty(); }
+
+void DisplayTransform::to_rgba8(const Image& linear, uint8_t* out) const {
+  const int w = linear.width, h = linear.height;
+  if (linear.channels != 3 || w <= 0 || h <= 0) return;
+  if (impl_->table.empty()) {  // a transform that mixes channels: OCIO per band of rows
+    tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](auto r) {
+      Image band(w, r.end() - r.begin(), 3);
+      std::copy(linear.row(r.begin()), linear.row(r.begin()) + band.pixels.size(), band.pixels.begin());
+      apply(band);
+      for (size_t p = 0; p < size_t(w) * band.height; ++p) {
+        uint8_t* o = out + (size_t(r.begin()) * w + p) * 4;
+        for (int c = 0; c < 3; ++c) o[c] = uint8_t(std::lround(band.pixels[3 * p + c] * 255.0f));
+        o[3] = 255;
+      }
+    });
+    return;
+  }
+  const bool f16c = detail::have_avx2_fma_f16c();
+  const uint8_t* table = impl_->table.data();
+  tbb::parallel_for(tbb::blocked_range<int>(0, h, 8), [&](auto r) {
+    for (int y = r.begin(); y < r.end(); ++y) {
+      uint8_t* o = out + size_t(y) * w * 4;
+      if (f16c)
+        rgba8_row_f16c(linear.row(y), w, table, o);
+      else
+        rgba8_row_portable(linear.row(y), w, table, o);
+    }
+  });
 }
 
 }  // namespace vlight::lightfield

@@ -915,6 +915,8 @@ bool Package::is_loaded(int index) const {
   return index >= 0 && index < size() && impl_->loaded[index];
 }
 
+bool Package::ambient_loaded() const { return impl_->loaded[impl_->manifest.lights.size()]; }
+
 Expected<const HalfImage*> Package::image(int index) const {
   if (index < 0 || index >= size())
     return make_error(impl_->path.string(), "lights", "index " + std::to_string(index) + " out of range");

@@ -3,6 +3,7 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
+#include <algorithm>
 #include <cmath>
 #include <optional>
 
@@ -33,6 +34,7 @@ struct Relighter::Impl {
   std::vector<int> to_package;                    // grid sample -> package light
   std::vector<glm::dvec3> sample_scale;           // nearfield: per light, this frame
   std::vector<const uint16_t*> sample_pixels;     // nearfield: the used lights' images
+  std::vector<uint16_t> zero_image;              // stand-ins: a light with nothing loaded yet
   // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
   tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
 
@@ -45,6 +47,22 @@ struct Relighter::Impl {
     if (d.kind == DomainKind::kDirectional) return rig_to_rti_direction(q.index_point);
     const glm::dvec3 p = d.origin + q.index_point.x * d.u_axis + q.index_point.y * d.v_axis;
     return rig_to_rti_direction(p - d.object_center);
+  }
+
+  // The grid sample whose image is used for `smp`: itself, or with stand-ins and its image not
+  // loaded, the nearest loaded sample (-1: none yet). Records a stand-in in `info`.
+  int image_sample(int smp, FrameInfo* info) const {
+    if (!options.stand_ins || package->is_loaded(to_package[smp])) return smp;
+    const glm::dvec3 at = grid.index_coord(smp);
+    int best = -1;
+    double best_d = 0.0;
+    for (int i = 0; i < grid.size(); ++i) {
+      if (!package->is_loaded(to_package[i])) continue;
+      const glm::dvec3 d = grid.index_coord(i) - at;
+      if (best < 0 || glm::dot(d, d) < best_d) best = i, best_d = glm::dot(d, d);
+    }
+    info->stand_ins.push_back({smp, best});
+    return best;
   }
 
   // The selection for `light` and one blend input per weighted image, each photograph normalised
@@ -69,7 +87,14 @@ struct Relighter::Impl {
       }
       nearfield->prepare(light, info->query, sample_scale);
       for (int smp : nearfield->used_samples()) {
-        auto img = package->image(to_package[smp]);
+        const int use = image_sample(smp, info);
+        if (use < 0) {
+          const Camera& c = package->manifest().camera;
+          zero_image.resize(size_t(c.width) * c.height * 3, 0);
+          sample_pixels[smp] = zero_image.data();
+          continue;
+        }
+        auto img = package->image(to_package[use]);
         if (!img) return img.error();
         sample_pixels[smp] = (*img)->pixels.data();
       }
@@ -78,9 +103,11 @@ struct Relighter::Impl {
     interpolant->weights(info->query, &info->weights);
     int count = 0;
     for (const Weight& w : info->weights) {
-      auto img = package->image(to_package[w.sample]);
+      const int use = image_sample(w.sample, info);
+      if (use < 0) continue;  // nothing loaded yet: this light is left out
+      auto img = package->image(to_package[use]);
       if (!img) return img.error();
-      const LightSample& s = grid.sample(w.sample);
+      const LightSample& s = grid.sample(use);
       BlendInput& in = inputs[count++];
       in.pixels = (*img)->pixels.data();
       for (int c = 0; c < 3; ++c) {
@@ -156,6 +183,9 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
 
 const LightGrid& Relighter::grid() const { return impl_->grid; }
 const RelightOptions& Relighter::options() const { return impl_->options; }
+void Relighter::set_ambient_t(double t) {
+  impl_->options.ambient_t = std::isfinite(t) ? std::clamp(t, 0.0, 1.0) : 0.0;
+}
 const FittedModel* Relighter::model() const { return impl_->model ? &*impl_->model : nullptr; }
 int Relighter::package_index(int grid_index) const { return impl_->to_package[grid_index]; }
 
@@ -179,7 +209,9 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   if (!selected) return selected.error();
   int count = *selected;
   const uint16_t* ambient = nullptr;
-  if (t > 0) {
+  if (t > 0 && im.options.stand_ins && !im.package->ambient_loaded()) {
+    info.ambient_pending = true;
+  } else if (t > 0) {
     auto a = im.package->ambient();
     if (!a) return a.error();
     ambient = (*a)->pixels.data();
@@ -232,8 +264,14 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   auto selected = im.select(light, 1.0, &info, inputs);
   if (!selected) return selected.error();
   const int count = *selected;
-  auto ambient = im.package->ambient();
-  if (!ambient) return ambient.error();
+  const HalfImage* ambient = nullptr;
+  if (im.options.stand_ins && !im.package->ambient_loaded()) {
+    info.ambient_pending = true;
+  } else {
+    auto a = im.package->ambient();
+    if (!a) return a.error();
+    ambient = *a;
+  }
   out->S = Image(cam.width, cam.height, 3);
   if (im.model && info.query.lit)
     im.model->evaluate(info.model_direction, light.intensity, &out->S);
@@ -246,7 +284,7 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   out->M = Image(cam.width, cam.height, 1, 1.0f);
   out->K = Image(cam.width, cam.height, 1, 1.0f);
   if (info.query.lit && light.cone_half_angle_deg) spot_mask(cam, m.domain, light, out->K.pixels.data());
-  out->A = to_float(**ambient);
+  out->A = ambient ? to_float(*ambient) : Image(cam.width, cam.height, 3);
   out->I = Image(cam.width, cam.height, 3);
   composite({cam.width, cam.height, out->S.pixels.data(), out->M.pixels.data(),
              out->K.pixels.data(), out->A.pixels.data()},

@@ -17,6 +17,17 @@ FlashlightController::FlashlightController(const lightfield::LightDomain& domain
   key(Key::kReset);
 }
 
+void FlashlightController::set_defaults(std::optional<double> cone_deg, double ambient_t) {
+  if (cone_deg && *cone_deg > 0 && *cone_deg < 90) default_cone_deg_ = *cone_deg;
+  default_cone_on_ = cone_deg.has_value();
+  if (ambient_t >= 0 && ambient_t <= 1) default_ambient_t_ = ambient_t;
+  key(Key::kReset);
+}
+
+void FlashlightController::set_method(int index) {
+  state_.method = std::clamp(index, 0, int(methods_.size()) - 1);
+}
+
 void FlashlightController::set_viewport(int width, int height) {
   width_ = std::max(1, width);
   height_ = std::max(1, height);
@@ -56,9 +67,9 @@ void FlashlightController::key(Key k) {
       plane_uv_ = glm::dvec2(0.0);
       distance_m_ = 0.0;
       yaw_deg_ = pitch_deg_ = 0.0;
-      cone_deg_ = kDefaultConeDeg;
-      cone_on_ = true;
-      state_.ambient_t = 0.25;
+      cone_deg_ = default_cone_deg_;
+      cone_on_ = default_cone_on_;
+      state_.ambient_t = default_ambient_t_;
       external_ = false;
       break;
     case Key::kNextMethod: state_.method = (state_.method + 1) % n; break;

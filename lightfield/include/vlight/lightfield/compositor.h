@@ -47,6 +47,11 @@ class DisplayTransform {
   void apply(Image& rgb) const;
   // To 8-bit, rounding; `out` resized to width * height * 3.
   void to_srgb8(const Image& linear_rgb, std::vector<uint8_t>* out) const;
+  // The viewer's per-frame path: to 8-bit RGBA (alpha 255) into `out`, width * height * 4 bytes,
+  // rows top to bottom. When the transform works per channel (the built-in curve, most display
+  // views) a table over half-float inputs stands in for it: within 1 code value of to_srgb8.
+  void to_rgba8(const Image& linear_rgb, uint8_t* out) const;
+  bool per_channel() const;  // to_rgba8 uses the table
 
  private:
   struct Impl;

@@ -123,6 +123,7 @@ class Package {
   // The depth map (see Manifest::depth), or null when the package has none.
   Expected<const HalfImage*> depth() const;
   bool is_loaded(int index) const;
+  bool ambient_loaded() const;  // ambient() would return at once
 
  private:
   struct Impl;

@@ -22,13 +22,26 @@ struct RelightOptions {
   // The package's lights to use, by index (repeats allowed: duplicate lights); empty = all.
   // Evaluation protocols use it for leave-one-out, sparse regions and degenerate databases.
   std::vector<int> lights;
+  // Never wait for an image (the viewer, while images load in the background): a weighted image
+  // not loaded yet is replaced by the nearest loaded one (index space), and the ambient term
+  // waits for the ambient view. Fitted methods still read every image at create().
+  bool stand_ins = false;
   Status check() const;    // first invalid field
+};
+
+// With RelightOptions::stand_ins: a selected light whose image was not loaded, and the loaded
+// light that stood in for it (-1: none was loaded yet, the light was left out). Grid indices.
+struct StandIn {
+  int sample = -1;
+  int stand_in = -1;
 };
 
 struct FrameInfo {
   LightQuery query;
   Weights weights;                  // empty for fitted methods
   glm::dvec3 model_direction{0.0};  // fitted methods: the light direction evaluated (RTI frame)
+  std::vector<StandIn> stand_ins;   // empty unless RelightOptions::stand_ins
+  bool ambient_pending = false;     // stand_ins: the ambient term was left out, not loaded yet
 };
 
 // The compositor's layers of one frame, kept apart (for compositing applications): S the blend
@@ -50,6 +63,8 @@ class Relighter {
 
   const LightGrid& grid() const;
   const RelightOptions& options() const;
+  // Eq. 1's t for the frames that follow (the viewer's ambient keys); clamped to [0, 1].
+  void set_ambient_t(double t);
   const FittedModel* model() const;  // fitted methods only, else null
   // The package index of the grid's sample `grid_index` (they differ with options.lights).
   int package_index(int grid_index) const;

@@ -41,6 +41,11 @@ class FlashlightController {
   FlashlightController(const lightfield::LightDomain& domain, glm::dvec2 half_extent_m,
                        std::vector<std::string> methods);
 
+  // The start-up settings the reset key returns to (default: cone 20 degrees, t = 0.25).
+  // `cone_deg` none = omnidirectional; invalid values are ignored.
+  void set_defaults(std::optional<double> cone_deg, double ambient_t);
+  void set_method(int index);  // clamped to the methods
+
   void set_viewport(int width, int height);
   // Cursor at window pixel (x, y): the light's position on the light plane (its distance from
   // the plane kept). Positions outside the viewport clamp to its edge.
@@ -71,6 +76,9 @@ class FlashlightController {
   double yaw_deg_ = 0.0, pitch_deg_ = 0.0;  // turn from the aim at the object
   double cone_deg_ = kDefaultConeDeg;
   bool cone_on_ = true;
+  double default_cone_deg_ = kDefaultConeDeg;
+  bool default_cone_on_ = true;
+  double default_ambient_t_ = 0.25;
   bool external_ = false;  // the pose came from set_pose: keys keep it; the mouse takes over again
   ViewState state_;
 };

@@ -1,0 +1,112 @@
+// vlight view PKG [--methods M,...] [--osc PORT] [--path P.csv] [--record R.csv]
+//                 [--screenshot F.png --frames N] [--json]
+#include <cstdio>
+
+#include "cli_common.h"
+#include "vlight/lightfield/light_grid.h"
+#include "vlight/viewer/window.h"
+
+namespace vlight::cli {
+namespace {
+
+nlohmann::json last_json(const viewer::FrameReport& r) {
+  nlohmann::json w = nlohmann::json::array();
+  for (int i = 0; i < r.info.weights.count; ++i)
+    w.push_back({{"light", r.light_ids[i]}, {"weight", r.info.weights.items[i].weight}});
+  nlohmann::json j = {{"frame", r.frame},
+                      {"rendered", r.rendered},
+                      {"method", r.method},
+                      {"pose_source", r.pose_source},
+                      {"position", to_json(r.light.position)},
+                      {"direction", to_json(r.light.direction)},
+                      {"ambient_t", r.ambient_t},
+                      {"status", lightfield::to_string(r.info.query.status)},
+                      {"weights", w},
+                      {"loaded", r.loaded},
+                      {"total", r.total},
+                      {"stand_ins", r.info.stand_ins.size()},
+                      {"frames_with_stand_ins", r.frames_with_stand_ins},
+                      {"render_ms", r.render_ms}};
+  j["cone_deg"] = r.light.cone_half_angle_deg ? nlohmann::json(*r.light.cone_half_angle_deg) : nlohmann::json();
+  if (r.osc_port >= 0)
+    j["osc"] = {{"port", r.osc_port}, {"good", r.osc_good}, {"malformed", r.osc_malformed}};
+  if (!r.method_error.empty()) j["method_error"] = r.method_error;
+  if (!r.load_error.empty()) j["load_error"] = r.load_error;
+  return j;
+}
+
+struct ViewCommand {
+  viewer::ViewerOptions o;
+  std::string pos, dir, methods;
+  std::optional<double> cone_deg;
+  bool no_cone = false, preload = false, no_overlay = false, json = false;
+
+  int run() {
+    o.cone_deg = no_cone ? std::nullopt : std::optional<double>(cone_deg.value_or(20.0));
+    if (no_cone && cone_deg) throw UsageError{"--cone and --no-cone: give one"};
+    if (!pos.empty()) o.position = parse_vec3("--pos", pos);
+    if (!dir.empty()) o.direction = parse_vec3("--dir", dir);
+    o.methods.clear();
+    for (size_t b = 0; !methods.empty() && b <= methods.size();) {
+      size_t e = methods.find(',', b);
+      if (e == std::string::npos) e = methods.size();
+      if (e > b) o.methods.push_back(methods.substr(b, e - b));
+      b = e + 1;
+    }
+    o.background_loading = !preload;
+    o.overlay = !no_overlay;
+    if (Status s = o.check(); !s) throw UsageError{s.message()};
+    auto stats = viewer::run_viewer(o);
+    if (!stats) return fail(stats.error());
+    if (json) {
+      print_json({{"frames", stats->frames},
+                  {"seconds", stats->seconds},
+                  {"fps", stats->fps},
+                  {"median_frame_ms", stats->median_frame_ms},
+                  {"median_step_ms", stats->median_step_ms},
+                  {"median_upload_ms", stats->median_upload_ms},
+                  {"median_draw_ms", stats->median_draw_ms},
+                  {"window", {stats->window_width, stats->window_height}},
+                  {"gl_renderer", stats->gl_renderer},
+                  {"gl_version", stats->gl_version},
+                  {"last", last_json(stats->last)}});
+    }
+    return kExitOk;
+  }
+};
+
+}  // namespace
+
+void add_view(CLI::App& root, std::vector<Subcommand>* out) {
+  auto cmd = std::make_shared<ViewCommand>();
+  CLI::App* app = root.add_subcommand("view", "Relight a package live with a virtual flashlight (a window)");
+  app->add_option("package", cmd->o.package, "Package directory (NAME.vlight)")->required();
+  app->add_option("--methods", cmd->methods,
+                  "Methods the method keys cycle through, first shown first (default: nearest, "
+                  "knn:4, delaunay, rbf, nearfield, ptm, hsh:3)");
+  app->add_option("--pos", cmd->pos, "Start-up light position X,Y,Z (m, rig frame)");
+  app->add_option("--dir", cmd->dir, "Start-up light direction X,Y,Z (default: towards the object)");
+  app->add_option("--cone", cmd->cone_deg, "Start-up cone half-angle, degrees (default 20)")
+      ->check(finite_number())->check(CLI::Range(1e-6, 89.999));
+  app->add_flag("--no-cone", cmd->no_cone, "Start omnidirectional (no cone)");
+  app->add_option("--falloff", cmd->o.falloff, "Fraction of the cone over which its edge fades")
+      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app->add_option("--ambient", cmd->o.ambient_t, "Start-up t of Eq. 1, in [0, 1]")
+      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app->add_option("--osc", cmd->o.osc_port, "Listen for /vlight/light tracker poses on this UDP port (0: any)")
+      ->check(CLI::Range(0, 65535));
+  app->add_option("--osc-bind", cmd->o.osc_bind, "Address to listen on")->capture_default_str();
+  app->add_option("--path", cmd->o.path, "Play a pose CSV (px,py,pz,dx,dy,dz[,cone_deg]), looping");
+  app->add_option("--record", cmd->o.record, "Write the poses shown to this CSV at the end");
+  app->add_option("--frames", cmd->o.frames, "Render N frames, then exit (scripted runs)")->check(CLI::Range(1, 100000000));
+  app->add_option("--screenshot", cmd->o.screenshot, "With --frames: write the last frame as PNG");
+  app->add_flag("--screenshot-overlay", cmd->o.screenshot_overlay, "The screenshot shows the whole window, overlay included");
+  app->add_flag("--layers", cmd->o.layers, "Start in the layers view (S, M, K, A, I side by side)");
+  app->add_flag("--preload", cmd->preload, "Read every image before the first frame (default: in the background)");
+  app->add_flag("--no-overlay", cmd->no_overlay, "Start with the overlay hidden (key H)");
+  app->add_flag("--vsync", cmd->o.vsync, "Wait for the display's refresh");
+  app->add_flag("--json", cmd->json, "At the end, print frame statistics as JSON");
+  out->push_back({app, [cmd]() { return cmd->run(); }});
+}
+
+}  // namespace vlight::cli

@@ -1,0 +1,105 @@
+// The viewer's frame logic, window-free (the window in window.h only shows what this makes):
+// where each frame's pose comes from (mouse and keys through the controller, a recorded path,
+// a tracker over OSC), which relighter renders it (the same compositor as `vlight render`),
+// images loading in the background with stand-ins, and the recording of the poses shown.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/image.h"
+#include "vlight/lightfield/light_grid.h"
+#include "vlight/lightfield/relighter.h"
+#include "vlight/viewer/controller.h"
+
+namespace vlight::viewer {
+
+struct ViewerOptions {
+  std::filesystem::path package;
+  // The methods the method keys cycle through; the first is shown first. Empty = nearest,
+  // knn:4, delaunay, rbf, nearfield (planar packages), ptm, hsh:3.
+  std::vector<std::string> methods;
+  std::optional<double> cone_deg = 20.0;  // start-up cone (none = omnidirectional)
+  double ambient_t = 0.25;                // Eq. 1's t at start-up
+  double falloff = 0.2;
+  // A start-up pose (as `vlight render --pos/--dir`; no direction = aimed at the object).
+  std::optional<glm::dvec3> position, direction;
+  int osc_port = -1;                      // -1 = no tracker; 0 = any free port
+  std::string osc_bind = "127.0.0.1";
+  std::filesystem::path path;             // pose path to play (loops)
+  std::filesystem::path record;           // CSV of the poses shown, written at the end
+  bool background_loading = true;         // false: every image is read before the first frame
+  bool layers = false;                    // start in the layers view
+  // Window-only settings (window.h): the frame count and screenshot of a scripted run.
+  int frames = 0;                         // 0 = interactive until the window closes
+  std::filesystem::path screenshot;       // PNG of the last frame (with frames > 0)
+  bool screenshot_overlay = false;        // the screenshot includes the overlay
+  bool overlay = true;
+  bool vsync = false;
+  Status check() const;       // first invalid field, named as the CLI option
+};
+
+// The default method list for a package (nearfield only for planar ones).
+std::vector<std::string> default_methods(const lightfield::Manifest& manifest);
+
+struct FrameReport {
+  uint64_t frame = 0;             // frames stepped
+  uint64_t rendered = 0;          // frames whose image was recomputed
+  lightfield::VirtualLight light;
+  std::string pose_source;        // "mouse", "path", "osc", "start"
+  std::string method;             // the method that rendered the frame
+  std::string preparing;          // a method being built (a fit), not shown yet
+  std::string method_error;       // why the last method asked for could not be built
+  lightfield::FrameInfo info;     // query, weights (grid indices), stand-ins
+  std::vector<int> light_ids;     // the weighted lights' ids, as info.weights
+  double ambient_t = 0.0;
+  bool layers = false;
+  int loaded = 0, total = 0;      // images in memory / in the package
+  std::string load_error;         // the first image the loader could not read
+  uint64_t osc_good = 0, osc_malformed = 0;
+  int osc_port = -1;
+  double render_ms = 0.0;         // the last recomputed frame
+  uint64_t frames_with_stand_ins = 0;
+};
+
+class ViewerSession {
+ public:
+  // Opens the package, starts the background loader and the OSC receiver, reads the path.
+  static Expected<std::unique_ptr<ViewerSession>> open(const ViewerOptions& options);
+  ~ViewerSession();
+
+  FlashlightController& controller();
+  const lightfield::LightGrid& grid() const;      // the package's lights (the map)
+  const lightfield::Manifest& manifest() const;
+
+  // One frame: the path's next pose, or the latest tracker pose when a new one arrived, or the
+  // controller's; re-renders when the pose, the settings or the loaded images changed.
+  // Returns whether frame() changed. Fails only when an image cannot be read at all.
+  Expected<bool> step();
+  // Scene-linear RGB of the last frame: the camera's size, or the layers view (S, M, K, A, I
+  // side by side, five times as wide).
+  const lightfield::Image& frame() const;
+  const FrameReport& report() const;
+  // Blocks until every image is loaded and a method being fitted is ready: a scripted run's
+  // last frame (the screenshot) is the complete frame, not one with stand-ins.
+  void wait_ready();
+  // The user took the light (mouse, scroll, drag): a playing path stops.
+  void stop_path();
+  // Writes the recording (--record), if any. Called by the window at the end.
+  Status finish();
+
+ private:
+  ViewerSession();
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+// The layers view: S, M, K, A, I side by side (M and K grey), one image.
+lightfield::Image layers_mosaic(const lightfield::FrameLayers& layers);
+
+}  // namespace vlight::viewer

@@ -1,0 +1,360 @@
+#include "vlight/viewer/session.h"
+
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <future>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "vlight/lightfield/package.h"
+#include "vlight/lightfield/pose_path.h"
+#include "vlight/viewer/osc.h"
+
+namespace vlight::viewer {
+namespace lf = vlight::lightfield;
+
+Status ViewerOptions::check() const {
+  if (package.empty()) return Error{"PACKAGE: no package given"};
+  if (cone_deg && !(*cone_deg > 0 && *cone_deg < 90)) return Error{"--cone: must be in (0, 90) degrees"};
+  if (!(ambient_t >= 0 && ambient_t <= 1)) return Error{"--ambient: t must be in [0, 1]"};
+  if (!(falloff >= 0 && falloff <= 1)) return Error{"--falloff: must be in [0, 1]"};
+  if (osc_port < -1 || osc_port > 65535) return Error{"--osc: port must be in 0..65535"};
+  if (frames < 0) return Error{"--frames: must be at least 1"};
+  if (!screenshot.empty() && frames == 0) return Error{"--screenshot goes with --frames N"};
+  if (!screenshot.empty() && screenshot.extension() != ".png" && screenshot.extension() != ".PNG")
+    return Error{"--screenshot: '" + screenshot.string() + "' must end in .png"};
+  if (direction && !position) return Error{"--dir goes with --pos"};
+  if (direction && !(glm::length(*direction) > 0)) return Error{"--dir: zero-length direction"};
+  for (const auto& m : methods)
+    if (auto spec = lf::parse_method(m); !spec) return Error{"--methods: " + spec.message()};
+  return {};
+}
+
+std::vector<std::string> default_methods(const lf::Manifest& manifest) {
+  std::vector<std::string> m = {"nearest", "knn:4", "delaunay", "rbf"};
+  if (manifest.domain.kind == lf::DomainKind::kPlanar) m.push_back("nearfield");
+  m.push_back("ptm");
+  m.push_back("hsh:3");
+  return m;
+}
+
+lf::Image layers_mosaic(const lf::FrameLayers& L) {
+  const int w = L.S.width, h = L.S.height;
+  lf::Image out(5 * w, h, 3);
+  const lf::Image* panels[5] = {&L.S, &L.M, &L.K, &L.A, &L.I};
+  for (int p = 0; p < 5; ++p) {
+    const lf::Image& src = *panels[p];
+    if (src.width != w || src.height != h) continue;
+    for (int y = 0; y < h; ++y)
+      for (int x = 0; x < w; ++x)
+        for (int c = 0; c < 3; ++c)
+          out.at(p * w + x, y, c) = src.at(x, y, src.channels == 3 ? c : 0);
+  }
+  return out;
+}
+
+namespace {
+
+// What a frame shows; a frame is recomputed only when this changes.
+struct FrameKey {
+  lf::VirtualLight light;
+  std::string method;
+  double ambient_t = 0;
+  bool layers = false;
+  int loaded = -1;
+  bool ambient_loaded = false;
+  bool operator==(const FrameKey& o) const {
+    return light.position == o.light.position && light.direction == o.light.direction &&
+           light.cone_half_angle_deg == o.light.cone_half_angle_deg && light.falloff == o.light.falloff &&
+           method == o.method && ambient_t == o.ambient_t && layers == o.layers && loaded == o.loaded &&
+           ambient_loaded == o.ambient_loaded;
+  }
+};
+
+bool same_pose(const lf::VirtualLight& a, const lf::VirtualLight& b) {
+  return a.position == b.position && a.direction == b.direction &&
+         a.cone_half_angle_deg == b.cone_half_angle_deg;
+}
+
+}  // namespace
+
+struct ViewerSession::Impl {
+  ViewerOptions options;
+  std::unique_ptr<lf::Package> package;
+  std::optional<lf::LightGrid> grid;  // every light of the package: the map, the loader's order
+  std::unique_ptr<FlashlightController> controller;
+  std::map<std::string, std::unique_ptr<lf::Relighter>> relighters;
+  std::string shown_method;
+  std::string preparing;
+  std::future<Expected<lf::Relighter>> pending;
+  std::unique_ptr<OscReceiver> osc;
+  uint64_t osc_seen = 0;
+  std::vector<lf::VirtualLight> path;
+  size_t path_index = 0;
+  std::string pose_source = "start";
+  std::vector<lf::VirtualLight> recorded;
+  std::optional<FrameKey> last_key;
+  lf::Image frame;
+  lf::FrameLayers layers;
+  FrameReport report;
+
+  // The background loader: images nearest the current query first, then the ambient view.
+  std::thread loader;
+  std::atomic<bool> stop{false};
+  std::atomic<int> loaded_count{0};
+  std::mutex mutex;  // guards focus and load_error
+  glm::dvec3 focus{0.0};
+  std::string load_error;
+
+  ~Impl() {
+    stop = true;
+    if (loader.joinable()) loader.join();
+    if (pending.valid()) pending.wait();
+  }
+
+  void load_in_background() {
+    const int n = grid->size();
+    std::vector<char> tried(n, 0);
+    for (int done = 0; done < n && !stop; ++done) {
+      glm::dvec3 at;
+      {
+        std::lock_guard<std::mutex> lock(mutex);
+        at = focus;
+      }
+      int best = -1;
+      double best_d = 0;
+      for (int i = 0; i < n; ++i) {
+        if (tried[i]) continue;
+        const glm::dvec3 d = grid->index_coord(i) - at;
+        if (best < 0 || glm::dot(d, d) < best_d) best = i, best_d = glm::dot(d, d);
+      }
+      tried[best] = 1;
+      auto img = package->image(best);
+      if (img) {
+        ++loaded_count;
+      } else {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (load_error.empty()) load_error = img.message();
+      }
+    }
+    if (stop) return;
+    // Last, the ambient view (the mean of the images when the package has no ambient.exr).
+    if (auto a = package->ambient(); !a) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (load_error.empty()) load_error = a.message();
+    }
+  }
+
+  Expected<std::unique_ptr<lf::Relighter>> build(const std::string& name) const {
+    auto spec = lf::parse_method(name);
+    if (!spec) return spec.error();
+    lf::RelightOptions ro;
+    ro.method = *spec;
+    ro.stand_ins = options.background_loading;  // t is set per frame
+    auto r = lf::Relighter::create(*package, ro);
+    if (!r) return r.error();
+    return std::make_unique<lf::Relighter>(std::move(*r));
+  }
+
+  // The relighter for the controller's method: built at once for image-weighting methods; a fit
+  // (ptm, hsh:N) is built on a thread while the previous method goes on showing.
+  lf::Relighter* relighter() {
+    const std::string& want = controller->method();
+    if (pending.valid() && pending.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
+      auto r = pending.get();
+      if (r)
+        relighters[preparing] = std::make_unique<lf::Relighter>(std::move(*r));
+      else
+        report.method_error = preparing + ": " + r.message();
+      preparing.clear();
+    }
+    if (!relighters.count(want) && !pending.valid() && report.method_error.rfind(want + ":", 0) != 0) {
+      auto spec = lf::parse_method(want);
+      if (spec && spec->fitted()) {
+        preparing = want;
+        // Reads only the package and the options, both fixed while the session lives.
+        pending = std::async(std::launch::async, [this, want]() -> Expected<lf::Relighter> {
+          auto r = build(want);
+          if (!r) return r.error();
+          return std::move(**r);
+        });
+      } else {
+        auto r = build(want);
+        if (r)
+          relighters[want] = std::move(*r);
+        else
+          report.method_error = want + ": " + r.message();
+      }
+    }
+    if (relighters.count(want)) {
+      shown_method = want;
+      if (report.method_error.rfind(want + ":", 0) == 0) report.method_error.clear();
+    }
+    auto it = relighters.find(shown_method);
+    return it == relighters.end() ? nullptr : it->second.get();
+  }
+
+  lf::VirtualLight current_light() {
+    // A new tracker pose takes over from the path and the mouse.
+    if (osc) {
+      uint64_t seq = 0;
+      auto pose = osc->latest(&seq);
+      if (pose && seq != osc_seen) {
+        osc_seen = seq;
+        if (controller->set_pose(pose->position, pose->direction, pose->cone_deg)) {
+          pose_source = "osc";
+          path.clear();
+        }
+      }
+    }
+    lf::VirtualLight light;
+    if (!path.empty()) {
+      light = path[path_index % path.size()];
+      ++path_index;
+      pose_source = "path";
+    } else {
+      light = controller->state().light;
+    }
+    light.falloff = options.falloff;
+    return light;
+  }
+};
+
+ViewerSession::ViewerSession() : impl_(std::make_unique<Impl>()) {}
+ViewerSession::~ViewerSession() = default;
+
+Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions& options) {
+  if (Status s = options.check(); !s) return s.error();
+  std::unique_ptr<ViewerSession> session(new ViewerSession());
+  Impl& im = *session->impl_;
+  im.options = options;
+  auto pkg = lf::Package::open(options.package);
+  if (!pkg) return pkg.error();
+  im.package = std::make_unique<lf::Package>(std::move(*pkg));
+  const lf::Manifest& m = im.package->manifest();
+  auto grid = lf::LightGrid::build(m.domain, m.lights);
+  if (!grid) return Error{options.package.string() + ": " + grid.message()};
+  im.grid.emplace(std::move(*grid));
+
+  // The viewport maps onto the lights' extent on the plane, with a margin.
+  glm::dvec2 half(0.0);
+  for (int i = 0; i < im.grid->size(); ++i) {
+    const glm::dvec3 c = im.grid->index_coord(i);
+    half = glm::max(half, glm::abs(glm::dvec2(c)));
+  }
+  half = glm::max(half * 1.1, glm::dvec2(1e-3));
+  std::vector<std::string> methods = options.methods.empty() ? default_methods(m) : options.methods;
+  im.controller = std::make_unique<FlashlightController>(m.domain, half, methods);
+  im.controller->set_viewport(m.camera.width, m.camera.height);
+  im.controller->set_defaults(options.cone_deg, options.ambient_t);
+  im.controller->key(Key::kReset);
+  if (options.layers) im.controller->key(Key::kLayers);
+  if (options.position) {
+    const glm::dvec3 d = options.direction.value_or(m.domain.object_center - *options.position);
+    if (!im.controller->set_pose(*options.position, d, options.cone_deg))
+      return Error{"--pos: the pose is not usable (zero or non-finite direction)"};
+  }
+  if (!options.path.empty()) {
+    auto path = lf::read_pose_path(options.path, options.cone_deg);
+    if (!path) return path.error();
+    if (path->empty()) return Error{options.path.string() + ": no poses"};
+    im.path = std::move(*path);
+  }
+  if (options.osc_port >= 0) {
+    auto osc = OscReceiver::start(options.osc_port, options.osc_bind);
+    if (!osc) return osc.error();
+    im.osc = std::move(*osc);
+    im.report.osc_port = im.osc->port();
+  }
+  im.report.total = im.package->size();
+  if (options.background_loading) {
+    im.loader = std::thread([&im] { im.load_in_background(); });
+  } else {
+    // Everything up front: the first image that cannot be read is the error.
+    std::vector<std::string> errors(im.package->size());
+    tbb::parallel_for(0, im.package->size(), [&](int i) {
+      if (auto r = im.package->image(i); !r) errors[i] = r.message();
+    });
+    for (const auto& e : errors)
+      if (!e.empty()) return Error{e};
+    if (auto a = im.package->ambient(); !a) return a.error();
+    im.loaded_count = im.package->size();
+  }
+  return session;
+}
+
+FlashlightController& ViewerSession::controller() { return *impl_->controller; }
+const lf::LightGrid& ViewerSession::grid() const { return *impl_->grid; }
+const lf::Manifest& ViewerSession::manifest() const { return impl_->package->manifest(); }
+const lf::Image& ViewerSession::frame() const { return impl_->frame; }
+const FrameReport& ViewerSession::report() const { return impl_->report; }
+
+Expected<bool> ViewerSession::step() {
+  Impl& im = *impl_;
+  FrameReport& rep = im.report;
+  ++rep.frame;
+  const lf::VirtualLight light = im.current_light();
+  lf::Relighter* relighter = im.relighter();
+  rep.light = light;
+  rep.pose_source = im.pose_source;
+  rep.preparing = im.preparing;
+  rep.ambient_t = im.controller->state().ambient_t;
+  rep.layers = im.controller->state().layers;
+  rep.loaded = im.loaded_count;
+  if (im.osc) {
+    rep.osc_good = im.osc->good();
+    rep.osc_malformed = im.osc->malformed();
+  }
+  {
+    std::lock_guard<std::mutex> lock(im.mutex);
+    rep.load_error = im.load_error;
+  }
+  if (!relighter) return false;  // the first method is still being fitted
+  relighter->set_ambient_t(rep.ambient_t);
+  FrameKey key{light, im.shown_method, rep.ambient_t, rep.layers, rep.loaded, im.package->ambient_loaded()};
+  if (im.last_key && *im.last_key == key) return false;
+
+  const auto t0 = std::chrono::steady_clock::now();
+  Expected<lf::FrameInfo> info = lf::FrameInfo{};
+  if (rep.layers) {
+    info = relighter->render_layers(light, &im.layers);
+    if (info) im.frame = layers_mosaic(im.layers);
+  } else {
+    info = relighter->render(light, &im.frame);
+  }
+  if (!info) return info.error();
+  rep.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  ++rep.rendered;
+  rep.method = im.shown_method;
+  rep.info = std::move(*info);
+  if (!rep.info.stand_ins.empty()) ++rep.frames_with_stand_ins;
+  rep.light_ids.clear();
+  for (const lf::Weight& w : rep.info.weights) rep.light_ids.push_back(relighter->grid().sample(w.sample).id);
+  im.last_key = key;
+  {
+    std::lock_guard<std::mutex> lock(im.mutex);
+    im.focus = rep.info.query.index_point;  // the loader reads what this pose needs next
+  }
+  if (!im.options.record.empty() && (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
+    im.recorded.push_back(light);
+  return true;
+}
+
+void ViewerSession::wait_ready() {
+  if (impl_->loader.joinable()) impl_->loader.join();
+  if (impl_->pending.valid()) impl_->pending.wait();
+}
+
+void ViewerSession::stop_path() { impl_->path.clear(); }
+
+Status ViewerSession::finish() {
+  if (impl_->options.record.empty()) return {};
+  return lf::write_pose_path(impl_->options.record, impl_->recorded);
+}
+
+}  // namespace vlight::viewer
