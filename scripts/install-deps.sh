@@ -16,6 +16,8 @@ packages=(
   libssl-dev
   libplplot-dev plplot-driver-cairo
   liblo-dev
+  libimgui-dev libepoxy-dev
+  xvfb xauth libgl1-mesa-dri libglx-mesa0
   clang libclang-rt-14-dev
 )
 

@@ -29,6 +29,21 @@ if [ "${VLIGHT_NO_SANITIZERS:-0}" != 1 ]; then
   (cd "$root/build-sanitize" && ctest --output-on-failure -j"$jobs" -L unit)
 fi
 
+# The viewer's window tests need an X display: without one, a private Xvfb server (Mesa's
+# llvmpipe gives OpenGL 4.5 core), and VLIGHT_REQUIRE_DISPLAY=1 makes them fail, not skip, when
+# they cannot open a window.
+if [ -z "${DISPLAY:-}" ] && command -v Xvfb >/dev/null; then
+  display_file="$(mktemp)"
+  Xvfb -displayfd 3 -screen 0 2048x1280x24 -nolisten tcp 3>"$display_file" 2>/dev/null &
+  xvfb_pid=$!
+  trap 'kill "$xvfb_pid" 2>/dev/null || true; rm -f "$display_file"' EXIT
+  for _ in $(seq 100); do [ -s "$display_file" ] && break; sleep 0.1; done
+  [ -s "$display_file" ] || { echo "test.sh: Xvfb did not start" >&2; exit 1; }
+  export DISPLAY=":$(head -n1 "$display_file")"
+  echo "test.sh: Xvfb on $DISPLAY" >&2
+fi
+[ -n "${DISPLAY:-}" ] && export VLIGHT_REQUIRE_DISPLAY=1
+
 echo "test.sh: the whole suite" >&2
 cd "${BUILD_DIR:-$root/build}"
 ctest --output-on-failure -j"$jobs" "$@"

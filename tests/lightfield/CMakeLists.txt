@@ -14,6 +14,6 @@ vlight_add_test(lightfield_tests
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels
-  COMMAND lightfield_tests --gtest_filter=Blend*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*)
+  COMMAND lightfield_tests --gtest_filter=Blend*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*:DisplayTransform.Rgba8*)
 set_tests_properties(lightfield_portable_kernels PROPERTIES
   ENVIRONMENT VLIGHT_PORTABLE_KERNELS=1 LABELS unit TIMEOUT 300)

@@ -1,5 +1,7 @@
 #include <gtest/gtest.h>
 
+#include <random>
+
 #include <cmath>
 
 #include "test_support.h"
@@ -69,6 +71,41 @@ TEST(DisplayTransform, BuiltInSrgbMatchesTheStandard) {
   Image mid(1, 1, 3, 0.18f);
   d->to_srgb8(mid, &bytes);
   EXPECT_EQ(bytes[0], 118);  // round(0.4614 * 255)
+}
+
+// The viewer's table path against the exact one: within one code value, alpha opaque, NaN
+// black, values past the half-float range saturated; widths that leave a scalar tail.
+TEST(DisplayTransform, Rgba8TableAgreesWithTheExactPath) {
+  unsetenv("OCIO");
+  auto d = DisplayTransform::create();
+  ASSERT_TRUE(d.ok()) << d.message();
+  EXPECT_TRUE(d->per_channel());
+  Image img(37, 9, 3);
+  std::mt19937 r(5);
+  std::uniform_real_distribution<float> u(-0.1f, 1.5f);
+  for (float& v : img.pixels) v = u(r);
+  for (int i = 0; i < 256; ++i)  // a sweep over every code value's neighbourhood
+    img.pixels[i] = std::pow((i + 0.5f) / 256.0f, 2.2f);
+  img.pixels[300] = NAN;
+  img.pixels[301] = 1e6f;
+  img.pixels[302] = -1e6f;
+  std::vector<uint8_t> exact;
+  d->to_srgb8(img, &exact);
+  std::vector<uint8_t> rgba(size_t(img.width) * img.height * 4, 7);
+  d->to_rgba8(img, rgba.data());
+  int differ = 0;
+  for (size_t p = 0; p < size_t(img.width) * img.height; ++p) {
+    ASSERT_EQ(rgba[4 * p + 3], 255);
+    for (int c = 0; c < 3; ++c) {
+      const int a = rgba[4 * p + c], b = exact[3 * p + c];
+      ASSERT_LE(std::abs(a - b), 1) << "value " << img.pixels[3 * p + c];
+      differ += a != b;
+    }
+  }
+  EXPECT_LT(differ, int(exact.size() / 100));  // half rounding moves only values near a code edge
+  EXPECT_EQ(rgba[4 * 100 + 0], 0);    // NaN
+  EXPECT_EQ(rgba[4 * 100 + 1], 255);  // 1e6
+  EXPECT_EQ(rgba[4 * 100 + 2], 0);    // -1e6
 }
 
 TEST(DisplayTransform, HonoursOcioEnvironment) {

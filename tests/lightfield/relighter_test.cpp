@@ -51,6 +51,64 @@ TEST_F(RelighterTest, AtACapturedLightReproducesItsImage) {
   }
 }
 
+// The viewer's background loading: a relighter with stand-ins never reads an image itself; a
+// light not loaded yet is replaced by the nearest loaded one, or left out when none is, and the
+// ambient term waits for the ambient view. Once all are loaded it is the plain relighter.
+TEST_F(RelighterTest, StandInsUseOnlyLoadedImages) {
+  RelightOptions o;
+  o.method = *parse_method("nearest");
+  o.ambient_t = 0.25;
+  o.stand_ins = true;
+  auto r = Relighter::create(*pkg_, o);
+  ASSERT_TRUE(r.ok()) << r.message();
+  const auto& lights = pkg_->manifest().lights;
+  Image out;
+  auto info = r->render(at(lights[5].position), &out);  // nothing loaded yet
+  ASSERT_TRUE(info.ok()) << info.message();
+  ASSERT_EQ(info->stand_ins.size(), 1u);
+  EXPECT_EQ(info->stand_ins[0].sample, 5);
+  EXPECT_EQ(info->stand_ins[0].stand_in, -1);
+  EXPECT_TRUE(info->ambient_pending);
+  for (float v : out.pixels) ASSERT_EQ(v, 0.0f);
+  EXPECT_FALSE(pkg_->is_loaded(5));
+  EXPECT_FALSE(pkg_->ambient_loaded());
+
+  ASSERT_TRUE(pkg_->image(6).ok());  // light 6, next to 5, stands in for it
+  ASSERT_TRUE(pkg_->image(15).ok());
+  info = r->render(at(lights[5].position), &out);
+  ASSERT_TRUE(info.ok());
+  ASSERT_EQ(info->stand_ins.size(), 1u);
+  EXPECT_EQ(info->stand_ins[0].stand_in, 6);
+  auto six = pkg_->image(6);
+  for (size_t j = 0; j < out.pixels.size(); ++j)
+    ASSERT_FLOAT_EQ(out.pixels[j], 0.75f * half_to_float((*six)->pixels[j]));
+  EXPECT_FALSE(pkg_->is_loaded(5));
+
+  for (int i = 0; i < pkg_->size(); ++i) ASSERT_TRUE(pkg_->image(i).ok());
+  ASSERT_TRUE(pkg_->ambient().ok());
+  info = r->render(at(lights[5].position), &out);
+  ASSERT_TRUE(info.ok());
+  EXPECT_TRUE(info->stand_ins.empty());
+  EXPECT_FALSE(info->ambient_pending);
+  Image plain;
+  ASSERT_TRUE(make("nearest", 0.25).render(at(lights[5].position), &plain).ok());
+  EXPECT_EQ(out.pixels, plain.pixels);
+}
+
+TEST_F(RelighterTest, AmbientCanChangeBetweenFrames) {
+  Relighter r = make("knn:4", 0.0);
+  r.set_ambient_t(0.25);
+  EXPECT_EQ(r.options().ambient_t, 0.25);
+  Image a, b;
+  ASSERT_TRUE(r.render(at({0.01, 0.02, 0.3}), &a).ok());
+  ASSERT_TRUE(make("knn:4", 0.25).render(at({0.01, 0.02, 0.3}), &b).ok());
+  EXPECT_EQ(a.pixels, b.pixels);
+  r.set_ambient_t(NAN);
+  EXPECT_EQ(r.options().ambient_t, 0.0);
+  r.set_ambient_t(3.0);
+  EXPECT_EQ(r.options().ambient_t, 1.0);
+}
+
 TEST_F(RelighterTest, BlendsWithTheWeightsAndAmbient) {
   Relighter r = make("knn:4", 0.25);
   Image out;

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <cstdlib>
 #include <cstring>
 
@@ -18,6 +19,7 @@
 #include "frame_vert_glsl.h"
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/light_grid.h"
+#include "vlight/viewer/osc.h"
 
 namespace vlight::viewer {
 namespace lf = vlight::lightfield;
@@ -487,6 +489,9 @@ Expected<RunStats> run_viewer(const ViewerOptions& options) {
   auto v = Viewer::open(options);
   if (!v) return v.error();
   Viewer& viewer = **v;
+  if (options.osc_port >= 0)  // scripts and trackers wait for this line (port 0: the one picked)
+    std::fprintf(stderr, "vlight view: listening for %s on %s:%d (OSC over UDP)\n", kOscLightPath,
+                 options.osc_bind.c_str(), viewer.session().report().osc_port);
   if (options.frames > 0) {
     for (int i = 0; i < options.frames; ++i) {
       const bool last = i + 1 == options.frames;
