@@ -350,7 +350,10 @@ void ViewerSession::wait_ready() {
   if (impl_->pending.valid()) impl_->pending.wait();
 }
 
-void ViewerSession::stop_path() { impl_->path.clear(); }
+void ViewerSession::stop_path() {
+  impl_->path.clear();
+  impl_->pose_source = "mouse";
+}
 
 Status ViewerSession::finish() {
   if (impl_->options.record.empty()) return {};

@@ -1,0 +1,212 @@
+// The viewer's session without a window: where poses come from (start-up pose, path, tracker),
+// that a frame is the relighter's frame, recording, methods built on demand (a fit on a thread,
+// a method the package cannot have), the layers view, background loading.
+#include <gtest/gtest.h>
+
+#include <lo/lo.h>
+
+#include <chrono>
+#include <fstream>
+#include <thread>
+
+#include "../lightfield/lightfield_fixtures.h"
+#include "vlight/lightfield/pose_path.h"
+#include "vlight/viewer/session.h"
+
+namespace vlight::test {
+namespace {
+using namespace vlight::lightfield;
+using namespace vlight::viewer;
+
+class SessionTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    write_test_package(dir_ / "s.vlight", grid_positions(3, 0.1), 24, 16, true);
+    options_.package = dir_ / "s.vlight";
+    options_.methods = {"knn:4", "delaunay"};
+  }
+  std::unique_ptr<ViewerSession> open(const ViewerOptions& o) {
+    auto s = ViewerSession::open(o);
+    EXPECT_TRUE(s.ok()) << (s.ok() ? "" : s.message());
+    return s.ok() ? std::move(*s) : nullptr;
+  }
+  static VirtualLight pose(glm::dvec3 p, double cone) {
+    VirtualLight l;
+    l.position = p;
+    l.direction = glm::normalize(glm::dvec3(0, 0, 1) - p);
+    l.cone_half_angle_deg = cone;
+    return l;
+  }
+  TempDir dir_;
+  ViewerOptions options_;
+};
+
+TEST_F(SessionTest, OptionsCheckNamesTheOption) {
+  auto bad = [&](auto change, const std::string& option) {
+    ViewerOptions o = options_;
+    change(o);
+    Status s = o.check();
+    ASSERT_FALSE(s.ok()) << option;
+    EXPECT_EQ(s.message().rfind(option, 0), 0u) << s.message();
+  };
+  bad([](ViewerOptions& o) { o.cone_deg = 95.0; }, "--cone");
+  bad([](ViewerOptions& o) { o.ambient_t = NAN; }, "--ambient");
+  bad([](ViewerOptions& o) { o.osc_port = 70000; }, "--osc");
+  bad([](ViewerOptions& o) { o.screenshot = "x.png"; }, "--screenshot");
+  bad([](ViewerOptions& o) { o.frames = 2, o.screenshot = "x.jpg"; }, "--screenshot");
+  bad([](ViewerOptions& o) { o.methods = {"knn:99"}; }, "--methods");
+  bad([](ViewerOptions& o) { o.direction = glm::dvec3(0, 0, 1); }, "--dir");
+  EXPECT_TRUE(options_.check().ok());
+  ViewerOptions missing = options_;
+  missing.package = dir_ / "none.vlight";
+  EXPECT_FALSE(ViewerSession::open(missing).ok());
+}
+
+// The session's frame is the relighter's frame for the same light: the same compositor.
+TEST_F(SessionTest, FrameIsTheRelightersFrame) {
+  options_.position = glm::dvec3(0.03, -0.02, 0.2);
+  options_.cone_deg = 25.0;
+  options_.background_loading = false;
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  auto changed = s->step();
+  ASSERT_TRUE(changed.ok()) << changed.message();
+  EXPECT_TRUE(*changed);
+  const FrameReport& r = s->report();
+  EXPECT_EQ(r.method, "knn:4");
+  EXPECT_EQ(r.pose_source, "start");
+  EXPECT_EQ(r.info.weights.count, 4);
+  EXPECT_TRUE(r.info.stand_ins.empty());
+
+  auto pkg = Package::open(options_.package);
+  ASSERT_TRUE(pkg.ok());
+  RelightOptions ro;
+  ro.method = *parse_method("knn:4");
+  ro.ambient_t = 0.25;
+  auto relighter = Relighter::create(*pkg, ro);
+  ASSERT_TRUE(relighter.ok());
+  Image expect;
+  ASSERT_TRUE(relighter->render(r.light, &expect).ok());
+  EXPECT_EQ(s->frame().pixels, expect.pixels);
+  EXPECT_EQ(r.light.falloff, 0.2);
+
+  // Nothing changed: no new render. A key that changes the frame: a new one.
+  EXPECT_FALSE(*s->step());
+  s->controller().key(Key::kAmbientUp);
+  EXPECT_TRUE(*s->step());
+  EXPECT_NEAR(s->report().ambient_t, 0.30, 1e-12);
+  s->controller().key(Key::kNextMethod);
+  EXPECT_TRUE(*s->step());
+  EXPECT_EQ(s->report().method, "delaunay");
+}
+
+TEST_F(SessionTest, PlaysThePathInALoopAndRecordsWhatItShowed) {
+  std::vector<VirtualLight> path = {pose({0.0, 0.0, 0.1}, 20), pose({0.05, 0.0, 0.1}, 25), pose({0.05, 0.05, 0.2}, 30)};
+  ASSERT_TRUE(write_pose_path(dir_ / "p.csv", path).ok());
+  options_.path = dir_ / "p.csv";
+  options_.record = dir_ / "rec.csv";
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  s->wait_ready();
+  for (int i = 0; i < 5; ++i) {
+    ASSERT_TRUE(s->step().ok());
+    const VirtualLight& l = s->report().light;
+    EXPECT_EQ(s->report().pose_source, "path");
+    EXPECT_NEAR(glm::length(l.position - path[i % 3].position), 0.0, 1e-6) << i;
+    EXPECT_EQ(*l.cone_half_angle_deg, *path[i % 3].cone_half_angle_deg);
+  }
+  s->stop_path();  // the mouse took over: the controller's pose again
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_NE(s->report().pose_source, "path");
+  ASSERT_TRUE(s->finish().ok());
+  auto rec = read_pose_path(dir_ / "rec.csv");
+  ASSERT_TRUE(rec.ok()) << rec.message();
+  ASSERT_EQ(rec->size(), 6u);
+  for (int i = 0; i < 5; ++i) EXPECT_NEAR(glm::length((*rec)[i].position - path[i % 3].position), 0.0, 1e-6);
+}
+
+TEST_F(SessionTest, BadPathIsAnErrorNamingTheLine) {
+  std::ofstream(dir_ / "bad.csv") << "px,py,pz,dx,dy,dz\n0,0,0.1,0,0,1\n0,0,nan,0,0,1\n";
+  options_.path = dir_ / "bad.csv";
+  auto s = ViewerSession::open(options_);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("bad.csv:3"), std::string::npos) << s.message();
+}
+
+TEST_F(SessionTest, TrackerPoseTakesOverAndHolds) {
+  options_.osc_port = 0;
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  const int port = s->report().osc_port;
+  ASSERT_GT(port, 0);
+  lo_address to = lo_address_new("127.0.0.1", std::to_string(port).c_str());
+  ASSERT_TRUE(lo_send(to, "/vlight/light", "fffffff", 0.04f, -0.03f, 0.15f, 0.0f, 0.0f, 1.0f, 33.0f) > 0);
+  bool shown = false;
+  for (int i = 0; i < 400 && !shown; ++i) {
+    ASSERT_TRUE(s->step().ok());
+    shown = std::abs(s->report().light.position.x - 0.04) < 1e-6;
+    if (!shown) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  }
+  ASSERT_TRUE(shown);
+  EXPECT_EQ(s->report().pose_source, "osc");
+  EXPECT_EQ(*s->report().light.cone_half_angle_deg, 33.0);
+  lo_send(to, "/vlight/light", "ffffff", 0.0f, 0.0f, NAN, 0.0f, 0.0f, 1.0f);  // refused
+  std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  for (int i = 0; i < 3; ++i) ASSERT_TRUE(s->step().ok());
+  EXPECT_NEAR(s->report().light.position.y, -0.03, 1e-6);  // the last good pose holds
+  EXPECT_EQ(s->report().osc_good, 1u);
+  EXPECT_GE(s->report().osc_malformed, 1u);
+  lo_address_free(to);
+}
+
+// A fit is built on a thread while the previous method goes on; a method the package cannot
+// have (hsh:4 needs 16 lights, there are 9) is reported and the previous method stays.
+TEST_F(SessionTest, MethodsAreBuiltOnDemand) {
+  options_.methods = {"knn:4", "ptm", "hsh:4"};
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->report().method, "knn:4");
+  s->controller().key(Key::kNextMethod);
+  ASSERT_TRUE(s->step().ok());
+  s->wait_ready();
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->report().method, "ptm");
+  EXPECT_TRUE(s->report().preparing.empty());
+  s->controller().key(Key::kNextMethod);
+  ASSERT_TRUE(s->step().ok());
+  s->wait_ready();
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->report().method, "ptm");
+  EXPECT_NE(s->report().method_error.find("hsh:4"), std::string::npos) << s->report().method_error;
+}
+
+TEST_F(SessionTest, LayersViewIsFivePanelsWide) {
+  options_.layers = true;
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  s->wait_ready();
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->frame().width, 5 * 24);
+  EXPECT_EQ(s->frame().height, 16);
+  EXPECT_TRUE(s->report().layers);
+  for (float v : s->frame().pixels) ASSERT_TRUE(std::isfinite(v));
+}
+
+// Background loading: the first frames may use stand-ins; once everything is loaded the frame is
+// re-rendered without them.
+TEST_F(SessionTest, BackgroundLoadingFillsIn) {
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->report().total, 9);
+  s->wait_ready();
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->report().loaded, 9);
+  EXPECT_TRUE(s->report().info.stand_ins.empty());
+  EXPECT_FALSE(s->report().info.ambient_pending);
+  EXPECT_TRUE(s->report().load_error.empty());
+}
+
+}  // namespace
+}  // namespace vlight::test
