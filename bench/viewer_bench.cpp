@@ -8,10 +8,11 @@
 //  BM_OscToFrame: from sending an OSC `/vlight/light` packet (UDP, loopback) to the end of the
 //                 first frame that shows its pose, 1280x720, knn:4, no path; frames = the mean
 //                 number of frames that took.
+// Run under Xvfb with -noreset (a server that resets between cases can refuse the next one).
 // Packages: 9 smooth procedural images on a 3x3 grid (0.2 m pitch), written once per resolution
 // to a temporary directory removed at exit; cone 25 deg, ambient t 0.25, all images loaded before
 // timing. Written for Xvfb (-screen 0 2048x1280x24, so the window is the frame's size) with Mesa
-// llvmpipe on 2 cores; without a display every case is skipped with the reason.
+// llvmpipe on 2 cores. Without a display every case is skipped with the reason (exit status 0).
 #include <benchmark/benchmark.h>
 #include <lo/lo.h>
 #include <unistd.h>
@@ -28,14 +29,15 @@
 
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
+#include "vlight/viewer/osc.h"
 #include "vlight/viewer/window.h"
 
 namespace {
 namespace fs = std::filesystem;
 namespace lf = vlight::lightfield;
+using vlight::Status;
 using vlight::viewer::Viewer;
 using vlight::viewer::ViewerOptions;
-using vlight::Status;
 
 const glm::dvec3 kObject{0.0, 0.0, 1.8};  // LightDomain's default object centre
 
@@ -43,8 +45,8 @@ const glm::dvec3 kObject{0.0, 0.0, 1.8};  // LightDomain's default object centre
 struct BenchPackage {
   fs::path dir, package, path;
   BenchPackage(int w, int h) {
-    dir = fs::temp_directory_path() /
-          ("vlight-viewer-bench-" + std::to_string(::getpid()) + "-" + std::to_string(w) + "x" + std::to_string(h));
+    dir = fs::temp_directory_path() / ("vlight-viewer-bench-" + std::to_string(::getpid()) + "-" +
+                                       std::to_string(w) + "x" + std::to_string(h));
     fs::create_directories(dir);
     package = dir / "package";
     path = dir / "path.csv";
@@ -62,7 +64,8 @@ struct BenchPackage {
       // Smooth and separable: a light-dependent ripple across x times a shading term down y.
       std::vector<float> row(size_t(w) * 3), col(h);
       for (int x = 0; x < w; ++x)
-        for (int c = 0; c < 3; ++c) row[size_t(x) * 3 + c] = 0.5f + 0.4f * std::sin(0.01f * (x + i * 37) + c);
+        for (int c = 0; c < 3; ++c)
+          row[size_t(x) * 3 + c] = 0.5f + 0.4f * std::sin(0.01f * (x + i * 37) + c);
       for (int y = 0; y < h; ++y) col[y] = 0.6f + 0.4f * std::cos(0.013f * y + 0.5f * i);
       lf::Image img(w, h, 3);
       for (int y = 0; y < h; ++y)
@@ -112,7 +115,8 @@ std::unique_ptr<Viewer> open_viewer(benchmark::State& state, const ViewerOptions
     }
   const auto st = (*v)->stats();
   if (st.window_width != w || st.window_height != h) {
-    const std::string why = "window is " + std::to_string(st.window_width) + "x" + std::to_string(st.window_height) +
+    const std::string why = "window is " + std::to_string(st.window_width) + "x" +
+                            std::to_string(st.window_height) +
                             ", not the frame's size (run under a 2048x1280 Xvfb screen)";
     state.SkipWithError(why.c_str());
     return nullptr;
@@ -140,8 +144,12 @@ void BM_ViewerFps(benchmark::State& state) {
       return;
     }
   const uint64_t n = state.iterations();
-  if (viewer->session().report().rendered - rendered0 != n) {
-    state.SkipWithError("not every timed frame was re-rendered (the path stopped?)");
+  const auto& report = viewer->session().report();
+  if (report.rendered - rendered0 != n) {
+    const std::string why = "re-rendered " + std::to_string(report.rendered - rendered0) + " of " +
+                            std::to_string(n) + " frames; the pose came from '" +
+                            report.pose_source + "'";
+    state.SkipWithError(why.c_str());
     return;
   }
   const auto& t = viewer->times();
@@ -182,9 +190,11 @@ void BM_OscToFrame(benchmark::State& state) {
       const glm::dvec3 shown_at = viewer->session().report().light.position;
       shown = glm::all(glm::lessThan(glm::abs(shown_at - glm::dvec3(p)), glm::dvec3(1e-5)));
     }
-    state.SetIterationTime(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+    state.SetIterationTime(
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
     if (!shown) {
-      state.SkipWithError(error.empty() ? "the sent pose was not shown within 1000 frames" : error.c_str());
+      state.SkipWithError(error.empty() ? "the sent pose was not shown within 1000 frames"
+                                        : error.c_str());
       break;
     }
   }

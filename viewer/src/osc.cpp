@@ -83,6 +83,7 @@ Expected<OscPose> parse_osc_light(const void* data, size_t size) {
 struct OscReceiver::Shared {
   mutable std::mutex mutex;
   std::optional<OscPose> latest;
+  std::function<void()> on_pose;
   uint64_t sequence = 0;
   std::thread thread;
 };
@@ -129,13 +130,21 @@ void OscReceiver::run() {
       ++malformed_;
       continue;
     }
+    std::function<void()> wake;
     {
       std::lock_guard<std::mutex> lock(shared_->mutex);
       shared_->latest = *pose;
       ++shared_->sequence;
+      wake = shared_->on_pose;
     }
     ++good_;
+    if (wake) wake();
   }
+}
+
+void OscReceiver::set_on_pose(std::function<void()> callback) {
+  std::lock_guard<std::mutex> lock(shared_->mutex);
+  shared_->on_pose = std::move(callback);
 }
 
 std::optional<OscPose> OscReceiver::latest(uint64_t* sequence) const {

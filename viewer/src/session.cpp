@@ -110,6 +110,16 @@ struct ViewerSession::Impl {
   std::mutex mutex;  // guards focus and load_error
   glm::dvec3 focus{0.0};
   std::string load_error;
+  std::function<void()> wake;  // guarded by mutex
+
+  void wake_up() {
+    std::function<void()> w;
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      w = wake;
+    }
+    if (w) w();
+  }
 
   ~Impl() {
     stop = true;
@@ -137,6 +147,7 @@ struct ViewerSession::Impl {
       auto img = package->image(best);
       if (img) {
         ++loaded_count;
+        wake_up();
       } else {
         std::lock_guard<std::mutex> lock(mutex);
         if (load_error.empty()) load_error = img.message();
@@ -291,6 +302,7 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
 FlashlightController& ViewerSession::controller() { return *impl_->controller; }
 const lf::LightGrid& ViewerSession::grid() const { return *impl_->grid; }
 const lf::Manifest& ViewerSession::manifest() const { return impl_->package->manifest(); }
+bool ViewerSession::is_loaded(int light) const { return impl_->package->is_loaded(light); }
 const lf::Image& ViewerSession::frame() const { return impl_->frame; }
 const FrameReport& ViewerSession::report() const { return impl_->report; }
 
@@ -343,6 +355,14 @@ Expected<bool> ViewerSession::step() {
   if (!im.options.record.empty() && (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
     im.recorded.push_back(light);
   return true;
+}
+
+void ViewerSession::set_wake(std::function<void()> wake) {
+  {
+    std::lock_guard<std::mutex> lock(impl_->mutex);
+    impl_->wake = wake;
+  }
+  if (impl_->osc) impl_->osc->set_on_pose(std::move(wake));
 }
 
 void ViewerSession::wait_ready() {

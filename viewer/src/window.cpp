@@ -29,6 +29,8 @@ namespace {
 std::string g_glfw_error;  // the last GLFW error, for one-line messages
 void on_glfw_error(int, const char* what) { g_glfw_error = what ? what : "unknown GLFW error"; }
 
+constexpr size_t kMaxTimedFrames = 1 << 17;
+
 double ms_since(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
@@ -71,7 +73,10 @@ struct Viewer::Impl {
   FrameTimes times;
   std::chrono::steady_clock::time_point started;
   bool overlay = true;
-  bool right_down = false;
+  bool left_down = false, right_down = false;
+  bool pointer_known = false;  // the first report after the pointer enters is not a move
+  bool input = true;           // events since the last drawn frame: draw again
+  std::chrono::steady_clock::time_point last_draw;
   double last_x = 0, last_y = 0;
   float image_rect[4] = {0, 0, 1, 1};  // where the frame is drawn, window pixels x0, y0, x1, y1
   int zoom = 1;                        // whole-number magnification, 0 when minified
@@ -80,6 +85,7 @@ struct Viewer::Impl {
   explicit Impl(lf::DisplayTransform d) : display(std::move(d)) {}
 
   ~Impl() {
+    session.reset();  // its threads may wake the window: stop them before GLFW goes
     if (window) {
       glfwMakeContextCurrent(window);
       if (imgui) {
@@ -111,33 +117,53 @@ struct Viewer::Impl {
 
   void install_callbacks() {
     glfwSetWindowUserPointer(window, this);
+    // The pointer moves the light; GLFW also reports where it is when the window opens under
+    // it or it enters, which is not a move. With a tracker, the mouse takes the light only
+    // while a button is held (a hand brushing the mouse does not steal it).
+    glfwSetCursorEnterCallback(window, [](GLFWwindow* w, int) {
+      Impl& im = of(w);
+      im.pointer_known = false;
+      im.input = true;
+    });
     glfwSetCursorPosCallback(window, [](GLFWwindow* w, double x, double y) {
       Impl& im = of(w);
-      if (im.ui_wants_mouse()) return;
-      if (im.right_down) {
-        im.session->controller().right_drag(x - im.last_x, y - im.last_y);
-      } else {
-        const glm::dvec2 p = im.to_image(x, y);
-        im.session->controller().mouse_move(p.x, p.y);
-      }
-      im.session->stop_path();
+      im.input = true;
+      const bool moved = im.pointer_known && (x != im.last_x || y != im.last_y);
+      const double dx = x - im.last_x, dy = y - im.last_y;
+      im.pointer_known = true;
       im.last_x = x;
       im.last_y = y;
+      if (!moved || im.ui_wants_mouse()) return;
+      const bool tracker = im.options.osc_port >= 0;
+      if (im.right_down) {
+        im.session->controller().right_drag(dx, dy);
+      } else if (!tracker || im.left_down) {
+        const glm::dvec2 p = im.to_image(x, y);
+        im.session->controller().mouse_move(p.x, p.y);
+      } else {
+        return;
+      }
+      im.session->stop_path();
     });
     glfwSetMouseButtonCallback(window, [](GLFWwindow* w, int button, int action, int) {
       Impl& im = of(w);
-      if (button != GLFW_MOUSE_BUTTON_RIGHT) return;
-      im.right_down = action == GLFW_PRESS && !im.ui_wants_mouse();
-      glfwGetCursorPos(w, &im.last_x, &im.last_y);
+      im.input = true;
+      const bool down = action == GLFW_PRESS && !im.ui_wants_mouse();
+      if (button == GLFW_MOUSE_BUTTON_RIGHT) im.right_down = down;
+      if (button == GLFW_MOUSE_BUTTON_LEFT) im.left_down = down;
     });
+    glfwSetWindowRefreshCallback(window, [](GLFWwindow* w) { of(w).input = true; });
+    glfwSetFramebufferSizeCallback(window, [](GLFWwindow* w, int, int) { of(w).input = true; });
     glfwSetScrollCallback(window, [](GLFWwindow* w, double, double dy) {
       Impl& im = of(w);
+      im.input = true;
       if (im.ui_wants_mouse()) return;
       im.session->controller().scroll(dy);
       im.session->stop_path();
     });
     glfwSetKeyCallback(window, [](GLFWwindow* w, int key, int, int action, int mods) {
       Impl& im = of(w);
+      im.input = true;
       if (action == GLFW_RELEASE || im.ui_wants_keys()) return;
       FlashlightController& c = im.session->controller();
       switch (key) {
@@ -209,8 +235,10 @@ struct Viewer::Impl {
   void draw_frame(int fb_w, int fb_h) {
     glViewport(0, 0, fb_w, fb_h);
     glClearColor(0.05f, 0.05f, 0.06f, 1.0f);
-    glClear(GL_COLOR_BUFFER_BIT);
-    if (tex_w == 0) return;
+    if (tex_w == 0) {
+      glClear(GL_COLOR_BUFFER_BIT);
+      return;
+    }
     // Whole-number magnification with nearest texels (each frame pixel an s x s block, so the
     // screenshot reads the frame back exactly); smooth minification when the window is smaller.
     double s = std::min(double(fb_w) / tex_w, double(fb_h) / tex_h);
@@ -222,6 +250,7 @@ struct Viewer::Impl {
     glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, filter);
     const int w = int(std::lround(tex_w * s)), h = int(std::lround(tex_h * s));
     const int x0 = (fb_w - w) / 2, y0 = (fb_h - h) / 2;  // window pixels, top-left origin
+    if (w != fb_w || h != fb_h) glClear(GL_COLOR_BUFFER_BIT);  // (the frame covers the rest)
     image_rect[0] = float(x0);
     image_rect[1] = float(y0);
     image_rect[2] = float(x0 + w);
@@ -326,8 +355,8 @@ void Viewer::Impl::draw_overlay() {
     dl->AddLine(to_map(hull[i]), to_map(hull[(i + 1) % hull.size()]), IM_COL32(90, 90, 110, 255));
   for (int i = 0; i < grid.size(); ++i) {
     const ImVec2 p = to_map(grid.layout_coord(i));
-    // The loaded count is all the overlay knows; a light is drawn hollow while any are loading.
-    if (r.loaded == r.total)
+    // Hollow while its image is still loading.
+    if (session->is_loaded(i))
       dl->AddCircleFilled(p, 2.0f, IM_COL32(170, 170, 190, 255));
     else
       dl->AddCircle(p, 2.0f, IM_COL32(170, 170, 190, 255));
@@ -394,8 +423,9 @@ Expected<std::unique_ptr<Viewer>> Viewer::open(const ViewerOptions& options) {
   }
   if (mw <= 0 || mh <= 0) mw = 1920, mh = 1080;
   const int zoom = std::max(1, std::min(std::min(960 / w, 720 / h), std::min(mw / w, mh / h)));
-  w *= zoom;
-  h *= zoom;
+  // At least 800 x 600 (the frame centred in it) so that the overlay has room.
+  w = std::max(w * zoom, std::min(800, mw));
+  h = std::max(h * zoom, std::min(600, mh));
   const double fit = std::min({1.0, double(mw) / w, double(mh) / h});
   w = std::max(64, int(w * fit));
   h = std::max(64, int(h * fit));
@@ -417,6 +447,7 @@ Expected<std::unique_ptr<Viewer>> Viewer::open(const ViewerOptions& options) {
   ImGui_ImplGlfw_InitForOpenGL(im.window, true);
   ImGui_ImplOpenGL3_Init("#version 330 core");
   im.imgui = true;
+  im.session->set_wake([] { glfwPostEmptyEvent(); });
   im.started = std::chrono::steady_clock::now();
   return v;
 }
@@ -428,6 +459,16 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
   auto changed = im.session->step();
   if (!changed) return changed.error();
   const double step_ms = ms_since(t0);
+  // An interactive window with nothing new waits for input, a tracker pose or an image (each
+  // wakes it), redrawing a few times a second for the overlay's counters.
+  const bool scripted = im.options.frames > 0 || !screenshot.empty();
+  if (!*changed && !im.input && !scripted &&
+      std::chrono::steady_clock::now() - im.last_draw < std::chrono::milliseconds(250)) {
+    glfwWaitEventsTimeout(0.25);
+    return {};
+  }
+  im.input = false;
+  im.last_draw = std::chrono::steady_clock::now();
   const auto t1 = std::chrono::steady_clock::now();
   if (*changed) im.upload(im.session->frame());
   const double upload_ms = ms_since(t1);
@@ -453,12 +494,13 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
     shot = im.read_back(screenshot, 0, 0, fb_w, fb_h, fb_h);
   glfwSwapBuffers(im.window);
   const double draw_ms = ms_since(t2);
-  im.times.total_ms.push_back(ms_since(t0));
-  im.times.step_ms.push_back(step_ms);
-  im.times.upload_ms.push_back(upload_ms);
-  im.times.draw_ms.push_back(draw_ms);
-  // Idle interactive frames wait for input rather than spin (a tracker or loader wakes them).
-  if (!*changed && im.options.frames == 0) glfwWaitEventsTimeout(1.0 / 120.0);
+  FrameTimes& t = im.times;
+  if (t.total_ms.size() >= kMaxTimedFrames)  // a long session keeps its recent frames
+    for (auto* v : {&t.total_ms, &t.step_ms, &t.upload_ms, &t.draw_ms}) v->erase(v->begin(), v->begin() + v->size() / 2);
+  t.total_ms.push_back(ms_since(t0));
+  t.step_ms.push_back(step_ms);
+  t.upload_ms.push_back(upload_ms);
+  t.draw_ms.push_back(draw_ms);
   return shot;
 }
 

@@ -6,6 +6,7 @@
 
 #include <atomic>
 #include <cstdint>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -37,6 +38,8 @@ class OscReceiver {
   // The last good pose and how many good ones have arrived (0: none yet).
   std::optional<OscPose> latest(uint64_t* sequence = nullptr) const;
   uint64_t good() const { return good_; }
+  // Called on the receiver's thread after each good pose (to wake a waiting window).
+  void set_on_pose(std::function<void()> callback);
   uint64_t malformed() const { return malformed_; }
 
  private:

@@ -6,6 +6,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -76,6 +77,7 @@ class ViewerSession {
   FlashlightController& controller();
   const lightfield::LightGrid& grid() const;      // the package's lights (the map)
   const lightfield::Manifest& manifest() const;
+  bool is_loaded(int light) const;  // light `light`'s image is in memory (the map)
 
   // One frame: the path's next pose, or the latest tracker pose when a new one arrived, or the
   // controller's; re-renders when the pose, the settings or the loaded images changed.
@@ -88,6 +90,9 @@ class ViewerSession {
   // Blocks until every image is loaded and a method being fitted is ready: a scripted run's
   // last frame (the screenshot) is the complete frame, not one with stand-ins.
   void wait_ready();
+  // Called from the tracker's and the loader's threads when a new pose or image arrives (the
+  // window posts an empty event to wake its wait). Set before the first step.
+  void set_wake(std::function<void()> wake);
   // The user took the light (mouse, scroll, drag): a playing path stops.
   void stop_path();
   // Writes the recording (--record), if any. Called by the window at the end.

@@ -13,7 +13,7 @@
 
 namespace vlight::viewer {
 
-// Per frame, milliseconds: the whole frame (events to swap), the session's step (selection and
+// Per drawn frame (the most recent ~100,000), milliseconds: the whole frame (events to swap), the session's step (selection and
 // CPU render), the display conversion and texture upload, drawing and the swap.
 struct FrameTimes {
   std::vector<double> total_ms, step_ms, upload_ms, draw_ms;
