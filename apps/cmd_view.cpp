@@ -43,14 +43,20 @@ struct ViewCommand {
 
   int run() {
     o.cone_deg = no_cone ? std::nullopt : std::optional<double>(cone_deg.value_or(20.0));
+    o.path_cone_deg = cone_deg;  // path rows without a cone: as `vlight render --path`
     if (no_cone && cone_deg) throw UsageError{"--cone and --no-cone: give one"};
+    if (o.screenshot_overlay && o.screenshot.empty())
+      throw UsageError{"--screenshot-overlay goes with --screenshot"};
     if (!pos.empty()) o.position = parse_vec3("--pos", pos);
     if (!dir.empty()) o.direction = parse_vec3("--dir", dir);
     o.methods.clear();
     for (size_t b = 0; !methods.empty() && b <= methods.size();) {
       size_t e = methods.find(',', b);
       if (e == std::string::npos) e = methods.size();
-      if (e > b) o.methods.push_back(methods.substr(b, e - b));
+      std::string m = methods.substr(b, e - b);
+      m.erase(0, m.find_first_not_of(" \t"));
+      m.erase(m.find_last_not_of(" \t") + 1);
+      if (!m.empty()) o.methods.push_back(m);
       b = e + 1;
     }
     o.background_loading = !preload;

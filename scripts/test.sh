@@ -34,7 +34,7 @@ fi
 # they cannot open a window.
 if [ -z "${DISPLAY:-}" ] && command -v Xvfb >/dev/null; then
   display_file="$(mktemp)"
-  Xvfb -displayfd 3 -screen 0 2048x1280x24 -nolisten tcp -noreset 3>"$display_file" 2>/dev/null &
+  Xvfb -displayfd 3 -screen 0 2048x1280x24 -nolisten tcp -noreset 3>"$display_file" >/dev/null 2>&1 &
   xvfb_pid=$!
   trap 'kill "$xvfb_pid" 2>/dev/null || true; rm -f "$display_file"' EXIT
   for _ in $(seq 100); do [ -s "$display_file" ] && break; sleep 0.1; done
@@ -42,7 +42,7 @@ if [ -z "${DISPLAY:-}" ] && command -v Xvfb >/dev/null; then
   export DISPLAY=":$(head -n1 "$display_file")"
   echo "test.sh: Xvfb on $DISPLAY" >&2
 fi
-[ -n "${DISPLAY:-}" ] && export VLIGHT_REQUIRE_DISPLAY=1
+if [ -n "${DISPLAY:-}" ]; then export VLIGHT_REQUIRE_DISPLAY=1; fi
 
 echo "test.sh: the whole suite" >&2
 cd "${BUILD_DIR:-$root/build}"

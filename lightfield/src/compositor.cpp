@@ -44,7 +44,8 @@ struct DisplayTransform::Impl {
   OCIO::ConstCPUProcessorRcPtr cpu;
   std::string description;
   // Per channel: 8-bit output for every half-float input bit pattern, R then G then B tables
-  // (empty when the transform mixes channels). NaN maps to 0, as in apply().
+  // (empty when the transform mixes channels). NaN maps to 0, as in apply(); unlike apply(),
+  // +infinity saturates (the blend's output is always finite: only overflow would reach it).
   std::vector<uint8_t> table;
 
   void build_table() {

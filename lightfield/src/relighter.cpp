@@ -77,26 +77,40 @@ struct Relighter::Impl {
     }
     if (nearfield) {
       // Per-pixel weights: prepare the lattice and load the lights it uses.
-      for (int i = 0; i < grid.size(); ++i) {
+      auto scale_of = [&](int i) {
         const LightSample& s = grid.sample(i);
+        glm::dvec3 v(0.0);
         for (int c = 0; c < 3; ++c) {
           const double captured = s.intensity[c] * s.exposure;
-          const double v = scale * (captured > 0 ? light.intensity[c] / captured : 0.0);
-          sample_scale[i][c] = std::isfinite(v) ? v : 0.0;
+          const double x = scale * (captured > 0 ? light.intensity[c] / captured : 0.0);
+          v[c] = std::isfinite(x) ? x : 0.0;
+        }
+        return v;
+      };
+      for (int i = 0; i < grid.size(); ++i) sample_scale[i] = scale_of(i);
+      nearfield->prepare(light, info->query, sample_scale);
+      // A stand-in is normalised by its own capture: the lattice is prepared again with its scale.
+      const std::vector<int> used = nearfield->used_samples();
+      std::vector<int> use(used.size());
+      bool rescaled = false;
+      for (size_t k = 0; k < used.size(); ++k) {
+        use[k] = image_sample(used[k], info);
+        if (use[k] >= 0 && use[k] != used[k]) {
+          sample_scale[used[k]] = scale_of(use[k]);
+          rescaled = true;
         }
       }
-      nearfield->prepare(light, info->query, sample_scale);
-      for (int smp : nearfield->used_samples()) {
-        const int use = image_sample(smp, info);
-        if (use < 0) {
+      if (rescaled) nearfield->prepare(light, info->query, sample_scale);
+      for (size_t k = 0; k < used.size(); ++k) {
+        if (use[k] < 0) {
           const Camera& c = package->manifest().camera;
           zero_image.resize(size_t(c.width) * c.height * 3, 0);
-          sample_pixels[smp] = zero_image.data();
+          sample_pixels[used[k]] = zero_image.data();
           continue;
         }
-        auto img = package->image(to_package[use]);
+        auto img = package->image(to_package[use[k]]);
         if (!img) return img.error();
-        sample_pixels[smp] = (*img)->pixels.data();
+        sample_pixels[used[k]] = (*img)->pixels.data();
       }
       return 0;
     }

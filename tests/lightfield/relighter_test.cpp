@@ -95,6 +95,56 @@ TEST_F(RelighterTest, StandInsUseOnlyLoadedImages) {
   EXPECT_EQ(out.pixels, plain.pixels);
 }
 
+// A stand-in is normalised by its own capture (intensity x exposure), for every method: two
+// packages that differ only in how light 4 was exposed (twice as long, twice as bright) give the
+// same stand-in frames while only light 4 is loaded.
+TEST(RelighterStandIns, NormaliseTheStandInByItsOwnCapture) {
+  TempDir dir;
+  const auto positions = grid_positions(3, 0.1);
+  for (double exposure : {1.0, 2.0}) {
+    Manifest m = test_manifest(positions, 24, 16);
+    m.lights[4].exposure = exposure;
+    auto w = PackageWriter::begin(dir / ("e" + std::to_string(int(exposure)) + ".vlight"), m);
+    ASSERT_TRUE(w.ok()) << w.message();
+    for (int i = 0; i < 9; ++i) {
+      Image img = test_image(24, 16, i);
+      if (i == 4)
+        for (float& v : img.pixels) v *= float(exposure);
+      ASSERT_TRUE(w->add_image(i, img).ok());
+    }
+    ASSERT_TRUE(w->commit().ok());
+  }
+  for (const char* method : {"knn:4", "nearfield"}) {
+    std::vector<Image> frames;
+    for (const char* name : {"e1.vlight", "e2.vlight"}) {
+      auto pkg = Package::open(dir / name);
+      ASSERT_TRUE(pkg.ok()) << pkg.message();
+      ASSERT_TRUE(pkg->image(4).ok());
+      RelightOptions o;
+      o.method = *parse_method(method);
+      o.stand_ins = true;
+      o.nearfield_depth = false;
+      auto r = Relighter::create(*pkg, o);
+      ASSERT_TRUE(r.ok()) << r.message();
+      VirtualLight l;
+      l.position = {0.07, 0.06, 0.2};
+      l.direction = glm::normalize(glm::dvec3(0, 0, 1.8) - l.position);
+      frames.emplace_back();
+      auto info = r->render(l, &frames.back());
+      ASSERT_TRUE(info.ok()) << info.message();
+      ASSERT_FALSE(info->stand_ins.empty()) << method;
+      for (const StandIn& s : info->stand_ins) EXPECT_EQ(s.stand_in, 4) << method;
+    }
+    double worst = 0;
+    for (size_t j = 0; j < frames[0].pixels.size(); ++j)
+      worst = std::max(worst, double(std::abs(frames[0].pixels[j] - frames[1].pixels[j])));
+    EXPECT_LT(worst, 2e-3) << method;  // half-float rounding of the doubled image
+    double sum = 0;
+    for (float v : frames[0].pixels) sum += v;
+    EXPECT_GT(sum, 0.0) << method;
+  }
+}
+
 TEST_F(RelighterTest, AmbientCanChangeBetweenFrames) {
   Relighter r = make("knn:4", 0.0);
   r.set_ambient_t(0.25);

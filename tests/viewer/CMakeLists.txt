@@ -8,7 +8,7 @@ if(VLIGHT_BUILD_VIEWER)
   vlight_add_test(viewer_window_tests
     SOURCES window_test.cpp
     LIBS vlight::lightfield PkgConfig::LIBLO nlohmann_json::nlohmann_json
-    LABELS integration display)
+    LABELS display)
   target_compile_definitions(viewer_window_tests PRIVATE VLIGHT_BINARY="$<TARGET_FILE:vlight>")
   add_dependencies(viewer_window_tests vlight)
 endif()

@@ -89,6 +89,11 @@ TEST(Controller, OutsidePosesReplaceTheMouseAndBadOnesAreIgnored) {
   EXPECT_FALSE(c.set_pose({0, 0, 0}, {0, 0, 0}, std::nullopt));
   EXPECT_FALSE(c.set_pose({0, 0, 0}, {0, 0, 1}, 95.0));
   EXPECT_EQ(c.state().light.position, glm::dvec3(0.1, 0.2, 0.5));  // the last good pose holds
+  // Huge and tiny directions normalise without overflow or underflow.
+  EXPECT_TRUE(c.set_pose({0.1, 0.2, 0.5}, {0, 1e-300, 1e-300}, 30.0));
+  EXPECT_NEAR(c.state().light.direction.y, std::sqrt(0.5), 1e-12);
+  EXPECT_TRUE(c.set_pose({0.1, 0.2, 0.5}, {0, 0, 1e300}, 30.0));
+  EXPECT_NEAR(c.state().light.direction.z, 1.0, 1e-12);
   // Keys change the settings, not the tracked pose; the mouse takes the light back.
   c.key(Key::kConeWider);
   c.key(Key::kAmbientUp);

@@ -8,6 +8,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <random>
 #include <thread>
@@ -109,6 +110,24 @@ TEST(Osc, ReceivesRealPacketsOnLoopbackAndHoldsTheLastGoodPose) {
   send_udp(rx.port(), bad.data(), bad.size());
   ASSERT_TRUE(wait_for([&] { return rx.malformed() == 1; }));
   EXPECT_NEAR(rx.latest()->position.z, 0.6, 1e-6);
+}
+
+// The wake-up callback: once per good pose, never for a malformed one (the window posts an
+// empty event from it).
+TEST(Osc, WakesOncePerGoodPose) {
+  auto r = OscReceiver::start(0);
+  ASSERT_TRUE(r.ok()) << r.message();
+  OscReceiver& rx = **r;
+  std::atomic<int> woken{0};
+  rx.set_on_pose([&] { ++woken; });
+  auto bad = message(kOscLightPath, "fffff", {0, 0, 0, 0, 0});
+  send_udp(rx.port(), bad.data(), bad.size());
+  auto good = message(kOscLightPath, "ffffff", {0, 0, 0.5, 0, 0, 1});
+  send_udp(rx.port(), good.data(), good.size());
+  send_udp(rx.port(), good.data(), good.size());
+  ASSERT_TRUE(wait_for([&] { return rx.good() == 2 && rx.malformed() == 1; }));
+  ASSERT_TRUE(wait_for([&] { return woken == 2; }));
+  rx.set_on_pose({});
 }
 
 TEST(Osc, TenThousandRandomAndMalformedPacketsAndItStillAnswers) {

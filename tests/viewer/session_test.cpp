@@ -151,8 +151,11 @@ TEST_F(SessionTest, TrackerPoseTakesOverAndHolds) {
   EXPECT_EQ(s->report().pose_source, "osc");
   EXPECT_EQ(*s->report().light.cone_half_angle_deg, 33.0);
   lo_send(to, "/vlight/light", "ffffff", 0.0f, 0.0f, NAN, 0.0f, 0.0f, 1.0f);  // refused
-  std::this_thread::sleep_for(std::chrono::milliseconds(50));
-  for (int i = 0; i < 3; ++i) ASSERT_TRUE(s->step().ok());
+  for (int i = 0; i < 400 && s->report().osc_malformed == 0; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ASSERT_TRUE(s->step().ok());
+  }
+  ASSERT_TRUE(s->step().ok());
   EXPECT_NEAR(s->report().light.position.y, -0.03, 1e-6);  // the last good pose holds
   EXPECT_EQ(s->report().osc_good, 1u);
   EXPECT_GE(s->report().osc_malformed, 1u);

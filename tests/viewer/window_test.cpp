@@ -18,6 +18,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <thread>
@@ -31,84 +32,106 @@ namespace {
 namespace fs = std::filesystem;
 using namespace vlight::lightfield;
 
-// A running `vlight` with its stdout and stderr on pipes.
-struct Child {
-  pid_t pid = -1;
-  int out = -1, err = -1;
-};
-
-Child spawn(const std::vector<std::string>& args, bool with_display = true) {
-  int o[2], e[2];
-  if (pipe(o) != 0 || pipe(e) != 0) return {};
-  Child c;
-  c.pid = fork();
-  if (c.pid == 0) {
-    dup2(o[1], 1);
-    dup2(e[1], 2);
-    close(o[0]), close(o[1]), close(e[0]), close(e[1]);
-    if (!with_display) unsetenv("DISPLAY"), unsetenv("WAYLAND_DISPLAY");
-    std::vector<char*> argv;
-    argv.push_back(const_cast<char*>(VLIGHT_BINARY));
-    for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
-    argv.push_back(nullptr);
-    execv(VLIGHT_BINARY, argv.data());
-    _exit(127);
-  }
-  close(o[1]), close(e[1]);
-  c.out = o[0];
-  c.err = e[0];
-  return c;
-}
-
-// Reads one line of the child's stderr (blocking; empty at end of file).
-std::string read_line(int fd) {
-  std::string line;
-  char ch;
-  while (read(fd, &ch, 1) == 1 && ch != '\n') line += ch;
-  return line;
-}
-
-std::string drain(int fd) {
-  std::string s;
-  char buf[4096];
-  ssize_t n;
-  while ((n = read(fd, buf, sizeof(buf))) > 0) s.append(buf, size_t(n));
-  close(fd);
-  return s;
-}
-
+// A running `vlight` with its stdout and stderr on pipes, read as it runs (so a chatty child
+// never blocks on a full pipe). Killed and reaped if a test gives up on it.
 struct RunResult {
   int status = -1;
   std::string out, err;
 };
 
-// Waits for the child (killing it after `timeout`), then collects what it printed. While it
-// runs, `tick` is called every 2 ms (a tracker sending poses).
-RunResult finish(Child& c, std::function<void()> tick = {}, std::chrono::seconds timeout = std::chrono::seconds(120)) {
-  const auto t0 = std::chrono::steady_clock::now();
-  int raw = 0;
-  for (;;) {
-    pid_t r = waitpid(c.pid, &raw, WNOHANG);
-    if (r == c.pid) break;
-    if (std::chrono::steady_clock::now() - t0 > timeout) {
-      kill(c.pid, SIGKILL);
-      waitpid(c.pid, &raw, 0);
-      ADD_FAILURE() << "vlight view did not finish in time";
-      break;
+class Child {
+ public:
+  Child(const std::vector<std::string>& args, bool with_display) {
+    int o[2], e[2];
+    if (pipe(o) != 0 || pipe(e) != 0) return;
+    pid_ = fork();
+    if (pid_ == 0) {
+      dup2(o[1], 1);
+      dup2(e[1], 2);
+      close(o[0]), close(o[1]), close(e[0]), close(e[1]);
+      if (!with_display) unsetenv("DISPLAY"), unsetenv("WAYLAND_DISPLAY");
+      std::vector<char*> argv;
+      argv.push_back(const_cast<char*>(VLIGHT_BINARY));
+      for (const auto& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+      argv.push_back(nullptr);
+      execv(VLIGHT_BINARY, argv.data());
+      _exit(127);
     }
-    if (tick) tick();
-    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+    close(o[1]), close(e[1]);
+    fd_[0] = o[0];
+    fd_[1] = e[0];
   }
-  RunResult run;
-  run.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  run.out = drain(c.out);
-  run.err = drain(c.err);
-  return run;
-}
+  ~Child() {
+    if (pid_ > 0 && !done_) {
+      kill(pid_, SIGKILL);
+      waitpid(pid_, nullptr, 0);
+    }
+    for (int fd : fd_)
+      if (fd >= 0) close(fd);
+  }
+  bool started() const { return pid_ > 0; }
+
+  // Reads what is there, waiting up to `ms`; false once both pipes are closed.
+  bool pump(int ms) {
+    pollfd p[2] = {{fd_[0], POLLIN, 0}, {fd_[1], POLLIN, 0}};
+    if (fd_[0] < 0 && fd_[1] < 0) return false;
+    if (poll(p, 2, ms) <= 0) return true;
+    for (int i = 0; i < 2; ++i) {
+      if (fd_[i] < 0 || !(p[i].revents & (POLLIN | POLLHUP))) continue;
+      char buf[4096];
+      const ssize_t n = read(fd_[i], buf, sizeof(buf));
+      if (n > 0)
+        (i ? result_.err : result_.out).append(buf, size_t(n));
+      else
+        close(fd_[i]), fd_[i] = -1;
+    }
+    return true;
+  }
+  // Waits (up to `timeout`) for a stderr line containing `text`; returns that line.
+  std::string wait_for_line(const std::string& text, std::chrono::seconds timeout = std::chrono::seconds(60)) {
+    const auto t0 = std::chrono::steady_clock::now();
+    while (std::chrono::steady_clock::now() - t0 < timeout) {
+      const size_t at = result_.err.find(text);
+      if (at != std::string::npos) {
+        const size_t b = result_.err.rfind('\n', at), e = result_.err.find('\n', at);
+        if (e != std::string::npos) return result_.err.substr(b == std::string::npos ? 0 : b + 1, e - (b == std::string::npos ? 0 : b + 1));
+      }
+      if (!pump(10)) break;
+    }
+    return {};
+  }
+  // Waits for the child to exit (killing it after `timeout`), calling `tick` every ~2 ms.
+  RunResult finish(std::function<void()> tick = {}, std::chrono::seconds timeout = std::chrono::seconds(120)) {
+    const auto t0 = std::chrono::steady_clock::now();
+    int raw = 0;
+    for (;;) {
+      if (waitpid(pid_, &raw, WNOHANG) == pid_) break;
+      if (std::chrono::steady_clock::now() - t0 > timeout) {
+        kill(pid_, SIGKILL);
+        waitpid(pid_, &raw, 0);
+        ADD_FAILURE() << "vlight did not finish in time";
+        break;
+      }
+      if (tick) tick();
+      pump(2);
+    }
+    done_ = true;
+    while (pump(100)) {
+    }
+    result_.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+    return result_;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int fd_[2] = {-1, -1};
+  bool done_ = false;
+  RunResult result_;
+};
 
 RunResult vlight(const std::vector<std::string>& args, bool with_display = true) {
-  Child c = spawn(args, with_display);
-  return finish(c);
+  Child c(args, with_display);
+  return c.finish();
 }
 
 // The window tests need a display: skipped without one, unless the run requires it (test.sh).
@@ -278,8 +301,7 @@ TEST_F(View, PathPlaybackAndRecording) {
   ASSERT_EQ(v.status, 0) << v.err;
   auto rec = read_pose_path(path("rec.csv"));
   ASSERT_TRUE(rec.ok()) << rec.message();
-  // The last frame repeats the last pose once everything is loaded: recorded once.
-  ASSERT_EQ(rec->size(), 5u);
+  ASSERT_EQ(rec->size(), 5u);  // one pose per frame
   for (int i = 0; i < 5; ++i) {
     EXPECT_NEAR(glm::length((*rec)[i].position - poses[i].position), 0.0, 1e-6);
     EXPECT_EQ(*(*rec)[i].cone_half_angle_deg, *poses[i].cone_half_angle_deg);
@@ -310,18 +332,19 @@ TEST_F(View, LayersView) {
 }
 
 // A tracker on loopback: the viewer shows the pose it sent (checked against `vlight render`),
-// first after a storm of 10,000 random and malformed packets, which are counted and ignored.
-void tracker_run(View* self, const std::string& tag, bool storm) {
+// also after a storm of 10,000 random and malformed packets, which are counted and ignored.
+void tracker_run(const std::string& tag, bool storm) {
   const std::string shot = View::path("osc-" + tag + ".png");
-  Child c = spawn({"view", View::path("s.vlight"), "--methods", "knn:4", "--osc", "0",
-                   "--frames", "400", "--ambient", "0.25", "--screenshot", shot, "--json"});
-  ASSERT_GT(c.pid, 0);
-  const std::string line = read_line(c.err);
-  const auto at = line.rfind(':');
-  ASSERT_NE(line.find("listening for /vlight/light on 127.0.0.1:"), std::string::npos) << line;
-  const int port = std::atoi(line.c_str() + at + 1);
+  Child c({"view", View::path("s.vlight"), "--methods", "knn:4", "--osc", "0", "--frames", "600",
+           "--ambient", "0.25", "--screenshot", shot, "--json"}, true);
+  ASSERT_TRUE(c.started());
+  const std::string line = c.wait_for_line("listening for /vlight/light on 127.0.0.1:");
+  ASSERT_FALSE(line.empty()) << "the viewer never said where it listens";
+  const int port = std::atoi(line.c_str() + line.rfind(':') + 1);
   ASSERT_GT(port, 0) << line;
   UdpSender udp(port);
+  const auto good = osc_message("/vlight/light", {0.05f, 0.02f, 0.12f, -0.1f, 0.0f, 1.0f, 26.0f});
+  udp.send(good);  // a good pose first: it must survive the storm
   if (storm) {
     std::mt19937 r(seed());
     std::uniform_int_distribution<int> byte(0, 255), len(0, 120), kind(0, 5);
@@ -336,10 +359,10 @@ void tracker_run(View* self, const std::string& tag, bool storm) {
         default: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 0}); break;  // zero direction
       }
       udp.send(b);
+      if (i % 64 == 63) std::this_thread::sleep_for(std::chrono::milliseconds(1));  // a fast tracker, not a flood
     }
   }
-  const auto good = osc_message("/vlight/light", {0.05f, 0.02f, 0.12f, -0.1f, 0.0f, 1.0f, 26.0f});
-  RunResult run = finish(c, [&] { udp.send(good); });
+  RunResult run = c.finish([&] { udp.send(good); });
   ASSERT_EQ(run.status, 0) << run.err;
   auto j = nlohmann::json::parse(run.out);
   const auto& last = j["last"];
@@ -349,8 +372,8 @@ void tracker_run(View* self, const std::string& tag, bool storm) {
   EXPECT_NEAR(double(last["cone_deg"]), 26.0, 1e-9);
   EXPECT_GE(int(last["osc"]["good"]), 1);
   if (storm) {
-    // Loopback may drop some of a burst; most arrive, and every one that does is refused.
-    EXPECT_GE(int(last["osc"]["malformed"]), 1000) << last.dump();
+    // Loopback may still drop some; most arrive, and every one that does is refused.
+    EXPECT_GE(int(last["osc"]["malformed"]), 5000) << last.dump();
     std::printf("[ osc storm ] %d of 10000 malformed packets received and ignored\n", int(last["osc"]["malformed"]));
   }
   const glm::dvec3 d = glm::normalize(glm::dvec3(-0.1, 0.0, 1.0));
@@ -358,21 +381,55 @@ void tracker_run(View* self, const std::string& tag, bool storm) {
   std::snprintf(dir, sizeof(dir), "%.9f,%.9f,%.9f", d.x, d.y, d.z);
   const std::string ref = View::path("osc-ref-" + tag + ".png");
   RunResult r = vlight({"render", View::path("s.vlight"), "--pos", "0.05,0.02,0.12", "--dir", dir,
-                  "--cone", "26", "--ambient", "0.25", "-q", "-o", ref});
+                        "--cone", "26", "--ambient", "0.25", "-q", "-o", ref});
   ASSERT_EQ(r.status, 0) << r.err;
   Diff diff = compare_png(shot, ref);
   EXPECT_LE(diff.max_codes, 1);
-  (void)self;
 }
 
 TEST_F(View, TrackerPoseIsShown) {
   NEED_DISPLAY();
-  tracker_run(this, "plain", false);
+  tracker_run("plain", false);
 }
 
 TEST_F(View, TrackerStormIsCountedAndTheViewerStillAnswers) {
   NEED_DISPLAY();
-  tracker_run(this, "storm", true);
+  tracker_run("storm", true);
+}
+
+
+// A scripted run's last frame waits for the first fit: one frame is enough for a screenshot.
+TEST_F(View, OneFrameWaitsForTheFit) {
+  NEED_DISPLAY();
+  RunResult v = vlight({"view", pkg(), "--methods", "ptm", "--pos", "0.04,-0.03,0.15", "--cone", "22",
+                        "--frames", "1", "--screenshot", path("fit1.png"), "--json"});
+  ASSERT_EQ(v.status, 0) << v.err;
+  EXPECT_EQ(nlohmann::json::parse(v.out)["last"]["method"], "ptm");
+  auto header = read_image_header(path("fit1.png"));
+  ASSERT_TRUE(header.ok()) << header.message();
+  EXPECT_EQ(header->width, 64);
+  EXPECT_EQ(header->height, 48);
+}
+
+// A package that cannot have the only method: an error, and no screenshot.
+TEST_F(View, AMethodThePackageCannotHaveIsAnError) {
+  NEED_DISPLAY();
+  RunResult v = vlight({"view", pkg(), "--methods", "hsh:4", "--frames", "3", "--screenshot", path("none.png")});
+  EXPECT_EQ(v.status, 1) << v.err;
+  EXPECT_EQ(std::count(v.err.begin(), v.err.end(), '\n'), 1) << v.err;
+  EXPECT_NE(v.err.find("hsh:4"), std::string::npos) << v.err;
+  EXPECT_FALSE(fs::exists(path("none.png")));
+}
+
+// A recorded omnidirectional session plays back omnidirectional (rows without a cone), as
+// `vlight render --path` reads them.
+TEST_F(View, RecordedOmniPosesPlayBackOmni) {
+  NEED_DISPLAY();
+  RunResult a = vlight({"view", pkg(), "--no-cone", "--pos", "0.02,0.01,0.1", "--frames", "2", "--record", path("omni.csv")});
+  ASSERT_EQ(a.status, 0) << a.err;
+  RunResult b = vlight({"view", pkg(), "--path", path("omni.csv"), "--frames", "2", "--json"});
+  ASSERT_EQ(b.status, 0) << b.err;
+  EXPECT_TRUE(nlohmann::json::parse(b.out)["last"]["cone_deg"].is_null()) << b.out;
 }
 
 }  // namespace

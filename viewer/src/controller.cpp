@@ -87,10 +87,14 @@ void FlashlightController::key(Key k) {
 
 bool FlashlightController::set_pose(const glm::dvec3& p, const glm::dvec3& d, std::optional<double> cone_deg) {
   auto finite = [](const glm::dvec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
-  if (!finite(p) || !finite(d) || !(glm::length(d) > 0)) return false;
+  if (!finite(p) || !finite(d)) return false;
+  // Scaled by its largest component first: huge and tiny directions normalise without overflow.
+  const double big = std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)});
+  if (!(big > 0)) return false;
+  const glm::dvec3 unit = glm::normalize(d / big);
   if (cone_deg && !(*cone_deg > 0 && *cone_deg < 90)) return false;
   state_.light.position = p;
-  state_.light.direction = glm::normalize(d);
+  state_.light.direction = unit;
   if (cone_deg) {
     cone_deg_ = *cone_deg;
     cone_on_ = true;

@@ -97,6 +97,9 @@ Expected<std::unique_ptr<OscReceiver>> OscReceiver::start(int port, const std::s
     return Error{"--osc-bind: '" + bind_address + "' is not an IPv4 address"};
   const int fd = ::socket(AF_INET, SOCK_DGRAM | SOCK_CLOEXEC, 0);
   if (fd < 0) return Error{std::string("OSC: cannot create a UDP socket: ") + std::strerror(errno)};
+  // A larger receive queue rides out bursts (the kernel caps it at net.core.rmem_max).
+  const int queue_bytes = 1 << 20;
+  ::setsockopt(fd, SOL_SOCKET, SO_RCVBUF, &queue_bytes, sizeof(queue_bytes));
   if (::bind(fd, reinterpret_cast<sockaddr*>(&addr), sizeof(addr)) != 0) {
     const std::string why = std::strerror(errno);
     ::close(fd);
@@ -135,9 +138,9 @@ void OscReceiver::run() {
       std::lock_guard<std::mutex> lock(shared_->mutex);
       shared_->latest = *pose;
       ++shared_->sequence;
+      ++good_;
       wake = shared_->on_pose;
     }
-    ++good_;
     if (wake) wake();
   }
 }

@@ -11,6 +11,8 @@
 #include <mutex>
 #include <thread>
 
+#include <unistd.h>
+
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
 #include "vlight/viewer/osc.h"
@@ -68,11 +70,12 @@ struct FrameKey {
   bool layers = false;
   int loaded = -1;
   bool ambient_loaded = false;
-  bool operator==(const FrameKey& o) const {
+  // `loads`: whether images loaded since count (only for a frame that used stand-ins).
+  bool same(const FrameKey& o, bool loads) const {
     return light.position == o.light.position && light.direction == o.light.direction &&
            light.cone_half_angle_deg == o.light.cone_half_angle_deg && light.falloff == o.light.falloff &&
-           method == o.method && ambient_t == o.ambient_t && layers == o.layers && loaded == o.loaded &&
-           ambient_loaded == o.ambient_loaded;
+           method == o.method && ambient_t == o.ambient_t && layers == o.layers &&
+           (!loads || (loaded == o.loaded && ambient_loaded == o.ambient_loaded));
   }
 };
 
@@ -91,6 +94,7 @@ struct ViewerSession::Impl {
   std::map<std::string, std::unique_ptr<lf::Relighter>> relighters;
   std::string shown_method;
   std::string preparing;
+  std::map<std::string, std::string> method_errors;  // methods that cannot be built, and why
   std::future<Expected<lf::Relighter>> pending;
   std::unique_ptr<OscReceiver> osc;
   uint64_t osc_seen = 0;
@@ -159,6 +163,7 @@ struct ViewerSession::Impl {
       std::lock_guard<std::mutex> lock(mutex);
       if (load_error.empty()) load_error = a.message();
     }
+    wake_up();
   }
 
   Expected<std::unique_ptr<lf::Relighter>> build(const std::string& name) const {
@@ -173,7 +178,8 @@ struct ViewerSession::Impl {
   }
 
   // The relighter for the controller's method: built at once for image-weighting methods; a fit
-  // (ptm, hsh:N) is built on a thread while the previous method goes on showing.
+  // (ptm, hsh:N) is built on a thread while the previous method goes on showing. A method that
+  // cannot be built is reported (per method) and not tried again.
   lf::Relighter* relighter() {
     const std::string& want = controller->method();
     if (pending.valid() && pending.wait_for(std::chrono::seconds(0)) == std::future_status::ready) {
@@ -181,48 +187,56 @@ struct ViewerSession::Impl {
       if (r)
         relighters[preparing] = std::make_unique<lf::Relighter>(std::move(*r));
       else
-        report.method_error = preparing + ": " + r.message();
+        method_errors[preparing] = preparing + ": " + r.message();
       preparing.clear();
     }
-    if (!relighters.count(want) && !pending.valid() && report.method_error.rfind(want + ":", 0) != 0) {
+    if (!relighters.count(want) && !pending.valid() && !method_errors.count(want)) {
       auto spec = lf::parse_method(want);
       if (spec && spec->fitted()) {
         preparing = want;
         // Reads only the package and the options, both fixed while the session lives.
         pending = std::async(std::launch::async, [this, want]() -> Expected<lf::Relighter> {
-          auto r = build(want);
-          if (!r) return r.error();
-          return std::move(**r);
+          Expected<lf::Relighter> result = Error{"not built"};
+          try {
+            auto r = build(want);
+            result = r ? Expected<lf::Relighter>(std::move(**r)) : Expected<lf::Relighter>(r.error());
+          } catch (const std::exception& e) {
+            result = Error{std::string("the fit failed: ") + e.what()};
+          }
+          wake_up();
+          return result;
         });
       } else {
         auto r = build(want);
         if (r)
           relighters[want] = std::move(*r);
         else
-          report.method_error = want + ": " + r.message();
+          method_errors[want] = want + ": " + r.message();
       }
     }
-    if (relighters.count(want)) {
-      shown_method = want;
-      if (report.method_error.rfind(want + ":", 0) == 0) report.method_error.clear();
-    }
+    if (relighters.count(want)) shown_method = want;
+    auto e = method_errors.find(want);
+    report.method_error = e == method_errors.end() ? "" : e->second;
     auto it = relighters.find(shown_method);
     return it == relighters.end() ? nullptr : it->second.get();
   }
 
-  lf::VirtualLight current_light() {
-    // A new tracker pose takes over from the path and the mouse.
-    if (osc) {
-      uint64_t seq = 0;
-      auto pose = osc->latest(&seq);
-      if (pose && seq != osc_seen) {
-        osc_seen = seq;
-        if (controller->set_pose(pose->position, pose->direction, pose->cone_deg)) {
-          pose_source = "osc";
-          path.clear();
-        }
+  // A new tracker pose takes over from the path and the mouse.
+  void take_tracker_pose() {
+    if (!osc) return;
+    uint64_t seq = 0;
+    auto pose = osc->latest(&seq);
+    if (pose && seq != osc_seen) {
+      osc_seen = seq;
+      if (controller->set_pose(pose->position, pose->direction, pose->cone_deg)) {
+        pose_source = "osc";
+        path.clear();
       }
     }
+  }
+
+  // This frame's light: the path's next pose (one per shown frame), else the controller's.
+  lf::VirtualLight next_light() {
     lf::VirtualLight light;
     if (!path.empty()) {
       light = path[path_index % path.size()];
@@ -271,10 +285,16 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
       return Error{"--pos: the pose is not usable (zero or non-finite direction)"};
   }
   if (!options.path.empty()) {
-    auto path = lf::read_pose_path(options.path, options.cone_deg);
+    auto path = lf::read_pose_path(options.path, options.path_cone_deg);
     if (!path) return path.error();
     if (path->empty()) return Error{options.path.string() + ": no poses"};
     im.path = std::move(*path);
+  }
+  if (!options.record.empty()) {  // refuse a recording that could not be written, before it starts
+    std::error_code ec;
+    const auto dir = options.record.has_parent_path() ? options.record.parent_path() : std::filesystem::path(".");
+    if (!std::filesystem::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0)
+      return Error{options.record.string() + ": --record: the folder does not exist or cannot be written"};
   }
   if (options.osc_port >= 0) {
     auto osc = OscReceiver::start(options.osc_port, options.osc_bind);
@@ -310,10 +330,8 @@ Expected<bool> ViewerSession::step() {
   Impl& im = *impl_;
   FrameReport& rep = im.report;
   ++rep.frame;
-  const lf::VirtualLight light = im.current_light();
+  im.take_tracker_pose();
   lf::Relighter* relighter = im.relighter();
-  rep.light = light;
-  rep.pose_source = im.pose_source;
   rep.preparing = im.preparing;
   rep.ambient_t = im.controller->state().ambient_t;
   rep.layers = im.controller->state().layers;
@@ -326,10 +344,18 @@ Expected<bool> ViewerSession::step() {
     std::lock_guard<std::mutex> lock(im.mutex);
     rep.load_error = im.load_error;
   }
-  if (!relighter) return false;  // the first method is still being fitted
+  if (!relighter) {  // the first method is still being fitted, or cannot be built
+    rep.pose_source = im.pose_source;
+    return false;
+  }
+  const lf::VirtualLight light = im.next_light();
+  rep.light = light;
+  rep.pose_source = im.pose_source;
   relighter->set_ambient_t(rep.ambient_t);
+  // Loads matter only to a last frame that used stand-ins or waited for the ambient view.
+  const bool filling_in = !rep.info.stand_ins.empty() || rep.info.ambient_pending;
   FrameKey key{light, im.shown_method, rep.ambient_t, rep.layers, rep.loaded, im.package->ambient_loaded()};
-  if (im.last_key && *im.last_key == key) return false;
+  if (im.last_key && im.last_key->same(key, filling_in)) return false;
 
   const auto t0 = std::chrono::steady_clock::now();
   Expected<lf::FrameInfo> info = lf::FrameInfo{};
@@ -366,13 +392,19 @@ void ViewerSession::set_wake(std::function<void()> wake) {
 }
 
 void ViewerSession::wait_ready() {
+  impl_->relighter();  // starts the controller's method's fit if it has not started
   if (impl_->loader.joinable()) impl_->loader.join();
   if (impl_->pending.valid()) impl_->pending.wait();
 }
 
 void ViewerSession::stop_path() {
-  impl_->path.clear();
-  impl_->pose_source = "mouse";
+  Impl& im = *impl_;
+  if (!im.path.empty() && im.report.rendered > 0) {  // the light stays where the path left it
+    const lf::VirtualLight& l = im.report.light;
+    im.controller->set_pose(l.position, l.direction, l.cone_half_angle_deg);
+  }
+  im.path.clear();
+  im.pose_source = "mouse";
 }
 
 Status ViewerSession::finish() {

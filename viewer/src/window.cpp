@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
@@ -26,7 +27,7 @@ namespace lf = vlight::lightfield;
 
 namespace {
 
-std::string g_glfw_error;  // the last GLFW error, for one-line messages
+thread_local std::string g_glfw_error;  // this thread's last GLFW error, for one-line messages
 void on_glfw_error(int, const char* what) { g_glfw_error = what ? what : "unknown GLFW error"; }
 
 constexpr size_t kMaxTimedFrames = 1 << 17;
@@ -80,6 +81,9 @@ struct Viewer::Impl {
   double last_x = 0, last_y = 0;
   float image_rect[4] = {0, 0, 1, 1};  // where the frame is drawn, window pixels x0, y0, x1, y1
   int zoom = 1;                        // whole-number magnification, 0 when minified
+  bool filter_set = false;
+  GLint max_texture = 0;               // GL_MAX_TEXTURE_SIZE
+  uint64_t frames_drawn = 0;
   std::string gl_renderer, gl_version;
 
   explicit Impl(lf::DisplayTransform d) : display(std::move(d)) {}
@@ -107,11 +111,18 @@ struct Viewer::Impl {
 
   // Window pixels to the frame's pixels (the controller's viewport is the frame's size).
   glm::dvec2 to_image(double x, double y) const {
+    // Cursor positions are in screen coordinates, the frame's rectangle in framebuffer pixels.
+    int ww = 1, wh = 1, fw = 1, fh = 1;
+    glfwGetWindowSize(window, &ww, &wh);
+    glfwGetFramebufferSize(window, &fw, &fh);
+    x *= double(fw) / std::max(ww, 1);
+    y *= double(fh) / std::max(wh, 1);
     const lf::Camera& c = session->manifest().camera;
     const double w = std::max(1.0f, image_rect[2] - image_rect[0]);
     const double h = std::max(1.0f, image_rect[3] - image_rect[1]);
     double fx = (x - image_rect[0]) / w, fy = (y - image_rect[1]) / h;
-    if (session->report().layers) fx = std::fmod(std::max(fx, 0.0) * 5.0, 1.0);  // any panel
+    if (session->report().layers)  // any panel
+      fx = std::fmod(std::clamp(fx, 0.0, 0.999999) * 5.0, 1.0);
     return {fx * c.width, fy * c.height};
   }
 
@@ -184,7 +195,8 @@ struct Viewer::Impl {
         case GLFW_KEY_H: im.overlay = !im.overlay; break;
         case GLFW_KEY_SPACE: im.session->stop_path(); break;
         default:
-          if (key >= GLFW_KEY_1 && key <= GLFW_KEY_9) c.set_method(key - GLFW_KEY_1);
+          if (key >= GLFW_KEY_1 && key <= GLFW_KEY_9 && key - GLFW_KEY_1 < int(c.methods().size()))
+            c.set_method(key - GLFW_KEY_1);
       }
     });
   }
@@ -206,6 +218,7 @@ struct Viewer::Impl {
     glGetProgramiv(program, GL_LINK_STATUS, &ok);
     if (!ok) return Error{"frame shaders: do not link"};
     rect_uniform = glGetUniformLocation(program, "u_rect");
+    glGetIntegerv(GL_MAX_TEXTURE_SIZE, &max_texture);
     glGenVertexArrays(1, &vao);
     glGenTextures(1, &texture);
     glBindTexture(GL_TEXTURE_2D, texture);
@@ -221,10 +234,21 @@ struct Viewer::Impl {
   void upload(const lf::Image& frame) {
     rgba.resize(size_t(frame.width) * frame.height * 4);
     display.to_rgba8(frame, rgba.data());
+    int fw = frame.width, fh = frame.height;
+    // A frame past the GPU's texture size (a wide layers view) is shown at 1/f of its size.
+    const int f = max_texture > 0 ? std::max((fw + max_texture - 1) / max_texture, (fh + max_texture - 1) / max_texture) : 1;
+    if (f > 1) {
+      const int w = fw / f, h = fh / f;
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x)
+          std::memcpy(&rgba[(size_t(y) * w + x) * 4], &rgba[(size_t(y) * f * fw + size_t(x) * f) * 4], 4);
+      fw = w;
+      fh = h;
+    }
     glBindTexture(GL_TEXTURE_2D, texture);
-    if (frame.width != tex_w || frame.height != tex_h) {
-      tex_w = frame.width;
-      tex_h = frame.height;
+    if (fw != tex_w || fh != tex_h) {
+      tex_w = fw;
+      tex_h = fh;
       glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, tex_w, tex_h, 0, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
     } else {
       glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, tex_w, tex_h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
@@ -243,11 +267,15 @@ struct Viewer::Impl {
     // screenshot reads the frame back exactly); smooth minification when the window is smaller.
     double s = std::min(double(fb_w) / tex_w, double(fb_h) / tex_h);
     s = s >= 1.0 ? std::floor(s) : s;
-    zoom = s >= 1.0 ? int(s) : 0;
-    const GLint filter = zoom ? GL_NEAREST : GL_LINEAR;
-    glBindTexture(GL_TEXTURE_2D, texture);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, filter);
-    glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, filter);
+    const int new_zoom = s >= 1.0 ? int(s) : 0;
+    if (new_zoom != zoom || !filter_set) {
+      const GLint filter = new_zoom ? GL_NEAREST : GL_LINEAR;
+      glBindTexture(GL_TEXTURE_2D, texture);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, filter);
+      glTexParameteri(GL_TEXTURE_2D, GL_TEXTURE_MAG_FILTER, filter);
+      zoom = new_zoom;
+      filter_set = true;
+    }
     const int w = int(std::lround(tex_w * s)), h = int(std::lround(tex_h * s));
     const int x0 = (fb_w - w) / 2, y0 = (fb_h - h) / 2;  // window pixels, top-left origin
     if (w != fb_w || h != fb_h) glClear(GL_COLOR_BUFFER_BIT);  // (the frame covers the rest)
@@ -477,7 +505,11 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
   glfwGetFramebufferSize(im.window, &fb_w, &fb_h);
   im.draw_frame(fb_w, fb_h);
   Status shot;
-  if (!screenshot.empty() && !im.options.screenshot_overlay) {
+  if (!screenshot.empty() && im.tex_w == 0)
+    shot = Error{screenshot.string() + ": no frame to write (" +
+                 (im.session->report().method_error.empty() ? std::string("nothing rendered yet")
+                                                            : im.session->report().method_error) + ")"};
+  else if (!screenshot.empty() && !im.options.screenshot_overlay) {
     const int x0 = int(im.image_rect[0]), y0 = int(im.image_rect[1]);
     shot = im.read_back(screenshot, x0, y0, int(im.image_rect[2]) - x0, int(im.image_rect[3]) - y0, fb_h,
                         std::max(1, im.zoom));
@@ -490,10 +522,11 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
     ImGui::Render();
     ImGui_ImplOpenGL3_RenderDrawData(ImGui::GetDrawData());
   }
-  if (!screenshot.empty() && im.options.screenshot_overlay)
+  if (!screenshot.empty() && im.options.screenshot_overlay && im.tex_w > 0)
     shot = im.read_back(screenshot, 0, 0, fb_w, fb_h, fb_h);
   glfwSwapBuffers(im.window);
   const double draw_ms = ms_since(t2);
+  ++im.frames_drawn;
   FrameTimes& t = im.times;
   if (t.total_ms.size() >= kMaxTimedFrames)  // a long session keeps its recent frames
     for (auto* v : {&t.total_ms, &t.step_ms, &t.upload_ms, &t.draw_ms}) v->erase(v->begin(), v->begin() + v->size() / 2);
@@ -511,11 +544,11 @@ const FrameTimes& Viewer::times() const { return impl_->times; }
 RunStats Viewer::stats() const {
   const Impl& im = *impl_;
   RunStats s;
-  s.frames = int(im.times.total_ms.size());
+  s.frames = int(im.frames_drawn);
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - im.started).count();
   double sum = 0;
   for (double t : im.times.total_ms) sum += t;
-  s.fps = sum > 0 ? 1000.0 * s.frames / sum : 0.0;
+  s.fps = sum > 0 ? 1000.0 * double(im.times.total_ms.size()) / sum : 0.0;
   s.median_frame_ms = median(im.times.total_ms);
   s.median_step_ms = median(im.times.step_ms);
   s.median_upload_ms = median(im.times.upload_ms);
@@ -527,24 +560,45 @@ RunStats Viewer::stats() const {
   return s;
 }
 
+namespace {
+volatile std::sig_atomic_t g_interrupted = 0;  // Ctrl-C: close as the window's close button does
+void on_interrupt(int) { g_interrupted = 1; }
+}  // namespace
+
 Expected<RunStats> run_viewer(const ViewerOptions& options) {
   auto v = Viewer::open(options);
   if (!v) return v.error();
   Viewer& viewer = **v;
+  g_interrupted = 0;
+  auto previous_int = std::signal(SIGINT, on_interrupt);
+  auto previous_term = std::signal(SIGTERM, on_interrupt);
+  struct Restore {
+    decltype(previous_int) i, t;
+    ~Restore() {
+      std::signal(SIGINT, i);
+      std::signal(SIGTERM, t);
+    }
+  } restore{previous_int, previous_term};
   if (options.osc_port >= 0)  // scripts and trackers wait for this line (port 0: the one picked)
     std::fprintf(stderr, "vlight view: listening for %s on %s:%d (OSC over UDP)\n", kOscLightPath,
                  options.osc_bind.c_str(), viewer.session().report().osc_port);
+  Status failed;
   if (options.frames > 0) {
-    for (int i = 0; i < options.frames; ++i) {
+    for (int i = 0; i < options.frames && failed && !g_interrupted; ++i) {
       const bool last = i + 1 == options.frames;
       if (last) viewer.session().wait_ready();
-      if (Status s = viewer.frame(last ? options.screenshot : std::filesystem::path{}); !s) return s.error();
+      failed = viewer.frame(last ? options.screenshot : std::filesystem::path{});
     }
   } else {
-    while (!viewer.should_close())
-      if (Status s = viewer.frame(); !s) return s.error();
+    while (failed && !viewer.should_close() && !g_interrupted) failed = viewer.frame();
   }
-  if (Status s = viewer.session().finish(); !s) return s.error();
+  // The recording keeps what was shown, also when a frame failed or the run was interrupted.
+  Status recorded = viewer.session().finish();
+  if (!failed) return failed.error();
+  if (!recorded) return recorded.error();
+  const FrameReport& last = viewer.session().report();
+  if (last.rendered == 0)  // e.g. the only method cannot be built for this package
+    return Error{last.method_error.empty() ? "no frame was rendered" : last.method_error};
   return viewer.stats();
 }
 

@@ -33,6 +33,8 @@ struct ViewerOptions {
   int osc_port = -1;                      // -1 = no tracker; 0 = any free port
   std::string osc_bind = "127.0.0.1";
   std::filesystem::path path;             // pose path to play (loops)
+  // Path rows without a cone get this one (none = omnidirectional), as `vlight render --path`.
+  std::optional<double> path_cone_deg;
   std::filesystem::path record;           // CSV of the poses shown, written at the end
   bool background_loading = true;         // false: every image is read before the first frame
   bool layers = false;                    // start in the layers view

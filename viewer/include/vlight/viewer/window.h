@@ -20,9 +20,9 @@ struct FrameTimes {
 };
 
 struct RunStats {
-  int frames = 0;
-  double seconds = 0.0;
-  double fps = 0.0;             // frames / seconds
+  int frames = 0;               // frames drawn
+  double seconds = 0.0;         // since the window opened
+  double fps = 0.0;             // 1000 / the mean drawn frame's ms (idle waits not counted)
   double median_frame_ms = 0.0;
   double median_step_ms = 0.0, median_upload_ms = 0.0, median_draw_ms = 0.0;
   int window_width = 0, window_height = 0;
