@@ -27,6 +27,7 @@ add_subdirectory(lightfield)
 add_subdirectory(interop)
 add_subdirectory(capture)
 add_subdirectory(eval)
+add_subdirectory(modes)
 add_subdirectory(viewer)
 add_subdirectory(apps)
 

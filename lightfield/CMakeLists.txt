@@ -14,6 +14,7 @@ vlight_add_library(lightfield
     src/progress.cpp
     src/reflectance_model.cpp
     src/relighter.cpp
+    src/shadow.cpp
     src/spot.cpp
   PUBLIC_LIBS
     glm::glm

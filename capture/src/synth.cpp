@@ -22,17 +22,7 @@
 #include "vlight/lightfield/spot.h"
 
 namespace vlight::capture {
-namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-// Shadow rays start this far off the surface (metres) and stop this short of the light.
-constexpr double kShadowEpsM = 1e-4;
-// Radiance is clamped to the largest half float, so that packaged images never hold inf.
-constexpr double kMaxRadiance = 65504.0;
-constexpr double kMinDistanceSq = 1e-12;
-constexpr size_t kMaxMeshTriangles = size_t{1} << 26;
-
-// Rotation for Euler angles in degrees: about X first, then Y, then Z (R = Rz * Ry * Rx).
 glm::dmat3 rotation_xyz_deg(const glm::dvec3& deg) {
   const glm::dvec3 r = glm::radians(deg);
   const double cx = std::cos(r.x), sx = std::sin(r.x);
@@ -44,6 +34,16 @@ glm::dmat3 rotation_xyz_deg(const glm::dvec3& deg) {
   const glm::dmat3 rz(cz, sz, 0, -sz, cz, 0, 0, 0, 1);
   return rz * ry * rx;
 }
+
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+// Shadow rays start this far off the surface (metres) and stop this short of the light.
+constexpr double kShadowEpsM = 1e-4;
+// Radiance is clamped to the largest half float, so that packaged images never hold inf.
+constexpr double kMaxRadiance = 65504.0;
+constexpr double kMinDistanceSq = 1e-12;
+constexpr size_t kMaxMeshTriangles = size_t{1} << 26;
 
 bool finite(const glm::dvec3& v) {
   return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
@@ -87,7 +87,16 @@ struct Triangles {
 
 }  // namespace
 
+// A plane shape's rectangle, for the planes-only path.
+struct PlaneRect {
+  glm::dvec3 center, n, u, v;
+  double hu = 0, hv = 0;
+  int material = 0;
+};
+
 struct SynthRenderer::Impl {
+  Geometry geometry = Geometry::kRayTraced;
+  std::vector<PlaneRect> planes;  // kPlanesOnly
   RTCDevice device = nullptr;
   RTCScene scene = nullptr;
   std::string embree_error;
@@ -321,6 +330,56 @@ struct SynthRenderer::Impl {
     view[i] = glm::vec3(v);
   }
 
+  // The nearest plane along o + t d (t > 0), or -1.
+  int hit_plane(const glm::dvec3& o, const glm::dvec3& d, double* t_hit) const {
+    int best = -1;
+    double best_t = std::numeric_limits<double>::infinity();
+    for (size_t i = 0; i < planes.size(); ++i) {
+      const PlaneRect& p = planes[i];
+      const double den = glm::dot(p.n, d);
+      if (std::abs(den) < 1e-12) continue;
+      const double t = glm::dot(p.n, p.center - o) / den;
+      if (!(t > 1e-9) || t >= best_t) continue;
+      const glm::dvec3 q = o + t * d - p.center;
+      if (std::abs(glm::dot(q, p.u)) > p.hu || std::abs(glm::dot(q, p.v)) > p.hv) continue;
+      best = int(i);
+      best_t = t;
+    }
+    *t_hit = best_t;
+    return best;
+  }
+
+  void build_gbuffer_planes() {
+    const int w = camera.width, h = camera.height;
+    const int side = std::max(1, int(std::lround(std::sqrt(double(spp)))));
+    const size_t n = size_t(w) * size_t(h) * size_t(spp);
+    material.assign(n, -1);
+    position.assign(n, glm::vec3(0.0f));
+    origin.assign(n, glm::vec3(0.0f));
+    normal.assign(n, glm::vec3(0.0f));
+    view.assign(n, glm::vec3(0.0f));
+    const glm::dvec3 o = camera.center_rig();
+    tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
+      for (int y = rows.begin(); y < rows.end(); ++y)
+        for (int x = 0; x < w; ++x)
+          for (int s = 0; s < spp; ++s) {
+            const glm::dvec3 d = camera.ray_direction_rig(x + (s % side + 0.5) / side, y + (s / side + 0.5) / side);
+            double t = 0;
+            const int k = hit_plane(o, d, &t);
+            const size_t i = (size_t(y) * w + x) * spp + s;
+            if (k < 0) continue;
+            const glm::dvec3 p = o + t * d, v = -d;
+            glm::dvec3 nn = planes[k].n;
+            if (glm::dot(nn, v) < 0.0) nn = -nn;
+            material[i] = planes[k].material;
+            position[i] = glm::vec3(p);
+            origin[i] = glm::vec3(p + nn * kShadowEpsM);
+            normal[i] = glm::vec3(nn);
+            view[i] = glm::vec3(v);
+          }
+    });
+  }
+
   void build_gbuffer() {
     const int w = camera.width, h = camera.height;
     const int side = std::max(1, int(std::lround(std::sqrt(double(spp)))));
@@ -367,7 +426,14 @@ SynthRenderer::SynthRenderer(SynthRenderer&&) noexcept = default;
 SynthRenderer& SynthRenderer::operator=(SynthRenderer&&) noexcept = default;
 SynthRenderer::~SynthRenderer() = default;
 
-Expected<SynthRenderer> SynthRenderer::create(const Scene& scene) {
+bool SynthRenderer::planes_only(const Scene& scene) {
+  return !scene.shapes.empty() && std::all_of(scene.shapes.begin(), scene.shapes.end(),
+                                              [](const Shape& s) { return s.kind == Shape::Kind::kPlane; });
+}
+
+Expected<SynthRenderer> SynthRenderer::create(const Scene& scene) { return create(scene, Geometry::kRayTraced); }
+
+Expected<SynthRenderer> SynthRenderer::create(const Scene& scene, Geometry geometry) {
   const std::string file =
       scene.source.empty() ? "sample_scene.json (embedded)" : scene.source.string();
   if (scene.camera.width < 1 || scene.camera.height < 1 ||
@@ -383,6 +449,33 @@ Expected<SynthRenderer> SynthRenderer::create(const Scene& scene) {
   }
   if (!(scene.light_intensity > 0.0) || !std::isfinite(scene.light_intensity)) {
     return make_error(file, "light_intensity", "must be > 0 and finite");
+  }
+  if (geometry == Geometry::kPlanesOnly) {
+    if (!planes_only(scene)) return make_error(file, "shapes", "the planes-only path needs a scene of planes");
+    auto impl = std::make_unique<Impl>();
+    impl->geometry = geometry;
+    impl->camera = scene.camera;
+    impl->light_intensity = scene.light_intensity;
+    impl->spp = scene.samples_per_pixel;
+    impl->materials = scene.materials;
+    for (size_t i = 0; i < scene.shapes.size(); ++i) {
+      const Shape& sh = scene.shapes[i];
+      if (sh.material < 0 || size_t(sh.material) >= scene.materials.size())
+        return make_error(file, "shapes[" + std::to_string(i) + "].material", "index out of range");
+      PlaneRect r;
+      r.center = sh.center;
+      r.n = glm::normalize(sh.normal);
+      r.u = glm::normalize(sh.u_axis - glm::dot(sh.u_axis, r.n) * r.n);
+      r.v = glm::cross(r.n, r.u);
+      r.hu = sh.size.x;
+      r.hv = sh.size.y;
+      r.material = sh.material;
+      if (!finite(r.u) || !finite(r.v) || !(r.hu > 0) || !(r.hv > 0))
+        return make_error(file, "shapes[" + std::to_string(i) + "]", "degenerate plane");
+      impl->planes.push_back(r);
+    }
+    impl->build_gbuffer_planes();
+    return SynthRenderer(std::move(impl));
   }
   try {
     auto impl = std::make_unique<Impl>();
@@ -424,7 +517,12 @@ const lightfield::Camera& SynthRenderer::camera() const { return impl_->camera; 
 uint64_t SynthRenderer::rays_traced() const { return impl_->rays.load(std::memory_order_relaxed); }
 
 lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light) const {
+  return render(light, true);
+}
+
+lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows) const {
   const Impl& m = *impl_;
+  shadows = shadows && m.scene != nullptr;  // the planes-only path casts no shadows
   const int w = m.camera.width, h = m.camera.height, spp = m.spp;
   lightfield::Image image(w, h, 3, 0.0f);
   glm::dvec3 scale = m.light_intensity * light.intensity;
@@ -465,7 +563,7 @@ lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light) c
           const glm::dvec3 o(m.origin[i]);
           const glm::dvec3 to_light_o = lp - o;
           const double dist_o = glm::length(to_light_o);
-          if (dist_o > 2.0 * kShadowEpsM) {
+          if (shadows && dist_o > 2.0 * kShadowEpsM) {
             const glm::dvec3 dir = to_light_o / dist_o;
             RTCRay ray{};
             ray.org_x = float(o.x);
@@ -525,6 +623,64 @@ lightfield::Image SynthRenderer::render_ambient(double level) const {
     }
   });
   return image;
+}
+
+Geometry SynthRenderer::geometry() const { return impl_->geometry; }
+
+lightfield::WorldPoints SynthRenderer::world_points() const {
+  const Impl& im = *impl_;
+  lightfield::WorldPoints wp;
+  wp.width = im.camera.width;
+  wp.height = im.camera.height;
+  const size_t n = size_t(wp.width) * wp.height;
+  wp.position.resize(n);
+  wp.valid.resize(n);
+  for (size_t p = 0; p < n; ++p) {
+    const size_t i = p * size_t(im.spp);
+    wp.valid[p] = im.material[i] >= 0;
+    wp.position[p] = im.position[i];
+  }
+  return wp;
+}
+
+void SynthRenderer::trace_depth(const lightfield::Camera& camera, std::vector<float>* depth,
+                                const glm::dmat4& rig_to_scene) const {
+  const Impl& m = *impl_;
+  const int w = camera.width, h = camera.height;
+  depth->assign(size_t(std::max(w, 0)) * std::max(h, 0), std::numeric_limits<float>::infinity());
+  const glm::dvec3 o_rig = camera.center_rig();
+  const glm::dvec3 o = glm::dvec3(rig_to_scene * glm::dvec4(o_rig, 1.0));
+  const glm::dmat3 turn(rig_to_scene);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    for (int y = rows.begin(); y < rows.end(); ++y)
+      for (int x = 0; x < w; ++x) {
+        const glm::dvec3 d = glm::normalize(turn * camera.ray_direction_rig(x + 0.5, y + 0.5));
+        float t = std::numeric_limits<float>::infinity();
+        if (!m.scene) {
+          double tp = 0;
+          if (m.hit_plane(o, d, &tp) >= 0) t = float(tp);
+        } else {
+          RTCRayHit rh{};
+          rh.ray.org_x = float(o.x);
+          rh.ray.org_y = float(o.y);
+          rh.ray.org_z = float(o.z);
+          rh.ray.dir_x = float(d.x);
+          rh.ray.dir_y = float(d.y);
+          rh.ray.dir_z = float(d.z);
+          rh.ray.tnear = 0.0f;
+          rh.ray.tfar = std::numeric_limits<float>::infinity();
+          rh.ray.mask = 0xFFFFFFFFu;
+          rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+          rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+          rtcIntersect1(m.scene, &ctx, &rh);
+          if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) t = rh.ray.tfar;
+        }
+        (*depth)[size_t(y) * w + x] = t;
+      }
+  });
+  m.rays.fetch_add(uint64_t(w) * h, std::memory_order_relaxed);
 }
 
 lightfield::Image SynthRenderer::depth() const {

@@ -52,6 +52,10 @@ struct Scene {
   std::filesystem::path source;  // where it was loaded from (empty for the embedded sample)
 };
 
+// Rotation for Euler angles in degrees: about X first, then Y, then Z (R = Rz * Ry * Rx), as
+// boxes and meshes are turned.
+glm::dmat3 rotation_xyz_deg(const glm::dvec3& deg);
+
 Expected<Scene> load_scene(const std::filesystem::path& file);
 Expected<Scene> parse_scene(const std::string& json_text, const std::filesystem::path& source);
 // The embedded sample scene (samples/sample_scene.json, built into the binary).

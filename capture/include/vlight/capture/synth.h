@@ -15,14 +15,23 @@
 #include "vlight/capture/scene.h"
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
+#include "vlight/lightfield/shadow.h"
 #include "vlight/lightfield/types.h"
 
 namespace vlight::capture {
+
+// How a renderer finds surfaces: Embree always, or, for a scene made only of planes, the planes'
+// equations (each view-to-plane and plane-to-light mapping a homography): no ray tracer, and no
+// shadows between the planes.
+enum class Geometry { kRayTraced, kPlanesOnly };
 
 class SynthRenderer {
  public:
   // Builds the Embree scene and the G-buffer. Fails on a mesh that does not load.
   static Expected<SynthRenderer> create(const Scene& scene);
+  // kPlanesOnly fails unless every shape is a plane.
+  static Expected<SynthRenderer> create(const Scene& scene, Geometry geometry);
+  static bool planes_only(const Scene& scene);
   SynthRenderer(SynthRenderer&&) noexcept;
   SynthRenderer& operator=(SynthRenderer&&) noexcept;
   ~SynthRenderer();
@@ -31,6 +40,16 @@ class SynthRenderer {
   // Scene-linear RGB of the scene lit by `light` alone (its cone through lightfield's
   // spot_factor, so ground truth and relighting share one spot model). Parallel (oneTBB).
   lightfield::Image render(const lightfield::VirtualLight& light) const;
+  // `shadows` false: unshadowed (the geometry-based modes bring every shadow through M).
+  lightfield::Image render(const lightfield::VirtualLight& light, bool shadows) const;
+  Geometry geometry() const;
+  // Each pixel's first sample's surface point (the shadow projection's G-buffer).
+  lightfield::WorldPoints world_points() const;
+  // From any camera (a light's), each pixel's distance to the first surface along its centre
+  // ray, metres (+inf: none). `rig_to_scene` places the scene (a posed real object: the inverse
+  // of its pose; rigid). `depth` gets width * height floats.
+  void trace_depth(const lightfield::Camera& camera, std::vector<float>* depth,
+                   const glm::dmat4& rig_to_scene = glm::dmat4(1.0)) const;
   // The scene under uniform ambient light of radiance `level` (no shadows): albedo * level.
   lightfield::Image render_ambient(double level) const;
   // Each pixel's distance along its camera ray to the surface (the mean of its samples' hits),

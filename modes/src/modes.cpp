@@ -1,0 +1,393 @@
+#include "vlight/modes/modes.h"
+
+#include <nlohmann/json.hpp>
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/file_io.h"
+#include "vlight/lightfield/limits.h"
+#include "vlight/lightfield/spot.h"
+
+namespace vlight::modes {
+namespace lf = vlight::lightfield;
+
+Status ShadowOptions::check() const {
+  if (!(t1 >= 0 && t1 < t2 && t2 <= 1)) return Error{"--t1/--t2: need 0 <= t1 < t2 <= 1"};
+  if (!(m0 >= 0 && m0 <= 1)) return Error{"--m0: must be in [0, 1]"};
+  if (!(ambient_t >= 0 && ambient_t <= 1)) return Error{"--ambient: t must be in [0, 1]"};
+  if (shadow_size < 16 || shadow_size > 8192) return Error{"--shadow-size: must be in 16..8192"};
+  return {};
+}
+
+glm::dmat4 ObjectPose::object_to_rig() const {
+  const glm::dmat3 r = capture::rotation_xyz_deg(rotation_deg);
+  glm::dmat4 m(r);
+  m[3] = glm::dvec4(position, 1.0);
+  return m;
+}
+
+Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, const std::string& file) {
+  static const char* kNames[] = {"px", "py", "pz", "rx_deg", "ry_deg", "rz_deg"};
+  std::vector<ObjectPose> poses;
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  bool first_content = true;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t start = line.find_first_not_of(" \t");
+    if (start == std::string::npos || line[start] == '#') continue;
+    std::vector<std::string> fields;
+    std::stringstream ls(line);
+    std::string f;
+    while (std::getline(ls, f, ',')) fields.push_back(f);
+    if (line.back() == ',') fields.push_back("");
+    const std::string where = file + ":" + std::to_string(line_no);
+    if (first_content) {  // a header: a first line whose first field is not a number
+      first_content = false;
+      char* end = nullptr;
+      std::strtod(fields[0].c_str(), &end);
+      if (end == fields[0].c_str()) continue;
+    }
+    if (fields.size() != 6)
+      return Error{where + ": expected 6 fields (px,py,pz,rx_deg,ry_deg,rz_deg), got " + std::to_string(fields.size())};
+    double v[6];
+    for (int i = 0; i < 6; ++i) {
+      const char* s = fields[i].c_str();
+      char* end = nullptr;
+      v[i] = std::strtod(s, &end);
+      while (end && (*end == ' ' || *end == '\t')) ++end;
+      if (end == s || *end != '\0' || !std::isfinite(v[i]) || std::abs(v[i]) > vlight::kMaxCoordinateM)
+        return Error{where + ": " + kNames[i] + ": not a finite number ('" + fields[i] + "')"};
+    }
+    poses.push_back({{v[0], v[1], v[2]}, {v[3], v[4], v[5]}});
+    if (poses.size() > size_t(vlight::kMaxPathRows)) return Error{file + ": more than " + std::to_string(vlight::kMaxPathRows) + " poses"};
+  }
+  if (poses.empty()) return Error{file + ": no poses"};
+  return poses;
+}
+
+Expected<std::vector<ObjectPose>> read_object_poses(const std::filesystem::path& file) {
+  auto text = lf::read_text_file(file, vlight::kMaxPathBytes);
+  if (!text) return text.error();
+  return parse_object_poses(*text, file.string());
+}
+
+// ---------------------------------------------------------------------------------------------
+// World
+
+struct World::Impl {
+  std::optional<capture::SynthRenderer> view;     // the whole world from Pv
+  std::optional<capture::SynthRenderer> objects;  // its non-plane shapes: the virtual occluders
+  lf::WorldPoints points;
+  lf::Image ambient;
+};
+
+World::World(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
+World::World(World&&) noexcept = default;
+World& World::operator=(World&&) noexcept = default;
+World::~World() = default;
+
+Expected<World> World::create(const capture::Scene& scene, double ambient_level, bool ray_traced) {
+  if (!(ambient_level >= 0) || !std::isfinite(ambient_level))
+    return Error{"ambient: the ambient level must be finite and >= 0"};
+  auto impl = std::make_unique<Impl>();
+  const bool planes = capture::SynthRenderer::planes_only(scene) && !ray_traced;
+  auto view = capture::SynthRenderer::create(scene, planes ? capture::Geometry::kPlanesOnly : capture::Geometry::kRayTraced);
+  if (!view) return view.error();
+  impl->view.emplace(std::move(*view));
+  capture::Scene casters = scene;
+  casters.shapes.clear();
+  for (const auto& s : scene.shapes)
+    if (s.kind != capture::Shape::Kind::kPlane) casters.shapes.push_back(s);
+  if (!casters.shapes.empty()) {
+    casters.camera = lf::Camera::from_fov(1, 1, 10.0);  // only traced from the light
+    casters.samples_per_pixel = 1;
+    auto objects = capture::SynthRenderer::create(casters);
+    if (!objects) return objects.error();
+    impl->objects.emplace(std::move(*objects));
+  }
+  impl->points = impl->view->world_points();
+  impl->ambient = impl->view->render_ambient(ambient_level);
+  return World(std::move(impl));
+}
+
+const lf::Camera& World::viewpoint() const { return impl_->view->camera(); }
+bool World::planes_only() const { return impl_->view->geometry() == capture::Geometry::kPlanesOnly; }
+const lf::WorldPoints& World::points() const { return impl_->points; }
+const lf::Image& World::ambient() const { return impl_->ambient; }
+
+lf::Image World::shade(const lf::VirtualLight& light) const {
+  lf::VirtualLight omni = light;  // the cone comes in as K
+  omni.cone_half_angle_deg.reset();
+  return impl_->view->render(omni, /*shadows=*/false);
+}
+
+lf::ShadowImage World::occluders(const lf::Camera& light_camera, float m0) const {
+  if (!impl_->objects) return lf::ShadowImage::lit(light_camera);
+  std::vector<float> depth;
+  impl_->objects->trace_depth(light_camera, &depth);
+  return lf::ShadowImage::from_depth(light_camera, depth, m0);
+}
+
+// ---------------------------------------------------------------------------------------------
+// Real objects
+
+RealObject::RealObject(std::unique_ptr<capture::SynthRenderer> r) : renderer_(std::move(r)) {}
+RealObject::RealObject(RealObject&&) noexcept = default;
+RealObject& RealObject::operator=(RealObject&&) noexcept = default;
+RealObject::~RealObject() = default;
+
+Expected<RealObject> RealObject::load(const std::filesystem::path& obj, double scale) {
+  if (!(scale > 0) || !std::isfinite(scale)) return Error{obj.string() + ": scale: must be > 0"};
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(obj, ec)) return Error{obj.string() + ": no such mesh file"};
+  capture::Scene s;
+  s.camera = lf::Camera::from_fov(1, 1, 10.0);
+  s.materials.push_back({});
+  capture::Shape shape;
+  shape.kind = capture::Shape::Kind::kMesh;
+  shape.file = obj;
+  shape.scale = scale;
+  s.shapes.push_back(shape);
+  s.source = obj;
+  auto r = capture::SynthRenderer::create(s);
+  if (!r) return Error{obj.string() + ": " + r.message()};
+  return RealObject(std::make_unique<capture::SynthRenderer>(std::move(*r)));
+}
+
+void RealObject::depth(const lf::Camera& camera, const ObjectPose& pose, std::vector<float>* depth) const {
+  renderer_->trace_depth(camera, depth, glm::inverse(pose.object_to_rig()));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Layers
+
+lf::FrameLayers compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml,
+                        double ambient_t) {
+  const lf::Camera& c = world.viewpoint();
+  lf::FrameLayers L;
+  L.S = world.shade(light);
+  L.M = lf::Image(c.width, c.height, 1);
+  L.K = lf::Image(c.width, c.height, 1);
+  lf::project_shadow(Ml, world.points(), L.M.pixels.data());
+  lf::spot_mask_points(light, world.points(), L.K.pixels.data());
+  L.A = world.ambient();
+  L.I = lf::Image(c.width, c.height, 3);
+  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(), L.A.pixels.data()},
+                ambient_t, L.I.pixels.data());
+  return L;
+}
+
+lf::ShadowImage rigid_shadow(const World& world, const RealObject& object, const ObjectPose& pose,
+                             const lf::VirtualLight& light, const ShadowOptions& o) {
+  const lf::Camera cam = lf::light_camera(light, o.shadow_size);
+  std::vector<float> depth;
+  object.depth(cam, pose, &depth);
+  lf::ShadowImage Ml = lf::ShadowImage::from_depth(cam, depth, o.m0);
+  Ml.join(world.occluders(cam, o.m0));
+  return Ml;
+}
+
+lf::Camera posed_camera(const lf::Camera& intrinsics, const lf::VirtualLight& light) {
+  lf::Camera c = intrinsics;
+  c.rig_to_camera = lf::light_camera(light, 2).rig_to_camera;
+  return c;
+}
+
+lf::ShadowImage filmed_shadow(const World& world, const lf::Camera& camera, const lf::VirtualLight& light,
+                              const lf::Image& frame, const ShadowOptions& o) {
+  const lf::Camera cam = posed_camera(camera, light);
+  lf::ShadowImage Ml = lf::shadow_from_frame(cam, frame, o.t1, o.t2, o.m0);
+  Ml.join(world.occluders(cam, o.m0));
+  return Ml;
+}
+
+// ---------------------------------------------------------------------------------------------
+// VR: the projector
+
+namespace {
+
+using nlohmann::json;
+
+struct JsonReader {
+  const json& doc;
+  const std::string& file;
+  Error err(const std::string& field, const std::string& what) const { return Error{file + ": " + field + ": " + what}; }
+  Status number(const char* key, double* out, bool required) const {
+    if (!doc.contains(key)) return required ? Status(err(key, "missing")) : Status{};
+    if (!doc[key].is_number()) return err(key, "must be a number");
+    *out = doc[key].get<double>();
+    if (!std::isfinite(*out)) return err(key, "must be finite");
+    return {};
+  }
+  Status vec3(const char* key, glm::dvec3* out) const {
+    if (!doc.contains(key)) return err(key, "missing");
+    const json& a = doc[key];
+    if (!a.is_array() || a.size() != 3) return err(key, "must be [x, y, z]");
+    for (int i = 0; i < 3; ++i) {
+      if (!a[i].is_number() || !std::isfinite(a[i].get<double>())) return err(key, "must hold finite numbers");
+      (*out)[i] = a[i].get<double>();
+    }
+    return {};
+  }
+};
+
+Expected<json> parse_json_object(const std::string& text, const std::string& file) {
+  try {
+    json doc = json::parse(text);
+    if (!doc.is_object()) return Error{file + ": not a JSON object"};
+    return doc;
+  } catch (const json::exception& e) {
+    return Error{file + ": not valid JSON: " + e.what()};
+  }
+}
+
+Expected<lf::Camera> intrinsics_from(const JsonReader& r) {
+  double w = 0, h = 0;
+  if (Status s = r.number("width", &w, true); !s) return s.error();
+  if (Status s = r.number("height", &h, true); !s) return s.error();
+  if (!(w >= 1 && h >= 1 && w <= vlight::kMaxImageDimension && h <= vlight::kMaxImageDimension &&
+        w * h <= double(vlight::kMaxImagePixels)) || w != std::floor(w) || h != std::floor(h))
+    return r.err("width", "width and height must be whole numbers within the image limits");
+  lf::Camera c;
+  if (r.doc.contains("fov_y_deg")) {
+    double fov = 0;
+    if (Status s = r.number("fov_y_deg", &fov, true); !s) return s.error();
+    if (!(fov > 0 && fov < 179)) return r.err("fov_y_deg", "must be in (0, 179)");
+    return lf::Camera::from_fov(int(w), int(h), fov);
+  }
+  c.width = int(w);
+  c.height = int(h);
+  if (Status s = r.number("fx", &c.fx, true); !s) return s.error();
+  if (Status s = r.number("fy", &c.fy, true); !s) return s.error();
+  c.cx = 0.5 * w;
+  c.cy = 0.5 * h;
+  if (Status s = r.number("cx", &c.cx, false); !s) return s.error();
+  if (Status s = r.number("cy", &c.cy, false); !s) return s.error();
+  if (!(c.fx > 0 && c.fy > 0)) return r.err("fx", "focal lengths must be > 0");
+  return c;
+}
+
+}  // namespace
+
+Expected<lf::Camera> parse_intrinsics(const std::string& text, const std::string& file) {
+  auto doc = parse_json_object(text, file);
+  if (!doc) return doc.error();
+  return intrinsics_from(JsonReader{*doc, file});
+}
+
+Expected<lf::Camera> read_intrinsics(const std::filesystem::path& file) {
+  auto text = lf::read_text_file(file, 1 << 20);
+  if (!text) return text.error();
+  return parse_intrinsics(*text, file.string());
+}
+
+Expected<Projector> parse_projector(const std::string& text, const std::string& file) {
+  auto doc = parse_json_object(text, file);
+  if (!doc) return doc.error();
+  const JsonReader r{*doc, file};
+  auto c = intrinsics_from(r);
+  if (!c) return c.error();
+  Projector p;
+  if (Status s = r.vec3("position", &p.light.position); !s) return s.error();
+  if (Status s = r.vec3("direction", &p.light.direction); !s) return s.error();
+  const glm::dvec3 d = p.light.direction;
+  const double big = std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)});
+  if (!(big > 0)) return r.err("direction", "zero-length direction");
+  p.light.direction = glm::normalize(d / big);
+  if (r.doc.contains("cone_deg")) {
+    double cone = 0;
+    if (Status s = r.number("cone_deg", &cone, true); !s) return s.error();
+    if (!(cone > 0 && cone < 90)) return r.err("cone_deg", "must be in (0, 90) degrees");
+    p.light.cone_half_angle_deg = cone;
+  } else {  // the cone the frame covers: half its diagonal field of view
+    const double half_diag = std::hypot(0.5 * c->width / c->fx, 0.5 * c->height / c->fy);
+    p.light.cone_half_angle_deg = std::min(89.0, std::atan(half_diag) * 180.0 / M_PI);
+  }
+  p.light.falloff = 0.1;
+  p.camera = posed_camera(*c, p.light);
+  return p;
+}
+
+Expected<Projector> read_projector(const std::filesystem::path& file) {
+  auto text = lf::read_text_file(file, 1 << 20);
+  if (!text) return text.error();
+  return parse_projector(*text, file.string());
+}
+
+lf::Image projector_frame(const Projector& pr, const RealObject& object, const ObjectPose& pose, double soft_edge_px) {
+  const lf::Camera& c = pr.camera;
+  const int w = c.width, h = c.height;
+  std::vector<float> depth;
+  object.depth(c, pose, &depth);
+  std::vector<float> mask(size_t(w) * h);  // 1 on the silhouette
+  for (size_t i = 0; i < mask.size(); ++i) mask[i] = std::isfinite(depth[i]) ? 1.0f : 0.0f;
+  // Soft edge: two box passes (a tent of half-width soft_edge_px) over the silhouette.
+  const int r = std::clamp(int(std::lround(0.5 * soft_edge_px)), 0, 256);
+  if (r > 0) {
+    std::vector<float> tmp(mask.size());
+    for (int pass = 0; pass < 2; ++pass) {
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          double s = 0;
+          for (int k = -r; k <= r; ++k) s += mask[size_t(y) * w + std::clamp(x + k, 0, w - 1)];
+          tmp[size_t(y) * w + x] = float(s / (2 * r + 1));
+        }
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          double s = 0;
+          for (int k = -r; k <= r; ++k) s += tmp[size_t(std::clamp(y + k, 0, h - 1)) * w + x];
+          mask[size_t(y) * w + x] = float(s / (2 * r + 1));
+        }
+    }
+  }
+  const lf::SpotProfile spot = lf::SpotProfile::from(pr.light);
+  lf::Image out(w, h, 3);
+  tbb::parallel_for(0, h, [&](int y) {
+    for (int x = 0; x < w; ++x) {
+      const glm::dvec3 d = c.ray_direction_rig(x + 0.5, y + 0.5);
+      const double k = spot.omni ? 1.0 : std::clamp(spot.value_from_cos(glm::dot(spot.axis, d)), 0.0, 1.0);
+      const float v = float(k) * (1.0f - mask[size_t(y) * w + x]);
+      for (int ch = 0; ch < 3; ++ch) out.at(x, y, ch) = std::isfinite(v) ? v : 0.0f;
+    }
+  });
+  return out;
+}
+
+lf::FrameLayers simulate_projection(const World& room, const Projector& pr, const lf::Image& frame, double ambient_t) {
+  const lf::Camera& c = room.viewpoint();
+  const lf::WorldPoints& pts = room.points();
+  // Ml = the frame itself (its light, not an occluder: no depth test), K = the projector's frustum.
+  lf::ShadowImage Ml = lf::ShadowImage::lit(pr.camera);
+  if (frame.width == pr.camera.width && frame.height == pr.camera.height && frame.channels >= 3)
+    for (size_t i = 0; i < Ml.factor.size(); ++i) {
+      const float* px = &frame.pixels[i * frame.channels];
+      Ml.factor[i] = std::clamp(0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2], 0.0f, 1.0f);
+      Ml.depth[i] = 0.0f;
+    }
+  lf::FrameLayers L;
+  L.S = room.shade(pr.light);
+  L.M = lf::Image(c.width, c.height, 1);
+  L.K = lf::Image(c.width, c.height, 1);
+  lf::project_shadow(Ml, pts, L.M.pixels.data());
+  for (size_t p = 0; p < L.K.pixels.size(); ++p) {
+    glm::dvec2 uv;
+    const bool in = pts.valid[p] && pr.camera.project(glm::dvec3(pts.position[p]), &uv) && uv.x >= 0 &&
+                    uv.y >= 0 && uv.x < pr.camera.width && uv.y < pr.camera.height;
+    L.K.pixels[p] = in ? 1.0f : 0.0f;
+  }
+  L.A = room.ambient();
+  L.I = lf::Image(c.width, c.height, 3);
+  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(), L.A.pixels.data()},
+                ambient_t, L.I.pixels.data());
+  return L;
+}
+
+}  // namespace vlight::modes
