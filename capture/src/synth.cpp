@@ -521,13 +521,21 @@ lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light) c
 }
 
 lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows) const {
+  lightfield::Image image;
+  render(light, shadows, &image);
+  return image;
+}
+
+void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows, lightfield::Image* out) const {
   const Impl& m = *impl_;
   shadows = shadows && m.scene != nullptr;  // the planes-only path casts no shadows
   const int w = m.camera.width, h = m.camera.height, spp = m.spp;
-  lightfield::Image image(w, h, 3, 0.0f);
+  if (out->width != w || out->height != h || out->channels != 3) *out = lightfield::Image(w, h, 3);
+  lightfield::Image& image = *out;
+  std::fill(image.pixels.begin(), image.pixels.end(), 0.0f);
   glm::dvec3 scale = m.light_intensity * light.intensity;
   for (int c = 0; c < 3; ++c) scale[c] = std::isfinite(scale[c]) ? std::max(0.0, scale[c]) : 0.0;
-  if (!finite(light.position) || scale == glm::dvec3(0.0)) return image;  // lights nothing
+  if (!finite(light.position) || scale == glm::dvec3(0.0)) return;  // lights nothing
   const glm::dvec3 lp = light.position;
   const lightfield::SpotProfile spot = lightfield::SpotProfile::from(light);
   const double inv_spp = 1.0 / spp;
@@ -600,7 +608,6 @@ lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light, b
     }
     m.rays.fetch_add(local_rays, std::memory_order_relaxed);
   });
-  return image;
 }
 
 lightfield::Image SynthRenderer::render_ambient(double level) const {

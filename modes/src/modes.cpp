@@ -124,9 +124,15 @@ const lf::WorldPoints& World::points() const { return impl_->points; }
 const lf::Image& World::ambient() const { return impl_->ambient; }
 
 lf::Image World::shade(const lf::VirtualLight& light) const {
+  lf::Image S;
+  shade(light, &S);
+  return S;
+}
+
+void World::shade(const lf::VirtualLight& light, lf::Image* S) const {
   lf::VirtualLight omni = light;  // the cone comes in as K
   omni.cone_half_angle_deg.reset();
-  return impl_->view->render(omni, /*shadows=*/false);
+  impl_->view->render(omni, /*shadows=*/false, S);
 }
 
 lf::ShadowImage World::occluders(const lf::Camera& light_camera, float m0) const {
@@ -169,20 +175,32 @@ void RealObject::depth(const lf::Camera& camera, const ObjectPose& pose, std::ve
 // ---------------------------------------------------------------------------------------------
 // Layers
 
+namespace {
+void ensure(lf::Image* img, int w, int h, int channels) {
+  if (img->width != w || img->height != h || img->channels != channels) *img = lf::Image(w, h, channels);
+}
+}  // namespace
+
 lf::FrameLayers compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml,
                         double ambient_t) {
-  const lf::Camera& c = world.viewpoint();
   lf::FrameLayers L;
-  L.S = world.shade(light);
-  L.M = lf::Image(c.width, c.height, 1);
-  L.K = lf::Image(c.width, c.height, 1);
+  compose(world, light, Ml, ambient_t, &L);
+  return L;
+}
+
+void compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml, double ambient_t,
+             lf::FrameLayers* out) {
+  const lf::Camera& c = world.viewpoint();
+  lf::FrameLayers& L = *out;
+  world.shade(light, &L.S);
+  ensure(&L.M, c.width, c.height, 1);
+  ensure(&L.K, c.width, c.height, 1);
+  ensure(&L.I, c.width, c.height, 3);
+  if (L.A.width != c.width || L.A.height != c.height) L.A = world.ambient();
   lf::project_shadow(Ml, world.points(), L.M.pixels.data());
   lf::spot_mask_points(light, world.points(), L.K.pixels.data());
-  L.A = world.ambient();
-  L.I = lf::Image(c.width, c.height, 3);
   lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(), L.A.pixels.data()},
                 ambient_t, L.I.pixels.data());
-  return L;
 }
 
 lf::ShadowImage rigid_shadow(const World& world, const RealObject& object, const ObjectPose& pose,

@@ -42,6 +42,8 @@ class SynthRenderer {
   lightfield::Image render(const lightfield::VirtualLight& light) const;
   // `shadows` false: unshadowed (the geometry-based modes bring every shadow through M).
   lightfield::Image render(const lightfield::VirtualLight& light, bool shadows) const;
+  // The same into `out`, reusing its buffer (the per-frame path of the modes).
+  void render(const lightfield::VirtualLight& light, bool shadows, lightfield::Image* out) const;
   Geometry geometry() const;
   // Each pixel's first sample's surface point (the shadow projection's G-buffer).
   lightfield::WorldPoints world_points() const;

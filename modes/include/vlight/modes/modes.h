@@ -60,6 +60,7 @@ class World {
   const lightfield::WorldPoints& points() const;
   const lightfield::Image& ambient() const;
   lightfield::Image shade(const lightfield::VirtualLight& light) const;  // S, unshadowed
+  void shade(const lightfield::VirtualLight& light, lightfield::Image* S) const;  // reusing S
   // The world's objects (not its planes: the ground and walls receive, they do not cast) as
   // occluders seen from the light's camera: Ml's depth for the virtual shadows.
   lightfield::ShadowImage occluders(const lightfield::Camera& light_camera, float m0) const;
@@ -89,6 +90,9 @@ class RealObject {
 // world point, M = Ml projected (Fig. 6), A the ambient view; I by Eq. 1 with `ambient_t`.
 lightfield::FrameLayers compose(const World& world, const lightfield::VirtualLight& light,
                                 const lightfield::ShadowImage& Ml, double ambient_t);
+// The same into `out`, reusing its buffers (the per-frame path: nothing allocated after the first).
+void compose(const World& world, const lightfield::VirtualLight& light, const lightfield::ShadowImage& Ml,
+             double ambient_t, lightfield::FrameLayers* out);
 
 // RV rigid: the real object's silhouette from the light (factor m0), joined by the world's own
 // objects. The light's camera is light_camera(light, shadow_size).
