@@ -4,10 +4,11 @@ add_executable(vlight
   cmd_capture.cpp
   cmd_eval.cpp
   cmd_interop.cpp
+  cmd_modes.cpp
   cmd_package.cpp
   cmd_render.cpp)
 target_link_libraries(vlight PRIVATE
-  vlight::lightfield vlight::capture vlight::interop vlight::eval CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
+  vlight::lightfield vlight::capture vlight::interop vlight::eval vlight::modes CLI11::CLI11 nlohmann_json::nlohmann_json TBB::tbb)
 if(VLIGHT_BUILD_VIEWER)
   target_sources(vlight PRIVATE cmd_view.cpp)
   target_link_libraries(vlight PRIVATE vlight::viewer_window)

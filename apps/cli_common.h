@@ -47,6 +47,8 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out);
 void add_export(CLI::App& root, std::vector<Subcommand>* out);
 void add_import(CLI::App& root, std::vector<Subcommand>* out);
 void add_eval(CLI::App& root, std::vector<Subcommand>* out);
+void add_rv(CLI::App& root, std::vector<Subcommand>* out);  // cmd_modes.cpp
+void add_vr(CLI::App& root, std::vector<Subcommand>* out);  // cmd_modes.cpp
 void add_view(CLI::App& root, std::vector<Subcommand>* out);  // VLIGHT_BUILD_VIEWER only
 
 }  // namespace vlight::cli

@@ -17,6 +17,8 @@ int main(int argc, char** argv) {
   add_import(app, &subs);
   add_export(app, &subs);
   add_eval(app, &subs);
+  add_rv(app, &subs);
+  add_vr(app, &subs);
 #ifdef VLIGHT_HAVE_VIEWER
   add_view(app, &subs);
 #endif

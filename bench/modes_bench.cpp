@@ -150,8 +150,9 @@ void BM_VrSimulatedRoom(benchmark::State& state) {
   ObjectPose pose;
   pose.position = {0, 0, 1.5};
   const Image frame = projector_frame(*pr, *data().object, pose, 0);
+  FrameLayers L;
   for (auto _ : state) {
-    FrameLayers L = simulate_projection(w, *pr, frame, 0.25);
+    simulate_projection(w, *pr, frame, 0.25, &L);
     benchmark::DoNotOptimize(L.I.pixels.data());
   }
   counters(state);

@@ -1,5 +1,6 @@
 // Filmed frames for RV non-rigid: a folder of images through OpenImageIO, or a video file or
 // camera device through OpenCV's VideoCapture.
+#include <opencv2/core/utils/logger.hpp>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/videoio.hpp>
 
@@ -47,7 +48,10 @@ Expected<FrameSource> FrameSource::open(const std::string& spec, int width, int 
     std::sort(impl->files.begin(), impl->files.end());
     return FrameSource(std::move(impl));
   }
-  const bool digits = !spec.empty() && spec.size() < 4 && std::all_of(spec.begin(), spec.end(), ::isdigit);
+  const bool digits = !spec.empty() && spec.size() < 4 &&
+                      std::all_of(spec.begin(), spec.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+  // OpenCV's backends log their own attempts on stderr: our one-line error says what failed.
+  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
   try {
     if (digits) {
       impl->device = true;

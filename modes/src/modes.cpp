@@ -4,6 +4,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -49,11 +50,12 @@ Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, co
     while (std::getline(ls, f, ',')) fields.push_back(f);
     if (line.back() == ',') fields.push_back("");
     const std::string where = file + ":" + std::to_string(line_no);
-    if (first_content) {  // a header: a first line whose first field is not a number
+    if (first_content) {  // a header: a first line that starts with a letter (px,py,...)
       first_content = false;
-      char* end = nullptr;
-      std::strtod(fields[0].c_str(), &end);
-      if (end == fields[0].c_str()) continue;
+      const size_t k = fields[0].find_first_not_of(" \t");
+      if (k != std::string::npos && std::isalpha(static_cast<unsigned char>(fields[0][k])) &&
+          fields[0].compare(k, 3, "nan") != 0 && fields[0].compare(k, 3, "inf") != 0)
+        continue;
     }
     if (fields.size() != 6)
       return Error{where + ": expected 6 fields (px,py,pz,rx_deg,ry_deg,rz_deg), got " + std::to_string(fields.size())};
@@ -64,7 +66,7 @@ Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, co
       v[i] = std::strtod(s, &end);
       while (end && (*end == ' ' || *end == '\t')) ++end;
       if (end == s || *end != '\0' || !std::isfinite(v[i]) || std::abs(v[i]) > vlight::kMaxCoordinateM)
-        return Error{where + ": " + kNames[i] + ": not a finite number ('" + fields[i] + "')"};
+        return Error{where + ": " + kNames[i] + ": not a finite number within 1e6 ('" + fields[i] + "')"};
     }
     poses.push_back({{v[0], v[1], v[2]}, {v[3], v[4], v[5]}});
     if (poses.size() > size_t(vlight::kMaxPathRows)) return Error{file + ": more than " + std::to_string(vlight::kMaxPathRows) + " poses"};
@@ -164,7 +166,7 @@ Expected<RealObject> RealObject::load(const std::filesystem::path& obj, double s
   s.shapes.push_back(shape);
   s.source = obj;
   auto r = capture::SynthRenderer::create(s);
-  if (!r) return Error{obj.string() + ": " + r.message()};
+  if (!r) return r.error();  // names the file
   return RealObject(std::make_unique<capture::SynthRenderer>(std::move(*r)));
 }
 
@@ -380,32 +382,43 @@ lf::Image projector_frame(const Projector& pr, const RealObject& object, const O
 }
 
 lf::FrameLayers simulate_projection(const World& room, const Projector& pr, const lf::Image& frame, double ambient_t) {
+  lf::FrameLayers L;
+  simulate_projection(room, pr, frame, ambient_t, &L);
+  return L;
+}
+
+void simulate_projection(const World& room, const Projector& pr, const lf::Image& frame, double ambient_t,
+                         lf::FrameLayers* out) {
   const lf::Camera& c = room.viewpoint();
   const lf::WorldPoints& pts = room.points();
   // Ml = the frame itself (its light, not an occluder: no depth test), K = the projector's frustum.
-  lf::ShadowImage Ml = lf::ShadowImage::lit(pr.camera);
+  thread_local lf::ShadowImage Ml;  // reused from frame to frame
+  Ml.camera = pr.camera;
+  const size_t n = size_t(pr.camera.width) * pr.camera.height;
+  Ml.factor.assign(n, 1.0f);
+  Ml.depth.assign(n, 0.0f);
   if (frame.width == pr.camera.width && frame.height == pr.camera.height && frame.channels >= 3)
-    for (size_t i = 0; i < Ml.factor.size(); ++i) {
+    for (size_t i = 0; i < n; ++i) {
       const float* px = &frame.pixels[i * frame.channels];
       Ml.factor[i] = std::clamp(0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2], 0.0f, 1.0f);
-      Ml.depth[i] = 0.0f;
     }
-  lf::FrameLayers L;
-  L.S = room.shade(pr.light);
-  L.M = lf::Image(c.width, c.height, 1);
-  L.K = lf::Image(c.width, c.height, 1);
+  lf::FrameLayers& L = *out;
+  room.shade(pr.light, &L.S);
+  ensure(&L.M, c.width, c.height, 1);
+  ensure(&L.K, c.width, c.height, 1);
+  ensure(&L.I, c.width, c.height, 3);
+  if (L.A.width != c.width || L.A.height != c.height) L.A = room.ambient();
   lf::project_shadow(Ml, pts, L.M.pixels.data());
-  for (size_t p = 0; p < L.K.pixels.size(); ++p) {
-    glm::dvec2 uv;
-    const bool in = pts.valid[p] && pr.camera.project(glm::dvec3(pts.position[p]), &uv) && uv.x >= 0 &&
-                    uv.y >= 0 && uv.x < pr.camera.width && uv.y < pr.camera.height;
-    L.K.pixels[p] = in ? 1.0f : 0.0f;
-  }
-  L.A = room.ambient();
-  L.I = lf::Image(c.width, c.height, 3);
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, L.K.pixels.size(), 4096), [&](auto r) {
+    for (size_t p = r.begin(); p < r.end(); ++p) {
+      glm::dvec2 uv;
+      const bool in = pts.valid[p] && pr.camera.project(glm::dvec3(pts.position[p]), &uv) && uv.x >= 0 &&
+                      uv.y >= 0 && uv.x < pr.camera.width && uv.y < pr.camera.height;
+      L.K.pixels[p] = in ? 1.0f : 0.0f;
+    }
+  });
   lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(), L.A.pixels.data()},
                 ambient_t, L.I.pixels.data());
-  return L;
 }
 
 }  // namespace vlight::modes

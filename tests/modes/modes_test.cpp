@@ -261,7 +261,10 @@ TEST(ModesErrors, ClearMessages) {
   TempDir dir;
   auto nan_pose = parse_object_poses("px,py,pz,rx,ry,rz\n0,0,1,0,0,0\n0,nan,1,0,0,0\n", "poses.csv");
   ASSERT_FALSE(nan_pose.ok());
-  EXPECT_EQ(nan_pose.message(), "poses.csv:3: py: not a finite number ('nan')");
+  EXPECT_EQ(nan_pose.message(), "poses.csv:3: py: not a finite number within 1e6 ('nan')");
+  auto nan_first = parse_object_poses("nan,0,1,0,0,0\n", "first.csv");  // not taken for a header
+  ASSERT_FALSE(nan_first.ok());
+  EXPECT_NE(nan_first.message().find("first.csv:1: px"), std::string::npos) << nan_first.message();
   EXPECT_FALSE(parse_object_poses("1,2,3\n", "p.csv").ok());
   std::ofstream(dir / "bad.obj") << "v 0 0 0\nf 1 2 3\n";
   auto bad = RealObject::load(dir / "bad.obj");

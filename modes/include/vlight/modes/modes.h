@@ -151,5 +151,7 @@ lightfield::Image projector_frame(const Projector& projector, const RealObject& 
 // projector's light, M = the frame projected onto the room.
 lightfield::FrameLayers simulate_projection(const World& room, const Projector& projector,
                                             const lightfield::Image& frame, double ambient_t);
+void simulate_projection(const World& room, const Projector& projector, const lightfield::Image& frame,
+                         double ambient_t, lightfield::FrameLayers* out);  // reusing out's buffers
 
 }  // namespace vlight::modes
