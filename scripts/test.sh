@@ -15,7 +15,7 @@ export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
 
 if [ "${VLIGHT_NO_FUZZ:-0}" != 1 ] && command -v clang++ >/dev/null; then
   echo "test.sh: fuzz targets (clang, ASan + UBSan)" >&2
-  CC=clang CXX=clang++ BUILD_DIR="$root/build-fuzz" TARGETS="fuzz_manifest fuzz_lp fuzz_pose_path fuzz_rti_model fuzz_osc" \
+  CC=clang CXX=clang++ BUILD_DIR="$root/build-fuzz" TARGETS="fuzz_manifest fuzz_lp fuzz_pose_path fuzz_rti_model fuzz_osc fuzz_modes_input" \
     CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_BUILD_FUZZ=ON -DVLIGHT_BUILD_TESTS=OFF -DVLIGHT_BUILD_BENCH=OFF -DVLIGHT_SANITIZE=address,undefined" \
     bash "$root/scripts/build.sh"
   (cd "$root/build-fuzz" && ctest --output-on-failure -L fuzz)
@@ -23,7 +23,7 @@ fi
 
 if [ "${VLIGHT_NO_SANITIZERS:-0}" != 1 ]; then
   echo "test.sh: unit tests under ASan + UBSan" >&2
-  BUILD_DIR="$root/build-sanitize" TARGETS="lightfield_tests capture_tests interop_tests viewer_tests" \
+  BUILD_DIR="$root/build-sanitize" TARGETS="lightfield_tests capture_tests interop_tests viewer_tests modes_tests" \
     CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_SANITIZE=address,undefined -DVLIGHT_BUILD_BENCH=OFF" \
     bash "$root/scripts/build.sh"
   (cd "$root/build-sanitize" && ctest --output-on-failure -j"$jobs" -L unit)

@@ -2,9 +2,9 @@
 # Each runs for a bounded number of inputs as a CTest test labelled `fuzz`, starting from the
 # seed corpus in corpus/ (new inputs go to the build directory, never into the source tree).
 set(VLIGHT_FUZZ_RUNS 50000 CACHE STRING "Inputs each fuzz test runs")
-foreach(name manifest lp pose_path rti_model osc)
+foreach(name manifest lp pose_path rti_model osc modes_input)
   add_executable(fuzz_${name} fuzz_${name}.cpp)
-  target_link_libraries(fuzz_${name} PRIVATE vlight::lightfield vlight::interop vlight::viewer)
+  target_link_libraries(fuzz_${name} PRIVATE vlight::lightfield vlight::interop vlight::viewer vlight::modes)
   target_compile_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
   target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
   vlight_apply_common(fuzz_${name})
@@ -22,5 +22,5 @@ endforeach()
 add_test(NAME fuzz_make_dirs COMMAND ${CMAKE_COMMAND} -E make_directory
   ${CMAKE_CURRENT_BINARY_DIR}/corpus_manifest ${CMAKE_CURRENT_BINARY_DIR}/corpus_lp
   ${CMAKE_CURRENT_BINARY_DIR}/corpus_pose_path ${CMAKE_CURRENT_BINARY_DIR}/corpus_rti_model
-  ${CMAKE_CURRENT_BINARY_DIR}/corpus_osc)
+  ${CMAKE_CURRENT_BINARY_DIR}/corpus_osc ${CMAKE_CURRENT_BINARY_DIR}/corpus_modes_input)
 set_tests_properties(fuzz_make_dirs PROPERTIES FIXTURES_SETUP fuzz_dirs LABELS fuzz)
