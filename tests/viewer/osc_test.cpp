@@ -112,6 +112,33 @@ TEST(Osc, ReceivesRealPacketsOnLoopbackAndHoldsTheLastGoodPose) {
   EXPECT_NEAR(rx.latest()->position.z, 0.6, 1e-6);
 }
 
+// Object poses (the geometry-based modes): /vlight/object with six numbers, beside the light.
+TEST(Osc, ObjectPosesAtTheirOwnAddress) {
+  auto b = message(kOscObjectPath, "ffffff", {0.1, -0.2, 1.5, 10, 20, 30});
+  auto p = parse_osc_object(b.data(), b.size());
+  ASSERT_TRUE(p.ok()) << p.message();
+  EXPECT_NEAR(p->position.z, 1.5, 1e-6);
+  EXPECT_NEAR(p->rotation_deg.y, 20, 1e-5);
+  for (const auto& bad : {message(kOscObjectPath, "fffff", {0, 0, 0, 0, 0}),
+                          message(kOscObjectPath, "ffffff", {0, 0, NAN, 0, 0, 0}),
+                          message(kOscObjectPath, "ffffff", {0, 0, 1e7, 0, 0, 0}),
+                          message(kOscLightPath, "ffffff", {0, 0, 1, 0, 0, 1})})
+    EXPECT_FALSE(parse_osc_object(bad.data(), bad.size()).ok());
+  auto r = OscReceiver::start(0);
+  ASSERT_TRUE(r.ok()) << r.message();
+  OscReceiver& rx = **r;
+  send_udp(rx.port(), b.data(), b.size());
+  auto light = message(kOscLightPath, "ffffff", {0, 0, 0.5, 0, 0, 1});
+  send_udp(rx.port(), light.data(), light.size());
+  ASSERT_TRUE(wait_for([&] { return rx.good() == 2; }));
+  uint64_t seq = 0;
+  auto obj = rx.latest_object(&seq);
+  ASSERT_TRUE(obj);
+  EXPECT_EQ(seq, 1u);
+  EXPECT_NEAR(obj->rotation_deg.z, 30, 1e-5);
+  EXPECT_NEAR(rx.latest()->position.z, 0.5, 1e-6);
+}
+
 // The wake-up callback: once per good pose, never for a malformed one (the window posts an
 // empty event from it).
 TEST(Osc, WakesOncePerGoodPose) {

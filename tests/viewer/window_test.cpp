@@ -353,7 +353,7 @@ void tracker_run(const std::string& tag, bool storm) {
       switch (kind(r)) {
         case 0: b.resize(len(r)); for (char& ch : b) ch = char(byte(r)); break;
         case 1: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 1}); b.resize(b.size() / 2); break;
-        case 2: b = osc_message("/vlight/object", {0, 0, 0.1f, 0, 0, 1}); break;
+        case 2: b = osc_message("/vlight/lamp", {0, 0, 0.1f, 0, 0, 1}); break;
         case 3: b = osc_message("/vlight/light", {0, 0, NAN, 0, 0, 1}); break;
         case 4: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0}); break;
         default: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 0}); break;  // zero direction

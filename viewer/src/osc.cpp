@@ -17,14 +17,18 @@
 
 namespace vlight::viewer {
 
-Expected<OscPose> parse_osc_light(const void* data, size_t size) {
+namespace {
+
+// An OSC message at `expected_path` whose arguments are all finite numbers (f, d or i): copied
+// into `v` (at most 8). Errors say why, for the counters and tests.
+Status decode_numbers(const void* data, size_t size, const char* expected_path, double* v, int* count) {
   if (size < 8 || size > 65536 || size % 4 != 0) return Error{"not an OSC message (size " + std::to_string(size) + ")"};
   const char* bytes = static_cast<const char*>(data);
   if (bytes[0] != '/') return Error{"not an OSC message (no address)"};
   const size_t path_len = strnlen(bytes, size);
   if (path_len == size) return Error{"not an OSC message (unterminated address)"};
   const std::string path(bytes, path_len);
-  if (path != kOscLightPath) return Error{"address " + path.substr(0, 64) + " is not " + kOscLightPath};
+  if (path != expected_path) return Error{"address " + path.substr(0, 64) + " is not " + expected_path};
   std::vector<char> copy(bytes, bytes + size);  // liblo takes a mutable buffer
   int result = 0;
   lo_message m = lo_message_deserialise(copy.data(), copy.size(), &result);
@@ -35,9 +39,8 @@ Expected<OscPose> parse_osc_light(const void* data, size_t size) {
   } free_m{m};
   const char* types = lo_message_get_types(m);
   const int argc = lo_message_get_argc(m);
-  if (argc != 6 && argc != 7) return Error{"expected 6 or 7 numbers, got " + std::to_string(argc)};
+  if (argc < 0 || argc > 8) return Error{"too many arguments (" + std::to_string(argc) + ")"};
   lo_arg** argv = lo_message_get_argv(m);
-  double v[7];
   for (int i = 0; i < argc; ++i) {
     // liblo's arguments are only 4-byte aligned: copy them out rather than read the union.
     switch (types[i]) {
@@ -63,6 +66,30 @@ Expected<OscPose> parse_osc_light(const void* data, size_t size) {
     }
     if (!std::isfinite(v[i])) return Error{"argument " + std::to_string(i) + " is not finite"};
   }
+  *count = argc;
+  return {};
+}
+
+}  // namespace
+
+Expected<OscObjectPose> parse_osc_object(const void* data, size_t size) {
+  double v[8];
+  int argc = 0;
+  if (Status s = decode_numbers(data, size, kOscObjectPath, v, &argc); !s) return s.error();
+  if (argc != 6) return Error{"expected 6 numbers, got " + std::to_string(argc)};
+  for (int i = 0; i < 6; ++i)
+    if (std::abs(v[i]) > 1e6) return Error{"argument " + std::to_string(i) + " is out of range"};
+  OscObjectPose pose;
+  pose.position = {v[0], v[1], v[2]};
+  pose.rotation_deg = {v[3], v[4], v[5]};
+  return pose;
+}
+
+Expected<OscPose> parse_osc_light(const void* data, size_t size) {
+  double v[8];
+  int argc = 0;
+  if (Status s = decode_numbers(data, size, kOscLightPath, v, &argc); !s) return s.error();
+  if (argc != 6 && argc != 7) return Error{"expected 6 or 7 numbers, got " + std::to_string(argc)};
   OscPose pose;
   pose.position = {v[0], v[1], v[2]};
   glm::dvec3 d(v[3], v[4], v[5]);
@@ -83,6 +110,8 @@ Expected<OscPose> parse_osc_light(const void* data, size_t size) {
 struct OscReceiver::Shared {
   mutable std::mutex mutex;
   std::optional<OscPose> latest;
+  std::optional<OscObjectPose> latest_object;
+  uint64_t object_sequence = 0;
   std::function<void()> on_pose;
   uint64_t sequence = 0;
   std::thread thread;
@@ -128,13 +157,27 @@ void OscReceiver::run() {
     if (::poll(&p, 1, 20) <= 0) continue;
     const ssize_t n = ::recv(socket_, buf.data(), buf.size(), 0);
     if (n < 0) continue;
-    auto pose = parse_osc_light(buf.data(), size_t(n));
-    if (!pose) {
-      ++malformed_;
-      continue;
-    }
+    // The light or, at its own address, the real or virtual object's pose.
+    const bool object = size_t(n) > std::strlen(kOscObjectPath) &&
+                        std::memcmp(buf.data(), kOscObjectPath, std::strlen(kOscObjectPath) + 1) == 0;
     std::function<void()> wake;
-    {
+    if (object) {
+      auto pose = parse_osc_object(buf.data(), size_t(n));
+      if (!pose) {
+        ++malformed_;
+        continue;
+      }
+      std::lock_guard<std::mutex> lock(shared_->mutex);
+      shared_->latest_object = *pose;
+      ++shared_->object_sequence;
+      ++good_;
+      wake = shared_->on_pose;
+    } else {
+      auto pose = parse_osc_light(buf.data(), size_t(n));
+      if (!pose) {
+        ++malformed_;
+        continue;
+      }
       std::lock_guard<std::mutex> lock(shared_->mutex);
       shared_->latest = *pose;
       ++shared_->sequence;
@@ -148,6 +191,12 @@ void OscReceiver::run() {
 void OscReceiver::set_on_pose(std::function<void()> callback) {
   std::lock_guard<std::mutex> lock(shared_->mutex);
   shared_->on_pose = std::move(callback);
+}
+
+std::optional<OscObjectPose> OscReceiver::latest_object(uint64_t* sequence) const {
+  std::lock_guard<std::mutex> lock(shared_->mutex);
+  if (sequence) *sequence = shared_->object_sequence;
+  return shared_->latest_object;
 }
 
 std::optional<OscPose> OscReceiver::latest(uint64_t* sequence) const {

@@ -18,6 +18,9 @@
 namespace vlight::viewer {
 
 inline constexpr const char* kOscLightPath = "/vlight/light";
+// A tracked object (the geometry-based modes' real or virtual object): six numbers, position in
+// metres (rig frame) and rotation in degrees (Euler X, then Y, then Z).
+inline constexpr const char* kOscObjectPath = "/vlight/object";
 
 struct OscPose {
   glm::dvec3 position{0.0};
@@ -25,8 +28,14 @@ struct OscPose {
   std::optional<double> cone_deg;
 };
 
+struct OscObjectPose {
+  glm::dvec3 position{0.0};
+  glm::dvec3 rotation_deg{0.0};
+};
+
 // One UDP datagram. Errors say why (for the counters and tests), never crash.
 Expected<OscPose> parse_osc_light(const void* data, size_t size);
+Expected<OscObjectPose> parse_osc_object(const void* data, size_t size);
 
 // Listens on UDP `port` (0 = any free port) at `bind_address` (loopback by default) in a
 // thread of its own.
@@ -37,6 +46,8 @@ class OscReceiver {
   int port() const { return port_; }
   // The last good pose and how many good ones have arrived (0: none yet).
   std::optional<OscPose> latest(uint64_t* sequence = nullptr) const;
+  // The last good /vlight/object pose and how many have arrived.
+  std::optional<OscObjectPose> latest_object(uint64_t* sequence = nullptr) const;
   uint64_t good() const { return good_; }
   // Called on the receiver's thread after each good pose (to wake a waiting window).
   void set_on_pose(std::function<void()> callback);
