@@ -1,4 +1,5 @@
 // vlight view PKG [--methods M,...] [--osc PORT] [--path P.csv] [--record R.csv]
+//             | --mode rv|vr [--world W.json] --model M.obj | --camera FRAMES ...
 //                 [--screenshot F.png --frames N] [--json]
 #include <cstdio>
 
@@ -31,13 +32,19 @@ nlohmann::json last_json(const viewer::FrameReport& r) {
   if (r.osc_port >= 0)
     j["osc"] = {{"port", r.osc_port}, {"good", r.osc_good}, {"malformed", r.osc_malformed}};
   if (!r.method_error.empty()) j["method_error"] = r.method_error;
+  if (r.total == 0) {  // rv / vr
+    j["object_position"] = to_json(r.object_position);
+    j["object_rotation_deg"] = to_json(r.object_rotation_deg);
+    j["shadow_fraction"] = r.shadow_fraction;
+    if (r.method == "rv filmed") j["dark_fraction"] = r.dark_fraction;
+  }
   if (!r.load_error.empty()) j["load_error"] = r.load_error;
   return j;
 }
 
 struct ViewCommand {
   viewer::ViewerOptions o;
-  std::string pos, dir, methods;
+  std::string pos, dir, methods, model_at;
   std::optional<double> cone_deg;
   bool no_cone = false, preload = false, no_overlay = false, json = false;
 
@@ -48,6 +55,18 @@ struct ViewCommand {
     if (o.screenshot_overlay && o.screenshot.empty())
       throw UsageError{"--screenshot-overlay goes with --screenshot"};
     if (!pos.empty()) o.position = parse_vec3("--pos", pos);
+    if (!model_at.empty()) {  // px,py,pz[,rx,ry,rz]
+      std::vector<std::string> f;
+      for (size_t b = 0; b <= model_at.size();) {
+        size_t e = model_at.find(',', b);
+        if (e == std::string::npos) e = model_at.size();
+        f.push_back(model_at.substr(b, e - b));
+        b = e + 1;
+      }
+      if (f.size() != 3 && f.size() != 6) throw UsageError{"--model-at: give px,py,pz or px,py,pz,rx,ry,rz"};
+      o.model_position = parse_vec3("--model-at", f[0] + "," + f[1] + "," + f[2]);
+      if (f.size() == 6) o.model_rotation_deg = parse_vec3("--model-at", f[3] + "," + f[4] + "," + f[5]);
+    }
     if (!dir.empty()) o.direction = parse_vec3("--dir", dir);
     o.methods.clear();
     for (size_t b = 0; !methods.empty() && b <= methods.size();) {
@@ -86,7 +105,30 @@ struct ViewCommand {
 void add_view(CLI::App& root, std::vector<Subcommand>* out) {
   auto cmd = std::make_shared<ViewCommand>();
   CLI::App* app = root.add_subcommand("view", "Relight a package live with a virtual flashlight (a window)");
-  app->add_option("package", cmd->o.package, "Package directory (NAME.vlight)")->required();
+  app->add_option("package", cmd->o.package, "Package directory (NAME.vlight); none with --mode rv|vr");
+  app->add_option("--mode", cmd->o.mode, "vv: relight a package; rv: a real object's shadow in a virtual world "
+                                         "(--model, or --camera frames); vr: a projector's frame (--model, --projector)")
+      ->capture_default_str();
+  app->add_option("--world", cmd->o.world, "rv / vr: the virtual world or room (vlight.scene JSON; default: the sample scene)");
+  app->add_option("--ambient-level", cmd->o.ambient_level, "rv / vr: radiance of the world's ambient light")
+      ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
+  app->add_option("--model", cmd->o.model, "rv rigid / vr: the object's mesh (OBJ)");
+  app->add_option("--model-scale", cmd->o.model_scale, "The mesh's units in metres")
+      ->check(finite_number())->check(CLI::Range(1e-9, 1e9))->capture_default_str();
+  app->add_option("--model-pose", cmd->o.model_pose, "Object poses CSV px,py,pz,rx_deg,ry_deg,rz_deg (looping; "
+                                                     "OSC /vlight/object takes over)");
+  app->add_option("--model-at", cmd->model_at, "A fixed object pose px,py,pz[,rx_deg,ry_deg,rz_deg] (default: the "
+                                               "world's object centre)");
+  app->add_option("--camera", cmd->o.camera, "rv non-rigid: frames filmed from the light (folder, video file, device)");
+  app->add_option("--intrinsics", cmd->o.intrinsics, "rv non-rigid: the light camera's intrinsics (JSON)");
+  app->add_option("--t1", cmd->o.t1, "Eq. 2: brightness below which a filmed pixel is shadow")->capture_default_str();
+  app->add_option("--t2", cmd->o.t2, "Eq. 2: brightness above which it is lit")->capture_default_str();
+  app->add_option("--m0", cmd->o.m0, "Eq. 2's M0: a full shadow's factor")->capture_default_str();
+  app->add_option("--shadow-size", cmd->o.shadow_size, "rv rigid: the light's shadow image, pixels per side")
+      ->capture_default_str();
+  app->add_option("--projector", cmd->o.projector, "vr: the projector's intrinsics and cone (JSON; its pose is the light's)");
+  app->add_option("--soft-edge", cmd->o.soft_edge_px, "vr: soften the silhouette over PX projector pixels")
+      ->check(finite_number())->capture_default_str();
   app->add_option("--methods", cmd->methods,
                   "Methods the method keys cycle through, first shown first (default: nearest, "
                   "knn:4, delaunay, rbf, nearfield, ptm, hsh:3)");

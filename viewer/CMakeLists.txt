@@ -9,6 +9,7 @@ vlight_add_library(viewer
     vlight::lightfield
     glm::glm
   PRIVATE_LIBS
+    vlight::modes
     PkgConfig::LIBLO
     TBB::tbb
     Threads::Threads)

@@ -1,6 +1,6 @@
 vlight_add_test(viewer_tests
   SOURCES controller_test.cpp osc_test.cpp session_test.cpp
-  LIBS vlight::viewer PkgConfig::LIBLO
+  LIBS vlight::viewer vlight::modes PkgConfig::LIBLO
   LABELS unit)
 
 # `vlight view` in a real window (needs an X display: test.sh starts Xvfb).

@@ -6,11 +6,13 @@
 #include <lo/lo.h>
 
 #include <chrono>
+#include <cmath>
 #include <fstream>
 #include <thread>
 
 #include "../lightfield/lightfield_fixtures.h"
 #include "vlight/lightfield/pose_path.h"
+#include "vlight/modes/modes.h"
 #include "vlight/viewer/session.h"
 
 namespace vlight::test {
@@ -209,6 +211,87 @@ TEST_F(SessionTest, BackgroundLoadingFillsIn) {
   EXPECT_TRUE(s->report().info.stand_ins.empty());
   EXPECT_FALSE(s->report().info.ambient_pending);
   EXPECT_TRUE(s->report().load_error.empty());
+}
+
+
+// The geometry-based modes in the viewer: the frame is the modes' compositor output for the same
+// light and object pose; a tracked object (/vlight/object) moves the shadow.
+TEST(SessionModes, RvRigidFrameIsTheModesFrameAndTheObjectCanBeTracked) {
+  TempDir dir;
+  {  // a small UV sphere
+    std::ofstream o(dir / "ball.obj");
+    const int rings = 16, seg = 32;
+    for (int i = 0; i <= rings; ++i)
+      for (int j = 0; j < seg; ++j) {
+        const double th = M_PI * i / rings, ph = 2 * M_PI * j / seg;
+        o << "v " << 0.06 * std::sin(th) * std::cos(ph) << " " << 0.06 * std::cos(th) << " " << 0.06 * std::sin(th) * std::sin(ph) << "\n";
+      }
+    auto idx = [&](int i, int j) { return i * seg + (j % seg) + 1; };
+    for (int i = 0; i < rings; ++i)
+      for (int j = 0; j < seg; ++j)
+        o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\nf " << idx(i, j) << " "
+          << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
+  }
+  ViewerOptions o;
+  o.mode = "rv";
+  o.model = dir / "ball.obj";
+  o.model_position = glm::dvec3(-0.05, -0.05, 1.3);
+  o.position = glm::dvec3(0.05, -0.15, 0.5);
+  o.cone_deg = 25.0;
+  o.shadow_size = 256;
+  o.osc_port = 0;
+  auto s = ViewerSession::open(o);
+  ASSERT_TRUE(s.ok()) << s.message();
+  EXPECT_EQ((*s)->grid(), nullptr);
+  ASSERT_TRUE((*s)->step().ok());
+  const FrameReport& r = (*s)->report();
+  EXPECT_EQ(r.method, "rv rigid");
+  EXPECT_GT(r.shadow_fraction, 0.01);
+  EXPECT_FALSE(*(*s)->step());  // nothing changed
+
+  auto world = modes::World::create(capture::sample_scene(), 0.05);
+  auto ball = modes::RealObject::load(dir / "ball.obj");
+  ASSERT_TRUE(world.ok() && ball.ok());
+  modes::ObjectPose pose;
+  pose.position = *o.model_position;
+  modes::ShadowOptions so;
+  so.shadow_size = 256;
+  const FrameLayers L = modes::compose(*world, r.light, modes::rigid_shadow(*world, *ball, pose, r.light, so), 0.25);
+  EXPECT_EQ((*s)->frame().pixels, L.I.pixels);
+
+  // A tracked object: the shadow moves (here off the world: only the virtual objects' remain).
+  const double with_ball = r.shadow_fraction;
+  lo_address to = lo_address_new("127.0.0.1", std::to_string(r.osc_port).c_str());
+  ASSERT_GT(lo_send(to, "/vlight/object", "ffffff", 3.0f, 0.0f, 1.3f, 0.0f, 0.0f, 0.0f), 0);
+  lo_address_free(to);
+  for (int i = 0; i < 400 && std::abs((*s)->report().object_position.x - 3.0) > 1e-6; ++i) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(5));
+    ASSERT_TRUE((*s)->step().ok());
+  }
+  EXPECT_NEAR((*s)->report().object_position.x, 3.0, 1e-6);
+  EXPECT_LT((*s)->report().shadow_fraction, with_ball - 0.01);
+}
+
+TEST(SessionModes, OptionsForTheModes) {
+  ViewerOptions o;
+  o.mode = "rv";
+  EXPECT_FALSE(o.check().ok());  // neither --model nor --camera
+  o.model = "x.obj";
+  EXPECT_TRUE(o.check().ok());
+  o.camera = "frames/";
+  EXPECT_FALSE(o.check().ok());  // both
+  o.model.clear();
+  EXPECT_FALSE(o.check().ok());  // --camera without --intrinsics
+  o.mode = "vr";
+  EXPECT_FALSE(o.check().ok());
+  o.mode = "xx";
+  EXPECT_EQ(o.check().message().rfind("--mode", 0), 0u);
+  ViewerOptions bad;
+  bad.mode = "rv";
+  bad.model = "missing.obj";
+  auto s = ViewerSession::open(bad);
+  ASSERT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("missing.obj"), std::string::npos) << s.message();
 }
 
 }  // namespace

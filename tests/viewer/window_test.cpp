@@ -432,5 +432,47 @@ TEST_F(View, RecordedOmniPosesPlayBackOmni) {
   EXPECT_TRUE(nlohmann::json::parse(b.out)["last"]["cone_deg"].is_null()) << b.out;
 }
 
+
+// The geometry-based modes in the window: its screenshot is `vlight rv`'s / `vlight vr`'s frame.
+TEST_F(View, ModesMatchTheirCommands) {
+  NEED_DISPLAY();
+  {
+    std::ofstream o(path("ball.obj"));
+    const int rings = 16, seg = 32;
+    for (int i = 0; i <= rings; ++i)
+      for (int j = 0; j < seg; ++j) {
+        const double th = M_PI * i / rings, ph = 2 * M_PI * j / seg;
+        o << "v " << 0.06 * std::sin(th) * std::cos(ph) << " " << 0.06 * std::cos(th) << " " << 0.06 * std::sin(th) * std::sin(ph) << "\n";
+      }
+    auto idx = [&](int i, int j) { return i * seg + (j % seg) + 1; };
+    for (int i = 0; i < rings; ++i)
+      for (int j = 0; j < seg; ++j)
+        o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\nf " << idx(i, j) << " "
+          << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
+  }
+  const std::vector<std::string> common = {"--model", path("ball.obj"), "--model-at", "-0.05,-0.05,1.3",
+                                           "--pos", "0.05,-0.15,0.5", "--cone", "25"};
+  auto with = [&](std::vector<std::string> a, const std::vector<std::string>& b) {
+    a.insert(a.end(), b.begin(), b.end());
+    return a;
+  };
+  RunResult v = vlight(with({"view", "--mode", "rv", "--frames", "2", "--screenshot", path("view-rv.png"), "--json"}, common));
+  ASSERT_EQ(v.status, 0) << v.err;
+  EXPECT_EQ(nlohmann::json::parse(v.out)["last"]["method"], "rv rigid");
+  RunResult r = vlight(with({"rv", "-o", path("rv.png")}, common));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_LE(compare_png(path("view-rv.png"), path("rv.png")).max_codes, 1);
+
+  std::ofstream(path("proj.json")) << R"({"width": 160, "height": 120, "fov_y_deg": 40, "position": [0, 0, 0],
+      "direction": [0, 0, 1], "cone_deg": 25})";
+  const std::vector<std::string> vr = {"--model", path("ball.obj"), "--model-at", "0,0,1.0", "--projector", path("proj.json")};
+  RunResult vv = vlight(with({"view", "--mode", "vr", "--pos", "0,0,0", "--dir", "0,0,1", "--frames", "2",
+                              "--screenshot", path("view-vr.png")}, vr));
+  ASSERT_EQ(vv.status, 0) << vv.err;
+  RunResult rr = vlight(with({"vr", "-o", path("vr.png")}, vr));
+  ASSERT_EQ(rr.status, 0) << rr.err;
+  EXPECT_LE(compare_png(path("view-vr.png"), path("vr.png")).max_codes, 1);
+}
+
 }  // namespace
 }  // namespace vlight::test

@@ -15,13 +15,27 @@
 
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
+#include "vlight/modes/modes.h"
 #include "vlight/viewer/osc.h"
 
 namespace vlight::viewer {
 namespace lf = vlight::lightfield;
 
 Status ViewerOptions::check() const {
-  if (package.empty()) return Error{"PACKAGE: no package given"};
+  if (mode != "vv" && mode != "rv" && mode != "vr") return Error{"--mode: use vv, rv or vr"};
+  if (mode == "vv" && package.empty()) return Error{"PACKAGE: no package given (or --mode rv|vr)"};
+  if (mode != "vv" && !package.empty()) return Error{"PACKAGE: --mode " + mode + " relights a world, not a package"};
+  if (mode == "rv" && model.empty() == camera.empty()) return Error{"--mode rv: give --model (rigid) or --camera (non-rigid)"};
+  if (mode == "rv" && !camera.empty() && intrinsics.empty()) return Error{"--camera goes with --intrinsics"};
+  if (mode == "vr" && (model.empty() || projector.empty())) return Error{"--mode vr: give --model and --projector"};
+  if (mode == "vv" && (!model.empty() || !camera.empty() || !projector.empty() || !world.empty()))
+    return Error{"--model, --camera, --projector and --world go with --mode rv or vr"};
+  if (!model_pose.empty() && model_position) return Error{"--model-pose and --model-at: give one"};
+  modes::ShadowOptions so;
+  so.t1 = t1, so.t2 = t2, so.m0 = m0, so.ambient_t = ambient_t, so.shadow_size = shadow_size;
+  if (Status s = so.check(); !s) return s;
+  if (!(ambient_level >= 0 && ambient_level < 1e6)) return Error{"--ambient-level: must be in [0, 1e6)"};
+  if (!(soft_edge_px >= 0 && soft_edge_px <= 512)) return Error{"--soft-edge: must be in [0, 512] pixels"};
   if (cone_deg && !(*cone_deg > 0 && *cone_deg < 90)) return Error{"--cone: must be in (0, 90) degrees"};
   if (!(ambient_t >= 0 && ambient_t <= 1)) return Error{"--ambient: t must be in [0, 1]"};
   if (!(falloff >= 0 && falloff <= 1)) return Error{"--falloff: must be in [0, 1]"};
@@ -106,6 +120,25 @@ struct ViewerSession::Impl {
   lf::Image frame;
   lf::FrameLayers layers;
   FrameReport report;
+
+  // rv / vr: the world, the object, the filmed frames or the projector.
+  struct Mode {
+    std::string name;  // "rv rigid", "rv filmed", "vr"
+    std::unique_ptr<modes::World> world;
+    std::unique_ptr<modes::RealObject> object;
+    std::optional<modes::FrameSource> frames;
+    lf::Image filmed;           // the last filmed frame (held when the source ends)
+    lf::Camera intrinsics;      // rv filmed: the light camera; vr: the projector
+    lf::VirtualLight projector_light;  // vr: the projector's cone and edge (its pose: the flashlight's)
+    std::vector<modes::ObjectPose> poses;
+    size_t pose_index = 0;
+    modes::ObjectPose pose;     // this frame's
+    uint64_t object_seen = 0;
+    modes::ShadowOptions shadow;
+    lf::FrameLayers layers;
+  };
+  std::optional<Mode> mode;
+  lf::Camera camera;  // the frame's
 
   // The background loader: images nearest the current query first, then the ambient view.
   std::thread loader;
@@ -221,6 +254,117 @@ struct ViewerSession::Impl {
     return it == relighters.end() ? nullptr : it->second.get();
   }
 
+  // rv / vr: the world, the object and the filmed frames or the projector; `domain` for the
+  // controller (the light plane z = 0, aimed at the world's object centre).
+  Status open_mode(lf::LightDomain* domain) {
+    Mode md;
+    md.shadow.t1 = options.t1, md.shadow.t2 = options.t2, md.shadow.m0 = options.m0;
+    md.shadow.shadow_size = options.shadow_size;
+    auto scene = options.world.empty() ? Expected<capture::Scene>(capture::sample_scene()) : capture::load_scene(options.world);
+    if (!scene) return scene.error();
+    auto world = modes::World::create(*scene, options.ambient_level);
+    if (!world) return world.error();
+    md.world = std::make_unique<modes::World>(std::move(*world));
+    domain->object_center = scene->object_center;
+    if (!options.model.empty()) {
+      auto object = modes::RealObject::load(options.model, options.model_scale);
+      if (!object) return object.error();
+      md.object = std::make_unique<modes::RealObject>(std::move(*object));
+    }
+    if (!options.model_pose.empty()) {
+      auto poses = modes::read_object_poses(options.model_pose);
+      if (!poses) return poses.error();
+      md.poses = std::move(*poses);
+    }
+    md.pose.position = options.model_position.value_or(scene->object_center);
+    md.pose.rotation_deg = options.model_rotation_deg.value_or(glm::dvec3(0.0));
+    camera = md.world->viewpoint();
+    if (options.mode == "rv" && !options.camera.empty()) {
+      md.name = "rv filmed";
+      auto cam = modes::read_intrinsics(options.intrinsics);
+      if (!cam) return cam.error();
+      md.intrinsics = *cam;
+      auto frames = modes::FrameSource::open(options.camera, cam->width, cam->height);
+      if (!frames) return frames.error();
+      md.frames.emplace(std::move(*frames));
+    } else if (options.mode == "rv") {
+      md.name = "rv rigid";
+    } else {
+      md.name = "vr";
+      auto pr = modes::read_projector(options.projector);
+      if (!pr) return pr.error();
+      md.intrinsics = pr->camera;
+      md.projector_light = pr->light;
+      camera = pr->camera;  // the frame is the projector's (L: the room it lights)
+    }
+    mode.emplace(std::move(md));
+    return {};
+  }
+
+  // One frame of rv / vr: the object's pose (tracker, CSV, fixed), then the mode's layers.
+  Expected<bool> step_mode(const lf::VirtualLight& light) {
+    Mode& md = *mode;
+    if (osc) {
+      uint64_t seq = 0;
+      auto pose = osc->latest_object(&seq);
+      if (pose && seq != md.object_seen) {
+        md.object_seen = seq;
+        md.poses.clear();
+        md.pose.position = pose->position;
+        md.pose.rotation_deg = pose->rotation_deg;
+      }
+    }
+    if (!md.poses.empty()) md.pose = md.poses[md.pose_index++ % md.poses.size()];
+    // Nothing new (filmed frames always are): the last frame stands.
+    const FrameKey key{light, md.name, report.ambient_t, report.layers, 0, false};
+    if (!md.frames && last_key && last_key->same(key, false) && md.pose.position == report.object_position &&
+        md.pose.rotation_deg == report.object_rotation_deg && report.rendered > 0)
+      return false;
+    last_key = key;
+    report.object_position = md.pose.position;
+    report.object_rotation_deg = md.pose.rotation_deg;
+    md.shadow.ambient_t = report.ambient_t;
+    const lf::WorldPoints& pts = md.world->points();
+    auto shadow_share = [&](const lf::Image& M) {
+      size_t n = 0, in = 0;
+      for (size_t p = 0; p < M.pixels.size(); ++p)
+        if (pts.valid[p]) ++n, in += M.pixels[p] < 0.5f;
+      return n ? double(in) / n : 0.0;
+    };
+    if (md.name == "vr") {
+      modes::Projector pr;
+      pr.light = md.projector_light;
+      pr.light.position = light.position;
+      pr.light.direction = light.direction;
+      pr.camera = modes::posed_camera(md.intrinsics, pr.light);
+      const lf::Image out = modes::projector_frame(pr, *md.object, md.pose, options.soft_edge_px);
+      size_t dark = 0;
+      for (size_t p = 0; p < size_t(out.width) * out.height; ++p) dark += out.pixels[3 * p] < 0.5f;
+      report.shadow_fraction = double(dark) / std::max<size_t>(1, size_t(out.width) * out.height);
+      if (report.layers) {  // the room lit by that frame, seen from the room's camera
+        modes::simulate_projection(*md.world, pr, out, report.ambient_t, &md.layers);
+        frame = md.layers.I;
+      } else {
+        frame = out;
+      }
+      return true;
+    }
+    lf::ShadowImage Ml;
+    if (md.frames) {
+      auto got = md.frames->next(&md.filmed);
+      if (!got) return got.error();
+      if (md.filmed.pixels.empty()) return Error{options.camera + ": no frame"};
+      report.dark_fraction = lf::dark_fraction(md.filmed, md.shadow.t1);
+      Ml = modes::filmed_shadow(*md.world, md.intrinsics, light, md.filmed, md.shadow);
+    } else {
+      Ml = modes::rigid_shadow(*md.world, *md.object, md.pose, light, md.shadow);
+    }
+    modes::compose(*md.world, light, Ml, report.ambient_t, &md.layers);
+    report.shadow_fraction = shadow_share(md.layers.M);
+    frame = report.layers ? layers_mosaic(md.layers) : md.layers.I;
+    return true;
+  }
+
   // A new tracker pose takes over from the path and the mouse.
   void take_tracker_pose() {
     if (!osc) return;
@@ -258,29 +402,38 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
   std::unique_ptr<ViewerSession> session(new ViewerSession());
   Impl& im = *session->impl_;
   im.options = options;
-  auto pkg = lf::Package::open(options.package);
-  if (!pkg) return pkg.error();
-  im.package = std::make_unique<lf::Package>(std::move(*pkg));
-  const lf::Manifest& m = im.package->manifest();
-  auto grid = lf::LightGrid::build(m.domain, m.lights);
-  if (!grid) return Error{options.package.string() + ": " + grid.message()};
-  im.grid.emplace(std::move(*grid));
-
-  // The viewport maps onto the lights' extent on the plane, with a margin.
-  glm::dvec2 half(0.0);
-  for (int i = 0; i < im.grid->size(); ++i) {
-    const glm::dvec3 c = im.grid->index_coord(i);
-    half = glm::max(half, glm::abs(glm::dvec2(c)));
+  lf::LightDomain domain;
+  glm::dvec2 half(0.4, 0.3);
+  std::vector<std::string> methods;
+  if (options.mode == "vv") {
+    auto pkg = lf::Package::open(options.package);
+    if (!pkg) return pkg.error();
+    im.package = std::make_unique<lf::Package>(std::move(*pkg));
+    const lf::Manifest& m = im.package->manifest();
+    auto grid = lf::LightGrid::build(m.domain, m.lights);
+    if (!grid) return Error{options.package.string() + ": " + grid.message()};
+    im.grid.emplace(std::move(*grid));
+    // The viewport maps onto the lights' extent on the plane, with a margin.
+    half = glm::dvec2(0.0);
+    for (int i = 0; i < im.grid->size(); ++i) {
+      const glm::dvec3 c = im.grid->index_coord(i);
+      half = glm::max(half, glm::abs(glm::dvec2(c)));
+    }
+    half = glm::max(half * 1.1, glm::dvec2(1e-3));
+    domain = m.domain;
+    methods = options.methods.empty() ? default_methods(m) : options.methods;
+    im.camera = m.camera;
+  } else {
+    if (Status s = im.open_mode(&domain); !s) return s.error();
+    methods = {im.mode->name};
   }
-  half = glm::max(half * 1.1, glm::dvec2(1e-3));
-  std::vector<std::string> methods = options.methods.empty() ? default_methods(m) : options.methods;
-  im.controller = std::make_unique<FlashlightController>(m.domain, half, methods);
-  im.controller->set_viewport(m.camera.width, m.camera.height);
+  im.controller = std::make_unique<FlashlightController>(domain, half, methods);
+  im.controller->set_viewport(im.camera.width, im.camera.height);
   im.controller->set_defaults(options.cone_deg, options.ambient_t);
   im.controller->key(Key::kReset);
   if (options.layers) im.controller->key(Key::kLayers);
   if (options.position) {
-    const glm::dvec3 d = options.direction.value_or(m.domain.object_center - *options.position);
+    const glm::dvec3 d = options.direction.value_or(domain.object_center - *options.position);
     if (!im.controller->set_pose(*options.position, d, options.cone_deg))
       return Error{"--pos: the pose is not usable (zero or non-finite direction)"};
   }
@@ -302,6 +455,7 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
     im.osc = std::move(*osc);
     im.report.osc_port = im.osc->port();
   }
+  if (!im.package) return session;
   im.report.total = im.package->size();
   if (options.background_loading) {
     im.loader = std::thread([&im] { im.load_in_background(); });
@@ -320,9 +474,9 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
 }
 
 FlashlightController& ViewerSession::controller() { return *impl_->controller; }
-const lf::LightGrid& ViewerSession::grid() const { return *impl_->grid; }
-const lf::Manifest& ViewerSession::manifest() const { return impl_->package->manifest(); }
-bool ViewerSession::is_loaded(int light) const { return impl_->package->is_loaded(light); }
+const lf::LightGrid* ViewerSession::grid() const { return impl_->grid ? &*impl_->grid : nullptr; }
+const lf::Camera& ViewerSession::view_camera() const { return impl_->camera; }
+bool ViewerSession::is_loaded(int light) const { return impl_->package && impl_->package->is_loaded(light); }
 const lf::Image& ViewerSession::frame() const { return impl_->frame; }
 const FrameReport& ViewerSession::report() const { return impl_->report; }
 
@@ -331,6 +485,27 @@ Expected<bool> ViewerSession::step() {
   FrameReport& rep = im.report;
   ++rep.frame;
   im.take_tracker_pose();
+  if (im.mode) {
+    rep.ambient_t = im.controller->state().ambient_t;
+    rep.layers = im.controller->state().layers;
+    if (im.osc) {
+      rep.osc_good = im.osc->good();
+      rep.osc_malformed = im.osc->malformed();
+    }
+    const lf::VirtualLight light = im.next_light();
+    rep.light = light;
+    rep.pose_source = im.pose_source;
+    const auto t0 = std::chrono::steady_clock::now();
+    auto changed = im.step_mode(light);
+    if (!changed) return changed.error();
+    if (!*changed) return false;
+    rep.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    ++rep.rendered;
+    rep.method = im.mode->name;
+    if (!im.options.record.empty() && (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
+      im.recorded.push_back(light);
+    return true;
+  }
   lf::Relighter* relighter = im.relighter();
   rep.preparing = im.preparing;
   rep.ambient_t = im.controller->state().ambient_t;
@@ -392,6 +567,7 @@ void ViewerSession::set_wake(std::function<void()> wake) {
 }
 
 void ViewerSession::wait_ready() {
+  if (impl_->mode) return;
   impl_->relighter();  // starts the controller's method's fit if it has not started
   if (impl_->loader.joinable()) impl_->loader.join();
   if (impl_->pending.valid()) impl_->pending.wait();

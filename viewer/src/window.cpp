@@ -117,7 +117,7 @@ struct Viewer::Impl {
     glfwGetFramebufferSize(window, &fw, &fh);
     x *= double(fw) / std::max(ww, 1);
     y *= double(fh) / std::max(wh, 1);
-    const lf::Camera& c = session->manifest().camera;
+    const lf::Camera& c = session->view_camera();
     const double w = std::max(1.0f, image_rect[2] - image_rect[0]);
     const double h = std::max(1.0f, image_rect[3] - image_rect[1]);
     double fx = (x - image_rect[0]) / w, fy = (y - image_rect[1]) / h;
@@ -314,7 +314,6 @@ struct Viewer::Impl {
 
 void Viewer::Impl::draw_overlay() {
   const FrameReport& r = session->report();
-  const lf::LightGrid& grid = session->grid();
   ImGui::SetNextWindowPos(ImVec2(8, 8), ImGuiCond_FirstUseEver);
   ImGui::SetNextWindowBgAlpha(0.72f);
   ImGui::Begin("vlight", nullptr, ImGuiWindowFlags_AlwaysAutoResize);
@@ -336,7 +335,24 @@ void Viewer::Impl::draw_overlay() {
   const ImVec4 st_color = st == lf::QueryStatus::kOk ? ImVec4(0.5f, 1, 0.5f, 1)
                           : r.info.query.lit        ? ImVec4(1, 0.8f, 0.3f, 1)
                                                     : ImVec4(1, 0.4f, 0.4f, 1);
-  ImGui::TextColored(st_color, "query   %s%s", lf::to_string(st), r.info.query.lit ? "" : " (ambient only)");
+  if (session->grid())
+    ImGui::TextColored(st_color, "query   %s%s", lf::to_string(st), r.info.query.lit ? "" : " (ambient only)");
+  if (!session->grid()) {  // rv / vr: the object and the shadow instead of lights and images
+    ImGui::Text("object  %+.3f %+.3f %+.3f m", r.object_position.x, r.object_position.y, r.object_position.z);
+    ImGui::Text("  turn  %+.1f %+.1f %+.1f deg", r.object_rotation_deg.x, r.object_rotation_deg.y, r.object_rotation_deg.z);
+    ImGui::Text("%s %.1f%%", r.method == "vr" ? "frame dark" : "in shadow ", 100.0 * r.shadow_fraction);
+    if (r.method == "rv filmed") {
+      const bool bright = r.dark_fraction <= 0.5;
+      ImGui::TextColored(bright ? ImVec4(0.5f, 1, 0.5f, 1) : ImVec4(1, 0.4f, 0.4f, 1), "filmed dark %.1f%%%s",
+                         100.0 * r.dark_fraction, bright ? "" : "  (bright-screen assumption fails)");
+    }
+    if (r.osc_port >= 0)
+      ImGui::Text("OSC :%d  %llu good, %llu malformed", r.osc_port, (unsigned long long)r.osc_good,
+                  (unsigned long long)r.osc_malformed);
+    ImGui::End();
+    return;
+  }
+  const lf::LightGrid& grid = *session->grid();
   if (r.info.weights.count > 0 && ImGui::BeginTable("weights", 2, ImGuiTableFlags_SizingFixedFit)) {
     for (int i = 0; i < r.info.weights.count; ++i) {
       ImGui::TableNextRow();
@@ -440,7 +456,7 @@ Expected<std::unique_ptr<Viewer>> Viewer::open(const ViewerOptions& options) {
   if (!session) return session.error();
   im.session = std::move(*session);
 
-  const lf::Camera& cam = im.session->manifest().camera;
+  const lf::Camera& cam = im.session->view_camera();
   // The frame at a whole-number magnification that leaves room for the overlay (about
   // 960 x 720 for a small frame), within the screen.
   int w = options.layers ? 5 * cam.width : cam.width, h = cam.height;
@@ -461,7 +477,8 @@ Expected<std::unique_ptr<Viewer>> Viewer::open(const ViewerOptions& options) {
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
   glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
   glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
-  const std::string title = "vlight view: " + options.package.filename().string();
+  const std::string title = "vlight view: " + (options.mode == "vv" ? options.package.filename().string()
+                                                                   : options.mode + " " + options.model.filename().string());
   im.window = glfwCreateWindow(w, h, title.c_str(), nullptr, nullptr);
   if (!im.window) return Error{"cannot open an OpenGL 3.3 core window: " + g_glfw_error};
   glfwMakeContextCurrent(im.window);

@@ -21,7 +21,23 @@
 namespace vlight::viewer {
 
 struct ViewerOptions {
+  // "vv": a package, relit (the image-based mode). "rv" / "vr": the geometry-based modes on a
+  // virtual world (DESIGN.md; modes/): RV rigid with `model`, RV non-rigid with `camera`, VR with
+  // `model` and `projector`.
+  std::string mode = "vv";
   std::filesystem::path package;
+  std::filesystem::path world;            // rv / vr (the room): a vlight.scene; empty = the sample
+  double ambient_level = 0.05;
+  std::filesystem::path model;            // the real (rv) or virtual (vr) object's mesh
+  double model_scale = 1.0;
+  std::filesystem::path model_pose;       // object poses CSV, looping; OSC /vlight/object overrides
+  std::optional<glm::dvec3> model_position, model_rotation_deg;  // a fixed object pose
+  std::string camera;                     // rv non-rigid: frames (folder, video, device)
+  std::filesystem::path intrinsics;       // rv non-rigid: the light camera's intrinsics JSON
+  float t1 = 0.2f, t2 = 0.4f, m0 = 0.0f;  // Eq. 2
+  int shadow_size = 512;
+  std::filesystem::path projector;        // vr: the projector's intrinsics and cone (its pose is the light's)
+  double soft_edge_px = 0.0;
   // The methods the method keys cycle through; the first is shown first. Empty = nearest,
   // knn:4, delaunay, rbf, nearfield (planar packages), ptm, hsh:3.
   std::vector<std::string> methods;
@@ -67,6 +83,10 @@ struct FrameReport {
   uint64_t osc_good = 0, osc_malformed = 0;
   int osc_port = -1;
   double render_ms = 0.0;         // the last recomputed frame
+  // rv / vr: the object's pose, the share of the view in shadow (M < 0.5; vr: of the projector's
+  // frame dark), and for filmed frames the share darker than t1 (the bright-screen check).
+  glm::dvec3 object_position{0.0}, object_rotation_deg{0.0};
+  double shadow_fraction = 0.0, dark_fraction = 0.0;
   uint64_t frames_with_stand_ins = 0;
 };
 
@@ -77,8 +97,8 @@ class ViewerSession {
   ~ViewerSession();
 
   FlashlightController& controller();
-  const lightfield::LightGrid& grid() const;      // the package's lights (the map)
-  const lightfield::Manifest& manifest() const;
+  const lightfield::LightGrid* grid() const;      // the package's lights (the map); null in rv / vr
+  const lightfield::Camera& view_camera() const;  // the frame's camera (package, world or projector)
   bool is_loaded(int light) const;  // light `light`'s image is in memory (the map)
 
   // One frame: the path's next pose, or the latest tracker pose when a new one arrived, or the
