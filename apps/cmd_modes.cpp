@@ -217,7 +217,7 @@ struct RvCommand {
   std::string world, camera, intrinsics, pos, dir, path, output;
   ModelOptions model;
   std::optional<double> cone_deg;
-  double ambient_level = 0.05;
+  double ambient_level = -1;  // < 0: the world's ambient_level
   modes::ShadowOptions shadow;
   int max_frames = 0;  // 0 = all
   bool check_bright = false, layers = false, json = false;
@@ -298,7 +298,7 @@ struct RvCommand {
       if (!o) return fail(o.error());
       object.emplace(std::move(*o));
     }
-    auto w = modes::World::create(*scene, ambient_level);
+    auto w = modes::World::create(*scene, ambient_level >= 0 ? ambient_level : scene->ambient_level);
     if (!w) return fail(w.error());
     const modes::World& wd = *w;
     if (Status s = sink.open(); !s) return fail(s.error());
@@ -380,7 +380,7 @@ struct RvCommand {
 struct VrCommand {
   std::string projector, output, simulate, room;
   ModelOptions model;
-  double soft_edge = 0.0, ambient_t = 0.25, ambient_level = 0.05;
+  double soft_edge = 0.0, ambient_t = 0.25, ambient_level = -1;  // < 0: the room's ambient_level
   bool json = false;
   CLI::Option *room_opt = nullptr, *ambient_opt = nullptr, *level_opt = nullptr;
 
@@ -423,7 +423,7 @@ struct VrCommand {
     if (!simulate.empty()) {
       auto scene = load_world_scene(room);
       if (!scene) return fail(scene.error());
-      auto w = modes::World::create(*scene, ambient_level);
+      auto w = modes::World::create(*scene, ambient_level >= 0 ? ambient_level : scene->ambient_level);
       if (!w) return fail(w.error());
       room_world.emplace(std::move(*w));
     }
@@ -493,8 +493,9 @@ void add_rv(CLI::App& root, std::vector<Subcommand>* out) {
       "rv", "RV mode: a real object's shadow in the virtual world (rigid: a measured mesh; non-rigid: filmed frames)");
   app->add_option("--world", cmd->world, "Virtual world (vlight.scene JSON); its camera is the viewpoint "
                                          "(default: the embedded sample scene)");
-  app->add_option("--ambient-level", cmd->ambient_level, "Radiance of the world's ambient light (the A layer)")
-      ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
+  app->add_option("--ambient-level", cmd->ambient_level,
+                  "Radiance of the world's ambient light (the A layer; default: the world's ambient_level, 0.05)")
+      ->check(finite_number())->check(CLI::Range(0.0, 1e6));
   cmd->model.add(app, "RV rigid: the real object's measured mesh (OBJ)");
   app->add_option("--camera", cmd->camera, "RV non-rigid: the frames filmed from the light: a folder of "
                                            "images, a video file or a camera device (0, 1, ...)");
@@ -543,8 +544,9 @@ void add_vr(CLI::App& root, std::vector<Subcommand>* out) {
   cmd->room_opt = app->add_option("--room", cmd->room, "The room (vlight.scene JSON; default: the embedded sample scene)");
   cmd->ambient_opt = app->add_option("--ambient", cmd->ambient_t, "t of Eq. 1 for the simulated view, in [0, 1]")
                          ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
-  cmd->level_opt = app->add_option("--ambient-level", cmd->ambient_level, "Radiance of the room's ambient light")
-                       ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
+  cmd->level_opt = app->add_option("--ambient-level", cmd->ambient_level,
+                                   "Radiance of the room's ambient light (default: the room's ambient_level, 0.05)")
+                       ->check(finite_number())->check(CLI::Range(0.0, 1e6));
   app->add_flag("--json", cmd->json, "Print a JSON report on stdout");
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }

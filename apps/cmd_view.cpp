@@ -110,8 +110,9 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
                                          "(--model, or --camera frames); vr: a projector's frame (--model, --projector)")
       ->capture_default_str();
   app->add_option("--world", cmd->o.world, "rv / vr: the virtual world or room (vlight.scene JSON; default: the sample scene)");
-  app->add_option("--ambient-level", cmd->o.ambient_level, "rv / vr: radiance of the world's ambient light")
-      ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
+  app->add_option("--ambient-level", cmd->o.ambient_level,
+                  "rv / vr: radiance of the world's ambient light (default: the world's ambient_level, 0.05)")
+      ->check(finite_number())->check(CLI::Range(0.0, 1e6));
   app->add_option("--model", cmd->o.model, "rv rigid / vr: the object's mesh (OBJ)");
   app->add_option("--model-scale", cmd->o.model_scale, "The mesh's units in metres")
       ->check(finite_number())->check(CLI::Range(1e-9, 1e9))->capture_default_str();

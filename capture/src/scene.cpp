@@ -3,7 +3,8 @@
 // Schema (every object may also hold a "comment" string):
 //   format "vlight.scene", version 1, description (string, optional)
 //   camera {width, height, fov_y_deg, rig_to_camera (optional 4x4 rows, rigid)}
-//   object_center [x,y,z], light_intensity (> 0), samples_per_pixel (1, 4, 9, ... <= 256)
+//   object_center [x,y,z], light_intensity (> 0), samples_per_pixel (1, 4, 9, ... <= 256),
+//   ambient_level (>= 0, optional: the geometry-based modes' ambient light, default 0.05)
 //   materials [{name, albedo (number | [r,g,b] in [0,1]), specular (same), shininess (> 0)}]
 //   shapes [{type: plane  {center, normal, u_axis (optional), size [half u, half v]}
 //                  box    {center, size [half x, y, z], rotation_deg (optional)}
@@ -320,7 +321,7 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
     }
     if (version < 1) return r.error("version", "must be >= 1");
     VLIGHT_TRY(r.keys(doc, "", {"format", "version", "description", "camera", "object_center",
-                                "light_intensity", "samples_per_pixel", "materials", "shapes"}));
+                                "light_intensity", "samples_per_pixel", "ambient_level", "materials", "shapes"}));
 
     Scene scene;
     scene.source = source;
@@ -330,6 +331,8 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
     VLIGHT_TRY(r.vec3(doc, "object_center", "", false, &scene.object_center));
     VLIGHT_TRY(r.number(doc, "light_intensity", "", false, &scene.light_intensity));
     if (!(scene.light_intensity > 0.0)) return r.error("light_intensity", "must be > 0");
+    VLIGHT_TRY(r.number(doc, "ambient_level", "", false, &scene.ambient_level));
+    if (!(scene.ambient_level >= 0.0 && scene.ambient_level < 1e6)) return r.error("ambient_level", "must be in [0, 1e6)");
     int64_t spp = scene.samples_per_pixel;
     VLIGHT_TRY(r.integer(doc, "samples_per_pixel", "", false, 1, kMaxSamplesPerPixel, &spp));
     const auto side = int64_t(std::lround(std::sqrt(double(spp))));

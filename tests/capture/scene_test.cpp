@@ -55,6 +55,18 @@ TEST(Scene, ParsesTheBaseScene) {
   EXPECT_EQ(scene->source, "scene.json");
 }
 
+// The world's ambient light (the geometry-based modes' A): optional, 0.05 when absent.
+TEST(Scene, AmbientLevel) {
+  EXPECT_EQ(parse(base_scene())->ambient_level, 0.05);
+  json j = base_scene();
+  j["ambient_level"] = 0.2;
+  EXPECT_EQ(parse(j)->ambient_level, 0.2);
+  j["ambient_level"] = -1;
+  auto bad = parse(j);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_NE(bad.message().find("ambient_level"), std::string::npos) << bad.message();
+}
+
 TEST(Scene, SampleSceneIsEmbedded) {
   const Scene s = sample_scene();
   EXPECT_EQ(s.camera.width, 320);

@@ -34,7 +34,8 @@ Status ViewerOptions::check() const {
   modes::ShadowOptions so;
   so.t1 = t1, so.t2 = t2, so.m0 = m0, so.ambient_t = ambient_t, so.shadow_size = shadow_size;
   if (Status s = so.check(); !s) return s;
-  if (!(ambient_level >= 0 && ambient_level < 1e6)) return Error{"--ambient-level: must be in [0, 1e6)"};
+  if (!(ambient_level < 1e6) || (ambient_level < 0 && ambient_level != -1.0))
+    return Error{"--ambient-level: must be in [0, 1e6)"};
   if (!(soft_edge_px >= 0 && soft_edge_px <= 512)) return Error{"--soft-edge: must be in [0, 512] pixels"};
   if (cone_deg && !(*cone_deg > 0 && *cone_deg < 90)) return Error{"--cone: must be in (0, 90) degrees"};
   if (!(ambient_t >= 0 && ambient_t <= 1)) return Error{"--ambient: t must be in [0, 1]"};
@@ -262,7 +263,7 @@ struct ViewerSession::Impl {
     md.shadow.shadow_size = options.shadow_size;
     auto scene = options.world.empty() ? Expected<capture::Scene>(capture::sample_scene()) : capture::load_scene(options.world);
     if (!scene) return scene.error();
-    auto world = modes::World::create(*scene, options.ambient_level);
+    auto world = modes::World::create(*scene, options.ambient_level >= 0 ? options.ambient_level : scene->ambient_level);
     if (!world) return world.error();
     md.world = std::make_unique<modes::World>(std::move(*world));
     domain->object_center = scene->object_center;

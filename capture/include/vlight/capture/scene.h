@@ -47,6 +47,8 @@ struct Scene {
   // albedo 1 facing a light at distance r has radiance intensity / (pi r^2).
   double light_intensity = 10.0;
   int samples_per_pixel = 1;  // stratified, per axis squared: 1, 4, 9, ...
+  // Radiance of the world's ambient light (the geometry-based modes' A layer): albedo x level.
+  double ambient_level = 0.05;
   std::vector<Material> materials;
   std::vector<Shape> shapes;
   std::filesystem::path source;  // where it was loaded from (empty for the embedded sample)

@@ -27,7 +27,7 @@ struct ViewerOptions {
   std::string mode = "vv";
   std::filesystem::path package;
   std::filesystem::path world;            // rv / vr (the room): a vlight.scene; empty = the sample
-  double ambient_level = 0.05;
+  double ambient_level = -1.0;           // < 0: the world's ambient_level
   std::filesystem::path model;            // the real (rv) or virtual (vr) object's mesh
   double model_scale = 1.0;
   std::filesystem::path model_pose;       // object poses CSV, looping; OSC /vlight/object overrides
