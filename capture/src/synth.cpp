@@ -49,6 +49,23 @@ bool finite(const glm::dvec3& v) {
   return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
 }
 
+// A primary ray from `o` along unit `d`, unbounded, with no hit yet.
+RTCRayHit primary_ray(const glm::dvec3& o, const glm::dvec3& d) {
+  RTCRayHit rh{};
+  rh.ray.org_x = float(o.x);
+  rh.ray.org_y = float(o.y);
+  rh.ray.org_z = float(o.z);
+  rh.ray.dir_x = float(d.x);
+  rh.ray.dir_y = float(d.y);
+  rh.ray.dir_z = float(d.z);
+  rh.ray.tnear = 0.0f;
+  rh.ray.tfar = std::numeric_limits<float>::infinity();
+  rh.ray.mask = 0xFFFFFFFFu;
+  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
+  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  return rh;
+}
+
 std::string utc_now_iso8601() {
   const std::time_t now = std::time(nullptr);
   std::tm tm{};
@@ -399,18 +416,7 @@ struct SynthRenderer::Impl {
             const double px = x + (s % side + 0.5) / side;
             const double py = y + (s / side + 0.5) / side;
             const glm::dvec3 d = camera.ray_direction_rig(px, py);
-            RTCRayHit rh{};
-            rh.ray.org_x = float(o.x);
-            rh.ray.org_y = float(o.y);
-            rh.ray.org_z = float(o.z);
-            rh.ray.dir_x = float(d.x);
-            rh.ray.dir_y = float(d.y);
-            rh.ray.dir_z = float(d.z);
-            rh.ray.tnear = 0.0f;
-            rh.ray.tfar = std::numeric_limits<float>::infinity();
-            rh.ray.mask = 0xFFFFFFFFu;
-            rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-            rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+            RTCRayHit rh = primary_ray(o, d);
             rtcIntersect1(scene, &ctx, &rh);
             shade_primary((size_t(y) * w + x) * spp + s, o, d, rh);
           }
@@ -669,18 +675,7 @@ void SynthRenderer::trace_depth(const lightfield::Camera& camera, std::vector<fl
           double tp = 0;
           if (m.hit_plane(o, d, &tp) >= 0) t = float(tp);
         } else {
-          RTCRayHit rh{};
-          rh.ray.org_x = float(o.x);
-          rh.ray.org_y = float(o.y);
-          rh.ray.org_z = float(o.z);
-          rh.ray.dir_x = float(d.x);
-          rh.ray.dir_y = float(d.y);
-          rh.ray.dir_z = float(d.z);
-          rh.ray.tnear = 0.0f;
-          rh.ray.tfar = std::numeric_limits<float>::infinity();
-          rh.ray.mask = 0xFFFFFFFFu;
-          rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-          rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+          RTCRayHit rh = primary_ray(o, d);
           rtcIntersect1(m.scene, &ctx, &rh);
           if (rh.hit.geomID != RTC_INVALID_GEOMETRY_ID) t = rh.ray.tfar;
         }

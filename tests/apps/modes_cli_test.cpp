@@ -54,39 +54,6 @@ CliRun vlight(const std::string& args) {
 
 int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }
 
-// A UV sphere of `radius` about the origin: `stacks` x `slices` segments.
-std::string sphere_obj(double radius, int stacks, int slices) {
-  std::string s = "# UV sphere\n";
-  char line[128];
-  std::snprintf(line, sizeof(line), "v 0 %.6f 0\n", radius);  // 1: north pole
-  s += line;
-  for (int i = 1; i < stacks; ++i) {
-    const double th = M_PI * i / stacks;
-    for (int j = 0; j < slices; ++j) {
-      const double ph = 2 * M_PI * j / slices;
-      std::snprintf(line, sizeof(line), "v %.6f %.6f %.6f\n", radius * std::sin(th) * std::cos(ph),
-                    radius * std::cos(th), radius * std::sin(th) * std::sin(ph));
-      s += line;
-    }
-  }
-  std::snprintf(line, sizeof(line), "v 0 %.6f 0\n", -radius);  // south pole
-  s += line;
-  const int south = 2 + (stacks - 1) * slices;
-  auto ring = [&](int i, int j) { return 2 + (i - 1) * slices + (j % slices); };  // i = 1 .. stacks-1
-  auto face = [&](int a, int b, int c) {
-    std::snprintf(line, sizeof(line), "f %d %d %d\n", a, b, c);
-    s += line;
-  };
-  for (int j = 0; j < slices; ++j) {
-    face(1, ring(1, j + 1), ring(1, j));
-    for (int i = 1; i + 1 < stacks; ++i) {
-      face(ring(i, j), ring(i, j + 1), ring(i + 1, j + 1));
-      face(ring(i, j), ring(i + 1, j + 1), ring(i + 1, j));
-    }
-    face(south, ring(stacks - 1, j), ring(stacks - 1, j + 1));
-  }
-  return s;
-}
 
 // A filmed frame: grey `background` with a disc of `disc` grey (radius in pixels) at (cx, cy).
 void write_frame(const fs::path& file, int w, int h, double background, double disc, double cx, double cy, double r) {
@@ -105,7 +72,7 @@ class ModesCli : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
     dir_ = new TempDir();
-    spit(p("sphere.obj"), sphere_obj(0.1, 20, 40));
+    write_sphere_obj(p("sphere.obj"), 0.1, 20, 40);
     spit(p("bad.obj"), "v 0 0 0\nv 1 0 0\nf 1 2 9\n");
     // One large plane facing the camera at z = 2 (a world of planes: no ray tracer).
     spit(p("world.json"), R"({

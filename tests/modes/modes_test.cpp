@@ -22,24 +22,6 @@ const glm::dvec3 kLightOnAxis{0.0, 0.0, 0.5};   // light; the sphere 1 m further
 constexpr double kPlaneZ = 2.0;
 constexpr int kView = 320;                      // view pixels per side, fov 40 degrees
 
-void write_sphere_obj(const std::filesystem::path& file, double r, int rings = 64, int segments = 128) {
-  std::ofstream o(file);
-  o << "# UV sphere\n";
-  for (int i = 0; i <= rings; ++i) {
-    const double th = M_PI * i / rings;
-    for (int j = 0; j < segments; ++j) {
-      const double ph = 2 * M_PI * j / segments;
-      o << "v " << r * std::sin(th) * std::cos(ph) << " " << r * std::cos(th) << " " << r * std::sin(th) * std::sin(ph) << "\n";
-    }
-  }
-  auto idx = [&](int i, int j) { return i * segments + (j % segments) + 1; };
-  for (int i = 0; i < rings; ++i)
-    for (int j = 0; j < segments; ++j) {
-      o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\n";
-      o << "f " << idx(i, j) << " " << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
-    }
-}
-
 capture::Scene plane_world(bool with_virtual_sphere = false, glm::dvec3 sphere_at = {0, 0, 1.5}) {
   capture::Scene s;
   s.camera = Camera::from_fov(kView, kView, 40.0);

@@ -218,20 +218,7 @@ TEST_F(SessionTest, BackgroundLoadingFillsIn) {
 // light and object pose; a tracked object (/vlight/object) moves the shadow.
 TEST(SessionModes, RvRigidFrameIsTheModesFrameAndTheObjectCanBeTracked) {
   TempDir dir;
-  {  // a small UV sphere
-    std::ofstream o(dir / "ball.obj");
-    const int rings = 16, seg = 32;
-    for (int i = 0; i <= rings; ++i)
-      for (int j = 0; j < seg; ++j) {
-        const double th = M_PI * i / rings, ph = 2 * M_PI * j / seg;
-        o << "v " << 0.06 * std::sin(th) * std::cos(ph) << " " << 0.06 * std::cos(th) << " " << 0.06 * std::sin(th) * std::sin(ph) << "\n";
-      }
-    auto idx = [&](int i, int j) { return i * seg + (j % seg) + 1; };
-    for (int i = 0; i < rings; ++i)
-      for (int j = 0; j < seg; ++j)
-        o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\nf " << idx(i, j) << " "
-          << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
-  }
+  write_sphere_obj(dir / "ball.obj", 0.06, 16, 32);
   ViewerOptions o;
   o.mode = "rv";
   o.model = dir / "ball.obj";

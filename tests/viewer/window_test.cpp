@@ -436,20 +436,7 @@ TEST_F(View, RecordedOmniPosesPlayBackOmni) {
 // The geometry-based modes in the window: its screenshot is `vlight rv`'s / `vlight vr`'s frame.
 TEST_F(View, ModesMatchTheirCommands) {
   NEED_DISPLAY();
-  {
-    std::ofstream o(path("ball.obj"));
-    const int rings = 16, seg = 32;
-    for (int i = 0; i <= rings; ++i)
-      for (int j = 0; j < seg; ++j) {
-        const double th = M_PI * i / rings, ph = 2 * M_PI * j / seg;
-        o << "v " << 0.06 * std::sin(th) * std::cos(ph) << " " << 0.06 * std::cos(th) << " " << 0.06 * std::sin(th) * std::sin(ph) << "\n";
-      }
-    auto idx = [&](int i, int j) { return i * seg + (j % seg) + 1; };
-    for (int i = 0; i < rings; ++i)
-      for (int j = 0; j < seg; ++j)
-        o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\nf " << idx(i, j) << " "
-          << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
-  }
+  write_sphere_obj(path("ball.obj"), 0.06, 16, 32);
   const std::vector<std::string> common = {"--model", path("ball.obj"), "--model-at", "-0.05,-0.05,1.3",
                                            "--pos", "0.05,-0.15,0.5", "--cone", "25"};
   auto with = [&](std::vector<std::string> a, const std::vector<std::string>& b) {
