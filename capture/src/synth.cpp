@@ -366,35 +366,16 @@ struct SynthRenderer::Impl {
     return best;
   }
 
-  void build_gbuffer_planes() {
-    const int w = camera.width, h = camera.height;
-    const int side = std::max(1, int(std::lround(std::sqrt(double(spp)))));
-    const size_t n = size_t(w) * size_t(h) * size_t(spp);
-    material.assign(n, -1);
-    position.assign(n, glm::vec3(0.0f));
-    origin.assign(n, glm::vec3(0.0f));
-    normal.assign(n, glm::vec3(0.0f));
-    view.assign(n, glm::vec3(0.0f));
-    const glm::dvec3 o = camera.center_rig();
-    tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
-      for (int y = rows.begin(); y < rows.end(); ++y)
-        for (int x = 0; x < w; ++x)
-          for (int s = 0; s < spp; ++s) {
-            const glm::dvec3 d = camera.ray_direction_rig(x + (s % side + 0.5) / side, y + (s / side + 0.5) / side);
-            double t = 0;
-            const int k = hit_plane(o, d, &t);
-            const size_t i = (size_t(y) * w + x) * spp + s;
-            if (k < 0) continue;
-            const glm::dvec3 p = o + t * d, v = -d;
-            glm::dvec3 nn = planes[k].n;
-            if (glm::dot(nn, v) < 0.0) nn = -nn;
-            material[i] = planes[k].material;
-            position[i] = glm::vec3(p);
-            origin[i] = glm::vec3(p + nn * kShadowEpsM);
-            normal[i] = glm::vec3(nn);
-            view[i] = glm::vec3(v);
-          }
-    });
+  // Fills G-buffer entry `i` from a hit of plane `k` at distance t (the planes-only path).
+  void store_plane_hit(size_t i, const glm::dvec3& o, const glm::dvec3& d, int k, double t) {
+    const glm::dvec3 p = o + t * d, v = -d;
+    glm::dvec3 nn = planes[k].n;
+    if (glm::dot(nn, v) < 0.0) nn = -nn;
+    material[i] = planes[k].material;
+    position[i] = glm::vec3(p);
+    origin[i] = glm::vec3(p + nn * kShadowEpsM);
+    normal[i] = glm::vec3(nn);
+    view[i] = glm::vec3(v);
   }
 
   void build_gbuffer() {
@@ -416,14 +397,20 @@ struct SynthRenderer::Impl {
             const double px = x + (s % side + 0.5) / side;
             const double py = y + (s / side + 0.5) / side;
             const glm::dvec3 d = camera.ray_direction_rig(px, py);
+            const size_t i = (size_t(y) * w + x) * spp + s;
+            if (!scene) {  // the planes-only path: the planes' equations, no Embree
+              double t = 0;
+              if (const int k = hit_plane(o, d, &t); k >= 0) store_plane_hit(i, o, d, k, t);
+              continue;
+            }
             RTCRayHit rh = primary_ray(o, d);
             rtcIntersect1(scene, &ctx, &rh);
-            shade_primary((size_t(y) * w + x) * spp + s, o, d, rh);
+            shade_primary(i, o, d, rh);
           }
         }
       }
     });
-    rays.fetch_add(n, std::memory_order_relaxed);
+    if (scene) rays.fetch_add(n, std::memory_order_relaxed);
   }
 };
 
@@ -480,7 +467,7 @@ Expected<SynthRenderer> SynthRenderer::create(const Scene& scene, Geometry geome
         return make_error(file, "shapes[" + std::to_string(i) + "]", "degenerate plane");
       impl->planes.push_back(r);
     }
-    impl->build_gbuffer_planes();
+    impl->build_gbuffer();
     return SynthRenderer(std::move(impl));
   }
   try {

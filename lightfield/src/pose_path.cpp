@@ -7,32 +7,41 @@
 
 namespace vlight::lightfield {
 
+Status for_each_csv_row(const std::string& text,
+                        const std::function<Status(int, const std::vector<std::string>&)>& row) {
+  std::istringstream in(text);
+  std::string line;
+  int line_no = 0;
+  std::vector<std::string> fields;
+  while (std::getline(in, line)) {
+    ++line_no;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    const size_t start = line.find_first_not_of(" \t");
+    if (start == std::string::npos || line[start] == '#') continue;
+    fields.clear();
+    std::stringstream ls(line);
+    std::string f;
+    while (std::getline(ls, f, ',')) fields.push_back(f);
+    if (line.back() == ',') fields.push_back("");
+    if (Status s = row(line_no, fields); !s) return s;
+  }
+  return {};
+}
+
 Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
                                                     const std::string& file,
                                                     std::optional<double> default_cone) {
   static const char* kNames[] = {"px", "py", "pz", "dx", "dy", "dz", "cone_deg"};
   std::vector<VirtualLight> poses;
-  std::istringstream in(text);
-  std::string line;
-  int line_no = 0;
   bool first_content = true;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    size_t start = line.find_first_not_of(" \t");
-    if (start == std::string::npos || line[start] == '#') continue;
-    std::vector<std::string> fields;
-    std::stringstream ls(line);
-    std::string f;
-    while (std::getline(ls, f, ',')) fields.push_back(f);
-    if (!line.empty() && line.back() == ',') fields.push_back("");
+  Status status = for_each_csv_row(text, [&](int line_no, const std::vector<std::string>& fields) -> Status {
     const std::string where = file + ":" + std::to_string(line_no);
     // A header: the first content line whose first field is not a number.
     if (first_content) {
       first_content = false;
       char* end = nullptr;
-      std::strtod(fields.empty() ? "" : fields[0].c_str(), &end);
-      if (!fields.empty() && end == fields[0].c_str()) continue;
+      std::strtod(fields[0].c_str(), &end);
+      if (end == fields[0].c_str()) return {};
     }
     if (fields.size() < 6 || fields.size() > 7)
       return Error{where + ": expected 6 or 7 fields (px,py,pz,dx,dy,dz[,cone_deg]), got " +
@@ -61,7 +70,9 @@ Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
     poses.push_back(l);
     if (poses.size() > size_t(kMaxPathRows))
       return Error{file + ": more than " + std::to_string(kMaxPathRows) + " poses"};
-  }
+    return {};
+  });
+  if (!status) return status.error();
   if (poses.empty()) return Error{file + ": no poses"};
   return poses;
 }

@@ -7,11 +7,11 @@
 #include <cctype>
 #include <cmath>
 #include <limits>
-#include <sstream>
 
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
+#include "vlight/lightfield/pose_path.h"
 #include "vlight/lightfield/spot.h"
 
 namespace vlight::modes {
@@ -35,27 +35,15 @@ glm::dmat4 ObjectPose::object_to_rig() const {
 Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, const std::string& file) {
   static const char* kNames[] = {"px", "py", "pz", "rx_deg", "ry_deg", "rz_deg"};
   std::vector<ObjectPose> poses;
-  std::istringstream in(text);
-  std::string line;
-  int line_no = 0;
   bool first_content = true;
-  while (std::getline(in, line)) {
-    ++line_no;
-    if (!line.empty() && line.back() == '\r') line.pop_back();
-    const size_t start = line.find_first_not_of(" \t");
-    if (start == std::string::npos || line[start] == '#') continue;
-    std::vector<std::string> fields;
-    std::stringstream ls(line);
-    std::string f;
-    while (std::getline(ls, f, ',')) fields.push_back(f);
-    if (line.back() == ',') fields.push_back("");
+  Status status = lf::for_each_csv_row(text, [&](int line_no, const std::vector<std::string>& fields) -> Status {
     const std::string where = file + ":" + std::to_string(line_no);
     if (first_content) {  // a header: a first line that starts with a letter (px,py,...)
       first_content = false;
       const size_t k = fields[0].find_first_not_of(" \t");
       if (k != std::string::npos && std::isalpha(static_cast<unsigned char>(fields[0][k])) &&
           fields[0].compare(k, 3, "nan") != 0 && fields[0].compare(k, 3, "inf") != 0)
-        continue;
+        return {};
     }
     if (fields.size() != 6)
       return Error{where + ": expected 6 fields (px,py,pz,rx_deg,ry_deg,rz_deg), got " + std::to_string(fields.size())};
@@ -69,8 +57,11 @@ Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, co
         return Error{where + ": " + kNames[i] + ": not a finite number within 1e6 ('" + fields[i] + "')"};
     }
     poses.push_back({{v[0], v[1], v[2]}, {v[3], v[4], v[5]}});
-    if (poses.size() > size_t(vlight::kMaxPathRows)) return Error{file + ": more than " + std::to_string(vlight::kMaxPathRows) + " poses"};
-  }
+    if (poses.size() > size_t(vlight::kMaxPathRows))
+      return Error{file + ": more than " + std::to_string(vlight::kMaxPathRows) + " poses"};
+    return {};
+  });
+  if (!status) return status.error();
   if (poses.empty()) return Error{file + ": no poses"};
   return poses;
 }

@@ -3,6 +3,8 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
+#include <string>
 #include <optional>
 #include <vector>
 
@@ -18,6 +20,12 @@ Expected<std::vector<VirtualLight>> read_pose_path(const std::filesystem::path& 
 Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
                                                     const std::string& file_name,
                                                     std::optional<double> default_cone_deg = {});
+// The content rows of CSV text, in order: each line's comma-separated fields (a trailing comma
+// gives an empty last field) with its 1-based number; blank lines and '#' comments skipped, CR-LF
+// tolerated. `row` returns an error to stop. Shared by the pose CSV readers.
+Status for_each_csv_row(const std::string& text,
+                        const std::function<Status(int line, const std::vector<std::string>& fields)>& row);
+
 Status write_pose_path(const std::filesystem::path& file, const std::vector<VirtualLight>& poses);
 
 }  // namespace vlight::lightfield
