@@ -13,10 +13,15 @@ option(VLIGHT_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VLIGHT_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(VLIGHT_BUILD_VIEWER "Build the viewer's window (GLFW, OpenGL, Dear ImGui): vlight view" ON)
 option(VLIGHT_BUILD_FUZZ "Build the libFuzzer targets (clang; see tests/fuzz)" OFF)
+option(VLIGHT_SIMD "Compile the x86-64 AVX2 + F16C kernels (chosen at run time by cpuid); OFF = portable code only" ON)
 set(VLIGHT_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
 
 if(VLIGHT_BUILD_FUZZ AND NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
   message(FATAL_ERROR "VLIGHT_BUILD_FUZZ needs clang (CXX=clang++)")
+endif()
+
+if(NOT VLIGHT_SIMD)
+  add_compile_definitions(VLIGHT_NO_SIMD)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

@@ -40,7 +40,8 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       "eval", "Compare relighting methods on a dataset: accuracy against speed, and where each breaks");
   app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
   app->add_option("--methods", opt->methods,
-                  "Comma-separated methods (default: nearest,knn:4,delaunay,rbf,nearfield,ptm,hsh:3)");
+                  "Comma-separated methods (default: all of these that the package can have):\n" +
+                      lightfield::methods_help());
   app->add_option("--truth", opt->truth, "Ground-truth package: its lights are the queries");
   app->add_option("--truth-scene", opt->truth_scene,
                   "Ground truth rendered from a scene (JSON, or 'sample' for the embedded one)");

@@ -22,6 +22,7 @@
 #include "vlight/lightfield/shadow.h"
 #include "vlight/lightfield/spot.h"
 #include "vlight/modes/modes.h"
+#include "vlight/modes/runner.h"
 
 namespace vlight::cli {
 namespace fs = std::filesystem;
@@ -148,14 +149,6 @@ class FrameWriter {
   std::optional<DisplayTransform> display_;
 };
 
-// The fraction of a one-channel layer's pixels below `below`.
-double fraction_below(const Image& layer, float below) {
-  if (layer.pixels.empty()) return 0.0;
-  size_t n = 0;
-  for (float v : layer.pixels) n += v < below;
-  return double(n) / double(layer.pixels.size());
-}
-
 // The real (RV) or virtual (VR) object: a mesh and its poses.
 struct ModelOptions {
   std::string model, pose_file, at;
@@ -206,10 +199,6 @@ nlohmann::json light_json(const VirtualLight& l) {
   return j;
 }
 
-Expected<capture::Scene> load_world_scene(const std::string& file) {
-  if (file.empty()) return capture::sample_scene();
-  return capture::load_scene(file);
-}
 
 // ---------------------------------------------------------------------------------------------
 
@@ -249,14 +238,33 @@ struct RvCommand {
     }
     if (direction && !(glm::length(*direction) > 0)) throw UsageError{"--dir: zero-length direction"};
 
-    // The data: the light's poses, the object's poses or the filmed frames, then the world.
-    auto scene = load_world_scene(world);
-    if (!scene) return fail(scene.error());
+    const bool device = !camera.empty() && camera.size() < 4 &&
+                        std::all_of(camera.begin(), camera.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+    if (!rigid && device && max_frames == 0)
+      throw UsageError{"--camera " + camera + ": a camera device never ends; give --max-frames N"};
+    modes::ModeOptions mo;
+    mo.mode = rigid ? modes::Mode::kRvRigid : modes::Mode::kRvFilmed;
+    mo.world = world;
+    mo.ambient_level = ambient_level;
+    mo.model = model.model;
+    mo.model_scale = model.scale;
+    if (rigid) {
+      auto p = model.poses();
+      if (!p) return fail(p.error());
+      mo.poses = std::move(*p);
+    }
+    mo.camera = camera;
+    mo.intrinsics = intrinsics;
+    mo.shadow = shadow;
+    auto runner = modes::ModeRunner::open(mo);
+    if (!runner) return fail(runner.error());
+    modes::ModeRunner& run = **runner;
+    // The light's poses (aimed at the world's object centre by default).
     std::vector<VirtualLight> lights;
     if (position) {
       VirtualLight l;
       l.position = *position;
-      l.direction = direction ? *direction : scene->object_center - *position;
+      l.direction = direction ? *direction : run.scene().object_center - *position;
       if (!(glm::length(l.direction) > 0))
         throw UsageError{"--pos: the light sits at the scene's object_center; give --dir"};
       l.cone_half_angle_deg = cone_deg;
@@ -267,73 +275,42 @@ struct RvCommand {
       if (p->empty()) return fail(path + ": no poses");
       lights = std::move(*p);
     }
-    std::optional<modes::RealObject> object;
-    std::vector<modes::ObjectPose> poses;
-    std::optional<Camera> cam;
-    std::optional<modes::FrameSource> source;
     int frames = 0;  // -1: not known (a video or a device)
     if (rigid) {
-      auto p = model.poses();
-      if (!p) return fail(p.error());
-      poses = std::move(*p);
-      frames = int(std::max(lights.size(), poses.size()));
+      frames = int(std::max(lights.size(), mo.poses.size()));
     } else {
-      auto c = modes::read_intrinsics(intrinsics);
-      if (!c) return fail(c.error());
-      cam = *c;
-      auto s = modes::FrameSource::open(camera, cam->width, cam->height);
-      if (!s) return fail(s.error());
-      source.emplace(std::move(*s));
-      frames = source->count();
-      const bool device = !camera.empty() && camera.size() < 4 &&
-                          std::all_of(camera.begin(), camera.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
-      if (device && max_frames == 0)
-        throw UsageError{"--camera " + camera + ": a camera device never ends; give --max-frames N"};
+      frames = run.frame_count();
       if (max_frames > 0) frames = frames < 0 ? (max_frames == 1 ? 1 : -1) : std::min(frames, max_frames);
     }
     FrameSink sink("-o", output);
     sink.check(frames, layers);
-    if (rigid) {
-      auto o = modes::RealObject::load(model.model, model.scale);
-      if (!o) return fail(o.error());
-      object.emplace(std::move(*o));
-    }
-    auto w = modes::World::create(*scene, ambient_level >= 0 ? ambient_level : scene->ambient_level);
-    if (!w) return fail(w.error());
-    const modes::World& wd = *w;
     if (Status s = sink.open(); !s) return fail(s.error());
 
     FrameWriter writer;
     nlohmann::json out_frames = nlohmann::json::array();
     std::vector<double> dark;  // per filmed frame
-    Image filmed;
     for (int i = 0; frames < 0 || i < frames; ++i) {
-      if (!rigid) {
-        if (max_frames > 0 && i >= max_frames) break;
-        auto more = source->next(&filmed);
-        if (!more) return fail(more.error());
-        if (!*more) break;
-      }
+      if (!rigid && max_frames > 0 && i >= max_frames) break;
       const VirtualLight& light = lights[size_t(i) % lights.size()];
+      run.advance_pose();
+      modes::ModeFrame info;
+      auto more = run.step(light, &info);
+      if (!more) return fail(more.error());
+      if (!*more) break;
       nlohmann::json f = {{"light", light_json(light)}};
-      ShadowImage Ml;
-      if (rigid) {
-        const modes::ObjectPose& pose = poses[size_t(i) % poses.size()];
-        Ml = modes::rigid_shadow(wd, *object, pose, light, shadow);
-        f["object_pose"] = pose_json(pose);
-      } else {
-        Ml = modes::filmed_shadow(wd, *cam, light, filmed, shadow);
-        dark.push_back(dark_fraction(filmed, shadow.t1));
+      if (rigid) f["object_pose"] = pose_json(info.object_pose);
+      if (info.dark_fraction) {
+        dark.push_back(*info.dark_fraction);
         f["dark_fraction"] = dark.back();
       }
-      const FrameLayers L = modes::compose(wd, light, Ml, shadow.ambient_t);
+      const FrameLayers& L = run.layers();
       if (layers) {
         if (Status s = interop::write_layers_exr(output, L); !s) return fail(s.error());
       } else if (Status s = writer.write(sink.write_path(i), L.I); !s) {
         return fail(s.error());
       }
       f["file"] = sink.final_path(i).string();
-      f["shadow_fraction"] = fraction_below(L.M, 0.5f);
+      f["shadow_fraction"] = info.shadow_fraction;
       out_frames.push_back(f);
     }
     const int n = int(out_frames.size());
@@ -357,7 +334,7 @@ struct RvCommand {
     if (json) {
       nlohmann::json j = {{"mode", rigid ? "rigid" : "filmed"},
                           {"world", world.empty() ? std::string("sample scene (embedded)") : world},
-                          {"world_path", wd.planes_only() ? "planes" : "ray traced"},
+                          {"world_path", run.world().planes_only() ? "planes" : "ray traced"},
                           {"output", sink.several() ? sink.dir().string() : output},
                           {"frames_written", n},
                           {"frames", out_frames}};
@@ -380,24 +357,9 @@ struct RvCommand {
 struct VrCommand {
   std::string projector, output, simulate, room;
   ModelOptions model;
-  double soft_edge = 0.0, ambient_t = 0.25, ambient_level = -1;  // < 0: the room's ambient_level
+  double soft_edge = 0.0, ambient_t = lightfield::kDefaultAmbientT, ambient_level = -1;  // < 0: the room's ambient_level
   bool json = false;
   CLI::Option *room_opt = nullptr, *ambient_opt = nullptr, *level_opt = nullptr;
-
-  // The fraction of the projector's pixels inside its cone (the inner part, where the spot is
-  // fully on) that the frame leaves dark (< 0.5), and how many pixels that part has.
-  static std::pair<double, int64_t> dark_in_cone(const modes::Projector& pr, const Image& frame) {
-    const SpotProfile spot = SpotProfile::from(pr.light);
-    int64_t inside = 0, dark = 0;
-    for (int y = 0; y < frame.height; ++y)
-      for (int x = 0; x < frame.width; ++x) {
-        const glm::dvec3 d = pr.camera.ray_direction_rig(x + 0.5, y + 0.5);
-        if (!spot.omni && glm::dot(spot.axis, d) < spot.cos_inner) continue;
-        ++inside;
-        dark += frame.at(x, y, 0) < 0.5f;
-      }
-    return {inside > 0 ? double(dark) / double(inside) : 0.0, inside};
-  }
 
   int run() {
     model.check(true);
@@ -411,22 +373,25 @@ struct VrCommand {
 
     auto poses = model.poses();
     if (!poses) return fail(poses.error());
-    auto pr = modes::read_projector(projector);
-    if (!pr) return fail(pr.error());
+    modes::ModeOptions mo;
+    mo.mode = modes::Mode::kVr;
+    mo.model = model.model;
+    mo.model_scale = model.scale;
+    mo.poses = *poses;
+    mo.projector = projector;
+    mo.soft_edge_px = soft_edge;
+    mo.room = !simulate.empty();
+    mo.world = room;
+    mo.ambient_level = ambient_level;
+    mo.shadow.ambient_t = ambient_t;
     const int frames = int(poses->size());
     FrameSink sink("-o", output), view_sink("--simulate", simulate);
     sink.check(frames, false);
     if (!simulate.empty()) view_sink.check(frames, false);
-    auto object = modes::RealObject::load(model.model, model.scale);
-    if (!object) return fail(object.error());
-    std::optional<modes::World> room_world;
-    if (!simulate.empty()) {
-      auto scene = load_world_scene(room);
-      if (!scene) return fail(scene.error());
-      auto w = modes::World::create(*scene, ambient_level >= 0 ? ambient_level : scene->ambient_level);
-      if (!w) return fail(w.error());
-      room_world.emplace(std::move(*w));
-    }
+    auto runner = modes::ModeRunner::open(mo);
+    if (!runner) return fail(runner.error());
+    modes::ModeRunner& run = **runner;
+    const modes::Projector* pr = run.projector();
     if (Status s = sink.open(); !s) return fail(s.error());
     if (!simulate.empty())
       if (Status s = view_sink.open(); !s) return fail(s.error());
@@ -435,16 +400,16 @@ struct VrCommand {
     nlohmann::json out_frames = nlohmann::json::array();
     int64_t in_cone = 0;
     for (int i = 0; i < frames; ++i) {
-      const modes::ObjectPose& pose = (*poses)[size_t(i)];
-      const Image frame = modes::projector_frame(*pr, *object, pose, soft_edge);
-      if (Status s = writer.write(sink.write_path(i), frame); !s) return fail(s.error());
-      const auto [dark, inside] = dark_in_cone(*pr, frame);
-      in_cone = inside;
-      nlohmann::json f = {{"file", sink.final_path(i).string()}, {"object_pose", pose_json(pose)},
-                          {"dark_fraction_in_cone", dark}};
-      if (room_world) {
-        const FrameLayers L = modes::simulate_projection(*room_world, *pr, frame, ambient_t);
-        if (Status s = writer.write(view_sink.write_path(i), L.I); !s) return fail(s.error());
+      run.advance_pose();
+      modes::ModeFrame info;
+      if (auto ok = run.step(pr->light, &info, mo.room); !ok) return fail(ok.error());
+      if (Status s = writer.write(sink.write_path(i), run.frame()); !s) return fail(s.error());
+      in_cone = info.pixels_counted;
+      nlohmann::json f = {{"file", sink.final_path(i).string()}, {"object_pose", pose_json(info.object_pose)},
+                          {"dark_fraction_in_cone", info.shadow_fraction},
+                          {"shadow_fraction", info.shadow_fraction}};
+      if (mo.room) {
+        if (Status s = writer.write(view_sink.write_path(i), run.layers().I); !s) return fail(s.error());
         f["simulated"] = view_sink.final_path(i).string();
       }
       out_frames.push_back(f);

@@ -28,11 +28,12 @@ using namespace vlight::lightfield;
 namespace {
 
 struct RenderCommand {
-  std::string package, output, pos, dir, path, method = "knn:4", format = "png",
+  std::string package, output, pos, dir, path, method = std::string(kDefaultMethod), format = "png",
       fit_space = to_string(kDefaultFitSpace);
   bool method_given = false, fit_space_given = false;
   std::optional<double> cone_deg;
-  double falloff = 0.2, ambient = 0.0, intensity = 1.0;
+  double falloff = 0.2, ambient = kDefaultAmbientT, intensity = 1.0;
+  bool ambient_given = false;
   int sheet_width = 0;  // contact-sheet thumbnail width, 0 = automatic
   bool json = false, quiet = false, layers = false;
 
@@ -102,7 +103,8 @@ struct RenderCommand {
     if (model_file) {
       if (method_given) throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
       if (cone_deg) throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
-      if (ambient > 0) throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
+      if (ambient_given && ambient > 0)
+        throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
       if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
       if (!dir.empty()) throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
       auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package) : read_model_exr(package);
@@ -281,15 +283,16 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--intensity", cmd->intensity, "Light intensity relative to the captured lights")
       ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
-  app->add_option("--method", cmd->method, "nearest | knn:K | delaunay | rbf | nearfield | ptm | hsh:N (N = 2, 3, 4)")
+  app->add_option("--method", cmd->method, "The relighting method:\n" + methods_help())
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->method_given = true; });
   app->add_option("--fit-space", cmd->fit_space,
                   "ptm / hsh:N: fit scene-linear or display-referred (sRGB-encoded) values")
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->fit_space_given = true; });
-  app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1]")
-      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
+  app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")
+      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str()
+      ->each([cmd](const std::string&) { cmd->ambient_given = true; });
   app->add_option("--path", cmd->path, "Pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row");
   app->add_option("-o,--output", cmd->output, "OUT.exr / OUT.png, or a directory with --path")
       ->required();

@@ -5,6 +5,7 @@
 
 #include "cli_common.h"
 #include "vlight/lightfield/light_grid.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/viewer/window.h"
 
 namespace vlight::cli {
@@ -49,7 +50,7 @@ struct ViewCommand {
   bool no_cone = false, preload = false, no_overlay = false, json = false;
 
   int run() {
-    o.cone_deg = no_cone ? std::nullopt : std::optional<double>(cone_deg.value_or(20.0));
+    o.cone_deg = cone_deg;  // none: omnidirectional, as `vlight render` without --cone
     o.path_cone_deg = cone_deg;  // path rows without a cone: as `vlight render --path`
     if (no_cone && cone_deg) throw UsageError{"--cone and --no-cone: give one"};
     if (o.screenshot_overlay && o.screenshot.empty())
@@ -131,13 +132,15 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--soft-edge", cmd->o.soft_edge_px, "vr: soften the silhouette over PX projector pixels")
       ->check(finite_number())->capture_default_str();
   app->add_option("--methods", cmd->methods,
-                  "Methods the method keys cycle through, first shown first (default: nearest, "
-                  "knn:4, delaunay, rbf, nearfield, ptm, hsh:3)");
+                  "Methods the method keys cycle through, first shown first (default: every method below "
+                  "the package can have, starting at " + std::string(lightfield::kDefaultMethod) + "):\n" +
+                      lightfield::methods_help());
   app->add_option("--pos", cmd->pos, "Start-up light position X,Y,Z (m, rig frame)");
   app->add_option("--dir", cmd->dir, "Start-up light direction X,Y,Z (default: towards the object)");
-  app->add_option("--cone", cmd->cone_deg, "Start-up cone half-angle, degrees (default 20)")
+  app->add_option("--cone", cmd->cone_deg, "Start-up cone half-angle, degrees (default: none, omnidirectional as "
+                                           "vlight render; key C turns a 20-degree cone on)")
       ->check(finite_number())->check(CLI::Range(1e-6, 89.999));
-  app->add_flag("--no-cone", cmd->no_cone, "Start omnidirectional (no cone)");
+  app->add_flag("--no-cone", cmd->no_cone, "Start omnidirectional (the default; kept for scripts)");
   app->add_option("--falloff", cmd->o.falloff, "Fraction of the cone over which its edge fades")
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--ambient", cmd->o.ambient_t, "Start-up t of Eq. 1, in [0, 1]")

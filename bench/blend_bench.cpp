@@ -3,7 +3,9 @@
 // float output write), both on all cores with oneTBB. Also the whole per-frame path of the
 // relighter (query, weights, blend, spot mask, ambient) on a 1080p package.
 #include <benchmark/benchmark.h>
+#if defined(__x86_64__)
 #include <immintrin.h>
+#endif
 #include <tbb/global_control.h>
 #include <tbb/parallel_for.h>
 #include <tbb/parallel_reduce.h>
@@ -61,7 +63,9 @@ void BM_Blend(benchmark::State& state) {
   state.SetLabel(blend_implementation());
 }
 
-// The bound: read the same k half-float images once, on all cores (AVX2 adds of 32 bytes).
+// The bound: read the same k half-float images once, on all cores (AVX2 adds of 32 bytes;
+// elsewhere 64-bit adds, which the compiler vectorises).
+#if defined(__x86_64__)
 __attribute__((target("avx2"))) uint64_t read_range(const std::vector<const uint16_t*>& src,
                                                     size_t begin, size_t end) {
   __m256i a = _mm256_setzero_si256();
@@ -73,6 +77,16 @@ __attribute__((target("avx2"))) uint64_t read_range(const std::vector<const uint
   _mm256_store_si256(reinterpret_cast<__m256i*>(lanes), a);
   return lanes[0] + lanes[1] + lanes[2] + lanes[3];
 }
+#else
+uint64_t read_range(const std::vector<const uint16_t*>& src, size_t begin, size_t end) {
+  uint64_t a = 0;
+  for (const uint16_t* s : src) {
+    const uint64_t* p = reinterpret_cast<const uint64_t*>(s);
+    for (size_t i = 4 * begin; i < 4 * end; ++i) a += p[i];
+  }
+  return a;
+}
+#endif
 
 uint64_t stream_read(const std::vector<const uint16_t*>& src) {
   const size_t n = kElements * 2 / 32;  // 32-byte vectors per image
@@ -93,6 +107,7 @@ void BM_StreamReadBound(benchmark::State& state) {
 }
 
 // Read the k inputs and write a float image of the same size as the blend's output.
+#if defined(__x86_64__)
 __attribute__((target("avx2"))) void read_write_range(const std::vector<const uint16_t*>& src,
                                                       float* out, size_t begin, size_t end) {
   for (size_t i = begin; i < end; ++i) {
@@ -102,6 +117,15 @@ __attribute__((target("avx2"))) void read_write_range(const std::vector<const ui
     _mm256_storeu_si256(reinterpret_cast<__m256i*>(out) + i, _mm256_cvtepu16_epi32(a));
   }
 }
+#else
+void read_write_range(const std::vector<const uint16_t*>& src, float* out, size_t begin, size_t end) {
+  for (size_t i = 8 * begin; i < 8 * end; ++i) {
+    uint16_t a = 0;
+    for (const uint16_t* s : src) a = uint16_t(a + s[i]);
+    reinterpret_cast<uint32_t*>(out)[i] = a;
+  }
+}
+#endif
 
 void stream_read_write(const std::vector<const uint16_t*>& src, float* out) {
   const size_t n = kElements / 8;  // 8 output floats = 16 input bytes per image

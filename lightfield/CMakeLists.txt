@@ -6,7 +6,17 @@ vlight_add_library(lightfield
     src/compositor.cpp
     src/file_io.cpp
     src/image.cpp
-    src/interpolants.cpp
+    src/methods/delaunay.cpp
+    src/methods/fitted.cpp
+    src/methods/frame_producer.cpp
+    src/methods/hsh.cpp
+    src/methods/knn.cpp
+    src/methods/nearest.cpp
+    src/methods/nearfield.cpp
+    src/methods/ptm.cpp
+    src/methods/rbf.cpp
+    src/methods/registry.cpp
+    src/methods/shepard.cpp
     src/light_grid.cpp
     src/nearfield.cpp
     src/package.cpp

@@ -1,6 +1,5 @@
 #include "vlight/lightfield/blend.h"
 
-#include <immintrin.h>
 #include <tbb/parallel_for.h>
 
 #include <cstdlib>
@@ -12,7 +11,6 @@
 namespace vlight::lightfield {
 namespace {
 
-// binary16 -> float for the portable path: a 256 KiB table built once.
 struct HalfTable {
   float v[65536];
   HalfTable() {
@@ -23,6 +21,12 @@ const HalfTable& half_table() {
   static const HalfTable table;
   return table;
 }
+
+}  // namespace
+
+const float* detail::half_to_float_table() { return half_table().v; }
+
+namespace {
 
 void blend_portable(const BlendInput* in, int count, size_t begin, size_t end, float* out) {
   const float* t = half_table().v;
@@ -38,6 +42,7 @@ void blend_portable(const BlendInput* in, int count, size_t begin, size_t end, f
   }
 }
 
+#if VLIGHT_X86_SIMD
 // 8 pixels (24 values) per step in three 8-lane vectors; channel pattern of lane l of vector v
 // is (8 v + l) % 3, so each input gets three pre-arranged weight vectors.
 __attribute__((target("avx2,f16c,fma"))) void blend_avx2(const BlendInput* in, int count,
@@ -70,53 +75,9 @@ __attribute__((target("avx2,f16c,fma"))) void blend_avx2(const BlendInput* in, i
   }
   if (j < end) blend_portable(in, count, j, end, out);
 }
+#endif
 
-__attribute__((target("avx2,f16c,fma"))) void mask_ambient_avx2(float* out, const float* K,
-                                                                const uint16_t* A, float t,
-                                                                size_t pixels) {
-  const __m256 tv = _mm256_set1_ps(t);
-  size_t p = 0;
-  // 8 pixels = 24 values per step; K is expanded to the RGB pattern with permutes.
-  const __m256i i0 = _mm256_setr_epi32(0, 0, 0, 1, 1, 1, 2, 2);
-  const __m256i i1 = _mm256_setr_epi32(2, 3, 3, 3, 4, 4, 4, 5);
-  const __m256i i2 = _mm256_setr_epi32(5, 5, 6, 6, 6, 7, 7, 7);
-  for (; p + 8 <= pixels; p += 8) {
-    float* o = out + 3 * p;
-    __m256 v0 = _mm256_loadu_ps(o), v1 = _mm256_loadu_ps(o + 8), v2 = _mm256_loadu_ps(o + 16);
-    if (K) {
-      const __m256 k = _mm256_loadu_ps(K + p);
-      v0 = _mm256_mul_ps(v0, _mm256_permutevar8x32_ps(k, i0));
-      v1 = _mm256_mul_ps(v1, _mm256_permutevar8x32_ps(k, i1));
-      v2 = _mm256_mul_ps(v2, _mm256_permutevar8x32_ps(k, i2));
-    }
-    if (A) {
-      const __m128i* a = reinterpret_cast<const __m128i*>(A + 3 * p);
-      v0 = _mm256_fmadd_ps(tv, _mm256_cvtph_ps(_mm_loadu_si128(a)), v0);
-      v1 = _mm256_fmadd_ps(tv, _mm256_cvtph_ps(_mm_loadu_si128(a + 1)), v1);
-      v2 = _mm256_fmadd_ps(tv, _mm256_cvtph_ps(_mm_loadu_si128(a + 2)), v2);
-    }
-    _mm256_storeu_ps(o, v0);
-    _mm256_storeu_ps(o + 8, v1);
-    _mm256_storeu_ps(o + 16, v2);
-  }
-  const float* table = half_table().v;
-  for (; p < pixels; ++p)
-    for (int c = 0; c < 3; ++c) {
-      float v = out[3 * p + c] * (K ? K[p] : 1.0f);
-      out[3 * p + c] = A ? v + t * table[A[3 * p + c]] : v;
-    }
-}
-
-void mask_ambient_portable(float* out, const float* K, const uint16_t* A, float t, size_t pixels) {
-  const float* table = half_table().v;
-  for (size_t p = 0; p < pixels; ++p)
-    for (int c = 0; c < 3; ++c) {
-      float v = out[3 * p + c] * (K ? K[p] : 1.0f);
-      out[3 * p + c] = A ? v + t * table[A[3 * p + c]] : v;
-    }
-}
-
-bool have_avx2() { return detail::have_avx2_fma_f16c(); }
+[[maybe_unused]] bool have_avx2() { return detail::have_avx2_fma_f16c(); }
 
 }  // namespace
 
@@ -128,8 +89,10 @@ void blend_span(const BlendInput* inputs, int count, size_t begin, size_t end, f
     return;
   }
   if (count > kMaxBlendInputs) count = kMaxBlendInputs;
-  if (have_avx2()) blend_avx2(inputs, count, begin, end, out);
-  else blend_portable(inputs, count, begin, end, out);
+#if VLIGHT_X86_SIMD
+  if (have_avx2()) return blend_avx2(inputs, count, begin, end, out);
+#endif
+  blend_portable(inputs, count, begin, end, out);
 }
 
 void blend(const BlendInput* inputs, int count, size_t elements, float* out) {
@@ -141,12 +104,6 @@ void blend(const BlendInput* inputs, int count, size_t elements, float* out) {
                         blend_span(inputs, count, b, e, out);
                       }
                     });
-}
-
-void mask_and_ambient_span(float* out, const float* K, const uint16_t* A, float t, size_t pixels) {
-  if (!K && !A) return;
-  if (have_avx2()) mask_ambient_avx2(out, K, A, t, pixels);
-  else mask_ambient_portable(out, K, A, t, pixels);
 }
 
 }  // namespace vlight::lightfield

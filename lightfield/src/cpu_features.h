@@ -1,9 +1,18 @@
 // Run-time CPU feature detection for the vectorised kernels (private to lightfield).
+// VLIGHT_X86_SIMD is 1 where the AVX2 + F16C kernels are compiled: x86-64, unless the build
+// turned them off (-DVLIGHT_SIMD=OFF defines VLIGHT_NO_SIMD). Elsewhere only the portable
+// paths exist, and have_avx2_fma_f16c() is false.
 #pragma once
 
-#include <cpuid.h>
-
 #include <cstdlib>
+
+#if (defined(__x86_64__) || defined(__i386__)) && !defined(VLIGHT_NO_SIMD)
+#define VLIGHT_X86_SIMD 1
+#include <cpuid.h>
+#include <immintrin.h>
+#else
+#define VLIGHT_X86_SIMD 0
+#endif
 
 namespace vlight::lightfield::detail {
 
@@ -11,6 +20,7 @@ namespace vlight::lightfield::detail {
 // (tests use it to run the portable paths). Read with cpuid: GCC and clang agree on it, unlike
 // __builtin_cpu_supports("f16c").
 inline bool have_avx2_fma_f16c() {
+#if VLIGHT_X86_SIMD
   static const bool yes = [] {
     if (std::getenv("VLIGHT_PORTABLE_KERNELS")) return false;
     unsigned a, b, c, d;
@@ -25,6 +35,12 @@ inline bool have_avx2_fma_f16c() {
     return (b & (1u << 5)) != 0;  // AVX2
   }();
   return yes;
+#else
+  return false;
+#endif
 }
+
+// binary16 -> float for the portable paths: a 256 KiB table built once (blend.cpp).
+const float* half_to_float_table();
 
 }  // namespace vlight::lightfield::detail

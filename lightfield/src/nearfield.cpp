@@ -1,6 +1,5 @@
 #include "vlight/lightfield/nearfield.h"
 
-#include <immintrin.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -135,6 +134,7 @@ void blend_segment_portable(int count, const float* wl, const float* wr, const f
   }
 }
 
+#if VLIGHT_X86_SIMD
 __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, const float* wl,
                                                                   const float* wr,
                                                                   const float (*scale)[3],
@@ -189,6 +189,7 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, cons
     blend_segment_portable(count, wl2, wr2, scale, rest, pixels - full, inv_t, out + size_t(full) * 3);
   }
 }
+#endif
 
 }  // namespace
 
@@ -215,8 +216,13 @@ void NearfieldSelector::blend_rows(int y_begin, int y_end, const std::vector<con
         wr[u] = cell.w[u][1] + (cell.w[u][3] - cell.w[u][1]) * fy;
         src[u] = images[cell.sample[u]] + (size_t(y) * W + x0) * 3;
       }
-      if (avx2) blend_segment_avx2(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
-      else blend_segment_portable(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
+#if VLIGHT_X86_SIMD
+      if (avx2) {
+        blend_segment_avx2(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
+        continue;
+      }
+#endif
+      blend_segment_portable(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
     }
   }
 }

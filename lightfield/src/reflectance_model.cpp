@@ -1,7 +1,6 @@
 #include "vlight/lightfield/reflectance_model.h"
 
 #include <OpenImageIO/imageio.h>
-#include <immintrin.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -159,6 +158,7 @@ void decode_span_portable(float* p, size_t count, const float s[3]) {
   for (size_t j = 0; j < count; ++j) p[j] = s[j % 3] * decode(p[j]);
 }
 
+#if VLIGHT_X86_SIMD
 // The same, eight values at a time: table lookups by gather, interpolated with one FMA; values
 // at or above 1 (rare: brighter than white) go through the exact curve.
 __attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count, const float s[3]) {
@@ -197,6 +197,7 @@ __attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count
     decode_span_portable(p + j, count - j, rest);
   }
 }
+#endif
 
 }  // namespace
 
@@ -219,8 +220,10 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
   const size_t count = end - begin;
   if (display) {
     const float s[3] = {float(intensity.x), float(intensity.y), float(intensity.z)};
-    if (detail::have_avx2_fma_f16c()) decode_span_avx2(p, count, s);
-    else decode_span_portable(p, count, s);
+#if VLIGHT_X86_SIMD
+    if (detail::have_avx2_fma_f16c()) return decode_span_avx2(p, count, s);
+#endif
+    decode_span_portable(p, count, s);
   } else {
     for (size_t j = 0; j < count; ++j) p[j] = p[j] > 0.0f ? p[j] : 0.0f;  // also NaN -> 0
   }

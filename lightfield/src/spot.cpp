@@ -2,7 +2,6 @@
 
 #include "cpu_features.h"
 
-#include <immintrin.h>
 
 #include <algorithm>
 #include <cmath>
@@ -68,6 +67,7 @@ void mask_row_portable(const MaskRow& r, int x0, int width, float* out) {
   for (int x = x0; x < width; ++x) out[x] = mask_value(r, float(x));
 }
 
+#if VLIGHT_X86_SIMD
 __attribute__((target("avx2,fma"))) void mask_row_avx2(const MaskRow& r, int width, float* out) {
   const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
   const __m256 rdx = _mm256_set1_ps(r.rd.x), rdy = _mm256_set1_ps(r.rd.y), rdz = _mm256_set1_ps(r.rd.z);
@@ -99,8 +99,9 @@ __attribute__((target("avx2,fma"))) void mask_row_avx2(const MaskRow& r, int wid
   }
   mask_row_portable(r, x, width, out);
 }
+#endif
 
-bool have_avx2_fma() { return detail::have_avx2_fma_f16c(); }
+[[maybe_unused]] bool have_avx2_fma() { return detail::have_avx2_fma_f16c(); }
 
 }  // namespace
 
@@ -144,8 +145,13 @@ void spot_mask_rows(const Camera& camera, const LightDomain& domain, const Virtu
     row.cos_outer = cos_outer;
     row.inv_band = inv_band;
     float* out = mask + size_t(y - y_begin) * camera.width;
-    if (have_avx2_fma()) mask_row_avx2(row, camera.width, out);
-    else mask_row_portable(row, 0, camera.width, out);
+#if VLIGHT_X86_SIMD
+    if (have_avx2_fma()) {
+      mask_row_avx2(row, camera.width, out);
+      continue;
+    }
+#endif
+    mask_row_portable(row, 0, camera.width, out);
   }
 }
 

@@ -254,7 +254,7 @@ TEST_F(Cli, RenderOneFrameAsPngAndExr) {
   glm::dvec3 p = pkgo->manifest().lights[4].position;
   char pos[128];
   std::snprintf(pos, sizeof(pos), "%.17g,%.17g,%.17g", p.x, p.y, p.z);
-  ASSERT_EQ(vlight("render " + pkg() + " --pos " + pos + " --dir 0,0,1 -o " + path("f.exr").string()).status, 0);
+  ASSERT_EQ(vlight("render " + pkg() + " --pos " + pos + " --dir 0,0,1 --ambient 0 -o " + path("f.exr").string()).status, 0);
   auto exr = lightfield::read_image(path("f.exr"));
   auto captured = lightfield::read_image(fs::path(pkg()) / "images/0004.exr");
   ASSERT_TRUE(exr.ok() && captured.ok());
@@ -297,7 +297,7 @@ TEST_F(Cli, FailureCasesRenderAmbientAndSayWhy) {
                  path("away.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(json::parse(r.out)["status"], "pointing_away");
-  CliRun behind = vlight("render " + pkg() + " --pos 0,0,2.5 --json -o " + path("behind.exr").string());
+  CliRun behind = vlight("render " + pkg() + " --pos 0,0,2.5 --ambient 0 --json -o " + path("behind.exr").string());
   ASSERT_EQ(behind.status, 0);
   EXPECT_EQ(json::parse(behind.out)["status"], "behind_object");
   CliRun far = vlight("render " + pkg() + " --pos 3,0,0.5 --dir 0,0,1 --json -o " + path("far.exr").string());
@@ -409,7 +409,7 @@ TEST_F(Cli, DirectionalPackageTakesTheLightDirection) {
   for (int i = 0; i < 4; ++i) ASSERT_TRUE(w->add_image(i, lightfield::Image(8, 6, 3, 0.1f * (i + 1))).ok());
   ASSERT_TRUE(w->commit().ok());
   // Any distance along light 1's direction selects light 1 alone.
-  CliRun r = vlight("render " + path("dome.vlight").string() + " --pos 1.2,0,-1.6 --method delaunay --json -o " +
+  CliRun r = vlight("render " + path("dome.vlight").string() + " --pos 1.2,0,-1.6 --method delaunay --ambient 0 --json -o " +
                     path("dome.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);

@@ -4,6 +4,7 @@
 
 #include "test_support.h"
 #include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::test {
@@ -73,15 +74,31 @@ TEST(Blend, SingleImageWithUnitWeightIsExact) {
   for (size_t j = 0; j < h.size(); ++j) ASSERT_EQ(out[j], half_to_float(h[j]));
 }
 
-TEST(Blend, MaskAndAmbient) {
+// Eq. 1 (compositor.h's composite_span) on a span: the SIMD path against the formula, with
+// every layer, and non-finite values made 0.
+TEST(Blend, CompositeSpanIsEquationOne) {
   const size_t pixels = 37;
   auto a = random_halves(pixels * 3, 9);
-  std::vector<float> K(pixels), out(pixels * 3), orig(pixels * 3);
-  for (size_t p = 0; p < pixels; ++p) K[p] = float(p) / pixels;
-  for (size_t j = 0; j < out.size(); ++j) out[j] = orig[j] = 0.01f * float(j);
-  mask_and_ambient_span(out.data(), K.data(), a.data(), 0.25f, pixels);
-  for (size_t j = 0; j < out.size(); ++j)
-    ASSERT_NEAR(out[j], K[j / 3] * orig[j] + 0.25f * half_to_float(a[j]), 1e-5);
+  std::vector<float> K(pixels), M(pixels), S(pixels * 3), out(pixels * 3), Af(pixels * 3);
+  for (size_t p = 0; p < pixels; ++p) K[p] = float(p) / pixels, M[p] = 1.0f - 0.5f * float(p) / pixels;
+  for (size_t j = 0; j < S.size(); ++j) S[j] = 0.01f * float(j), Af[j] = half_to_float(a[j]);
+  S[5] = NAN;
+  S[7] = INFINITY;
+  for (const float t : {0.0f, 0.25f, 1.0f}) {
+    composite_span(S.data(), M.data(), K.data(), a.data(), t, pixels, out.data());
+    for (size_t j = 0; j < out.size(); ++j) {
+      const float want = (1 - t) * M[j / 3] * K[j / 3] * S[j] + t * half_to_float(a[j]);
+      ASSERT_NEAR(out[j], std::isfinite(want) ? want : 0.0f, 1e-5) << j << " t " << t;
+    }
+    std::vector<float> viaf(pixels * 3);
+    composite_span(S.data(), M.data(), K.data(), Af.data(), t, pixels, viaf.data());
+    for (size_t j = 0; j < out.size(); ++j) ASSERT_NEAR(viaf[j], out[j], 1e-5) << j;
+  }
+  // In place, without M or K.
+  std::vector<float> in_place = S;
+  composite_span(in_place.data(), nullptr, nullptr, a.data(), 0.25f, pixels, in_place.data());
+  for (size_t j = 8; j < in_place.size(); ++j)
+    ASSERT_NEAR(in_place[j], 0.75f * S[j] + 0.25f * half_to_float(a[j]), 1e-5);
 }
 
 }  // namespace

@@ -1,5 +1,6 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 
@@ -39,20 +40,71 @@ std::map<int, double> as_map(const Weights& w) {
   return m;
 }
 
-const char* kMethods[] = {"nearest", "knn:1", "knn:4", "knn:8", "delaunay"};
+// The method matrix, from the registry: every weighted method (one set of weights per frame)
+// at its default parameter and, for one with a parameter, at its smallest and at 8.
+std::vector<std::string> weighted_methods(bool exact_only) {
+  std::vector<std::string> names;
+  for (const MethodEntry* e : method_registry()) {
+    if (!e->make_interpolant || (exact_only && !e->traits.exact_at_samples)) continue;
+    const std::string n(e->name);
+    if (e->parameter.empty()) {
+      names.push_back(n);
+      continue;
+    }
+    for (int p : {e->min_parameter, e->default_parameter, std::min(8, e->max_parameter)})
+      names.push_back(n + ":" + std::to_string(p));
+  }
+  return names;
+}
+const std::vector<std::string> kMethods = weighted_methods(true);
 
 TEST(Interpolants, ParseMethodNames) {
   EXPECT_EQ(parse_method("nearest")->name(), "nearest");
   EXPECT_EQ(parse_method("knn")->name(), "knn:4");
   EXPECT_EQ(parse_method("knn:7")->name(), "knn:7");
   EXPECT_EQ(parse_method("delaunay")->name(), "delaunay");
-  for (const char* bad : {"knn:0", "knn:65", "knn:x", "knn:", "rbf?", "", "knn:3.5"})
+  for (const char* bad : {"knn:0", "knn:65", "knn:x", "knn:", "rbf?", "", "knn:3.5", "delaunay:2", "hsh:5"})
     EXPECT_FALSE(parse_method(bad).ok()) << bad;
+}
+
+// Every entry of the registry: its names parse back to it, its help line and the default lists
+// show it, and the matrix above covers every weighted method.
+TEST(MethodRegistry, EveryEntryIsReachableByName) {
+  const std::string help = methods_help(), list = method_name_list();
+  const auto defaults = default_method_names();
+  for (const MethodEntry* e : method_registry()) {
+    const std::string n(e->name);
+    auto spec = parse_method(n);
+    ASSERT_TRUE(spec.ok()) << n;
+    EXPECT_EQ(spec->entry, e);
+    EXPECT_EQ(spec->parameter, e->default_parameter);
+    EXPECT_EQ(parse_method(spec->name())->name(), spec->name());
+    EXPECT_NE(help.find(n), std::string::npos) << n;
+    EXPECT_NE(list.find(n), std::string::npos) << n;
+    EXPECT_FALSE(e->description.empty()) << n;
+    ASSERT_NE(e->make, nullptr) << n;
+    EXPECT_TRUE(e->traits.planar || e->traits.directional) << n;
+    EXPECT_EQ(e->traits.fitted, e->traits.bytes_per_pixel != nullptr) << n;
+    if (e->in_default_set)
+      EXPECT_NE(std::find(defaults.begin(), defaults.end(), spec->name()), defaults.end()) << n;
+    if (!e->parameter.empty()) {
+      EXPECT_TRUE(parse_method(n + ":" + std::to_string(e->max_parameter)).ok()) << n;
+      EXPECT_FALSE(parse_method(n + ":" + std::to_string(e->max_parameter + 1)).ok()) << n;
+    }
+  }
+  EXPECT_EQ(MethodSpec().name(), kDefaultMethod);
+  EXPECT_EQ(help.find("nonexistent"), std::string::npos);
+  // Per domain: a method that cannot work there is left out of the default set.
+  for (const auto& n : default_method_names(DomainKind::kDirectional))
+    EXPECT_TRUE(parse_method(n)->traits().directional) << n;
+  const auto all = weighted_methods(false);
+  EXPECT_NE(std::find(all.begin(), all.end(), "rbf"), all.end());
+  EXPECT_NE(std::find(all.begin(), all.end(), "shepard:4"), all.end());
 }
 
 TEST(Interpolants, ExactAtEverySample) {
   LightGrid g = grid_of(naemura_layout());
-  for (const char* name : kMethods) {
+  for (const std::string& name : kMethods) {
     auto interp = make_interpolant(g, *parse_method(name));
     Weights w;
     for (int i = 0; i < g.size(); ++i) {
@@ -69,7 +121,7 @@ TEST(Interpolants, WeightsSumToOneAndStayInRange) {
   LightGrid g = grid_of(naemura_layout());
   auto r = rng();
   std::uniform_real_distribution<double> u(-0.8, 0.8);
-  for (const char* name : kMethods) {
+  for (const std::string& name : kMethods) {
     auto interp = make_interpolant(g, *parse_method(name));
     Weights w;
     for (int q = 0; q < 2000; ++q) {
@@ -146,6 +198,28 @@ TEST(Interpolants, KnnIsContinuousToo) {
   EXPECT_LT(max_jump(g, *knn, 1e-4), 0.05);
 }
 
+// The registry's continuity trait, checked for every weighted method at its default parameter
+// (knn:1 is nearest, which pops): a continuous method's largest step between neighbouring
+// queries is small at a fine step; one that is not continuous jumps, and its jump does not
+// shrink with the step.
+TEST(MethodRegistry, ContinuityTraitHolds) {
+  LightGrid g = grid_of(naemura_layout());
+  for (const MethodEntry* e : method_registry()) {
+    if (!e->make_interpolant) continue;
+    const std::string name(e->name);
+    const auto spec = *parse_method(name);
+    auto interp = make_interpolant(g, spec);
+    ASSERT_TRUE(interp) << name;
+    const double coarse = max_jump(g, *interp, 1e-3), fine = max_jump(g, *interp, 1e-4);
+    if (spec.traits().continuous) {
+      EXPECT_LT(fine, 0.05) << name;
+    } else {
+      EXPECT_GT(fine, 0.1) << name;
+      EXPECT_GT(fine, 0.5 * coarse) << name;
+    }
+  }
+}
+
 TEST(Interpolants, CollinearSamplesFallBackToKnn) {
   LightGrid g = grid_of({{0, 0, 0}, {0.1, 0, 0}, {0.2, 0, 0}, {0.3, 0, 0}});
   auto interp = make_interpolant(g, *parse_method("delaunay"));
@@ -161,7 +235,7 @@ TEST(Interpolants, CollinearSamplesFallBackToKnn) {
 }
 
 TEST(Interpolants, OneAndTwoSamples) {
-  for (const char* name : kMethods) {
+  for (const std::string& name : kMethods) {
     LightGrid one = grid_of({{0.0, 0.0, 0}});
     auto i1 = make_interpolant(one, *parse_method(name));
     Weights w;
@@ -173,20 +247,22 @@ TEST(Interpolants, OneAndTwoSamples) {
     i2->weights(on_plane(two, 0.05, 0.0), &w);
     EXPECT_NEAR(w.sum(), 1.0, 1e-12) << name;
     auto m = as_map(w);
-    if (std::string(name) == "nearest" || std::string(name) == "knn:1") {
+    if (name == "nearest" || name.ends_with(":1")) {
       EXPECT_EQ(m[0], 1.0) << name;
-    } else {
+    } else if (name.starts_with("knn") || name.starts_with("shepard") || name == "delaunay") {
       // Fewer samples than K (and delaunay's knn fallback): plain inverse-distance weights,
       // 1/0.05^2 : 1/0.15^2 = 9 : 1.
       EXPECT_NEAR(m[0], 0.9, 1e-12) << name;
       EXPECT_NEAR(m[1], 0.1, 1e-12) << name;
+    } else {  // a method added later: the nearer light weighs more
+      EXPECT_GT(m[0], m[1]) << name;
     }
   }
 }
 
 TEST(Interpolants, DuplicatePositionsAreHarmless) {
   LightGrid g = grid_of({{0, 0, 0}, {0.1, 0, 0}, {0, 0.1, 0}, {0.1, 0, 0}, {0.1, 0.1, 0}});
-  for (const char* name : kMethods) {
+  for (const std::string& name : kMethods) {
     auto interp = make_interpolant(g, *parse_method(name));
     Weights w;
     interp->weights(on_plane(g, 0.1, 0.0), &w);
@@ -206,7 +282,7 @@ TEST(Interpolants, UnlitQueriesGiveNoWeights) {
   l.cone_half_angle_deg = 20.0;
   LightQuery q = g.query(l);
   ASSERT_FALSE(q.lit);
-  for (const char* name : kMethods) {
+  for (const std::string& name : kMethods) {
     Weights w;
     make_interpolant(g, *parse_method(name))->weights(q, &w);
     EXPECT_EQ(w.count, 0) << name;

@@ -60,9 +60,7 @@ TEST_F(Nearfield, EachPixelFollowsItsOwnLineToTheLight) {
   const Manifest& m = pkg_->manifest();
   auto grid = LightGrid::build(m.domain, m.lights);
   ASSERT_TRUE(grid.ok());
-  MethodSpec base;
-  base.kind = MethodSpec::Kind::kDelaunay;
-  auto delaunay = make_interpolant(*grid, base);
+  auto delaunay = make_interpolant(*grid, *parse_method("delaunay"));
   NearfieldSelector nf(*grid, *delaunay, m.camera);
   const VirtualLight light = towards_object({0.03, -0.04, 0.7});
   nf.prepare(light, grid->query(light), std::vector<glm::dvec3>(grid->size(), glm::dvec3(1.0)));
@@ -100,9 +98,7 @@ TEST_F(Nearfield, LatticeBlendEqualsTheDirectPerPixelBlend) {
   // The same weights, interpolated and applied pixel by pixel.
   const Manifest& m = pkg_->manifest();
   auto grid = LightGrid::build(m.domain, m.lights);
-  MethodSpec base;
-  base.kind = MethodSpec::Kind::kDelaunay;
-  auto delaunay = make_interpolant(*grid, base);
+  auto delaunay = make_interpolant(*grid, *parse_method("delaunay"));
   NearfieldSelector nf(*grid, *delaunay, m.camera);
   nf.prepare(light, grid->query(light), std::vector<glm::dvec3>(grid->size(), glm::dvec3(1.0)));
   for (int y = 0; y < m.camera.height; y += 3)

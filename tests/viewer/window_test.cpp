@@ -25,6 +25,7 @@
 
 #include "test_support.h"
 #include "vlight/lightfield/image.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/pose_path.h"
 
 namespace vlight::test {
@@ -285,6 +286,30 @@ TEST_F(View, ScreenshotMatchesRender) {
   }
 }
 
+// One set of defaults (methods.h): with nothing but the pose, the viewer shows the picture
+// `vlight render` writes for it — the same method, t and (no) cone.
+TEST_F(View, DefaultOptionsGiveRendersPicture) {
+  NEED_DISPLAY();
+  const std::string shot = path("view-default.png"), ref = path("render-default.png");
+  RunResult v = vlight({"view", pkg(), "--pos", "0.04,-0.03,0.15", "--frames", "3", "--screenshot", shot, "--json"});
+  ASSERT_EQ(v.status, 0) << v.err;
+  auto j = nlohmann::json::parse(v.out);
+  EXPECT_EQ(j["last"]["method"], std::string(kDefaultMethod));
+  EXPECT_EQ(j["last"]["ambient_t"], kDefaultAmbientT);
+  EXPECT_TRUE(j["last"]["cone_deg"].is_null());
+  RunResult r = vlight({"render", pkg(), "--pos", "0.04,-0.03,0.15", "-q", "-o", ref});
+  ASSERT_EQ(r.status, 0) << r.err;
+  Diff d = compare_png(shot, ref);
+  EXPECT_LE(d.max_codes, 1);
+  EXPECT_GE(d.psnr_db, 50.0);
+  // The test can fail: the defaults are a real choice, not an empty frame of both.
+  RunResult other = vlight({"render", pkg(), "--pos", "0.04,-0.03,0.15", "--method", "nearest", "--ambient", "0",
+                            "-q", "-o", path("render-other.png")});
+  ASSERT_EQ(other.status, 0) << other.err;
+  EXPECT_GT(compare_png(shot, path("render-other.png")).max_codes, 1);
+  std::printf("[ view vs render, defaults ] max %d code, %.1f dB\n", d.max_codes, d.psnr_db);
+}
+
 TEST_F(View, PathPlaybackAndRecording) {
   NEED_DISPLAY();
   std::vector<VirtualLight> poses;
@@ -323,8 +348,8 @@ TEST_F(View, LayersView) {
   RunResult v = vlight({"view", pkg(), "--methods", "knn:4", "--pos", "0.04,-0.03,0.15", "--cone", "22",
                   "--layers", "--frames", "2", "--screenshot", path("layers.png")});
   ASSERT_EQ(v.status, 0) << v.err;
-  RunResult r = vlight({"render", pkg(), "--pos", "0.04,-0.03,0.15", "--cone", "22", "--ambient", "0.25", "-q",
-                  "-o", path("layers-ref.png")});
+  RunResult r = vlight({"render", pkg(), "--method", "knn:4", "--pos", "0.04,-0.03,0.15", "--cone", "22",
+                  "--ambient", "0.25", "-q", "-o", path("layers-ref.png")});
   ASSERT_EQ(r.status, 0) << r.err;
   Diff d = compare_png(path("layers.png"), path("layers-ref.png"), 4 * 64, 64);
   EXPECT_EQ(d.width, 5 * 64);
@@ -380,8 +405,8 @@ void tracker_run(const std::string& tag, bool storm) {
   char dir[128];
   std::snprintf(dir, sizeof(dir), "%.9f,%.9f,%.9f", d.x, d.y, d.z);
   const std::string ref = View::path("osc-ref-" + tag + ".png");
-  RunResult r = vlight({"render", View::path("s.vlight"), "--pos", "0.05,0.02,0.12", "--dir", dir,
-                        "--cone", "26", "--ambient", "0.25", "-q", "-o", ref});
+  RunResult r = vlight({"render", View::path("s.vlight"), "--method", "knn:4", "--pos", "0.05,0.02,0.12", "--dir",
+                        dir, "--cone", "26", "--ambient", "0.25", "-q", "-o", ref});
   ASSERT_EQ(r.status, 0) << r.err;
   Diff diff = compare_png(shot, ref);
   EXPECT_LE(diff.max_codes, 1);
@@ -446,19 +471,26 @@ TEST_F(View, ModesMatchTheirCommands) {
   RunResult v = vlight(with({"view", "--mode", "rv", "--frames", "2", "--screenshot", path("view-rv.png"), "--json"}, common));
   ASSERT_EQ(v.status, 0) << v.err;
   EXPECT_EQ(nlohmann::json::parse(v.out)["last"]["method"], "rv rigid");
-  RunResult r = vlight(with({"rv", "-o", path("rv.png")}, common));
+  RunResult r = vlight(with({"rv", "-o", path("rv.png"), "--json"}, common));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_LE(compare_png(path("view-rv.png"), path("rv.png")).max_codes, 1);
+  // One modes runner: the same numbers from both front ends (and a shadow to count).
+  const double rv_share = nlohmann::json::parse(r.out)["frames"][0]["shadow_fraction"].get<double>();
+  EXPECT_GT(rv_share, 0.001);
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(v.out)["last"]["shadow_fraction"].get<double>(), rv_share);
 
   std::ofstream(path("proj.json")) << R"({"width": 160, "height": 120, "fov_y_deg": 40, "position": [0, 0, 0],
       "direction": [0, 0, 1], "cone_deg": 25})";
   const std::vector<std::string> vr = {"--model", path("ball.obj"), "--model-at", "0,0,1.0", "--projector", path("proj.json")};
   RunResult vv = vlight(with({"view", "--mode", "vr", "--pos", "0,0,0", "--dir", "0,0,1", "--frames", "2",
-                              "--screenshot", path("view-vr.png")}, vr));
+                              "--screenshot", path("view-vr.png"), "--json"}, vr));
   ASSERT_EQ(vv.status, 0) << vv.err;
-  RunResult rr = vlight(with({"vr", "-o", path("vr.png")}, vr));
+  RunResult rr = vlight(with({"vr", "-o", path("vr.png"), "--json"}, vr));
   ASSERT_EQ(rr.status, 0) << rr.err;
   EXPECT_LE(compare_png(path("view-vr.png"), path("vr.png")).max_codes, 1);
+  const double vr_share = nlohmann::json::parse(rr.out)["frames"][0]["shadow_fraction"].get<double>();
+  EXPECT_GT(vr_share, 0.01);
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(vv.out)["last"]["shadow_fraction"].get<double>(), vr_share);
 }
 
 }  // namespace

@@ -16,6 +16,7 @@
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
 #include "vlight/modes/modes.h"
+#include "vlight/modes/runner.h"
 #include "vlight/viewer/osc.h"
 
 namespace vlight::viewer {
@@ -53,11 +54,7 @@ Status ViewerOptions::check() const {
 }
 
 std::vector<std::string> default_methods(const lf::Manifest& manifest) {
-  std::vector<std::string> m = {"nearest", "knn:4", "delaunay", "rbf"};
-  if (manifest.domain.kind == lf::DomainKind::kPlanar) m.push_back("nearfield");
-  m.push_back("ptm");
-  m.push_back("hsh:3");
-  return m;
+  return lf::default_method_names(manifest.domain.kind);
 }
 
 lf::Image layers_mosaic(const lf::FrameLayers& L) {
@@ -122,23 +119,10 @@ struct ViewerSession::Impl {
   lf::FrameLayers layers;
   FrameReport report;
 
-  // rv / vr: the world, the object, the filmed frames or the projector.
-  struct Mode {
-    std::string name;  // "rv rigid", "rv filmed", "vr"
-    std::unique_ptr<modes::World> world;
-    std::unique_ptr<modes::RealObject> object;
-    std::optional<modes::FrameSource> frames;
-    lf::Image filmed;           // the last filmed frame (held when the source ends)
-    lf::Camera intrinsics;      // rv filmed: the light camera; vr: the projector
-    lf::VirtualLight projector_light;  // vr: the projector's cone and edge (its pose: the flashlight's)
-    std::vector<modes::ObjectPose> poses;
-    size_t pose_index = 0;
-    modes::ObjectPose pose;     // this frame's
-    uint64_t object_seen = 0;
-    modes::ShadowOptions shadow;
-    lf::FrameLayers layers;
-  };
-  std::optional<Mode> mode;
+  // rv / vr: the modes runner (the same as `vlight rv` / `vlight vr`'s).
+  std::unique_ptr<modes::ModeRunner> mode;
+  std::string mode_name;
+  uint64_t object_seen = 0;
   lf::Camera camera;  // the frame's
 
   // The background loader: images nearest the current query first, then the ambient view.
@@ -258,111 +242,74 @@ struct ViewerSession::Impl {
   // rv / vr: the world, the object and the filmed frames or the projector; `domain` for the
   // controller (the light plane z = 0, aimed at the world's object centre).
   Status open_mode(lf::LightDomain* domain) {
-    Mode md;
-    md.shadow.t1 = options.t1, md.shadow.t2 = options.t2, md.shadow.m0 = options.m0;
-    md.shadow.shadow_size = options.shadow_size;
-    auto scene = options.world.empty() ? Expected<capture::Scene>(capture::sample_scene()) : capture::load_scene(options.world);
-    if (!scene) return scene.error();
-    auto world = modes::World::create(*scene, options.ambient_level >= 0 ? options.ambient_level : scene->ambient_level);
-    if (!world) return world.error();
-    md.world = std::make_unique<modes::World>(std::move(*world));
-    domain->object_center = scene->object_center;
-    if (!options.model.empty()) {
-      auto object = modes::RealObject::load(options.model, options.model_scale);
-      if (!object) return object.error();
-      md.object = std::make_unique<modes::RealObject>(std::move(*object));
-    }
+    modes::ModeOptions mo;
+    mo.mode = options.mode == "vr" ? modes::Mode::kVr
+              : options.camera.empty() ? modes::Mode::kRvRigid
+                                       : modes::Mode::kRvFilmed;
+    mo.world = options.world;
+    mo.ambient_level = options.ambient_level;
+    mo.model = options.model;
+    mo.model_scale = options.model_scale;
     if (!options.model_pose.empty()) {
       auto poses = modes::read_object_poses(options.model_pose);
       if (!poses) return poses.error();
-      md.poses = std::move(*poses);
+      mo.poses = std::move(*poses);
+    } else if (options.model_position) {
+      modes::ObjectPose pose;
+      pose.position = *options.model_position;
+      pose.rotation_deg = options.model_rotation_deg.value_or(glm::dvec3(0.0));
+      mo.poses = {pose};
     }
-    md.pose.position = options.model_position.value_or(scene->object_center);
-    md.pose.rotation_deg = options.model_rotation_deg.value_or(glm::dvec3(0.0));
-    camera = md.world->viewpoint();
-    if (options.mode == "rv" && !options.camera.empty()) {
-      md.name = "rv filmed";
-      auto cam = modes::read_intrinsics(options.intrinsics);
-      if (!cam) return cam.error();
-      md.intrinsics = *cam;
-      auto frames = modes::FrameSource::open(options.camera, cam->width, cam->height);
-      if (!frames) return frames.error();
-      md.frames.emplace(std::move(*frames));
-    } else if (options.mode == "rv") {
-      md.name = "rv rigid";
-    } else {
-      md.name = "vr";
-      auto pr = modes::read_projector(options.projector);
-      if (!pr) return pr.error();
-      md.intrinsics = pr->camera;
-      md.projector_light = pr->light;
-      camera = pr->camera;  // the frame is the projector's (L: the room it lights)
-    }
-    mode.emplace(std::move(md));
+    mo.camera = options.camera;
+    mo.intrinsics = options.intrinsics;
+    mo.projector = options.projector;
+    mo.soft_edge_px = options.soft_edge_px;
+    mo.room = true;  // vr: L shows the room the frame lights
+    mo.shadow.t1 = options.t1, mo.shadow.t2 = options.t2, mo.shadow.m0 = options.m0;
+    mo.shadow.shadow_size = options.shadow_size;
+    mo.shadow.ambient_t = options.ambient_t;
+    auto runner = modes::ModeRunner::open(mo);
+    if (!runner) return runner.error();
+    mode = std::move(*runner);
+    mode_name = modes::to_string(mode->mode());
+    domain->object_center = mode->scene().object_center;
+    camera = mode->frame_camera();  // vr: the projector's (L: the room it lights)
     return {};
   }
 
-  // One frame of rv / vr: the object's pose (tracker, CSV, fixed), then the mode's layers.
+  // One frame of rv / vr: the object's pose (tracker, CSV, fixed), then the runner's frame.
   Expected<bool> step_mode(const lf::VirtualLight& light) {
-    Mode& md = *mode;
     if (osc) {
       uint64_t seq = 0;
       auto pose = osc->latest_object(&seq);
-      if (pose && seq != md.object_seen) {
-        md.object_seen = seq;
-        md.poses.clear();
-        md.pose.position = pose->position;
-        md.pose.rotation_deg = pose->rotation_deg;
+      if (pose && seq != object_seen) {
+        object_seen = seq;
+        modes::ObjectPose p;
+        p.position = pose->position;
+        p.rotation_deg = pose->rotation_deg;
+        mode->set_object_pose(p);
       }
     }
-    if (!md.poses.empty()) md.pose = md.poses[md.pose_index++ % md.poses.size()];
+    const modes::ObjectPose& pose = mode->advance_pose();
     // Nothing new (filmed frames always are): the last frame stands.
-    const FrameKey key{light, md.name, report.ambient_t, report.layers, 0, false};
-    if (!md.frames && last_key && last_key->same(key, false) && md.pose.position == report.object_position &&
-        md.pose.rotation_deg == report.object_rotation_deg && report.rendered > 0)
+    const bool filmed = mode->mode() == modes::Mode::kRvFilmed;
+    const FrameKey key{light, mode_name, report.ambient_t, report.layers, 0, false};
+    if (!filmed && last_key && last_key->same(key, false) && pose.position == report.object_position &&
+        pose.rotation_deg == report.object_rotation_deg && report.rendered > 0)
       return false;
     last_key = key;
-    report.object_position = md.pose.position;
-    report.object_rotation_deg = md.pose.rotation_deg;
-    md.shadow.ambient_t = report.ambient_t;
-    const lf::WorldPoints& pts = md.world->points();
-    auto shadow_share = [&](const lf::Image& M) {
-      size_t n = 0, in = 0;
-      for (size_t p = 0; p < M.pixels.size(); ++p)
-        if (pts.valid[p]) ++n, in += M.pixels[p] < 0.5f;
-      return n ? double(in) / n : 0.0;
-    };
-    if (md.name == "vr") {
-      modes::Projector pr;
-      pr.light = md.projector_light;
-      pr.light.position = light.position;
-      pr.light.direction = light.direction;
-      pr.camera = modes::posed_camera(md.intrinsics, pr.light);
-      const lf::Image out = modes::projector_frame(pr, *md.object, md.pose, options.soft_edge_px);
-      size_t dark = 0;
-      for (size_t p = 0; p < size_t(out.width) * out.height; ++p) dark += out.pixels[3 * p] < 0.5f;
-      report.shadow_fraction = double(dark) / std::max<size_t>(1, size_t(out.width) * out.height);
-      if (report.layers) {  // the room lit by that frame, seen from the room's camera
-        modes::simulate_projection(*md.world, pr, out, report.ambient_t, &md.layers);
-        frame = md.layers.I;
-      } else {
-        frame = out;
-      }
-      return true;
-    }
-    lf::ShadowImage Ml;
-    if (md.frames) {
-      auto got = md.frames->next(&md.filmed);
-      if (!got) return got.error();
-      if (md.filmed.pixels.empty()) return Error{options.camera + ": no frame"};
-      report.dark_fraction = lf::dark_fraction(md.filmed, md.shadow.t1);
-      Ml = modes::filmed_shadow(*md.world, md.intrinsics, light, md.filmed, md.shadow);
-    } else {
-      Ml = modes::rigid_shadow(*md.world, *md.object, md.pose, light, md.shadow);
-    }
-    modes::compose(*md.world, light, Ml, report.ambient_t, &md.layers);
-    report.shadow_fraction = shadow_share(md.layers.M);
-    frame = report.layers ? layers_mosaic(md.layers) : md.layers.I;
+    mode->set_ambient_t(report.ambient_t);
+    modes::ModeFrame info;
+    const bool vr = mode->mode() == modes::Mode::kVr;
+    auto more = mode->step(light, &info, vr && report.layers);
+    if (!more) return more.error();
+    if (!*more) return false;  // the filmed frames ended: the last frame stands
+    report.object_position = info.object_pose.position;
+    report.object_rotation_deg = info.object_pose.rotation_deg;
+    report.shadow_fraction = info.shadow_fraction;
+    if (info.dark_fraction) report.dark_fraction = *info.dark_fraction;
+    if (vr) frame = report.layers ? mode->layers().I : mode->frame();
+    else frame = report.layers ? layers_mosaic(mode->layers()) : mode->frame();
     return true;
   }
 
@@ -426,12 +373,16 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
     im.camera = m.camera;
   } else {
     if (Status s = im.open_mode(&domain); !s) return s.error();
-    methods = {im.mode->name};
+    methods = {im.mode_name};
   }
   im.controller = std::make_unique<FlashlightController>(domain, half, methods);
   im.controller->set_viewport(im.camera.width, im.camera.height);
   im.controller->set_defaults(options.cone_deg, options.ambient_t);
   im.controller->key(Key::kReset);
+  if (options.methods.empty()) {  // start at the default method, as `vlight render` does
+    const auto it = std::find(methods.begin(), methods.end(), std::string(lf::kDefaultMethod));
+    if (it != methods.end()) im.controller->set_method(int(it - methods.begin()));
+  }
   if (options.layers) im.controller->key(Key::kLayers);
   if (options.position) {
     const glm::dvec3 d = options.direction.value_or(domain.object_center - *options.position);
@@ -502,7 +453,7 @@ Expected<bool> ViewerSession::step() {
     if (!*changed) return false;
     rep.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     ++rep.rendered;
-    rep.method = im.mode->name;
+    rep.method = im.mode_name;
     if (!im.options.record.empty() && (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
       im.recorded.push_back(light);
     return true;

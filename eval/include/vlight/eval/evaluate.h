@@ -14,6 +14,7 @@
 #include "vlight/capture/scene.h"
 #include "vlight/eval/metrics.h"
 #include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/types.h"
@@ -42,7 +43,8 @@ enum class Protocol { kTruthScene, kTruthPackage, kLeaveOneOut };
 const char* to_string(Protocol protocol);
 
 struct EvalOptions {
-  std::vector<std::string> methods = {"nearest", "knn:4", "delaunay", "rbf", "nearfield", "ptm", "hsh:3"};
+  // The registry's default set (methods.h); a method the package cannot have is reported so.
+  std::vector<std::string> methods = lightfield::default_method_names();
   Protocol protocol = Protocol::kLeaveOneOut;
   std::optional<capture::Scene> truth_scene;   // kTruthScene
   std::filesystem::path truth_package;         // kTruthPackage

@@ -28,11 +28,3 @@ void blend(const BlendInput* inputs, int count, size_t elements, float* out);
 const char* blend_implementation();
 
 }  // namespace vlight::lightfield
-
-namespace vlight::lightfield {
-
-// The rest of Eq. 1 on a span of pixels, in place: out = K * out + t * A, with K one float per
-// pixel (null = 1) and A interleaved RGB binary16 (null = 0). `pixels` pixels.
-void mask_and_ambient_span(float* out, const float* K, const uint16_t* A, float t, size_t pixels);
-
-}  // namespace vlight::lightfield

@@ -3,6 +3,8 @@
 // and Eq. 2, the shadow image of a filmed real object. Scene-linear float, parallel (oneTBB).
 #pragma once
 
+#include <cstddef>
+#include <cstdint>
 #include <memory>
 #include <string>
 #include <vector>
@@ -23,7 +25,16 @@ struct Layers {
   const float* A = nullptr;
 };
 
-// Eq. 1 into `out` (width * height * 3 floats). t in [0, 1]. Non-finite inputs give 0.
+// Eq. 1, the one definition every path uses (the relighter's rows, its layers, the modes), on
+// `pixels` pixels: out = (1 - t) * M * K * S + t * A. M, K one float per pixel (null = 1); S,
+// A interleaved RGB, A float or binary16 (null = 0). `out` may be S. Non-finite results give
+// 0.
+void composite_span(const float* S, const float* M, const float* K, const uint16_t* A, float t,
+                    size_t pixels, float* out);
+void composite_span(const float* S, const float* M, const float* K, const float* A, float t,
+                    size_t pixels, float* out);
+
+// Eq. 1 on whole layers into `out` (width * height * 3 floats), in parallel. t in [0, 1].
 void composite(const Layers& layers, double t, float* out);
 
 // Eq. 2: Ml = M0 for l < t1; M0 + (1 - M0)(l - t1)/(t2 - t1) for t1 <= l < t2; 1 for l >= t2.

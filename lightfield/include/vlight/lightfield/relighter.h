@@ -1,21 +1,24 @@
-// Image-based relighting (the VV mode): virtual light -> query -> weights -> blend of captured
-// images (S) x spot mask (K), composited with the ambient view (Eq. 1, M = 1).
+// Image-based relighting (the VV mode), the driver of every method: virtual light -> query ->
+// the method's producer (frame.h) fills S -> spot mask K -> Eq. 1 with the ambient view (M = 1).
 #pragma once
 
 #include <memory>
 #include <vector>
 
 #include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/frame.h"
 #include "vlight/lightfield/image.h"
-#include "vlight/lightfield/interpolants.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/light_grid.h"
 #include "vlight/lightfield/package.h"
 
 namespace vlight::lightfield {
 
 struct RelightOptions {
-  MethodSpec method;
-  double ambient_t = 0.0;  // t of Eq. 1, in [0, 1]
+  MethodSpec method;       // the registry's default unless set (methods.h)
+  // t of Eq. 1, in [0, 1]. 0 here (the method's S alone, as evaluation compares it); the
+  // commands default to kDefaultAmbientT.
+  double ambient_t = 0.0;
   FitSpace fit_space = kDefaultFitSpace;  // fitted methods (ptm, hsh:N) only
   bool progress = false;   // progress of a model fit on stderr
   bool nearfield_depth = true;  // nearfield: the package's depth map when it has one
@@ -29,33 +32,12 @@ struct RelightOptions {
   Status check() const;    // first invalid field
 };
 
-// With RelightOptions::stand_ins: a selected light whose image was not loaded, and the loaded
-// light that stood in for it (-1: none was loaded yet, the light was left out). Grid indices.
-struct StandIn {
-  int sample = -1;
-  int stand_in = -1;
-};
-
-struct FrameInfo {
-  LightQuery query;
-  Weights weights;                  // empty for fitted methods
-  glm::dvec3 model_direction{0.0};  // fitted methods: the light direction evaluated (RTI frame)
-  std::vector<StandIn> stand_ins;   // empty unless RelightOptions::stand_ins
-  bool ambient_pending = false;     // stand_ins: the ambient term was left out, not loaded yet
-};
-
-// The compositor's layers of one frame, kept apart (for compositing applications): S the blend
-// of captured images, K the spot mask, M the shadow factor (1 in the VV mode), A the ambient
-// view, and I = (1 - t) M K S + t A. S, A, I RGB; M, K one channel.
-struct FrameLayers {
-  Image S, M, K, A, I;
-};
-
-// Holds the light grid, the interpolant and every per-frame buffer: render() allocates
+// Holds the light grid, the method's producer and every per-frame buffer: render() allocates
 // nothing after the first frame at a given size. The package must outlive the relighter.
 class Relighter {
  public:
-  // Fitted methods fit their model here, from every image of the package.
+  // The method's producer is built here (fitted methods fit their model from every image).
+  // Fails when the package cannot have the method (its domain), with the reason.
   static Expected<Relighter> create(const Package& package, const RelightOptions& options);
   Relighter(Relighter&&) noexcept;
   Relighter& operator=(Relighter&&) noexcept;

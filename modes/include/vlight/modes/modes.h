@@ -30,7 +30,7 @@ struct ShadowOptions {
   float t1 = 0.2f;
   float t2 = 0.4f;
   float m0 = 0.0f;  // also the darkness of a silhouette's shadow (RV rigid, virtual objects)
-  double ambient_t = 0.25;
+  double ambient_t = lightfield::kDefaultAmbientT;  // Eq. 1 (methods.h: every command's t)
   int shadow_size = 512;  // Ml's pixels per side (RV rigid)
   Status check() const;   // first invalid field, named as the CLI option
 };

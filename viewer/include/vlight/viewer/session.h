@@ -38,11 +38,14 @@ struct ViewerOptions {
   int shadow_size = 512;
   std::filesystem::path projector;        // vr: the projector's intrinsics and cone (its pose is the light's)
   double soft_edge_px = 0.0;
-  // The methods the method keys cycle through; the first is shown first. Empty = nearest,
-  // knn:4, delaunay, rbf, nearfield (planar packages), ptm, hsh:3.
+  // The methods the method keys cycle through; the first is shown first. Empty = the
+  // registry's default set for the package's domain (methods.h), starting at the default
+  // method, as `vlight render` does.
   std::vector<std::string> methods;
-  std::optional<double> cone_deg = 20.0;  // start-up cone (none = omnidirectional)
-  double ambient_t = 0.25;                // Eq. 1's t at start-up
+  // Start-up cone (none = omnidirectional, as `vlight render` without --cone; the cone key
+  // turns on FlashlightController::kDefaultConeDeg).
+  std::optional<double> cone_deg;
+  double ambient_t = lightfield::kDefaultAmbientT;  // Eq. 1's t at start-up
   double falloff = 0.2;
   // A start-up pose (as `vlight render --pos/--dir`; no direction = aimed at the object).
   std::optional<glm::dvec3> position, direction;
@@ -63,7 +66,7 @@ struct ViewerOptions {
   Status check() const;       // first invalid field, named as the CLI option
 };
 
-// The default method list for a package (nearfield only for planar ones).
+// The default method list for a package: the registry's default set for its domain.
 std::vector<std::string> default_methods(const lightfield::Manifest& manifest);
 
 struct FrameReport {
@@ -83,8 +86,8 @@ struct FrameReport {
   uint64_t osc_good = 0, osc_malformed = 0;
   int osc_port = -1;
   double render_ms = 0.0;         // the last recomputed frame
-  // rv / vr: the object's pose, the share of the view in shadow (M < 0.5; vr: of the projector's
-  // frame dark), and for filmed frames the share darker than t1 (the bright-screen check).
+  // rv / vr: the object's pose, the share in shadow and for filmed frames the share darker than
+  // t1 (the bright-screen check), as modes::ModeFrame defines them for `vlight rv` / `vr` too.
   glm::dvec3 object_position{0.0}, object_rotation_deg{0.0};
   double shadow_fraction = 0.0, dark_fraction = 0.0;
   uint64_t frames_with_stand_ins = 0;

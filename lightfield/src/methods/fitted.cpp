@@ -1,0 +1,62 @@
+// The producer shared by the fitted methods (ptm.cpp, hsh.cpp).
+#include "frame_producer.h"
+
+namespace vlight::lightfield::methods {
+namespace {
+
+class Fitted final : public MethodProducer {
+ public:
+  Fitted(FittedModel model, const LightDomain& domain) : model_(std::move(model)), domain_(domain) {}
+
+  Status prepare(const VirtualLight& light, FrameInfo* info) override {
+    direction_ = model_direction(info->query);
+    intensity_ = light.intensity;
+    info->model_direction = direction_;
+    return {};
+  }
+  void fill_rows(int y0, int y1, float* S) const override {
+    model_.evaluate_rows(direction_, intensity_, y0, y1, S);
+  }
+  size_t bytes_held() const override {
+    size_t b = 0;
+    for (const HalfImage& p : model_.planes) b += p.bytes();
+    return b;
+  }
+  const FittedModel* model() const override { return &model_; }
+
+ private:
+  // From the object centre to the (hull-clamped) query point, as the lights' directions were
+  // taken for the fit.
+  glm::dvec3 model_direction(const LightQuery& q) const {
+    if (domain_.kind == DomainKind::kDirectional) return rig_to_rti_direction(q.index_point);
+    const glm::dvec3 p = domain_.origin + q.index_point.x * domain_.u_axis + q.index_point.y * domain_.v_axis;
+    return rig_to_rti_direction(p - domain_.object_center);
+  }
+
+  FittedModel model_;
+  LightDomain domain_;
+  glm::dvec3 direction_{0.0, 0.0, 1.0}, intensity_{1.0};
+};
+
+}  // namespace
+
+Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c, const ModelSpec& spec) {
+  FitOptions fo;
+  fo.spec = spec;
+  fo.space = c.fit_space;
+  fo.progress = c.progress;
+  auto in = fit_input(c.package);
+  if (!in) return in.error();
+  FitInput subset;
+  for (int i : c.to_package) {
+    subset.images.push_back(in->images[i]);
+    subset.directions_rti.push_back(in->directions_rti[i]);
+    subset.scales.push_back(in->scales[i]);
+  }
+  auto model = fit_model(subset, fo);
+  if (!model) return Error{c.package.path().string() + ": " + model.message()};
+  model->source = c.package.path().string();
+  return std::unique_ptr<MethodProducer>(new Fitted(std::move(*model), c.grid.domain()));
+}
+
+}  // namespace vlight::lightfield::methods

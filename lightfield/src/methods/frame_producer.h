@@ -1,0 +1,57 @@
+// Private helpers of the methods: the image source every image-reading producer shares (with
+// the viewer's stand-ins) and the weighted-images producer that turns an Interpolant into a
+// method. Used only by the files in this folder.
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/interpolants.h"
+#include "vlight/lightfield/package.h"
+#include "vlight/lightfield/relighter.h"
+
+namespace vlight::lightfield::methods {
+
+// Every registry entry (methods.def), for the registry and for methods built on another's.
+#define VLIGHT_METHOD(entry) extern const MethodEntry entry;
+#include "methods.def"
+#undef VLIGHT_METHOD
+
+// The package's images as the grid's samples see them.
+class ImageSource {
+ public:
+  explicit ImageSource(const MethodContext& c)
+      : package_(&c.package), grid_(&c.grid), to_package_(&c.to_package), stand_ins_(c.stand_ins) {}
+
+  // The grid sample whose image is used for `sample`: itself, or with stand-ins and its image
+  // not loaded, the nearest loaded sample (-1: none yet), recorded in `info`.
+  int image_sample(int sample, FrameInfo* info) const;
+  // The sample's interleaved RGB binary16 pixels (reads and verifies the image on first use).
+  Expected<const uint16_t*> pixels(int sample) const;
+  // The RGB factor that turns sample `sample`'s photograph into `light`'s: the light's
+  // intensity over the intensity and exposure it was captured with (0 where not finite).
+  glm::dvec3 scale(int sample, const VirtualLight& light) const;
+  const Camera& camera() const;
+
+ private:
+  const Package* package_;
+  const LightGrid* grid_;
+  const std::vector<int>* to_package_;
+  bool stand_ins_;
+};
+
+// A weighted sum of whole captured images (S = sum_i w_i I_i), the weights from `interpolant`.
+Expected<std::unique_ptr<MethodProducer>> weighted_images(const MethodContext& c,
+                                                          std::unique_ptr<Interpolant> interpolant);
+
+// The factory of a weighted method whose interpolant factory is `make` (MethodEntry::make).
+template <InterpolantFactory make>
+Expected<std::unique_ptr<MethodProducer>> make_weighted(const MethodContext& c) {
+  return weighted_images(c, make(c.grid, c.parameter));
+}
+
+// A fitted per-pixel model (reflectance_model.h) of every light in use, fitted here.
+Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c, const ModelSpec& spec);
+
+}  // namespace vlight::lightfield::methods

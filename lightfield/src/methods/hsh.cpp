@@ -1,0 +1,29 @@
+#include "frame_producer.h"
+
+namespace vlight::lightfield::methods {
+namespace {
+
+Expected<std::unique_ptr<MethodProducer>> make(const MethodContext& c) {
+  ModelSpec spec;
+  spec.basis = ModelSpec::Basis::kHsh;
+  spec.order = c.parameter;
+  return fitted_model(c, spec);
+}
+
+int bytes_per_pixel(int order) { return order * order * 3 * 2; }  // N^2 RGB half-float planes
+
+}  // namespace
+
+extern constinit const MethodEntry kHsh{
+    .name = "hsh",
+    .parameter = "N",
+    .default_parameter = 3,
+    .min_parameter = 2,
+    .max_parameter = 4,
+    .description = "per-pixel hemispherical harmonics of order N (N^2 terms) fitted to every image (smooth)",
+    .traits = {.exact_at_samples = false, .continuous = true, .fitted = true, .per_pixel = true,
+               .bytes_per_pixel = bytes_per_pixel},
+    .make = make,
+};
+
+}  // namespace vlight::lightfield::methods

@@ -1,0 +1,24 @@
+#include "frame_producer.h"
+
+namespace vlight::lightfield::methods {
+namespace {
+
+Expected<std::unique_ptr<MethodProducer>> make(const MethodContext& c) {
+  ModelSpec spec;
+  spec.basis = ModelSpec::Basis::kPtm;
+  return fitted_model(c, spec);
+}
+
+int bytes_per_pixel(int) { return 6 * 3 * 2; }  // six RGB half-float coefficient planes
+
+}  // namespace
+
+extern constinit const MethodEntry kPtm{
+    .name = "ptm",
+    .description = "per-pixel biquadratic polynomial fitted to every image (Malzbender's PTM; smooth, blurs shadows)",
+    .traits = {.exact_at_samples = false, .continuous = true, .fitted = true, .per_pixel = true,
+               .bytes_per_pixel = bytes_per_pixel},
+    .make = make,
+};
+
+}  // namespace vlight::lightfield::methods

@@ -1,0 +1,105 @@
+#include <cstdlib>
+
+#include "frame_producer.h"
+
+namespace vlight::lightfield {
+namespace {
+
+constexpr const MethodEntry* kRegistry[] = {
+#define VLIGHT_METHOD(entry) &methods::entry,
+#include "methods.def"
+#undef VLIGHT_METHOD
+};
+
+std::string display_name(const MethodEntry& e) {
+  return std::string(e.name) + (e.parameter.empty() ? "" : ":" + std::string(e.parameter));
+}
+
+}  // namespace
+
+std::span<const MethodEntry* const> method_registry() { return kRegistry; }
+
+const MethodEntry* find_method(std::string_view name) {
+  for (const MethodEntry* e : kRegistry)
+    if (e->name == name) return e;
+  return nullptr;
+}
+
+MethodSpec::MethodSpec() : entry(find_method(kDefaultMethod)), parameter(entry->default_parameter) {}
+
+std::string MethodSpec::name() const {
+  if (entry->parameter.empty()) return std::string(entry->name);
+  return std::string(entry->name) + ":" + std::to_string(parameter);
+}
+
+Expected<MethodSpec> parse_method(const std::string& text) {
+  const size_t colon = text.find(':');
+  const std::string base = text.substr(0, colon);
+  const MethodEntry* e = find_method(base);
+  if (!e) return Error{"method '" + text + "': unknown (use " + method_name_list() + ")"};
+  MethodSpec m;
+  m.entry = e;
+  m.parameter = e->default_parameter;
+  if (colon == std::string::npos) return m;
+  const std::string range = std::to_string(e->min_parameter) + ".." + std::to_string(e->max_parameter);
+  if (e->parameter.empty()) return Error{"method '" + text + "': " + base + " takes no parameter"};
+  const std::string num = text.substr(colon + 1);
+  char* end = nullptr;
+  const long p = std::strtol(num.c_str(), &end, 10);
+  if (num.empty() || *end != '\0' || p < e->min_parameter || p > e->max_parameter)
+    return Error{"method '" + text + "': " + std::string(e->parameter) + " must be an integer in " + range};
+  m.parameter = int(p);
+  return m;
+}
+
+std::vector<std::string> default_method_names(DomainKind domain) {
+  std::vector<std::string> names;
+  for (const MethodEntry* e : kRegistry) {
+    MethodSpec m;
+    m.entry = e;
+    m.parameter = e->default_parameter;
+    if (e->in_default_set && m.supports(domain)) names.push_back(m.name());
+  }
+  return names;
+}
+
+std::vector<std::string> default_method_names() {
+  std::vector<std::string> names;
+  for (const MethodEntry* e : kRegistry) {
+    MethodSpec m;
+    m.entry = e;
+    m.parameter = e->default_parameter;
+    if (e->in_default_set) names.push_back(m.name());
+  }
+  return names;
+}
+
+std::string methods_help() {
+  size_t width = 0;
+  for (const MethodEntry* e : kRegistry) width = std::max(width, display_name(*e).size());
+  std::string out;
+  for (const MethodEntry* e : kRegistry) {
+    std::string n = display_name(*e);
+    out += "  " + n + std::string(width - n.size() + 2, ' ') + std::string(e->description);
+    if (!e->traits.directional) out += " [planar packages only]";
+    if (!e->traits.planar) out += " [directional packages only]";
+    if (e->name == kDefaultMethod) out += " (default)";
+    out += "\n";
+  }
+  return out;
+}
+
+std::string method_name_list() {
+  std::string out;
+  for (size_t i = 0; i < std::size(kRegistry); ++i) {
+    if (i) out += i + 1 == std::size(kRegistry) ? " or " : ", ";
+    out += display_name(*kRegistry[i]);
+  }
+  return out;
+}
+
+std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, const MethodSpec& spec) {
+  return spec.entry->make_interpolant ? spec.entry->make_interpolant(grid, spec.parameter) : nullptr;
+}
+
+}  // namespace vlight::lightfield
