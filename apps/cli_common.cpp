@@ -21,25 +21,58 @@ int usage(const std::string& message) {
   return kExitUsage;
 }
 
-glm::dvec3 parse_vec3(const std::string& option, const std::string& text) {
-  glm::dvec3 v(0.0);
+std::vector<double> parse_numbers(const std::string& option, const std::string& text, const char* expect) {
+  std::vector<double> v;
   const char* p = text.c_str();
-  for (int i = 0; i < 3; ++i) {
+  while (true) {
     char* end = nullptr;
-    double x = std::strtod(p, &end);
-    if (end == p || !std::isfinite(x))
-      throw UsageError{option + ": expected X,Y,Z (three finite numbers), got '" + text + "'"};
-    v[i] = x;
+    const double x = std::strtod(p, &end);
+    if (end == p || !std::isfinite(x)) break;
+    v.push_back(x);
     p = end;
-    if (i < 2) {
-      if (*p != ',')
-        throw UsageError{option + ": expected X,Y,Z (three finite numbers), got '" + text + "'"};
-      ++p;
-    }
+    if (*p != ',') break;
+    ++p;
   }
-  if (*p != '\0')
-    throw UsageError{option + ": expected X,Y,Z (three finite numbers), got '" + text + "'"};
+  if (*p != '\0' || v.empty()) throw UsageError{option + ": expected " + expect + ", got '" + text + "'"};
   return v;
+}
+
+glm::dvec3 parse_vec3(const std::string& option, const std::string& text) {
+  const char* expect = "X,Y,Z (three finite numbers)";
+  const std::vector<double> v = parse_numbers(option, text, expect);
+  if (v.size() != 3) throw UsageError{option + ": expected " + expect + ", got '" + text + "'"};
+  return {v[0], v[1], v[2]};
+}
+
+void PoseOptions::add(CLI::App* app, const std::string& pos_help, const std::string& dir_help,
+                      const std::string& cone_help) {
+  pos_opt = app->add_option("--pos", pos, pos_help);
+  dir_opt = app->add_option("--dir", dir, dir_help)->needs(pos_opt);
+  cone_opt = app->add_option("--cone", cone_deg, cone_help)
+                 ->check(finite_number())
+                 ->check(CLI::Range(1e-6, 89.999));
+  path_opt = app->add_option("--path", path, "Light pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row")->excludes(pos_opt);
+}
+
+void PoseOptions::check(bool required) const {
+  if (required && pos.empty() && path.empty()) throw UsageError{"give either --pos (one light pose) or --path (a pose CSV)"};
+}
+
+std::optional<glm::dvec3> PoseOptions::position() const {
+  if (pos.empty()) return std::nullopt;
+  return parse_vec3("--pos", pos);
+}
+
+std::optional<glm::dvec3> PoseOptions::direction() const {
+  if (dir.empty()) return std::nullopt;
+  const glm::dvec3 d = parse_vec3("--dir", dir);
+  if (!(glm::length(d) > 0)) throw UsageError{"--dir: zero-length direction"};
+  return d;
+}
+
+void ReportOptions::add(CLI::App* app, const std::string& json_help, bool with_quiet) {
+  app->add_flag("--json", json, json_help);
+  if (with_quiet) app->add_flag("-q,--quiet", quiet, "No progress on stderr");
 }
 
 void print_json(const nlohmann::json& j) {

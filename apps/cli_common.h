@@ -8,6 +8,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "vlight/lightfield/expected.h"
 
@@ -27,8 +28,31 @@ int fail(const std::string& message);
 int fail(const Error& error);
 int usage(const std::string& message);  // same, returns kExitUsage
 
+// "A,B,..." -> finite numbers (the command line's one comma parser), or UsageError naming the
+// option and `expect`.
+std::vector<double> parse_numbers(const std::string& option, const std::string& text, const char* expect);
 // "X,Y,Z" -> three finite numbers, or UsageError naming the option.
 glm::dvec3 parse_vec3(const std::string& option, const std::string& text);
+
+// Option groups shared by several subcommands, declared once (as COLMAP's OptionManager).
+// The virtual light's pose: one (--pos, --dir, --cone) or a path of them (--path); --dir needs
+// --pos, --pos and --path exclude each other (CLI11 constraints).
+struct PoseOptions {
+  std::string pos, dir, path;
+  std::optional<double> cone_deg;
+  CLI::Option *pos_opt = nullptr, *dir_opt = nullptr, *path_opt = nullptr, *cone_opt = nullptr;
+  // `pos_help`, `dir_help`, `cone_help`: the subcommand's wording of what they mean.
+  void add(CLI::App* app, const std::string& pos_help, const std::string& dir_help, const std::string& cone_help);
+  // Usage checks CLI11 cannot state: one of --pos or --path when `required`.
+  void check(bool required) const;
+  std::optional<glm::dvec3> position() const;   // parsed --pos
+  std::optional<glm::dvec3> direction() const;  // parsed --dir (non-zero)
+};
+// --json (one document on stdout, nothing else there) and -q (no progress on stderr).
+struct ReportOptions {
+  bool json = false, quiet = false;
+  void add(CLI::App* app, const std::string& json_help = "Print a JSON report on stdout", bool with_quiet = true);
+};
 // CLI11's Range lets NaN through: this validator refuses NaN and infinities.
 CLI::Validator finite_number();
 // Prints a JSON document on stdout (the only thing on stdout with --json).

@@ -1,5 +1,5 @@
 // vlight eval PKG [--methods LIST] [--truth PKG | --truth-scene SCENE|sample [--queries CSV]]
-//                 [--sets LIST] [--json REPORT.json] [--chart CHART.png] [--report REPORT.md] [--auto]
+//                 [--sets LIST] [--json] [--chart CHART.png] [--report REPORT.md] [--auto]
 // Default protocol: leave-one-out on the package.
 #include <cstdio>
 #include <filesystem>
@@ -16,24 +16,15 @@
 namespace vlight::cli {
 namespace fs = std::filesystem;
 
-namespace {
-std::vector<std::string> split(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ','))
-    if (!item.empty()) out.push_back(item);
-  return out;
-}
-}  // namespace
-
 void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
-    std::string package, methods, truth, truth_scene, queries, sets = "midpoints,off_plane,path", json, chart,
-        report, fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
+    std::string package, truth, truth_scene, queries, chart, report,
+        fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
+    std::vector<std::string> methods, sets = {"midpoints", "off_plane", "path"};
     int max_queries = 32, runs = 7;
     double tolerance = 0.5;
-    bool automatic = false, quiet = false, sets_given = false;
+    bool automatic = false;
+    ReportOptions out;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -41,14 +32,19 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
   app->add_option("--methods", opt->methods,
                   "Comma-separated methods (default: all of these that the package can have):\n" +
-                      lightfield::methods_help());
-  app->add_option("--truth", opt->truth, "Ground-truth package: its lights are the queries");
-  app->add_option("--truth-scene", opt->truth_scene,
-                  "Ground truth rendered from a scene (JSON, or 'sample' for the embedded one)");
-  app->add_option("--queries", opt->queries, "With --truth-scene: pose CSV of the virtual lights");
+                      lightfield::methods_help())
+      ->delimiter(',');
+  auto* truth = app->add_option("--truth", opt->truth, "Ground-truth package: its lights are the queries");
+  auto* scene = app->add_option("--truth-scene", opt->truth_scene,
+                                "Ground truth rendered from a scene (JSON, or 'sample' for the embedded one)")
+                    ->excludes(truth);
+  auto* queries = app->add_option("--queries", opt->queries, "With --truth-scene: pose CSV of the virtual lights")
+                      ->needs(scene);
   app->add_option("--sets", opt->sets, "With --truth-scene: built-in query sets (midpoints,random,off_plane,path)")
+      ->delimiter(',')
       ->capture_default_str()
-      ->each([opt](const std::string&) { opt->sets_given = true; });
+      ->needs(scene)
+      ->excludes(queries);
   app->add_option("--max-queries", opt->max_queries, "Queries per set (leave-one-out: lights)")
       ->check(CLI::Range(1, 100000))->capture_default_str();
   app->add_option("--runs", opt->runs, "Timed frames per method (after 2 warm-up frames)")
@@ -57,28 +53,21 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--tolerance", opt->tolerance, "--auto: accuracy tolerance, dB")
       ->check(finite_number())->check(CLI::Range(0.0, 99.0))->capture_default_str();
   app->add_flag("--auto", opt->automatic, "Name the cheapest method within the tolerance of the best, and why");
-  app->add_option("--json", opt->json, "Write the report (every number) as JSON");
   app->add_option("--chart", opt->chart, "Write the accuracy-against-speed chart (PNG)");
   app->add_option("--report", opt->report, "Write the Markdown report (table, chart, stability cases)");
-  app->add_flag("-q,--quiet", opt->quiet, "No progress on stderr");
+  opt->out.add(app, "Print the report (every number) as JSON on stdout, instead of the table");
   out->push_back({app, [opt]() {
     eval::EvalOptions o;
-    if (!opt->methods.empty()) o.methods = split(opt->methods);
+    if (!opt->methods.empty()) o.methods = opt->methods;
     o.max_queries = opt->max_queries;
     o.timing_runs = opt->runs;
     o.auto_tolerance_db = opt->tolerance;
-    o.progress = !opt->quiet;
+    o.progress = !opt->out.quiet;
     auto space = lightfield::parse_fit_space(opt->fit_space);
     if (!space) throw UsageError{"--fit-space: " + space.message()};
     o.fit_space = *space;
-    if (!opt->truth.empty() && !opt->truth_scene.empty())
-      throw UsageError{"give --truth or --truth-scene, not both"};
-    if (!opt->queries.empty() && opt->truth_scene.empty())
-      throw UsageError{"--queries goes with --truth-scene"};
-    if (opt->sets_given && (opt->truth_scene.empty() || !opt->queries.empty()))
-      throw UsageError{"--sets goes with --truth-scene (and not with --queries)"};
     o.sets.clear();
-    for (const auto& s : split(opt->sets)) {
+    for (const auto& s : opt->sets) {
       auto q = eval::parse_query_set(s);
       if (!q) throw UsageError{"--sets: " + q.message()};
       o.sets.push_back(*q);
@@ -118,14 +107,16 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       co.title = fs::path(report->package).filename().string() + ": " + eval::to_string(report->protocol);
       if (Status s = eval::write_chart(opt->chart, points, co); !s) return fail(s.error());
     }
-    if (!opt->json.empty())
-      if (Status s = lightfield::write_file_atomic(opt->json, eval::report_json(*report)); !s) return fail(s.error());
     if (!opt->report.empty()) {
       std::string chart_rel;
       if (!opt->chart.empty())
         chart_rel = fs::absolute(opt->chart).lexically_relative(fs::absolute(opt->report).parent_path()).string();
       if (Status s = lightfield::write_file_atomic(opt->report, eval::report_markdown(*report, chart_rel)); !s)
         return fail(s.error());
+    }
+    if (opt->out.json) {
+      std::printf("%s\n", eval::report_json(*report).c_str());
+      return kExitOk;
     }
     // The table on stdout.
     std::printf("%-10s %9s %9s %7s %9s %10s\n", "method", "sRGB8 dB", "linear dB", "SSIM", "worst dB", "ms/frame");

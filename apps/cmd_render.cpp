@@ -15,6 +15,7 @@
 #include "vlight/interop/layers_exr.h"
 #include "vlight/interop/rti_formats.h"
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/frame_sink.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
@@ -28,14 +29,15 @@ using namespace vlight::lightfield;
 namespace {
 
 struct RenderCommand {
-  std::string package, output, pos, dir, path, method = std::string(kDefaultMethod), format = "png",
+  std::string package, output, method = std::string(kDefaultMethod), format = "png",
       fit_space = to_string(kDefaultFitSpace);
   bool method_given = false, fit_space_given = false;
-  std::optional<double> cone_deg;
+  PoseOptions pose;
+  ReportOptions report;
   double falloff = 0.2, ambient = kDefaultAmbientT, intensity = 1.0;
   bool ambient_given = false;
   int sheet_width = 0;  // contact-sheet thumbnail width, 0 = automatic
-  bool json = false, quiet = false, layers = false;
+  bool layers = false;
 
   // What renders the frames: a package's relighter, or a model file on its own.
   struct Source {
@@ -65,33 +67,23 @@ struct RenderCommand {
     ropt.method = *method_spec;
     ropt.ambient_t = ambient;
     if (Status s = ropt.check(); !s) throw UsageError{"--" + s.message()};
-    if (path.empty() == pos.empty())
-      throw UsageError{"give either --pos (one frame) or --path (a sequence)"};
-    if (format != "png" && format != "exr") throw UsageError{"--format: use png or exr"};
+    pose.check(true);
     VirtualLight base;
     base.falloff = falloff;
     base.intensity = glm::dvec3(intensity);
-    base.cone_half_angle_deg = cone_deg;
-    std::optional<glm::dvec3> position, direction;
-    if (!pos.empty()) {
-      position = parse_vec3("--pos", pos);
-      if (!dir.empty()) direction = parse_vec3("--dir", dir);
-      std::string ext = fs::path(output).extension().string();
-      if (ext != ".png" && ext != ".exr" && ext != ".PNG" && ext != ".EXR")
-        throw UsageError{"-o: '" + output + "' must end in .png or .exr"};
-      if (layers && ext != ".exr" && ext != ".EXR")
-        throw UsageError{"--layers: the output must be an OpenEXR file (.exr)"};
-    } else if (!dir.empty()) {
-      throw UsageError{"--dir goes with --pos (a path gives each pose's direction)"};
-    }
-    if (layers && pos.empty()) throw UsageError{"--layers goes with --pos (one frame)"};
+    base.cone_half_angle_deg = pose.cone_deg;
+    const std::optional<glm::dvec3> position = pose.position(), direction = pose.direction();
+    // One frame to a file, or a path's frames into a directory (staged, moved in when all are
+    // written); PNG through the display transform, created only when a PNG is written.
+    FrameSink sink("-o", output, format);
+    if (Status s = sink.check(position ? 1 : -1, layers); !s) throw UsageError{s.message()};
 
     auto fs_space = parse_fit_space(fit_space);
     if (!fs_space) throw UsageError{"--fit-space: " + fs_space.message()};
     if (fit_space_given && !ropt.method.fitted())
       throw UsageError{"--fit-space goes with a fitted method (--method ptm or hsh:N)"};
     ropt.fit_space = *fs_space;
-    ropt.progress = !quiet;
+    ropt.progress = !report.quiet;
 
     // A model file (.ptm, .rti, a vlight model EXR) or a package directory.
     std::error_code ec;
@@ -102,11 +94,11 @@ struct RenderCommand {
     Source src;
     if (model_file) {
       if (method_given) throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
-      if (cone_deg) throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
+      if (pose.cone_deg) throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
       if (ambient_given && ambient > 0)
         throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
       if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
-      if (!dir.empty()) throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
+      if (direction) throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
       auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package) : read_model_exr(package);
       if (!m) return fail(m.error());
       model.emplace(std::move(*m));
@@ -130,27 +122,8 @@ struct RenderCommand {
       src.render = [&relighter](const VirtualLight& l, Image* out) { return relighter->render(l, out); };
       src.light_id = [&relighter](int i) { return relighter->grid().sample(i).id; };
     }
-    // The display transform only where display-referred output is written (PNG frames, the
-    // contact sheet), so that EXR output does not depend on $OCIO.
-    const bool needs_display =
-        !path.empty() || fs::path(output).extension() == ".png" || fs::path(output).extension() == ".PNG";
-    std::optional<DisplayTransform> display;
-    if (needs_display) {
-      auto d = DisplayTransform::create();
-      if (!d) return fail(d.error());
-      display.emplace(std::move(*d));
-    }
-
-    auto write_frame = [&](const fs::path& file, const Image& frame) -> Status {
-      std::string ext = file.extension().string();
-      if (ext == ".exr" || ext == ".EXR") return write_exr(file, frame);
-      std::vector<uint8_t> bytes;
-      display->to_srgb8(frame, &bytes);
-      return write_png8(file, frame.width, frame.height, 3, bytes);
-    };
-
     Image frame;
-    if (!pos.empty()) {
+    if (position) {
       VirtualLight light = base;
       light.position = *position;
       const glm::dvec3 center = pkg ? pkg->manifest().domain.object_center : glm::dvec3(0.0);
@@ -164,9 +137,9 @@ struct RenderCommand {
       } else {
         info = src.render(light, &frame);
         if (!info) return fail(info.error());
-        if (Status s = write_frame(output, frame); !s) return fail(s.error());
+        if (Status s = sink.write(0, frame); !s) return fail(s.error());
       }
-      if (json) {
+      if (report.json) {
         nlohmann::json j = frame_json(*info, src);
         j["output"] = output;
         j["method"] = src.method;
@@ -181,30 +154,15 @@ struct RenderCommand {
       return kExitOk;
     }
 
-    auto poses = read_pose_path(path, cone_deg);
+    auto poses = read_pose_path(pose.path, pose.cone_deg);
     if (!poses) return fail(poses.error());
     if (model)
       for (const auto& p : *poses)
         if (p.cone_half_angle_deg)
-          return fail(path + ": cone_deg: a model file has no camera for a cone (render a package)");
-    fs::path dir_out = fs::path(output).lexically_normal();
-    if (dir_out.filename().empty()) dir_out = dir_out.parent_path();
-    if (fs::exists(dir_out, ec) && !fs::is_directory(dir_out, ec))
-      return fail(output + ": exists and is not a directory");
-    // Frames are written into a staging directory beside the output and moved in only when
-    // all of them have been rendered: a failure leaves the output directory as it was.
-    const fs::path staging = (dir_out.has_parent_path() ? dir_out.parent_path() : fs::path(".")) /
-                             ("." + dir_out.filename().string() + ".tmp-" + std::to_string(::getpid()));
-    fs::remove_all(staging, ec);
-    fs::create_directories(staging, ec);
-    if (ec) return fail(staging.string() + ": cannot be created: " + ec.message());
-    struct Cleanup {
-      fs::path dir;
-      ~Cleanup() {
-        std::error_code e;
-        fs::remove_all(dir, e);
-      }
-    } cleanup{staging};
+          return fail(pose.path + ": cone_deg: a model file has no camera for a cone (render a package)");
+    if (Status st = sink.open(); !st) return fail(st.error());
+    auto display = sink.display();  // the contact sheet's thumbnails are display-referred
+    if (!display) return fail(display.error());
     const int n = int(poses->size());
     // The contact sheet shows at most kMaxContactSheetFrames frames, evenly spaced.
     const int shown = std::min(n, kMaxContactSheetFrames);
@@ -214,7 +172,7 @@ struct RenderCommand {
     const int th = std::max(1, int(std::lround(double(tw) * src.height / src.width)));
     std::vector<Image> thumbs;
     nlohmann::json frames = nlohmann::json::array();
-    Progress progress("render", n, !quiet);
+    Progress progress("render", n, !report.quiet);
     std::vector<double> render_ms;  // per frame; the first ones include loading images
     for (int i = 0; i < n; ++i) {
       VirtualLight light = (*poses)[i];
@@ -225,16 +183,14 @@ struct RenderCommand {
       render_ms.push_back(
           std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
       if (!info) return fail(info.error());
-      char name[64];
-      std::snprintf(name, sizeof(name), "frame_%04d.%s", i, format.c_str());
-      if (Status s = write_frame(staging / name, frame); !s) return fail(s.error());
+      if (Status s = sink.write(i, frame); !s) return fail(s.error());
       if (on_sheet(i)) {
         Image thumb = resize(frame, tw, th);
-        display->apply(thumb);
+        (*display)->apply(thumb);
         thumbs.push_back(std::move(thumb));
       }
       nlohmann::json f = frame_json(*info, src);
-      f["file"] = (dir_out / name).string();
+      f["file"] = sink.final_path(i).string();
       frames.push_back(f);
       progress.advance();
     }
@@ -242,21 +198,15 @@ struct RenderCommand {
     std::sort(render_ms.begin(), render_ms.end());
     const double median_ms = render_ms[render_ms.size() / 2];
     Image sheet = tile_images(thumbs, columns, 4, 0.1f);
-    if (Status s = write_png_display(staging / "contact_sheet.png", sheet); !s) return fail(s.error());
-    fs::create_directories(dir_out, ec);
-    if (ec || !fs::is_directory(dir_out))
-      return fail(output + ": cannot create the output directory" + (ec ? ": " + ec.message() : ""));
-    for (const auto& e : fs::directory_iterator(staging)) {
-      fs::rename(e.path(), dir_out / e.path().filename(), ec);
-      if (ec) return fail((dir_out / e.path().filename()).string() + ": cannot be moved into place: " + ec.message());
-    }
-    const fs::path sheet_file = dir_out / "contact_sheet.png";
-    if (json) {
+    if (Status s = write_png_display(sink.staged("contact_sheet.png"), sheet); !s) return fail(s.error());
+    if (Status s = sink.commit(); !s) return fail(s.error());
+    const fs::path sheet_file = sink.final_named("contact_sheet.png");
+    if (report.json) {
       print_json({{"frames", frames}, {"contact_sheet", sheet_file.string()},
                   {"method", src.method}, {"median_render_ms", median_ms}});
     } else {
       std::printf("wrote %d frames to %s/ (frame_0000.%s ... frame_%04d.%s)\n", n,
-                  dir_out.string().c_str(), format.c_str(), n - 1, format.c_str());
+                  sink.dir().string().c_str(), format.c_str(), n - 1, format.c_str());
       std::printf("contact sheet: %s\n", sheet_file.string().c_str());
       std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", median_ms, src.width,
                   src.height, src.method.c_str());
@@ -273,12 +223,11 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("package", cmd->package,
                   "Package directory (NAME.vlight), or a model file (.ptm, .rti, model .exr)")
       ->required();
-  app->add_option("--pos", cmd->pos, "Light position X,Y,Z (m, rig frame); in a directional "
-                                     "package or a model file, the light's direction from the object");
-  app->add_option("--dir", cmd->dir, "Light direction X,Y,Z (default: towards the object centre)");
-  app->add_option("--cone", cmd->cone_deg, "Cone half-angle in degrees, (0, 90); none = "
-                                           "omnidirectional point light")
-      ->check(finite_number())->check(CLI::Range(1e-6, 89.999));
+  cmd->pose.add(app,
+                "Light position X,Y,Z (m, rig frame); in a directional package or a model file, the light's "
+                "direction from the object",
+                "Light direction X,Y,Z (default: towards the object centre)",
+                "Cone half-angle in degrees, (0, 90); none = omnidirectional point light");
   app->add_option("--falloff", cmd->falloff, "Fraction of the cone over which its edge fades")
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
   app->add_option("--intensity", cmd->intensity, "Light intensity relative to the captured lights")
@@ -293,16 +242,18 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")
       ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str()
       ->each([cmd](const std::string&) { cmd->ambient_given = true; });
-  app->add_option("--path", cmd->path, "Pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row");
   app->add_option("-o,--output", cmd->output, "OUT.exr / OUT.png, or a directory with --path")
       ->required();
-  app->add_option("--format", cmd->format, "Frame format with --path: png or exr")->capture_default_str();
+  app->add_option("--format", cmd->format, "Frame format with --path: png or exr")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"png", "exr"}))
+      ->needs(cmd->pose.path_opt);
   app->add_option("--sheet-width", cmd->sheet_width, "Contact-sheet thumbnail width in pixels")
       ->check(CLI::Range(8, 4096));
   app->add_flag("--layers", cmd->layers,
-                "Write one multi-layer EXR with the layers S, M, K, A and I (S.R, S.G, ...)");
-  app->add_flag("--json", cmd->json, "Print a JSON report on stdout");
-  app->add_flag("-q,--quiet", cmd->quiet, "No progress on stderr");
+                "Write one multi-layer EXR with the layers S, M, K, A and I (S.R, S.G, ...)")
+      ->needs(cmd->pose.pos_opt);
+  cmd->report.add(app);
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }
 

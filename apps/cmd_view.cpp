@@ -45,7 +45,8 @@ nlohmann::json last_json(const viewer::FrameReport& r) {
 
 struct ViewCommand {
   viewer::ViewerOptions o;
-  std::string pos, dir, methods, model_at;
+  std::string pos, dir, model_at;
+  std::vector<std::string> methods;
   std::optional<double> cone_deg;
   bool no_cone = false, preload = false, no_overlay = false, json = false;
 
@@ -57,28 +58,14 @@ struct ViewCommand {
       throw UsageError{"--screenshot-overlay goes with --screenshot"};
     if (!pos.empty()) o.position = parse_vec3("--pos", pos);
     if (!model_at.empty()) {  // px,py,pz[,rx,ry,rz]
-      std::vector<std::string> f;
-      for (size_t b = 0; b <= model_at.size();) {
-        size_t e = model_at.find(',', b);
-        if (e == std::string::npos) e = model_at.size();
-        f.push_back(model_at.substr(b, e - b));
-        b = e + 1;
-      }
-      if (f.size() != 3 && f.size() != 6) throw UsageError{"--model-at: give px,py,pz or px,py,pz,rx,ry,rz"};
-      o.model_position = parse_vec3("--model-at", f[0] + "," + f[1] + "," + f[2]);
-      if (f.size() == 6) o.model_rotation_deg = parse_vec3("--model-at", f[3] + "," + f[4] + "," + f[5]);
+      const char* expect = "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)";
+      const std::vector<double> v = parse_numbers("--model-at", model_at, expect);
+      if (v.size() != 3 && v.size() != 6) throw UsageError{"--model-at: expected " + std::string(expect) + ", got '" + model_at + "'"};
+      o.model_position = glm::dvec3(v[0], v[1], v[2]);
+      if (v.size() == 6) o.model_rotation_deg = glm::dvec3(v[3], v[4], v[5]);
     }
     if (!dir.empty()) o.direction = parse_vec3("--dir", dir);
-    o.methods.clear();
-    for (size_t b = 0; !methods.empty() && b <= methods.size();) {
-      size_t e = methods.find(',', b);
-      if (e == std::string::npos) e = methods.size();
-      std::string m = methods.substr(b, e - b);
-      m.erase(0, m.find_first_not_of(" \t"));
-      m.erase(m.find_last_not_of(" \t") + 1);
-      if (!m.empty()) o.methods.push_back(m);
-      b = e + 1;
-    }
+    o.methods = methods;
     o.background_loading = !preload;
     o.overlay = !no_overlay;
     if (Status s = o.check(); !s) throw UsageError{s.message()};
@@ -134,7 +121,8 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--methods", cmd->methods,
                   "Methods the method keys cycle through, first shown first (default: every method below "
                   "the package can have, starting at " + std::string(lightfield::kDefaultMethod) + "):\n" +
-                      lightfield::methods_help());
+                      lightfield::methods_help())
+      ->delimiter(',');
   app->add_option("--pos", cmd->pos, "Start-up light position X,Y,Z (m, rig frame)");
   app->add_option("--dir", cmd->dir, "Start-up light direction X,Y,Z (default: towards the object)");
   app->add_option("--cone", cmd->cone_deg, "Start-up cone half-angle, degrees (default: none, omnidirectional as "

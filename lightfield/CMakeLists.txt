@@ -5,6 +5,7 @@ vlight_add_library(lightfield
     src/color.cpp
     src/compositor.cpp
     src/file_io.cpp
+    src/frame_sink.cpp
     src/image.cpp
     src/methods/delaunay.cpp
     src/methods/fitted.cpp

@@ -543,11 +543,11 @@ TEST_F(Cli, MalformedModelFilesFailWithOneLineNamingTheFile) {
 TEST_F(Cli, EvalWritesJsonChartReportAndPicksAMethod) {
   const std::string P = pkg();
   CliRun r = vlight("eval " + P + " --methods nearest,delaunay,nearfield --truth-scene sample --sets off_plane,path" +
-                    " --max-queries 4 --runs 2 --auto -q --json " + path("eval.json").string() + " --chart " +
-                    path("eval.png").string() + " --report " + path("eval.md").string());
+                    " --max-queries 4 --runs 2 --auto -q --json --chart " + path("eval.png").string() +
+                    " --report " + path("eval.md").string());
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_NE(r.out.find("auto: "), std::string::npos) << r.out;
-  json j = json::parse(slurp(path("eval.json")));
+  json j = json::parse(r.out);  // --json: one document on stdout, nothing else
+  EXPECT_FALSE(j["auto"].is_null()) << r.out;
   EXPECT_EQ(j["protocol"], "truth_scene");
   EXPECT_EQ(j["methods"].size(), 3u);
   auto in = OIIO::ImageInput::open(path("eval.png").string());
