@@ -8,6 +8,7 @@
 #include "vlight/capture/plan.h"
 #include "vlight/capture/scene.h"
 #include "vlight/capture/synth.h"
+#include "vlight/lightfield/display.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/limits.h"
 

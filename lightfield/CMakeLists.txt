@@ -1,42 +1,19 @@
-vlight_add_library(lightfield
-  SOURCES
-    src/blend.cpp
-    src/camera.cpp
-    src/color.cpp
-    src/compositor.cpp
-    src/file_io.cpp
-    src/frame_sink.cpp
-    src/image.cpp
-    src/methods/delaunay.cpp
-    src/methods/fitted.cpp
-    src/methods/frame_producer.cpp
-    src/methods/hsh.cpp
-    src/methods/knn.cpp
-    src/methods/nearest.cpp
-    src/methods/nearfield.cpp
-    src/methods/ptm.cpp
-    src/methods/rbf.cpp
-    src/methods/registry.cpp
-    src/methods/shepard.cpp
-    src/light_grid.cpp
-    src/nearfield.cpp
-    src/package.cpp
-    src/pose_path.cpp
-    src/progress.cpp
-    src/reflectance_model.cpp
-    src/relighter.cpp
-    src/shadow.cpp
-    src/spot.cpp
-  PUBLIC_LIBS
-    glm::glm
-  PRIVATE_LIBS
-    OpenImageIO::OpenImageIO
-    Imath::Imath
-    PkgConfig::OCIO
-    flann::flann_cpp
-    PkgConfig::LZ4
-    ${OpenCV_LIBS}
-    TBB::tbb
-    nlohmann_json::nlohmann_json
-    OpenSSL::Crypto
-    Threads::Threads)
+# lightfield: the core of vlight (no GL, no window), as five targets whose dependencies point
+# one way (DESIGN.md "Layout"):
+#   core        data model, images and their files, pose paths, progress      (OpenImageIO)
+#   color       input conversion and the display transform, display output  <- core  (OCIO)
+#   database    the package and the light grid                               <- core  (FLANN)
+#   compositor  Eq. 1, Eq. 2, the spot model, the blend kernels              <- core
+#   methods     the method registry, its producers, fitted models, relighter <- database, compositor
+# vlight::lightfield is all of them, for consumers that want the whole core.
+add_subdirectory(core)
+add_subdirectory(color)
+add_subdirectory(database)
+add_subdirectory(compositor)
+add_subdirectory(methods)
+
+add_library(vlight_lightfield INTERFACE)
+add_library(vlight::lightfield ALIAS vlight_lightfield)
+target_link_libraries(vlight_lightfield INTERFACE
+  vlight::lightfield_core vlight::lightfield_color vlight::lightfield_database
+  vlight::lightfield_compositor vlight::lightfield_methods)

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/display.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::test {

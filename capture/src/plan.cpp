@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/limits.h"
@@ -190,30 +191,14 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
   const std::string name = file.string();
   auto text = lightfield::read_text_file(file, kMaxPlanBytes);
   if (!text) return text.error();
-  json doc;
-  try {
-    doc = json::parse(*text);
-  } catch (const json::exception& e) {
-    return make_error(name, "", std::string("not valid JSON: ") + e.what());
-  }
-  if (!doc.is_object()) return make_error(name, "", "not a JSON object");
-  if (!doc.contains("format") || !doc["format"].is_string() || doc["format"] != kPlanFormat) {
-    return make_error(name, "format", std::string("must be \"") + kPlanFormat + "\"");
-  }
-  if (!doc.contains("version") || !doc["version"].is_number_integer()) {
-    return make_error(name, "version", "must be an integer");
-  }
-  const int64_t version = doc["version"].get<int64_t>();
-  if (version > kPlanVersion) {
-    return make_error(name, "version",
-                      std::to_string(version) + " is newer than this build reads (" +
-                          std::to_string(kPlanVersion) + ")");
-  }
-  if (version < 1) return make_error(name, "version", "must be >= 1");
-  if (!doc.contains("lights") || !doc["lights"].is_array()) {
-    return make_error(name, "lights", "must be an array");
-  }
-  const json& lights = doc["lights"];
+  const lightfield::detail::JsonReader r(name);
+  auto parsed = r.parse(*text);
+  if (!parsed) return parsed.error();
+  const json& doc = *parsed;
+  if (Status st = r.format(doc, kPlanFormat, kPlanVersion); !st) return st.error();
+  const json* lights_json = nullptr;
+  if (Status st = r.array(doc, "lights", "", &lights_json); !st) return st.error();
+  const json& lights = *lights_json;
   if (lights.empty()) return make_error(name, "lights", "empty (a plan needs at least one light)");
   if (lights.size() > size_t(kMaxLights)) {
     return make_error(name, "lights",
@@ -229,26 +214,11 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
     const json& l = lights[i];
     const std::string field = "lights[" + std::to_string(i) + "]";
     if (!l.is_object()) return make_error(name, field, "must be an object");
-    if (!l.contains("id") || !l["id"].is_number_integer()) {
-      return make_error(name, field + ".id", "must be an integer");
-    }
-    const int64_t id = l["id"].get<int64_t>();
-    if (id < 0 || id >= kMaxLights) {
-      return make_error(name, field + ".id", "must be in 0.." + std::to_string(kMaxLights - 1));
-    }
+    int64_t id = 0;
+    if (Status st = r.integer(l, "id", field, &id, true, 0, kMaxLights - 1); !st) return st.error();
     ids.push_back(id);
-    if (!l.contains("position") || !l["position"].is_array() || l["position"].size() != 3) {
-      return make_error(name, field + ".position", "must be an array of 3 numbers");
-    }
     glm::dvec3 p;
-    for (int k = 0; k < 3; ++k) {
-      const json& v = l["position"][size_t(k)];
-      if (!v.is_number()) return make_error(name, field + ".position", "not a number");
-      p[k] = v.get<double>();
-    }
-    if (!finite(p)) return make_error(name, field + ".position", "not a finite number");
-    if (glm::any(glm::greaterThan(glm::abs(p), glm::dvec3(kMaxCoordinateM))))
-      return make_error(name, field + ".position", "beyond the limit of +-1e6 m");
+    if (Status st = r.vec3(l, "position", field, &p, true, false, kMaxCoordinateM); !st) return st.error();
     plan.positions.push_back(p);
   }
   std::vector<int64_t> sorted = ids;

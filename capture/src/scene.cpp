@@ -22,6 +22,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
 #include "sample_scene_json.h"
 #include "vlight/lightfield/limits.h"
@@ -46,116 +47,21 @@ constexpr const char* kEmbeddedName = "sample_scene.json (embedded)";
     if (!status_.ok()) return status_.error(); \
   } while (0)
 
-// Reads fields of one JSON document, naming `file` and the field path in every error.
-class Reader {
- public:
-  explicit Reader(std::string file) : file_(std::move(file)) {}
-
-  Error error(const std::string& field, const std::string& what) const {
-    return make_error(file_, field, what);
-  }
-
-  // Rejects keys outside `allowed` (typos would otherwise silently fall back to defaults).
-  Status keys(const json& obj, const std::string& field,
-              std::initializer_list<const char*> allowed) const {
-    for (auto it = obj.begin(); it != obj.end(); ++it) {
-      bool known = it.key() == "comment";
-      for (const char* a : allowed) known = known || it.key() == a;
-      if (!known) return error(join(field, it.key()), "unknown field");
-    }
-    return {};
-  }
-
-  Status object(const json& parent, const char* key, const std::string& field,
-                const json** out) const {
-    if (!parent.contains(key)) return error(join(field, key), "missing");
-    if (!parent[key].is_object()) return error(join(field, key), "must be an object");
-    *out = &parent[key];
-    return {};
-  }
-
-  Status number(const json& obj, const char* key, const std::string& field, bool required,
-                double* out) const {
-    if (!obj.contains(key)) return required ? error(join(field, key), "missing") : Status{};
-    const json& v = obj[key];
-    if (!v.is_number()) return error(join(field, key), "not a number");
-    const double d = v.get<double>();
-    if (!std::isfinite(d)) return error(join(field, key), "not a finite number");
-    *out = d;
-    return {};
-  }
-
-  Status integer(const json& obj, const char* key, const std::string& field, bool required,
-                 int64_t lo, int64_t hi, int64_t* out) const {
-    if (!obj.contains(key)) return required ? error(join(field, key), "missing") : Status{};
-    const json& v = obj[key];
-    if (!v.is_number_integer()) return error(join(field, key), "must be an integer");
-    const bool in_range = v.is_number_unsigned() ? v.get<uint64_t>() <= uint64_t(hi)
-                                                 : (v.get<int64_t>() >= lo && v.get<int64_t>() <= hi);
-    if (!in_range || (v.is_number_unsigned() && lo > 0 && v.get<uint64_t>() < uint64_t(lo))) {
-      return error(join(field, key),
-                   "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
-    }
-    *out = v.get<int64_t>();
-    return {};
-  }
-
-  // An array of `n` finite numbers; with `scalar_ok` a single number fills all components.
-  Status vector(const json& obj, const char* key, const std::string& field, bool required,
-                int n, bool scalar_ok, double* out) const {
-    if (!obj.contains(key)) return required ? error(join(field, key), "missing") : Status{};
-    const json& v = obj[key];
-    const std::string f = join(field, key);
-    if (scalar_ok && v.is_number()) {
-      const double d = v.get<double>();
-      if (!std::isfinite(d)) return error(f, "not a finite number");
-      for (int i = 0; i < n; ++i) out[i] = d;
-      return {};
-    }
-    if (!v.is_array() || v.size() != size_t(n)) {
-      return error(f, "must be an array of " + std::to_string(n) + " numbers" +
-                          (scalar_ok ? " or one number" : ""));
-    }
-    for (int i = 0; i < n; ++i) {
-      const json& e = v[size_t(i)];
-      const std::string fi = f + "[" + std::to_string(i) + "]";
-      if (!e.is_number()) return error(fi, "not a number");
-      const double d = e.get<double>();
-      if (!std::isfinite(d)) return error(fi, "not a finite number");
-      out[i] = d;
-    }
-    return {};
-  }
-
-  Status vec3(const json& obj, const char* key, const std::string& field, bool required,
-              glm::dvec3* out, bool scalar_ok = false) const {
-    double v[3] = {(*out)[0], (*out)[1], (*out)[2]};
-    VLIGHT_TRY(vector(obj, key, field, required, 3, scalar_ok, v));
-    *out = glm::dvec3(v[0], v[1], v[2]);
-    return {};
-  }
-
-  static std::string join(const std::string& field, const std::string& key) {
-    return field.empty() ? key : field + "." + key;
-  }
-
- private:
-  std::string file_;
-};
+using Reader = lightfield::detail::JsonReader;  // the one JSON reader (detail/json_reader.h)
 
 Status parse_camera(const Reader& r, const json& cam, double* fov_y_deg,
                     lightfield::Camera* camera) {
   const std::string f = "camera";
   VLIGHT_TRY(r.keys(cam, f, {"width", "height", "fov_y_deg", "rig_to_camera"}));
   int64_t w = 0, h = 0;
-  VLIGHT_TRY(r.integer(cam, "width", f, true, 1, kMaxImageDimension, &w));
-  VLIGHT_TRY(r.integer(cam, "height", f, true, 1, kMaxImageDimension, &h));
+  VLIGHT_TRY(r.integer(cam, "width", f, &w, true, 1, kMaxImageDimension));
+  VLIGHT_TRY(r.integer(cam, "height", f, &h, true, 1, kMaxImageDimension));
   if (w * h > kMaxImagePixels) {
     return r.error(f, std::to_string(w) + "x" + std::to_string(h) + " is more than " +
                           std::to_string(kMaxImagePixels) + " pixels");
   }
   double fov = 0.0;
-  VLIGHT_TRY(r.number(cam, "fov_y_deg", f, true, &fov));
+  VLIGHT_TRY(r.number(cam, "fov_y_deg", f, &fov, true));
   if (!(fov > 0.0 && fov < 180.0)) return r.error(f + ".fov_y_deg", "must be in (0, 180)");
   *fov_y_deg = fov;
   *camera = lightfield::Camera::from_fov(int(w), int(h), fov);
@@ -197,8 +103,8 @@ Status parse_material(const Reader& r, const json& m, const std::string& f, Mate
     return r.error(f + ".name", "must be a non-empty string");
   }
   out->name = m["name"].get<std::string>();
-  VLIGHT_TRY(r.vec3(m, "albedo", f, false, &out->albedo, true));
-  VLIGHT_TRY(r.vec3(m, "specular", f, false, &out->specular, true));
+  VLIGHT_TRY(r.vec3(m, "albedo", f, &out->albedo, false, true));
+  VLIGHT_TRY(r.vec3(m, "specular", f, &out->specular, false, true));
   for (int i = 0; i < 3; ++i) {
     if (out->albedo[i] < 0.0 || out->albedo[i] > 1.0) {
       return r.error(f + ".albedo", "must be in [0, 1]");
@@ -207,7 +113,7 @@ Status parse_material(const Reader& r, const json& m, const std::string& f, Mate
       return r.error(f + ".specular", "must be in [0, 1]");
     }
   }
-  VLIGHT_TRY(r.number(m, "shininess", f, false, &out->shininess));
+  VLIGHT_TRY(r.number(m, "shininess", f, &out->shininess, false));
   if (!(out->shininess > 0.0 && out->shininess <= kMaxShininess)) {
     return r.error(f + ".shininess", "must be in (0, 1e5]");
   }
@@ -239,14 +145,14 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
   if (type == "plane") {
     out->kind = Shape::Kind::kPlane;
     VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "center", "normal", "u_axis", "size"}));
-    VLIGHT_TRY(r.vec3(s, "center", f, true, &out->center));
-    VLIGHT_TRY(r.vec3(s, "normal", f, true, &out->normal));
+    VLIGHT_TRY(r.vec3(s, "center", f, &out->center, true));
+    VLIGHT_TRY(r.vec3(s, "normal", f, &out->normal, true));
     const double len = glm::length(out->normal);
     if (!(len > 1e-12)) return r.error(f + ".normal", "must not be zero");
     out->normal /= len;
     const bool has_u = s.contains("u_axis");
     if (has_u) {
-      VLIGHT_TRY(r.vec3(s, "u_axis", f, true, &out->u_axis));
+      VLIGHT_TRY(r.vec3(s, "u_axis", f, &out->u_axis, true));
     } else {
       // Any in-plane axis: the world axis least aligned with the normal, projected.
       const glm::dvec3 a = glm::abs(out->normal);
@@ -261,23 +167,23 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
     }
     out->u_axis = u / ulen;
     double half[2] = {0, 0};
-    VLIGHT_TRY(r.vector(s, "size", f, true, 2, false, half));
+    VLIGHT_TRY(r.numbers(s, "size", f, 2, half, true, false));
     if (!(half[0] > 0.0 && half[1] > 0.0)) return r.error(f + ".size", "must be > 0");
     out->size = glm::dvec3(half[0], half[1], 0.0);
   } else if (type == "box") {
     out->kind = Shape::Kind::kBox;
     VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "center", "size", "rotation_deg"}));
-    VLIGHT_TRY(r.vec3(s, "center", f, true, &out->center));
-    VLIGHT_TRY(r.vec3(s, "size", f, true, &out->size, true));
+    VLIGHT_TRY(r.vec3(s, "center", f, &out->center, true));
+    VLIGHT_TRY(r.vec3(s, "size", f, &out->size, true, true));
     if (!(out->size.x > 0.0 && out->size.y > 0.0 && out->size.z > 0.0)) {
       return r.error(f + ".size", "must be > 0");
     }
-    VLIGHT_TRY(r.vec3(s, "rotation_deg", f, false, &out->rotation_deg));
+    VLIGHT_TRY(r.vec3(s, "rotation_deg", f, &out->rotation_deg, false));
   } else if (type == "sphere") {
     out->kind = Shape::Kind::kSphere;
     VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "center", "radius"}));
-    VLIGHT_TRY(r.vec3(s, "center", f, true, &out->center));
-    VLIGHT_TRY(r.number(s, "radius", f, true, &out->radius));
+    VLIGHT_TRY(r.vec3(s, "center", f, &out->center, true));
+    VLIGHT_TRY(r.number(s, "radius", f, &out->radius, true));
     VLIGHT_TRY(positive(out->radius, "radius"));
   } else if (type == "mesh") {
     out->kind = Shape::Kind::kMesh;
@@ -289,10 +195,10 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
     const std::filesystem::path file = s["file"].get<std::string>();
     out->file = file.is_absolute() ? file : base_dir / file;
     out->center = glm::dvec3(0.0);
-    VLIGHT_TRY(r.vec3(s, "translation", f, false, &out->center));
-    VLIGHT_TRY(r.number(s, "scale", f, false, &out->scale));
+    VLIGHT_TRY(r.vec3(s, "translation", f, &out->center, false));
+    VLIGHT_TRY(r.number(s, "scale", f, &out->scale, false));
     VLIGHT_TRY(positive(out->scale, "scale"));
-    VLIGHT_TRY(r.vec3(s, "rotation_deg", f, false, &out->rotation_deg));
+    VLIGHT_TRY(r.vec3(s, "rotation_deg", f, &out->rotation_deg, false));
   } else {
     return r.error(f + ".type", "unknown type \"" + type + "\" (known: plane, box, sphere, mesh)");
   }
@@ -302,19 +208,15 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
 Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesystem::path& source,
                                  double* fov_y_deg) {
   const Reader r(source.empty() ? std::string(kEmbeddedName) : source.string());
-  json doc;
+  auto parsed = r.parse(json_text);
+  if (!parsed) return parsed.error();
+  const json& doc = *parsed;
   try {
-    doc = json::parse(json_text);
-  } catch (const json::exception& e) {
-    return r.error("", std::string("not valid JSON: ") + e.what());
-  }
-  try {
-    if (!doc.is_object()) return r.error("", "not a JSON object");
     if (!doc.contains("format") || !doc["format"].is_string() || doc["format"] != kSceneFormat) {
       return r.error("format", std::string("must be \"") + kSceneFormat + "\"");
     }
     int64_t version = 0;
-    VLIGHT_TRY(r.integer(doc, "version", "", true, INT64_MIN, INT64_MAX, &version));
+    VLIGHT_TRY(r.integer(doc, "version", "", &version, true, INT64_MIN, INT64_MAX));
     if (version > kSceneVersion) {
       return r.error("version", std::to_string(version) + " is newer than this build reads (" +
                                     std::to_string(kSceneVersion) + ")");
@@ -328,13 +230,13 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
     const json* cam = nullptr;
     VLIGHT_TRY(r.object(doc, "camera", "", &cam));
     VLIGHT_TRY(parse_camera(r, *cam, fov_y_deg, &scene.camera));
-    VLIGHT_TRY(r.vec3(doc, "object_center", "", false, &scene.object_center));
-    VLIGHT_TRY(r.number(doc, "light_intensity", "", false, &scene.light_intensity));
+    VLIGHT_TRY(r.vec3(doc, "object_center", "", &scene.object_center, false));
+    VLIGHT_TRY(r.number(doc, "light_intensity", "", &scene.light_intensity, false));
     if (!(scene.light_intensity > 0.0)) return r.error("light_intensity", "must be > 0");
-    VLIGHT_TRY(r.number(doc, "ambient_level", "", false, &scene.ambient_level));
+    VLIGHT_TRY(r.number(doc, "ambient_level", "", &scene.ambient_level, false));
     if (!(scene.ambient_level >= 0.0 && scene.ambient_level < 1e6)) return r.error("ambient_level", "must be in [0, 1e6)");
     int64_t spp = scene.samples_per_pixel;
-    VLIGHT_TRY(r.integer(doc, "samples_per_pixel", "", false, 1, kMaxSamplesPerPixel, &spp));
+    VLIGHT_TRY(r.integer(doc, "samples_per_pixel", "", &spp, false, 1, kMaxSamplesPerPixel));
     const auto side = int64_t(std::lround(std::sqrt(double(spp))));
     if (side * side != spp) {
       return r.error("samples_per_pixel", "must be a square (1, 4, 9, ...)");

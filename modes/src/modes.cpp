@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/pose_path.h"
@@ -225,73 +226,42 @@ lf::ShadowImage filmed_shadow(const World& world, const lf::Camera& camera, cons
 
 namespace {
 
+using lf::detail::JsonReader;
 using nlohmann::json;
 
-struct JsonReader {
-  const json& doc;
-  const std::string& file;
-  Error err(const std::string& field, const std::string& what) const { return Error{file + ": " + field + ": " + what}; }
-  Status number(const char* key, double* out, bool required) const {
-    if (!doc.contains(key)) return required ? Status(err(key, "missing")) : Status{};
-    if (!doc[key].is_number()) return err(key, "must be a number");
-    *out = doc[key].get<double>();
-    if (!std::isfinite(*out)) return err(key, "must be finite");
-    return {};
-  }
-  Status vec3(const char* key, glm::dvec3* out) const {
-    if (!doc.contains(key)) return err(key, "missing");
-    const json& a = doc[key];
-    if (!a.is_array() || a.size() != 3) return err(key, "must be [x, y, z]");
-    for (int i = 0; i < 3; ++i) {
-      if (!a[i].is_number() || !std::isfinite(a[i].get<double>())) return err(key, "must hold finite numbers");
-      (*out)[i] = a[i].get<double>();
-    }
-    return {};
-  }
-};
-
-Expected<json> parse_json_object(const std::string& text, const std::string& file) {
-  try {
-    json doc = json::parse(text);
-    if (!doc.is_object()) return Error{file + ": not a JSON object"};
-    return doc;
-  } catch (const json::exception& e) {
-    return Error{file + ": not valid JSON: " + e.what()};
-  }
-}
-
-Expected<lf::Camera> intrinsics_from(const JsonReader& r) {
+Expected<lf::Camera> intrinsics_from(const JsonReader& r, const json& doc) {
   double w = 0, h = 0;
-  if (Status s = r.number("width", &w, true); !s) return s.error();
-  if (Status s = r.number("height", &h, true); !s) return s.error();
+  if (Status s = r.number(doc, "width", "", &w); !s) return s.error();
+  if (Status s = r.number(doc, "height", "", &h); !s) return s.error();
   if (!(w >= 1 && h >= 1 && w <= vlight::kMaxImageDimension && h <= vlight::kMaxImageDimension &&
         w * h <= double(vlight::kMaxImagePixels)) || w != std::floor(w) || h != std::floor(h))
-    return r.err("width", "width and height must be whole numbers within the image limits");
+    return r.error("width", "width and height must be whole numbers within the image limits");
   lf::Camera c;
-  if (r.doc.contains("fov_y_deg")) {
+  if (doc.contains("fov_y_deg")) {
     double fov = 0;
-    if (Status s = r.number("fov_y_deg", &fov, true); !s) return s.error();
-    if (!(fov > 0 && fov < 179)) return r.err("fov_y_deg", "must be in (0, 179)");
+    if (Status s = r.number(doc, "fov_y_deg", "", &fov); !s) return s.error();
+    if (!(fov > 0 && fov < 179)) return r.error("fov_y_deg", "must be in (0, 179)");
     return lf::Camera::from_fov(int(w), int(h), fov);
   }
   c.width = int(w);
   c.height = int(h);
-  if (Status s = r.number("fx", &c.fx, true); !s) return s.error();
-  if (Status s = r.number("fy", &c.fy, true); !s) return s.error();
+  if (Status s = r.number(doc, "fx", "", &c.fx); !s) return s.error();
+  if (Status s = r.number(doc, "fy", "", &c.fy); !s) return s.error();
   c.cx = 0.5 * w;
   c.cy = 0.5 * h;
-  if (Status s = r.number("cx", &c.cx, false); !s) return s.error();
-  if (Status s = r.number("cy", &c.cy, false); !s) return s.error();
-  if (!(c.fx > 0 && c.fy > 0)) return r.err("fx", "focal lengths must be > 0");
+  if (Status s = r.number(doc, "cx", "", &c.cx, false); !s) return s.error();
+  if (Status s = r.number(doc, "cy", "", &c.cy, false); !s) return s.error();
+  if (!(c.fx > 0 && c.fy > 0)) return r.error("fx", "focal lengths must be > 0");
   return c;
 }
 
 }  // namespace
 
 Expected<lf::Camera> parse_intrinsics(const std::string& text, const std::string& file) {
-  auto doc = parse_json_object(text, file);
+  const JsonReader r(file);
+  auto doc = r.parse(text);
   if (!doc) return doc.error();
-  return intrinsics_from(JsonReader{*doc, file});
+  return intrinsics_from(r, *doc);
 }
 
 Expected<lf::Camera> read_intrinsics(const std::filesystem::path& file) {
@@ -301,22 +271,22 @@ Expected<lf::Camera> read_intrinsics(const std::filesystem::path& file) {
 }
 
 Expected<Projector> parse_projector(const std::string& text, const std::string& file) {
-  auto doc = parse_json_object(text, file);
+  const JsonReader r(file);
+  auto doc = r.parse(text);
   if (!doc) return doc.error();
-  const JsonReader r{*doc, file};
-  auto c = intrinsics_from(r);
+  auto c = intrinsics_from(r, *doc);
   if (!c) return c.error();
   Projector p;
-  if (Status s = r.vec3("position", &p.light.position); !s) return s.error();
-  if (Status s = r.vec3("direction", &p.light.direction); !s) return s.error();
+  if (Status s = r.vec3(*doc, "position", "", &p.light.position, true, false, vlight::kMaxCoordinateM); !s) return s.error();
+  if (Status s = r.vec3(*doc, "direction", "", &p.light.direction); !s) return s.error();
   const glm::dvec3 d = p.light.direction;
   const double big = std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)});
-  if (!(big > 0)) return r.err("direction", "zero-length direction");
+  if (!(big > 0)) return r.error("direction", "zero-length direction");
   p.light.direction = glm::normalize(d / big);
-  if (r.doc.contains("cone_deg")) {
+  if (doc->contains("cone_deg")) {
     double cone = 0;
-    if (Status s = r.number("cone_deg", &cone, true); !s) return s.error();
-    if (!(cone > 0 && cone < 90)) return r.err("cone_deg", "must be in (0, 90) degrees");
+    if (Status s = r.number(*doc, "cone_deg", "", &cone); !s) return s.error();
+    if (!(cone > 0 && cone < 90)) return r.error("cone_deg", "must be in (0, 90) degrees");
     p.light.cone_half_angle_deg = cone;
   } else {  // the cone the frame covers: half its diagonal field of view
     const double half_diag = std::hypot(0.5 * c->width / c->fx, 0.5 * c->height / c->fy);

@@ -166,11 +166,11 @@ TEST(Plan, RejectsBadPlans) {
       {R"({"format": "vlight.plan", "version": 1, "lights": []})", "lights: empty"},
       {R"({"format": "vlight.plan", "version": 1})", "lights"},
       {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, "a", 0]}]})",
-       "lights[0].position: not a number"},
+       "lights[0].position[1]: not a number"},  // the element, named by the one JSON reader
       {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, null, 0]}]})",
        "lights[0].position"},
       {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, NaN, 0]}]})",
-       "not valid JSON"},
+       "lights[0].position[1]: not a finite number"},  // NaN tokens reported at their field
       {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, 1e999, 0]}]})",
        "plan.json"},
       {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, 0]}]})",
@@ -184,7 +184,7 @@ TEST(Plan, RejectsBadPlans) {
           {"id": 1, "position": [0.1, 0, 0]}, {"id": 2, "position": [0, 0, 0]}]})",
        "lights[2].position: duplicates lights[0]"},
       {R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [1e20, 0, 0]}]})",
-       "lights[0].position: beyond the limit"},
+       "lights[0].position[0]: beyond the limit"},
       {"{not json", "not valid JSON"},
   };
   for (const Case& c : cases) {

@@ -6,6 +6,7 @@
 
 #include "test_support.h"
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/display.h"
 
 namespace vlight::test {
 namespace {

@@ -1,4 +1,4 @@
 vlight_add_test(modes_tests
-  SOURCES modes_test.cpp
+  SOURCES json_readers_test.cpp modes_test.cpp
   LIBS vlight::modes
   LABELS unit)

@@ -19,6 +19,7 @@
 #include "frame_frag_glsl.h"
 #include "frame_vert_glsl.h"
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/display.h"
 #include "vlight/lightfield/light_grid.h"
 #include "vlight/viewer/osc.h"
 

@@ -1,13 +1,11 @@
 // The compositor, one per-pixel kernel for every mode (DESIGN.md "Compositor"):
 //   Eq. 1 (extended with the spot mask K):  I = (1 - t) * M * K * S + t * A
 // and Eq. 2, the shadow image of a filmed real object. Scene-linear float, parallel (oneTBB).
+// The display transform that shows the result is colour's (display.h).
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
-#include <memory>
-#include <string>
-#include <vector>
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
@@ -42,32 +40,5 @@ void composite(const Layers& layers, double t, float* out);
 float shadow_factor(float l, float t1, float t2, float m0);
 // Applies Eq. 2 to `count` brightness values.
 void shadow_image(const float* brightness, size_t count, float t1, float t2, float m0, float* out);
-
-// Scene-linear Rec.709 -> display-referred sRGB, through OpenColorIO: the config named by
-// $OCIO when set (scene_linear role -> its default display and view), otherwise a raw config
-// with the sRGB transfer function built in code (OCIO 2.1 ships no built-in configs).
-class DisplayTransform {
- public:
-  static Expected<DisplayTransform> create();
-  DisplayTransform(DisplayTransform&&) noexcept;
-  DisplayTransform& operator=(DisplayTransform&&) noexcept;
-  ~DisplayTransform();
-
-  std::string description() const;
-  // In place on interleaved RGB floats; results clamped to [0, 1], NaN -> 0.
-  void apply(Image& rgb) const;
-  // To 8-bit, rounding; `out` resized to width * height * 3.
-  void to_srgb8(const Image& linear_rgb, std::vector<uint8_t>* out) const;
-  // The viewer's per-frame path: to 8-bit RGBA (alpha 255) into `out`, width * height * 4 bytes,
-  // rows top to bottom. When the transform works per channel (the built-in curve, most display
-  // views) a table over half-float inputs stands in for it: within 1 code value of to_srgb8.
-  void to_rgba8(const Image& linear_rgb, uint8_t* out) const;
-  bool per_channel() const;  // to_rgba8 uses the table
-
- private:
-  struct Impl;
-  explicit DisplayTransform(std::unique_ptr<Impl> impl);
-  std::unique_ptr<Impl> impl_;
-};
 
 }  // namespace vlight::lightfield

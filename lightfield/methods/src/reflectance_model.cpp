@@ -13,7 +13,7 @@
 #include <memory>
 #include <system_error>
 
-#include "cpu_features.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"

@@ -10,7 +10,7 @@
 #include <optional>
 #include <string>
 
-#include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/display.h"
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
 

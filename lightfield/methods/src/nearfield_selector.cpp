@@ -5,7 +5,7 @@
 #include <algorithm>
 #include <cmath>
 
-#include "cpu_features.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {

@@ -54,8 +54,10 @@ Status FrameSink::open() {
   const fs::path d = dir();
   std::error_code ec;
   if (fs::exists(d, ec) && !fs::is_directory(d, ec)) return Error{output_.string() + ": exists and is not a directory"};
-  staging_ = (d.has_parent_path() ? d.parent_path() : fs::path(".")) /
-             ("." + d.filename().string() + ".tmp-" + std::to_string(::getpid()));
+  std::string name = ".";  // built piecewise: GCC 12 misreports "." + string (-Wrestrict)
+  name += d.filename().string();
+  name += ".tmp-" + std::to_string(::getpid());
+  staging_ = (d.has_parent_path() ? d.parent_path() : fs::path(".")) / name;
   fs::remove_all(staging_, ec);
   fs::create_directories(staging_, ec);
   if (ec) return Error{staging_.string() + ": cannot be created: " + ec.message()};

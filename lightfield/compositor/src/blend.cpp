@@ -5,31 +5,14 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "cpu_features.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {
 namespace {
 
-struct HalfTable {
-  float v[65536];
-  HalfTable() {
-    for (uint32_t h = 0; h < 65536; ++h) v[h] = half_to_float(uint16_t(h));
-  }
-};
-const HalfTable& half_table() {
-  static const HalfTable table;
-  return table;
-}
-
-}  // namespace
-
-const float* detail::half_to_float_table() { return half_table().v; }
-
-namespace {
-
 void blend_portable(const BlendInput* in, int count, size_t begin, size_t end, float* out) {
-  const float* t = half_table().v;
+  const float* t = detail::half_to_float_table();
   std::memset(out + begin, 0, (end - begin) * sizeof(float));
   for (int i = 0; i < count; ++i) {
     const uint16_t* p = in[i].pixels;

@@ -1,4 +1,5 @@
-// Run-time CPU feature detection for the vectorised kernels (private to lightfield).
+// Run-time CPU feature detection for the vectorised kernels: lightfield's internal detail,
+// shared by its targets (compositor, colour, methods); not for other modules.
 // VLIGHT_X86_SIMD is 1 where the AVX2 + F16C kernels are compiled: x86-64, unless the build
 // turned them off (-DVLIGHT_SIMD=OFF defines VLIGHT_NO_SIMD). Elsewhere only the portable
 // paths exist, and have_avx2_fma_f16c() is false.
@@ -40,7 +41,7 @@ inline bool have_avx2_fma_f16c() {
 #endif
 }
 
-// binary16 -> float for the portable paths: a 256 KiB table built once (blend.cpp).
+// binary16 -> float for the portable paths: a 256 KiB table built once (image.cpp).
 const float* half_to_float_table();
 
 }  // namespace vlight::lightfield::detail

@@ -10,7 +10,7 @@
 #include <cstring>
 #include <string>
 
-#include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
@@ -182,21 +182,6 @@ Status write_png_display(const fs::path& file, const Image& display_encoded) {
                     bytes);
 }
 
-Status write_image(const fs::path& file, const Image& linear) {
-  std::string ext = file.extension().string();
-  for (auto& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-  if (ext == ".exr") return write_exr(file, linear);
-  if (ext == ".png") {
-    auto display = DisplayTransform::create();
-    if (!display) return display.error();
-    std::vector<uint8_t> bytes;
-    if (linear.channels != 3) return make_error(file.string(), "", "PNG output needs RGB");
-    display->to_srgb8(linear, &bytes);
-    return write_png8(file, linear.width, linear.height, 3, bytes);
-  }
-  return make_error(file.string(), "", "unknown image extension '" + ext + "' (use .exr or .png)");
-}
-
 Image resize(const Image& image, int width, int height) {
   OIIO::ImageSpec in_spec(image.width, image.height, image.channels, OIIO::TypeDesc::FLOAT);
   OIIO::ImageBuf src(in_spec, const_cast<float*>(image.pixels.data()));
@@ -222,6 +207,16 @@ Image tile_images(const std::vector<Image>& thumbs, int columns, int gap, float 
                 sheet.row(y0 + y) + size_t(x0) * c);
   }
   return sheet;
+}
+
+// binary16 -> float for the portable kernels: a 256 KiB table built once.
+const float* detail::half_to_float_table() {
+  static const std::vector<float> table = [] {
+    std::vector<float> v(65536);
+    for (uint32_t h = 0; h < 65536; ++h) v[h] = half_to_float(uint16_t(h));
+    return v;
+  }();
+  return table.data();
 }
 
 }  // namespace vlight::lightfield

@@ -79,9 +79,6 @@ Status write_png_display(const std::filesystem::path& file, const Image& display
 Status write_png8(const std::filesystem::path& file, int width, int height, int channels,
                   const std::vector<uint8_t>& data);
 
-// Writes by extension: .exr scene-linear half; .png display-referred sRGB through the display
-// transform (display.h).
-Status write_image(const std::filesystem::path& file, const Image& linear);
 
 // Box-filtered resize (OpenImageIO), any channel count.
 Image resize(const Image& image, int width, int height);

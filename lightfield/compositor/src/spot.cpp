@@ -1,6 +1,6 @@
 #include "vlight/lightfield/spot.h"
 
-#include "cpu_features.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 
 
 #include <algorithm>

@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 #include <unordered_map>
 
+#include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
@@ -58,40 +59,6 @@ Expected<std::string> sha256_file(const fs::path& file) {
 
 namespace {
 
-// Replaces bare NaN / Infinity / -Infinity tokens (as Python's json writes them) by a string,
-// so that such a manifest is reported as "not a finite number" at its field, not as a syntax
-// error (and not mistaken for an absent optional field).
-std::string replace_non_finite_tokens(const std::string& text) {
-  std::string out;
-  out.reserve(text.size());
-  bool in_string = false;
-  for (size_t i = 0; i < text.size(); ++i) {
-    char c = text[i];
-    if (in_string) {
-      out += c;
-      if (c == '\\' && i + 1 < text.size()) out += text[++i];
-      else if (c == '"') in_string = false;
-      continue;
-    }
-    if (c == '"') {
-      in_string = true;
-      out += c;
-      continue;
-    }
-    for (const char* token : {"-Infinity", "Infinity", "NaN"}) {
-      size_t len = std::strlen(token);
-      if (text.compare(i, len, token) == 0) {
-        out += "\"non-finite number\"";
-        i += len - 1;
-        c = 0;
-        break;
-      }
-    }
-    if (c) out += c;
-  }
-  return out;
-}
-
 // Light coordinates (positions for planar, directions for directional packages): finite, within
 // kMaxCoordinateM, and no two equal (to 0.1 micrometre, or 1e-7 for directions). Lights with
 // checked[i] false (already reported) are skipped.
@@ -121,10 +88,24 @@ void check_light_coordinates(const Manifest& m, const std::vector<bool>& checked
 class ManifestParser {
  public:
   ManifestParser(std::string file, std::vector<Problem>* problems)
-      : file_(std::move(file)), problems_(problems) {}
+      : file_(std::move(file)), problems_(problems), reader_(file_, &found_) {}
 
   void problem(const std::string& field, const std::string& what) {
     problems_->push_back({file_, field, what});
+  }
+
+  // The reader's problems into ours; true when the field was read (present and valid).
+  bool take(const Status& s, const json& obj, const char* key) {
+    for (const auto& p : found_) problem(p.field, p.what);
+    found_.clear();
+    if (!s) return false;
+    auto it = obj.find(key);
+    return it != obj.end() && !it->is_null();
+  }
+  static std::string parent(const std::string& field, const char* key) {
+    const size_t n = std::strlen(key);
+    if (field.size() <= n) return "";
+    return field.substr(0, field.size() - n - 1);
   }
 
   const json* member(const json& obj, const char* key, const std::string& field, bool required) {
@@ -136,64 +117,19 @@ class ManifestParser {
     return &*it;
   }
 
-  bool number(const json& obj, const char* key, const std::string& field, double* out,
-              bool required = true) {
-    const json* v = member(obj, key, field, required);
-    if (!v) return false;
-    if (!v->is_number() || !std::isfinite(v->get<double>())) {
-      problem(field, "not a finite number");
-      return false;
-    }
-    *out = v->get<double>();
-    return true;
+  // Typed fields through the one JSON reader (detail/json_reader.h), its problems collected.
+  // `field` is the full name, the parent's followed by ".key".
+  bool number(const json& obj, const char* key, const std::string& field, double* out, bool required = true) {
+    return take(reader_.number(obj, key, parent(field, key), out, required), obj, key);
   }
-
-  bool integer(const json& obj, const char* key, const std::string& field, int64_t* out,
-               bool required = true) {
-    const json* v = member(obj, key, field, required);
-    if (!v) return false;
-    if (!v->is_number_integer()) {
-      problem(field, "not an integer");
-      return false;
-    }
-    *out = v->get<int64_t>();
-    return true;
+  bool integer(const json& obj, const char* key, const std::string& field, int64_t* out, bool required = true) {
+    return take(reader_.integer(obj, key, parent(field, key), out, required), obj, key);
   }
-
-  bool string(const json& obj, const char* key, const std::string& field, std::string* out,
-              bool required = true) {
-    const json* v = member(obj, key, field, required);
-    if (!v) return false;
-    if (!v->is_string()) {
-      problem(field, "not a string");
-      return false;
-    }
-    *out = v->get<std::string>();
-    return true;
+  bool string(const json& obj, const char* key, const std::string& field, std::string* out, bool required = true) {
+    return take(reader_.string(obj, key, parent(field, key), out, required), obj, key);
   }
-
-  bool vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out,
-            bool required = true) {
-    const json* v = member(obj, key, field, required);
-    if (!v) return false;
-    if (!v->is_array() || v->size() != 3) {
-      problem(field, "not an array of 3 numbers");
-      return false;
-    }
-    for (int i = 0; i < 3; ++i) {
-      const json& e = (*v)[i];
-      if (!e.is_number() || !std::isfinite(e.get<double>())) {
-        problem(field + "[" + std::to_string(i) + "]", "not a finite number");
-        return false;
-      }
-      if (std::abs(e.get<double>()) > kMaxCoordinateM) {
-        problem(field + "[" + std::to_string(i) + "]",
-                "beyond the limit of +-" + std::to_string(int64_t(kMaxCoordinateM)));
-        return false;
-      }
-      (*out)[i] = e.get<double>();
-    }
-    return true;
+  bool vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out, bool required = true) {
+    return take(reader_.vec3(obj, key, parent(field, key), out, required, false, kMaxCoordinateM), obj, key);
   }
 
   bool relative_file(const std::string& name, const std::string& field) {
@@ -424,6 +360,8 @@ class ManifestParser {
  private:
   std::string file_;
   std::vector<Problem>* problems_;
+  std::vector<detail::JsonProblem> found_;
+  detail::JsonReader reader_;
 };
 
 json vec_json(const glm::dvec3& v) { return json::array({v.x, v.y, v.z}); }
@@ -433,25 +371,13 @@ json vec_json(const glm::dvec3& v) { return json::array({v.x, v.y, v.z}); }
 std::vector<Problem> parse_manifest(const std::string& text, const std::string& file,
                                     Manifest* manifest) {
   std::vector<Problem> problems;
-  json j;
-  bool too_deep = false;
-  try {
-    // Nesting is limited before anything recursive (destruction, dump) touches the document.
-    json::parser_callback_t depth_limit = [&](int depth, json::parse_event_t, json&) {
-      if (depth > kMaxJsonDepth) too_deep = true;
-      return !too_deep;
-    };
-    j = json::parse(replace_non_finite_tokens(text), depth_limit);
-  } catch (const json::exception& e) {
-    std::string what = e.what();
-    auto pos = what.find("] ");
-    problems.push_back({file, "", "not valid JSON: " + (pos != std::string::npos ? what.substr(pos + 2) : what)});
+  std::vector<detail::JsonProblem> found;
+  auto parsed = detail::JsonReader(file, &found).parse(text);
+  if (!parsed) {
+    for (const auto& p : found) problems.push_back({file, p.field, p.what});
     return problems;
   }
-  if (too_deep) {
-    problems.push_back({file, "", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels"});
-    return problems;
-  }
+  const json& j = *parsed;
   Manifest m;
   ManifestParser(file, &problems).parse(j, &m);
   if (problems.empty() && manifest) *manifest = std::move(m);

@@ -1,0 +1,10 @@
+vlight_add_library(lightfield_color
+  SOURCES
+    src/color.cpp
+    src/display.cpp
+    src/frame_sink.cpp
+  PUBLIC_LIBS
+    vlight::lightfield_core
+  PRIVATE_LIBS
+    PkgConfig::OCIO
+    TBB::tbb)

@@ -1,0 +1,10 @@
+vlight_add_library(lightfield_compositor
+  SOURCES
+    src/blend.cpp
+    src/compositor.cpp
+    src/shadow.cpp
+    src/spot.cpp
+  PUBLIC_LIBS
+    vlight::lightfield_core
+  PRIVATE_LIBS
+    TBB::tbb)

@@ -1,0 +1,13 @@
+vlight_add_library(lightfield_database
+  SOURCES
+    src/light_grid.cpp
+    src/package.cpp
+  PUBLIC_LIBS
+    vlight::lightfield_core
+  PRIVATE_LIBS
+    flann::flann_cpp
+    PkgConfig::LZ4
+    TBB::tbb
+    nlohmann_json::nlohmann_json
+    OpenSSL::Crypto
+    Threads::Threads)

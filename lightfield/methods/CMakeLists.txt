@@ -1,0 +1,24 @@
+# The method registry: one file per method in src/, listed once in src/methods.def.
+vlight_add_library(lightfield_methods
+  SOURCES
+    src/delaunay.cpp
+    src/fitted.cpp
+    src/frame_producer.cpp
+    src/hsh.cpp
+    src/knn.cpp
+    src/nearest.cpp
+    src/nearfield.cpp
+    src/nearfield_selector.cpp
+    src/ptm.cpp
+    src/rbf.cpp
+    src/reflectance_model.cpp
+    src/registry.cpp
+    src/relighter.cpp
+    src/shepard.cpp
+  PUBLIC_LIBS
+    vlight::lightfield_database
+    vlight::lightfield_compositor
+  PRIVATE_LIBS
+    OpenImageIO::OpenImageIO
+    ${OpenCV_LIBS}
+    TBB::tbb)
