@@ -85,8 +85,9 @@ TEST(MethodRegistry, EveryEntryIsReachableByName) {
     ASSERT_NE(e->make, nullptr) << n;
     EXPECT_TRUE(e->traits.planar || e->traits.directional) << n;
     EXPECT_EQ(e->traits.fitted, e->traits.bytes_per_pixel != nullptr) << n;
-    if (e->in_default_set)
+    if (e->in_default_set) {
       EXPECT_NE(std::find(defaults.begin(), defaults.end(), spec->name()), defaults.end()) << n;
+    }
     if (!e->parameter.empty()) {
       EXPECT_TRUE(parse_method(n + ":" + std::to_string(e->max_parameter)).ok()) << n;
       EXPECT_FALSE(parse_method(n + ":" + std::to_string(e->max_parameter + 1)).ok()) << n;

@@ -66,6 +66,10 @@ class WeightedImages final : public MethodProducer {
   void fill_rows(int y0, int y1, float* S) const override {
     blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, S);
   }
+  bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const override {
+    blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, I, &eq1);
+    return true;
+  }
 
  private:
   ImageSource source_;

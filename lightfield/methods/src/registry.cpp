@@ -12,7 +12,9 @@ constexpr const MethodEntry* kRegistry[] = {
 };
 
 std::string display_name(const MethodEntry& e) {
-  return std::string(e.name) + (e.parameter.empty() ? "" : ":" + std::string(e.parameter));
+  std::string n(e.name);
+  if (!e.parameter.empty()) n.append(":").append(e.parameter);
+  return n;
 }
 
 }  // namespace

@@ -133,7 +133,6 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   constexpr int kRows = 8;  // rows per task: a few tens of KiB, stays in cache between passes
   tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, kRows), [&](auto r) {
     float* S = out->pixels.data();
-    im.fill_rows(info, r.begin(), r.end(), S);
     const float* K = nullptr;
     if (spot) {
       auto& rows = im.mask_rows.local();
@@ -142,11 +141,14 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
       spot_mask_rows(cam, m.domain, light, r.begin(), r.end(), rows.data());
       K = rows.data();
     }
-    // Eq. 1 in place on these rows (M = 1 in the VV mode); with t = 0 and no cone, I = S.
-    if (t == 0.0f && !K) return;
+    // Eq. 1 on these rows (M = 1 in the VV mode): fused into the method's pass where it can
+    // (the blend's epilogue), else S then composite_span in place; with t = 0 and no cone, I = S.
+    const Eq1Layers eq1{nullptr, K, ambient ? ambient + r.begin() * row : nullptr, t};
+    if (t == 0.0f && !K) return im.fill_rows(info, r.begin(), r.end(), S);
+    if (info.query.lit && im.producer->fill_rows_composited(r.begin(), r.end(), eq1, S)) return;
+    im.fill_rows(info, r.begin(), r.end(), S);
     float* I = S + r.begin() * row;
-    composite_span(I, nullptr, K, ambient ? ambient + r.begin() * row : nullptr, t,
-                   size_t(r.end() - r.begin()) * cam.width, I);
+    composite_span(I, nullptr, K, eq1.A, t, size_t(r.end() - r.begin()) * cam.width, I);
   });
   return info;
 }

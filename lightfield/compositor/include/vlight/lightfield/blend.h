@@ -7,6 +7,8 @@
 #include <cstddef>
 #include <cstdint>
 
+#include "vlight/lightfield/compositor.h"
+
 namespace vlight::lightfield {
 
 inline constexpr int kBlendChannels = 3;
@@ -18,8 +20,11 @@ struct BlendInput {
 };
 
 // out[j] = sum_i inputs[i].weight[j % 3] * half_to_float(inputs[i].pixels[j]) for
-// j in [begin, end), begin and end multiples of 3. `count` may be 0 (out = 0).
-void blend_span(const BlendInput* inputs, int count, size_t begin, size_t end, float* out);
+// j in [begin, end), begin and end multiples of 3. `count` may be 0 (out = 0). With `eq1`,
+// the rest of Eq. 1 is applied as the sums are written (one pass: compositor.h's Eq1Layers,
+// its pointers at the span's first pixel).
+void blend_span(const BlendInput* inputs, int count, size_t begin, size_t end, float* out,
+                const Eq1Layers* eq1 = nullptr);
 
 // The whole image of `elements` values (width * height * 3), in parallel (oneTBB).
 void blend(const BlendInput* inputs, int count, size_t elements, float* out);

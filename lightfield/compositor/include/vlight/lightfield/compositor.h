@@ -32,6 +32,16 @@ void composite_span(const float* S, const float* M, const float* K, const uint16
 void composite_span(const float* S, const float* M, const float* K, const float* A, float t,
                     size_t pixels, float* out);
 
+// Eq. 1's layers other than S for a span of pixels, for a producer that applies Eq. 1 as it
+// writes S (the blend kernel's fused epilogue): M, K one float per pixel (null = 1), A
+// interleaved RGB binary16 (null = 0), each pointing at the span's first pixel.
+struct Eq1Layers {
+  const float* M = nullptr;
+  const float* K = nullptr;
+  const uint16_t* A = nullptr;
+  float t = 0.0f;
+};
+
 // Eq. 1 on whole layers into `out` (width * height * 3 floats), in parallel. t in [0, 1].
 void composite(const Layers& layers, double t, float* out);
 

@@ -7,6 +7,7 @@
 
 #include <glm/glm.hpp>
 
+#include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/light_grid.h"
@@ -50,6 +51,13 @@ class MethodProducer {
   // S of the prepared, lit frame for rows [y0, y1), into `S` (the whole image's base pointer,
   // interleaved RGB float). Thread-safe; allocates nothing.
   virtual void fill_rows(int y0, int y1, float* S) const = 0;
+  // The same rows with the rest of Eq. 1 applied as S is written (`eq1`'s layers at row y0's
+  // first pixel), into `I` (the whole image's base pointer): one pass over the rows instead of
+  // two. False when the producer does not fuse; the relighter then fills S and composites.
+  virtual bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const {
+    (void)y0, (void)y1, (void)eq1, (void)I;
+    return false;
+  }
   // Bytes held beyond the package's images (model planes, lattices).
   virtual size_t bytes_held() const { return 0; }
   virtual const FittedModel* model() const { return nullptr; }  // fitted methods only

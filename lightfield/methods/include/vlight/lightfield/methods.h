@@ -53,11 +53,11 @@ using MethodFactory = Expected<std::unique_ptr<MethodProducer>> (*)(const Method
 using InterpolantFactory = std::unique_ptr<Interpolant> (*)(const LightGrid&, int parameter);
 
 struct MethodEntry {
-  std::string_view name;       // "knn"; the stable name is name or name:parameter
-  std::string_view parameter;  // the parameter's letter in help ("K"), empty = none
+  std::string_view name{};       // "knn"; the stable name is name or name:parameter
+  std::string_view parameter{};  // the parameter's letter in help ("K"), empty = none
   int default_parameter = 0, min_parameter = 0, max_parameter = 0;
-  std::string_view description;  // one line, for --help
-  MethodTraits traits;
+  std::string_view description{};  // one line, for --help
+  MethodTraits traits{};
   bool in_default_set = true;  // eval's default methods and the viewer's method keys
   MethodFactory make = nullptr;
   InterpolantFactory make_interpolant = nullptr;
