@@ -21,7 +21,8 @@ int usage(const std::string& message) {
   return kExitUsage;
 }
 
-std::vector<double> parse_numbers(const std::string& option, const std::string& text, const char* expect) {
+std::vector<double> parse_numbers(const std::string& option, const std::string& text,
+                                  const char* expect) {
   std::vector<double> v;
   const char* p = text.c_str();
   while (true) {
@@ -33,7 +34,8 @@ std::vector<double> parse_numbers(const std::string& option, const std::string& 
     if (*p != ',') break;
     ++p;
   }
-  if (*p != '\0' || v.empty()) throw UsageError{option + ": expected " + expect + ", got '" + text + "'"};
+  if (*p != '\0' || v.empty())
+    throw UsageError{option + ": expected " + expect + ", got '" + text + "'"};
   return v;
 }
 
@@ -51,11 +53,13 @@ void PoseOptions::add(CLI::App* app, const std::string& pos_help, const std::str
   cone_opt = app->add_option("--cone", cone_deg, cone_help)
                  ->check(finite_number())
                  ->check(CLI::Range(1e-6, 89.999));
-  path_opt = app->add_option("--path", path, "Light pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row")->excludes(pos_opt);
+  path_opt = app->add_option("--path", path, "Light pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row")
+                 ->excludes(pos_opt);
 }
 
 void PoseOptions::check(bool required) const {
-  if (required && pos.empty() && path.empty()) throw UsageError{"give either --pos (one light pose) or --path (a pose CSV)"};
+  if (required && pos.empty() && path.empty())
+    throw UsageError{"give either --pos (one light pose) or --path (a pose CSV)"};
 }
 
 std::optional<glm::dvec3> PoseOptions::position() const {
@@ -85,7 +89,8 @@ CLI::Validator finite_number() {
       [](std::string& s) -> std::string {
         char* end = nullptr;
         double v = std::strtod(s.c_str(), &end);
-        if (end == s.c_str() || *end != '\0' || !std::isfinite(v)) return "not a finite number: " + s;
+        if (end == s.c_str() || *end != '\0' || !std::isfinite(v))
+          return "not a finite number: " + s;
         return "";
       },
       "FINITE");

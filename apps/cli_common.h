@@ -5,7 +5,6 @@
 #include <CLI/CLI.hpp>
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
-
 #include <optional>
 #include <string>
 #include <vector>
@@ -30,7 +29,8 @@ int usage(const std::string& message);  // same, returns kExitUsage
 
 // "A,B,..." -> finite numbers (the command line's one comma parser), or UsageError naming the
 // option and `expect`.
-std::vector<double> parse_numbers(const std::string& option, const std::string& text, const char* expect);
+std::vector<double> parse_numbers(const std::string& option, const std::string& text,
+                                  const char* expect);
 // "X,Y,Z" -> three finite numbers, or UsageError naming the option.
 glm::dvec3 parse_vec3(const std::string& option, const std::string& text);
 
@@ -42,7 +42,8 @@ struct PoseOptions {
   std::optional<double> cone_deg;
   CLI::Option *pos_opt = nullptr, *dir_opt = nullptr, *path_opt = nullptr, *cone_opt = nullptr;
   // `pos_help`, `dir_help`, `cone_help`: the subcommand's wording of what they mean.
-  void add(CLI::App* app, const std::string& pos_help, const std::string& dir_help, const std::string& cone_help);
+  void add(CLI::App* app, const std::string& pos_help, const std::string& dir_help,
+           const std::string& cone_help);
   // Usage checks CLI11 cannot state: one of --pos or --path when `required`.
   void check(bool required) const;
   std::optional<glm::dvec3> position() const;   // parsed --pos
@@ -51,7 +52,8 @@ struct PoseOptions {
 // --json (one document on stdout, nothing else there) and -q (no progress on stderr).
 struct ReportOptions {
   bool json = false, quiet = false;
-  void add(CLI::App* app, const std::string& json_help = "Print a JSON report on stdout", bool with_quiet = true);
+  void add(CLI::App* app, const std::string& json_help = "Print a JSON report on stdout",
+           bool with_quiet = true);
 };
 // CLI11's Range lets NaN through: this validator refuses NaN and infinities.
 CLI::Validator finite_number();
@@ -71,8 +73,8 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out);
 void add_export(CLI::App& root, std::vector<Subcommand>* out);
 void add_import(CLI::App& root, std::vector<Subcommand>* out);
 void add_eval(CLI::App& root, std::vector<Subcommand>* out);
-void add_rv(CLI::App& root, std::vector<Subcommand>* out);  // cmd_modes.cpp
-void add_vr(CLI::App& root, std::vector<Subcommand>* out);  // cmd_modes.cpp
+void add_rv(CLI::App& root, std::vector<Subcommand>* out);    // cmd_modes.cpp
+void add_vr(CLI::App& root, std::vector<Subcommand>* out);    // cmd_modes.cpp
 void add_view(CLI::App& root, std::vector<Subcommand>* out);  // VLIGHT_BUILD_VIEWER only
 
 }  // namespace vlight::cli

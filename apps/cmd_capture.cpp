@@ -41,8 +41,10 @@ struct PlanCommand {
     if (Status s = write_plan(output, *plan); !s) return fail(s.error());
     const double travel = travel_length_m(*plan);
     if (json) {
-      nlohmann::json j{{"plan", output}, {"lights", plan->positions.size()},
-                       {"travel_m", travel}, {"source", plan->source}};
+      nlohmann::json j{{"plan", output},
+                       {"lights", plan->positions.size()},
+                       {"travel_m", travel},
+                       {"source", plan->source}};
       if (!draw.empty()) j["drawing"] = draw;
       print_json(j);
     } else {
@@ -95,13 +97,16 @@ struct SynthCommand {
       light.cone_half_angle_deg = cone_deg;
       light.falloff = falloff;
       std::string ext = fs::path(output).extension().string();
-      if (ext != ".exr" && ext != ".png") throw UsageError{"-o: '" + output + "' must end in .exr or .png"};
+      if (ext != ".exr" && ext != ".png")
+        throw UsageError{"-o: '" + output + "' must end in .exr or .png"};
       auto renderer = SynthRenderer::create(*s);
       if (!renderer) return fail(renderer.error());
       lightfield::Image img = renderer->render(light);
       if (Status st = lightfield::write_image(output, img); !st) return fail(st.error());
       if (json)
-        print_json({{"output", output}, {"width", img.width}, {"height", img.height},
+        print_json({{"output", output},
+                    {"width", img.width},
+                    {"height", img.height},
                     {"rays", renderer->rays_traced()}});
       else
         std::printf("wrote %s (%dx%d ground truth)\n", output.c_str(), img.width, img.height);
@@ -113,8 +118,10 @@ struct SynthCommand {
     opt.progress = !quiet;
     if (Status st = synth_package(*s, *p, output, opt); !st) return fail(st.error());
     if (json)
-      print_json({{"package", output}, {"lights", p->positions.size()},
-                  {"width", s->camera.width}, {"height", s->camera.height}});
+      print_json({{"package", output},
+                  {"lights", p->positions.size()},
+                  {"width", s->camera.width},
+                  {"height", s->camera.height}});
     else
       std::printf("wrote %s: %zu images, %dx%d\n", output.c_str(), p->positions.size(),
                   s->camera.width, s->camera.height);
@@ -146,8 +153,11 @@ struct IngestCommand {
     for (const auto& w : report->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
     for (const auto& s : report->skipped) std::fprintf(stderr, "vlight: skipped: %s\n", s.c_str());
     if (json) {
-      print_json({{"package", output}, {"images", report->images}, {"reused", report->reused},
-                  {"skipped", report->skipped}, {"warnings", report->warnings}});
+      print_json({{"package", output},
+                  {"images", report->images},
+                  {"reused", report->reused},
+                  {"skipped", report->skipped},
+                  {"warnings", report->warnings}});
     } else {
       std::printf("wrote %s: %d images (%d reused from an interrupted run, %zu skipped)\n",
                   output.c_str(), report->images, report->reused, report->skipped.size());
@@ -163,7 +173,8 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   capture->require_subcommand(1);
 
   auto plan = std::make_shared<PlanCommand>();
-  CLI::App* p = capture->add_subcommand("plan", "Write a capture plan (light positions in capture order)");
+  CLI::App* p =
+      capture->add_subcommand("plan", "Write a capture plan (light positions in capture order)");
   p->add_option("--preset", plan->preset, "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m)");
   p->add_option("--levels", plan->levels, "Multi-level grid, e.g. 8x8@0.18,8x8@0.09 (metres)");
   p->add_option("--z", plan->z, "Plane Z of the lights (m)")
@@ -182,12 +193,17 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   s->add_option("--plan", synth->plan, "PLAN.json: render one image per planned light");
   s->add_option("--pos", synth->pos, "Ground truth: light position X,Y,Z (m)");
   s->add_option("--dir", synth->dir, "Ground truth: light direction X,Y,Z");
-  s->add_option("--cone", synth->cone_deg, "Ground truth: cone half-angle (degrees); none = point light")
-      ->check(finite_number())->check(CLI::Range(1e-6, 89.999));
+  s->add_option("--cone", synth->cone_deg,
+                "Ground truth: cone half-angle (degrees); none = point light")
+      ->check(finite_number())
+      ->check(CLI::Range(1e-6, 89.999));
   s->add_option("--falloff", synth->falloff, "Fraction of the cone over which its edge fades")
-      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   s->add_option("--size", synth->size, "Override the scene's image size, WIDTHxHEIGHT");
-  s->add_option("--spp", synth->spp, "Override samples per pixel (1, 4, 9, ...)")->check(CLI::Range(1, 64));
+  s->add_option("--spp", synth->spp, "Override samples per pixel (1, 4, 9, ...)")
+      ->check(CLI::Range(1, 64));
   s->add_option("-o,--output", synth->output, "PKG.vlight (with --plan) or OUT.exr (with --pos)")
       ->required();
   s->add_flag("--json", synth->json, "Print a JSON report on stdout");
@@ -197,7 +213,8 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   auto ing = std::make_shared<IngestCommand>();
   CLI::App* g = capture->add_subcommand(
       "ingest", "Package real photographs: a folder plus a plan, an RTI .lp or a file,x,y,z CSV");
-  g->add_option("folder", ing->options.folder, "Folder of photographs (any format OpenImageIO reads)")
+  g->add_option("folder", ing->options.folder,
+                "Folder of photographs (any format OpenImageIO reads)")
       ->required();
   g->add_option("--plan", ing->options.plan, "vlight plan: photographs in file-name order");
   g->add_option("--lp", ing->options.lp, "RTI .lp light directions (a directional package)");
@@ -206,13 +223,15 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
                 "Colour space of the photographs: srgb, linear, or one of the OCIO config's")
       ->capture_default_str();
   g->add_option("--ocio", ing->options.ocio_config, "OCIO config for --colorspace (default $OCIO)");
-  g->add_option("--ambient", ing->options.ambient, "Dark frame / ambient photograph: subtracted, kept");
+  g->add_option("--ambient", ing->options.ambient,
+                "Dark frame / ambient photograph: subtracted, kept");
   g->add_flag("--normalize-exposure", ing->options.normalize_exposure,
               "Scale each photograph by its EXIF exposure relative to the first");
   g->add_option("--crop", ing->crop, "Crop X,Y,W,H in photograph pixels");
   g->add_option("--max-size", ing->options.max_size, "Longest side after cropping (0 = keep)")
       ->check(CLI::Range(0, kMaxImageDimension));
-  g->add_flag("--skip-bad", ing->options.skip_bad, "Leave out bad photographs (reported) instead of stopping");
+  g->add_flag("--skip-bad", ing->options.skip_bad,
+              "Leave out bad photographs (reported) instead of stopping");
   g->add_option("-o,--output", ing->output, "PKG.vlight")->required();
   g->add_flag("--json", ing->json, "Print a JSON report on stdout");
   g->add_flag("-q,--quiet", ing->quiet, "No progress on stderr");

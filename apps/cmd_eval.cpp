@@ -28,109 +28,134 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
-      "eval", "Compare relighting methods on a dataset: accuracy against speed, and where each breaks");
+      "eval",
+      "Compare relighting methods on a dataset: accuracy against speed, and where each breaks");
   app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
   app->add_option("--methods", opt->methods,
                   "Comma-separated methods (default: all of these that the package can have):\n" +
                       lightfield::methods_help())
       ->delimiter(',');
-  auto* truth = app->add_option("--truth", opt->truth, "Ground-truth package: its lights are the queries");
-  auto* scene = app->add_option("--truth-scene", opt->truth_scene,
-                                "Ground truth rendered from a scene (JSON, or 'sample' for the embedded one)")
-                    ->excludes(truth);
-  auto* queries = app->add_option("--queries", opt->queries, "With --truth-scene: pose CSV of the virtual lights")
+  auto* truth =
+      app->add_option("--truth", opt->truth, "Ground-truth package: its lights are the queries");
+  auto* scene =
+      app->add_option("--truth-scene", opt->truth_scene,
+                      "Ground truth rendered from a scene (JSON, or 'sample' for the embedded one)")
+          ->excludes(truth);
+  auto* queries = app->add_option("--queries", opt->queries,
+                                  "With --truth-scene: pose CSV of the virtual lights")
                       ->needs(scene);
-  app->add_option("--sets", opt->sets, "With --truth-scene: built-in query sets (midpoints,random,off_plane,path)")
+  app->add_option("--sets", opt->sets,
+                  "With --truth-scene: built-in query sets (midpoints,random,off_plane,path)")
       ->delimiter(',')
       ->capture_default_str()
       ->needs(scene)
       ->excludes(queries);
   app->add_option("--max-queries", opt->max_queries, "Queries per set (leave-one-out: lights)")
-      ->check(CLI::Range(1, 100000))->capture_default_str();
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
   app->add_option("--runs", opt->runs, "Timed frames per method (after 2 warm-up frames)")
-      ->check(CLI::Range(1, 1000))->capture_default_str();
-  app->add_option("--fit-space", opt->fit_space, "ptm / hsh:N fit space: linear or display")->capture_default_str();
+      ->check(CLI::Range(1, 1000))
+      ->capture_default_str();
+  app->add_option("--fit-space", opt->fit_space, "ptm / hsh:N fit space: linear or display")
+      ->capture_default_str();
   app->add_option("--tolerance", opt->tolerance, "--auto: accuracy tolerance, dB")
-      ->check(finite_number())->check(CLI::Range(0.0, 99.0))->capture_default_str();
-  app->add_flag("--auto", opt->automatic, "Name the cheapest method within the tolerance of the best, and why");
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 99.0))
+      ->capture_default_str();
+  app->add_flag("--auto", opt->automatic,
+                "Name the cheapest method within the tolerance of the best, and why");
   app->add_option("--chart", opt->chart, "Write the accuracy-against-speed chart (PNG)");
-  app->add_option("--report", opt->report, "Write the Markdown report (table, chart, stability cases)");
+  app->add_option("--report", opt->report,
+                  "Write the Markdown report (table, chart, stability cases)");
   opt->out.add(app, "Print the report (every number) as JSON on stdout, instead of the table");
-  out->push_back({app, [opt]() {
-    eval::EvalOptions o;
-    if (!opt->methods.empty()) o.methods = opt->methods;
-    o.max_queries = opt->max_queries;
-    o.timing_runs = opt->runs;
-    o.auto_tolerance_db = opt->tolerance;
-    o.progress = !opt->out.quiet;
-    auto space = lightfield::parse_fit_space(opt->fit_space);
-    if (!space) throw UsageError{"--fit-space: " + space.message()};
-    o.fit_space = *space;
-    o.sets.clear();
-    for (const auto& s : opt->sets) {
-      auto q = eval::parse_query_set(s);
-      if (!q) throw UsageError{"--sets: " + q.message()};
-      o.sets.push_back(*q);
-    }
-    for (const auto& m : o.methods)
-      if (auto s = lightfield::parse_method(m); !s) throw UsageError{"--methods: " + s.message()};
-    for (const std::string* f : {&opt->chart})
-      if (!f->empty() && fs::path(*f).extension() != ".png") throw UsageError{"--chart: '" + *f + "' must end in .png"};
+  out->push_back(
+      {app, [opt]() {
+         eval::EvalOptions o;
+         if (!opt->methods.empty()) o.methods = opt->methods;
+         o.max_queries = opt->max_queries;
+         o.timing_runs = opt->runs;
+         o.auto_tolerance_db = opt->tolerance;
+         o.progress = !opt->out.quiet;
+         auto space = lightfield::parse_fit_space(opt->fit_space);
+         if (!space) throw UsageError{"--fit-space: " + space.message()};
+         o.fit_space = *space;
+         o.sets.clear();
+         for (const auto& s : opt->sets) {
+           auto q = eval::parse_query_set(s);
+           if (!q) throw UsageError{"--sets: " + q.message()};
+           o.sets.push_back(*q);
+         }
+         for (const auto& m : o.methods)
+           if (auto s = lightfield::parse_method(m); !s)
+             throw UsageError{"--methods: " + s.message()};
+         for (const std::string* f : {&opt->chart})
+           if (!f->empty() && fs::path(*f).extension() != ".png")
+             throw UsageError{"--chart: '" + *f + "' must end in .png"};
 
-    auto pkg = lightfield::Package::open(opt->package);
-    if (!pkg) return fail(pkg.error());
-    if (!opt->truth.empty()) {
-      o.protocol = eval::Protocol::kTruthPackage;
-      o.truth_package = opt->truth;
-    } else if (!opt->truth_scene.empty()) {
-      o.protocol = eval::Protocol::kTruthScene;
-      if (opt->truth_scene == "sample") {
-        o.truth_scene = capture::sample_scene(pkg->manifest().camera.width, pkg->manifest().camera.height);
-      } else {
-        auto scene = capture::load_scene(opt->truth_scene);
-        if (!scene) return fail(scene.error());
-        o.truth_scene = std::move(*scene);
-      }
-      if (!opt->queries.empty()) {
-        auto poses = lightfield::read_pose_path(opt->queries, std::nullopt);
-        if (!poses) return fail(poses.error());
-        o.custom_queries = *poses;
-      }
-    }
-    auto report = eval::evaluate(*pkg, o);
-    if (!report) return fail(report.error());
-    if (!opt->chart.empty()) {
-      std::vector<eval::ChartPoint> points;
-      for (const auto& m : report->methods)
-        if (m.error.empty()) points.push_back({m.method, m.ms_per_frame, m.mean.psnr_srgb8_db, m.pareto});
-      eval::ChartOptions co;
-      co.title = fs::path(report->package).filename().string() + ": " + eval::to_string(report->protocol);
-      if (Status s = eval::write_chart(opt->chart, points, co); !s) return fail(s.error());
-    }
-    if (!opt->report.empty()) {
-      std::string chart_rel;
-      if (!opt->chart.empty())
-        chart_rel = fs::absolute(opt->chart).lexically_relative(fs::absolute(opt->report).parent_path()).string();
-      if (Status s = lightfield::write_file_atomic(opt->report, eval::report_markdown(*report, chart_rel)); !s)
-        return fail(s.error());
-    }
-    if (opt->out.json) {
-      std::printf("%s\n", eval::report_json(*report).c_str());
-      return kExitOk;
-    }
-    // The table on stdout.
-    std::printf("%-10s %9s %9s %7s %9s %10s\n", "method", "sRGB8 dB", "linear dB", "SSIM", "worst dB", "ms/frame");
-    for (const auto& m : report->methods) {
-      if (!m.error.empty()) {
-        std::printf("%-10s not available: %s\n", m.method.c_str(), m.error.c_str());
-        continue;
-      }
-      std::printf("%-10s %9.2f %9.2f %7.4f %9.2f %10.4f%s\n", m.method.c_str(), m.mean.psnr_srgb8_db,
-                  m.mean.psnr_linear_db, m.mean.ssim, m.worst_psnr_srgb8_db, m.ms_per_frame, m.pareto ? "  pareto" : "");
-    }
-    if (opt->automatic) std::printf("auto: %s: %s\n", report->auto_method.c_str(), report->auto_reason.c_str());
-    return kExitOk;
-  }});
+         auto pkg = lightfield::Package::open(opt->package);
+         if (!pkg) return fail(pkg.error());
+         if (!opt->truth.empty()) {
+           o.protocol = eval::Protocol::kTruthPackage;
+           o.truth_package = opt->truth;
+         } else if (!opt->truth_scene.empty()) {
+           o.protocol = eval::Protocol::kTruthScene;
+           if (opt->truth_scene == "sample") {
+             o.truth_scene =
+                 capture::sample_scene(pkg->manifest().camera.width, pkg->manifest().camera.height);
+           } else {
+             auto scene = capture::load_scene(opt->truth_scene);
+             if (!scene) return fail(scene.error());
+             o.truth_scene = std::move(*scene);
+           }
+           if (!opt->queries.empty()) {
+             auto poses = lightfield::read_pose_path(opt->queries, std::nullopt);
+             if (!poses) return fail(poses.error());
+             o.custom_queries = *poses;
+           }
+         }
+         auto report = eval::evaluate(*pkg, o);
+         if (!report) return fail(report.error());
+         if (!opt->chart.empty()) {
+           std::vector<eval::ChartPoint> points;
+           for (const auto& m : report->methods)
+             if (m.error.empty())
+               points.push_back({m.method, m.ms_per_frame, m.mean.psnr_srgb8_db, m.pareto});
+           eval::ChartOptions co;
+           co.title = fs::path(report->package).filename().string() + ": " +
+                      eval::to_string(report->protocol);
+           if (Status s = eval::write_chart(opt->chart, points, co); !s) return fail(s.error());
+         }
+         if (!opt->report.empty()) {
+           std::string chart_rel;
+           if (!opt->chart.empty())
+             chart_rel = fs::absolute(opt->chart)
+                             .lexically_relative(fs::absolute(opt->report).parent_path())
+                             .string();
+           if (Status s = lightfield::write_file_atomic(opt->report,
+                                                        eval::report_markdown(*report, chart_rel));
+               !s)
+             return fail(s.error());
+         }
+         if (opt->out.json) {
+           std::printf("%s\n", eval::report_json(*report).c_str());
+           return kExitOk;
+         }
+         // The table on stdout.
+         std::printf("%-10s %9s %9s %7s %9s %10s\n", "method", "sRGB8 dB", "linear dB", "SSIM",
+                     "worst dB", "ms/frame");
+         for (const auto& m : report->methods) {
+           if (!m.error.empty()) {
+             std::printf("%-10s not available: %s\n", m.method.c_str(), m.error.c_str());
+             continue;
+           }
+           std::printf("%-10s %9.2f %9.2f %7.4f %9.2f %10.4f%s\n", m.method.c_str(),
+                       m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim,
+                       m.worst_psnr_srgb8_db, m.ms_per_frame, m.pareto ? "  pareto" : "");
+         }
+         if (opt->automatic)
+           std::printf("auto: %s: %s\n", report->auto_method.c_str(), report->auto_reason.c_str());
+         return kExitOk;
+       }});
 }
 
 }  // namespace vlight::cli

@@ -25,12 +25,13 @@ Status export_lp(const lightfield::Package& pkg, const std::string& lp, size_t* 
     glm::dvec3 d = m.domain.kind == lightfield::DomainKind::kDirectional
                        ? l.direction
                        : l.position - m.domain.object_center;
-    if (!(glm::length(d) > 0)) return Error{pkg.path().string() + ": a light stands at the object centre"};
+    if (!(glm::length(d) > 0))
+      return Error{pkg.path().string() + ": a light stands at the object centre"};
     // Image paths relative to the .lp's folder, as RTI tools expect.
     fs::path image = fs::absolute(pkg.path() / l.file);
     fs::path rel = image.lexically_relative(fs::absolute(fs::path(lp)).parent_path());
-    entries.push_back({rel.empty() ? image.string() : rel.string(),
-                       interop::rig_to_rti(glm::normalize(d)), 0});
+    entries.push_back(
+        {rel.empty() ? image.string() : rel.string(), interop::rig_to_rti(glm::normalize(d)), 0});
   }
   *count = entries.size();
   return interop::write_lp(lp, entries);
@@ -40,24 +41,31 @@ Status export_lp(const lightfield::Package& pkg, const std::string& lp, size_t* 
 
 void add_export(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
-    std::string input, lp, ptm, hsh, model, ptm_format = "lrgb", method,
+    std::string input, lp, ptm, hsh, model,
+        ptm_format = "lrgb", method,
         fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
     int order = 3;
-    bool json = false, quiet = false, order_given = false, fit_space_given = false, ptm_format_given = false;
+    bool json = false, quiet = false, order_given = false, fit_space_given = false,
+         ptm_format_given = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
-      "export", "Export for other tools: lights as RTI .lp; fitted models as .ptm, .rti or model EXR");
-  app->add_option("input", opt->input, "Package directory (NAME.vlight), or a model file to convert")
+      "export",
+      "Export for other tools: lights as RTI .lp; fitted models as .ptm, .rti or model EXR");
+  app->add_option("input", opt->input,
+                  "Package directory (NAME.vlight), or a model file to convert")
       ->required();
-  app->add_option("--lp", opt->lp, "Write the lights as an RTI .lp file (directions, RTI convention)");
+  app->add_option("--lp", opt->lp,
+                  "Write the lights as an RTI .lp file (directions, RTI convention)");
   app->add_option("--ptm", opt->ptm, "Fit a PTM (display-referred) and write it as PTM_1.2");
   app->add_option("--ptm-format", opt->ptm_format, "lrgb (one polynomial, per-pixel colour) or rgb")
       ->capture_default_str()
       ->each([opt](const std::string&) { opt->ptm_format_given = true; });
-  app->add_option("--hsh", opt->hsh, "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti");
+  app->add_option("--hsh", opt->hsh,
+                  "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti");
   app->add_option("--order", opt->order, "HSH order N for --hsh: 2, 3 or 4 (N*N terms)")
-      ->check(CLI::Range(2, 4))->capture_default_str()
+      ->check(CLI::Range(2, 4))
+      ->capture_default_str()
       ->each([opt](const std::string&) { opt->order_given = true; });
   app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method");
   app->add_option("--method", opt->method, "Model for --model: ptm or hsh:N");
@@ -66,108 +74,117 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
       ->each([opt](const std::string&) { opt->fit_space_given = true; });
   app->add_flag("--json", opt->json, "Print a JSON report on stdout");
   app->add_flag("-q,--quiet", opt->quiet, "No progress on stderr");
-  out->push_back({app, [opt]() {
-    using namespace lightfield;
-    if (opt->lp.empty() && opt->ptm.empty() && opt->hsh.empty() && opt->model.empty())
-      throw UsageError{"name at least one of --lp, --ptm, --hsh, --model"};
-    if (opt->ptm_format_given && opt->ptm.empty()) throw UsageError{"--ptm-format goes with --ptm"};
-    if (opt->order_given && opt->hsh.empty()) throw UsageError{"--order goes with --hsh"};
-    if ((!opt->method.empty() || opt->fit_space_given) && opt->model.empty())
-      throw UsageError{"--method and --fit-space go with --model"};
-    {
-      std::error_code fec;
-      if (opt->order_given && fs::is_regular_file(opt->input, fec))
-        throw UsageError{"--order: a model file keeps its own order"};
-    }
-    interop::PtmFormat ptm_format = interop::PtmFormat::kLrgb;
-    if (opt->ptm_format == "rgb") ptm_format = interop::PtmFormat::kRgb;
-    else if (opt->ptm_format != "lrgb") throw UsageError{"--ptm-format: use lrgb or rgb"};
-    auto space = parse_fit_space(opt->fit_space);
-    if (!space) throw UsageError{"--fit-space: " + space.message()};
-    std::optional<ModelSpec> model_spec;
-    if (!opt->model.empty()) {
-      std::error_code ec;
-      if (opt->method.empty() && !fs::is_regular_file(opt->input, ec))
-        throw UsageError{"--model needs --method ptm or hsh:N"};
-      if (!opt->method.empty()) {
-        auto ms = parse_model_spec(opt->method);
-        if (!ms) throw UsageError{"--method: " + ms.message()};
-        model_spec = *ms;
-      }
-      const std::string ext = fs::path(opt->model).extension().string();
-      if (ext != ".exr" && ext != ".EXR") throw UsageError{"--model: '" + opt->model + "' must end in .exr"};
-    }
-    nlohmann::json report = {{"input", opt->input}};
+  out->push_back(
+      {app, [opt]() {
+         using namespace lightfield;
+         if (opt->lp.empty() && opt->ptm.empty() && opt->hsh.empty() && opt->model.empty())
+           throw UsageError{"name at least one of --lp, --ptm, --hsh, --model"};
+         if (opt->ptm_format_given && opt->ptm.empty())
+           throw UsageError{"--ptm-format goes with --ptm"};
+         if (opt->order_given && opt->hsh.empty()) throw UsageError{"--order goes with --hsh"};
+         if ((!opt->method.empty() || opt->fit_space_given) && opt->model.empty())
+           throw UsageError{"--method and --fit-space go with --model"};
+         {
+           std::error_code fec;
+           if (opt->order_given && fs::is_regular_file(opt->input, fec))
+             throw UsageError{"--order: a model file keeps its own order"};
+         }
+         interop::PtmFormat ptm_format = interop::PtmFormat::kLrgb;
+         if (opt->ptm_format == "rgb")
+           ptm_format = interop::PtmFormat::kRgb;
+         else if (opt->ptm_format != "lrgb")
+           throw UsageError{"--ptm-format: use lrgb or rgb"};
+         auto space = parse_fit_space(opt->fit_space);
+         if (!space) throw UsageError{"--fit-space: " + space.message()};
+         std::optional<ModelSpec> model_spec;
+         if (!opt->model.empty()) {
+           std::error_code ec;
+           if (opt->method.empty() && !fs::is_regular_file(opt->input, ec))
+             throw UsageError{"--model needs --method ptm or hsh:N"};
+           if (!opt->method.empty()) {
+             auto ms = parse_model_spec(opt->method);
+             if (!ms) throw UsageError{"--method: " + ms.message()};
+             model_spec = *ms;
+           }
+           const std::string ext = fs::path(opt->model).extension().string();
+           if (ext != ".exr" && ext != ".EXR")
+             throw UsageError{"--model: '" + opt->model + "' must end in .exr"};
+         }
+         nlohmann::json report = {{"input", opt->input}};
 
-    std::error_code ec;
-    if (fs::is_regular_file(opt->input, ec)) {
-      // A model file: convert it.
-      if (!opt->lp.empty()) throw UsageError{"--lp: a model file has no lights"};
-      auto m = interop::is_rti_model_file(opt->input) ? interop::read_rti_model(opt->input)
-                                                       : read_model_exr(opt->input);
-      if (!m) return fail(m.error());
-      if (model_spec && model_spec->name() != m->spec.name())
-        return fail(opt->input + ": is a " + m->spec.name() + " model, not " + model_spec->name());
-      if (!opt->ptm.empty()) {
-        if (Status s = interop::write_ptm(opt->ptm, *m, ptm_format); !s) return fail(s.error());
-        report["ptm"] = opt->ptm;
-      }
-      if (!opt->hsh.empty()) {
-        if (Status s = interop::write_hsh(opt->hsh, *m); !s) return fail(s.error());
-        report["hsh"] = opt->hsh;
-      }
-      if (!opt->model.empty()) {
-        if (Status s = write_model_exr(opt->model, *m); !s) return fail(s.error());
-        report["model"] = opt->model;
-      }
-    } else {
-      auto pkg = Package::open(opt->input);
-      if (!pkg) return fail(pkg.error());
-      if (!opt->lp.empty()) {
-        size_t count = 0;
-        if (Status s = export_lp(*pkg, opt->lp, &count); !s) return fail(s.error());
-        report["lp"] = opt->lp;
-        report["lights"] = count;
-      }
-      auto fit = [&](ModelSpec spec, FitSpace fs_) -> Expected<FittedModel> {
-        FitOptions fo;
-        fo.spec = spec;
-        fo.space = fs_;
-        fo.progress = !opt->quiet;
-        return fit_model(*pkg, fo);
-      };
-      if (!opt->ptm.empty()) {
-        ModelSpec spec;
-        spec.basis = ModelSpec::Basis::kPtm;
-        auto m = fit(spec, FitSpace::kDisplay);  // RTI files hold display-referred values
-        if (!m) return fail(m.error());
-        if (Status s = interop::write_ptm(opt->ptm, *m, ptm_format); !s) return fail(s.error());
-        report["ptm"] = opt->ptm;
-      }
-      if (!opt->hsh.empty()) {
-        ModelSpec spec;
-        spec.order = opt->order;
-        auto m = fit(spec, FitSpace::kDisplay);
-        if (!m) return fail(m.error());
-        if (Status s = interop::write_hsh(opt->hsh, *m); !s) return fail(s.error());
-        report["hsh"] = opt->hsh;
-      }
-      if (!opt->model.empty()) {
-        auto m = fit(*model_spec, *space);
-        if (!m) return fail(m.error());
-        if (Status s = write_model_exr(opt->model, *m); !s) return fail(s.error());
-        report["model"] = opt->model;
-        report["fit_space"] = to_string(*space);
-      }
-    }
-    if (opt->json) {
-      print_json(report);
-    } else {
-      for (const char* key : {"lp", "ptm", "hsh", "model"})
-        if (report.contains(key)) std::printf("wrote %s\n", report[key].get<std::string>().c_str());
-    }
-    return kExitOk;
-  }});
+         std::error_code ec;
+         if (fs::is_regular_file(opt->input, ec)) {
+           // A model file: convert it.
+           if (!opt->lp.empty()) throw UsageError{"--lp: a model file has no lights"};
+           auto m = interop::is_rti_model_file(opt->input) ? interop::read_rti_model(opt->input)
+                                                           : read_model_exr(opt->input);
+           if (!m) return fail(m.error());
+           if (model_spec && model_spec->name() != m->spec.name())
+             return fail(opt->input + ": is a " + m->spec.name() + " model, not " +
+                         model_spec->name());
+           if (!opt->ptm.empty()) {
+             if (Status s = interop::write_ptm(opt->ptm, *m, ptm_format); !s)
+               return fail(s.error());
+             report["ptm"] = opt->ptm;
+           }
+           if (!opt->hsh.empty()) {
+             if (Status s = interop::write_hsh(opt->hsh, *m); !s) return fail(s.error());
+             report["hsh"] = opt->hsh;
+           }
+           if (!opt->model.empty()) {
+             if (Status s = write_model_exr(opt->model, *m); !s) return fail(s.error());
+             report["model"] = opt->model;
+           }
+         } else {
+           auto pkg = Package::open(opt->input);
+           if (!pkg) return fail(pkg.error());
+           if (!opt->lp.empty()) {
+             size_t count = 0;
+             if (Status s = export_lp(*pkg, opt->lp, &count); !s) return fail(s.error());
+             report["lp"] = opt->lp;
+             report["lights"] = count;
+           }
+           auto fit = [&](ModelSpec spec, FitSpace fs_) -> Expected<FittedModel> {
+             FitOptions fo;
+             fo.spec = spec;
+             fo.space = fs_;
+             fo.progress = !opt->quiet;
+             return fit_model(*pkg, fo);
+           };
+           if (!opt->ptm.empty()) {
+             ModelSpec spec;
+             spec.basis = ModelSpec::Basis::kPtm;
+             auto m = fit(spec, FitSpace::kDisplay);  // RTI files hold display-referred values
+             if (!m) return fail(m.error());
+             if (Status s = interop::write_ptm(opt->ptm, *m, ptm_format); !s)
+               return fail(s.error());
+             report["ptm"] = opt->ptm;
+           }
+           if (!opt->hsh.empty()) {
+             ModelSpec spec;
+             spec.order = opt->order;
+             auto m = fit(spec, FitSpace::kDisplay);
+             if (!m) return fail(m.error());
+             if (Status s = interop::write_hsh(opt->hsh, *m); !s) return fail(s.error());
+             report["hsh"] = opt->hsh;
+           }
+           if (!opt->model.empty()) {
+             auto m = fit(*model_spec, *space);
+             if (!m) return fail(m.error());
+             if (Status s = write_model_exr(opt->model, *m); !s) return fail(s.error());
+             report["model"] = opt->model;
+             report["fit_space"] = to_string(*space);
+           }
+         }
+         if (opt->json) {
+           print_json(report);
+         } else {
+           for (const char* key : {"lp", "ptm", "hsh", "model"})
+             if (report.contains(key))
+               std::printf("wrote %s\n", report[key].get<std::string>().c_str());
+         }
+         return kExitOk;
+       }});
 }
 
 void add_import(CLI::App& root, std::vector<Subcommand>* out) {
@@ -177,52 +194,65 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
-      "import", "Import an RTI capture (photographs + .lp) as a package, or a .ptm / .rti model "
-                "as a vlight model EXR");
-  app->add_option("input", opt->folder, "Folder of the photographs, or a .ptm / .rti file")->required();
-  app->add_option("--lp", opt->lp, "The capture's .lp file (default: FOLDER/*.lp when there is one)");
-  app->add_option("-o,--output", opt->output, "PKG.vlight (a capture) or MODEL.exr (a model)")->required();
+      "import",
+      "Import an RTI capture (photographs + .lp) as a package, or a .ptm / .rti model "
+      "as a vlight model EXR");
+  app->add_option("input", opt->folder, "Folder of the photographs, or a .ptm / .rti file")
+      ->required();
+  app->add_option("--lp", opt->lp,
+                  "The capture's .lp file (default: FOLDER/*.lp when there is one)");
+  app->add_option("-o,--output", opt->output, "PKG.vlight (a capture) or MODEL.exr (a model)")
+      ->required();
   app->add_flag("--json", opt->json, "Print a JSON report on stdout");
   app->add_flag("-q,--quiet", opt->quiet, "No progress on stderr");
-  out->push_back({app, [opt]() {
-    std::error_code fec;
-    if (fs::is_regular_file(opt->folder, fec)) {
-      const std::string ext = fs::path(opt->output).extension().string();
-      if (ext != ".exr" && ext != ".EXR")
-        throw UsageError{"-o: a model is imported as a model EXR: '" + opt->output + "' must end in .exr"};
-      if (!opt->lp.empty()) throw UsageError{"--lp goes with a folder of photographs"};
-      auto m = interop::read_rti_model(opt->folder);
-      if (!m) return fail(m.error());
-      if (Status s = lightfield::write_model_exr(opt->output, *m); !s) return fail(s.error());
-      if (opt->json)
-        print_json({{"model", opt->output}, {"method", m->spec.name()}, {"width", m->width},
-                    {"height", m->height}, {"fit_space", lightfield::to_string(m->space)}});
-      else
-        std::printf("wrote %s: %s model, %dx%d\n", opt->output.c_str(), m->spec.name().c_str(),
-                    m->width, m->height);
-      return kExitOk;
-    }
-    capture::IngestOptions o;
-    o.folder = opt->folder;
-    o.progress = !opt->quiet;
-    if (!opt->lp.empty()) {
-      o.lp = opt->lp;
-    } else {
-      std::error_code ec;
-      for (const auto& e : fs::directory_iterator(opt->folder, ec))
-        if (e.path().extension() == ".lp") {
-          if (!o.lp.empty()) throw UsageError{opt->folder + ": several .lp files; name one with --lp"};
-          o.lp = e.path();
-        }
-      if (o.lp.empty()) return fail(opt->folder + ": no .lp file (name one with --lp)");
-    }
-    auto r = capture::ingest(o, opt->output);
-    if (!r) return fail(r.error());
-    for (const auto& w : r->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
-    if (opt->json) print_json({{"package", opt->output}, {"images", r->images}, {"lp", o.lp.string()}});
-    else std::printf("wrote %s: %d images from %s\n", opt->output.c_str(), r->images, o.lp.string().c_str());
-    return kExitOk;
-  }});
+  out->push_back(
+      {app, [opt]() {
+         std::error_code fec;
+         if (fs::is_regular_file(opt->folder, fec)) {
+           const std::string ext = fs::path(opt->output).extension().string();
+           if (ext != ".exr" && ext != ".EXR")
+             throw UsageError{"-o: a model is imported as a model EXR: '" + opt->output +
+                              "' must end in .exr"};
+           if (!opt->lp.empty()) throw UsageError{"--lp goes with a folder of photographs"};
+           auto m = interop::read_rti_model(opt->folder);
+           if (!m) return fail(m.error());
+           if (Status s = lightfield::write_model_exr(opt->output, *m); !s) return fail(s.error());
+           if (opt->json)
+             print_json({{"model", opt->output},
+                         {"method", m->spec.name()},
+                         {"width", m->width},
+                         {"height", m->height},
+                         {"fit_space", lightfield::to_string(m->space)}});
+           else
+             std::printf("wrote %s: %s model, %dx%d\n", opt->output.c_str(), m->spec.name().c_str(),
+                         m->width, m->height);
+           return kExitOk;
+         }
+         capture::IngestOptions o;
+         o.folder = opt->folder;
+         o.progress = !opt->quiet;
+         if (!opt->lp.empty()) {
+           o.lp = opt->lp;
+         } else {
+           std::error_code ec;
+           for (const auto& e : fs::directory_iterator(opt->folder, ec))
+             if (e.path().extension() == ".lp") {
+               if (!o.lp.empty())
+                 throw UsageError{opt->folder + ": several .lp files; name one with --lp"};
+               o.lp = e.path();
+             }
+           if (o.lp.empty()) return fail(opt->folder + ": no .lp file (name one with --lp)");
+         }
+         auto r = capture::ingest(o, opt->output);
+         if (!r) return fail(r.error());
+         for (const auto& w : r->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
+         if (opt->json)
+           print_json({{"package", opt->output}, {"images", r->images}, {"lp", o.lp.string()}});
+         else
+           std::printf("wrote %s: %d images from %s\n", opt->output.c_str(), r->images,
+                       o.lp.string().c_str());
+         return kExitOk;
+       }});
 }
 
 }  // namespace vlight::cli

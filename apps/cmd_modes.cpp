@@ -1,19 +1,21 @@
 // The geometry-based shadow modes (vlight::modes):
-// vlight rv --model MESH.obj (--model-pose POSES.csv | --model-at ...) (--pos ... | --path ...) -o OUT
-//                                                          RV rigid: a measured real object's shadow
+// vlight rv --model MESH.obj (--model-pose POSES.csv | --model-at ...) (--pos ... | --path ...) -o
+// OUT
+//                                                          RV rigid: a measured real object's
+//                                                          shadow
 // vlight rv --camera FRAMES --intrinsics CAM.json (--pos ... | --path ...) -o OUT
 //                                                          RV non-rigid: Eq. 2 on filmed frames
 // vlight vr --model MESH.obj (--model-pose ... | --model-at ...) --projector PROJ.json -o FRAME.png
 //           [--simulate VIEW.png --room ROOM.json]         VR: the projector's frame (and its room)
 // One frame -> OUT.png / OUT.exr; several -> OUT is a directory of frame_NNNN.png, staged and
 // moved into place when every frame is written (as render --path).
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <optional>
-
-#include <unistd.h>
 
 #include "cli_common.h"
 #include "vlight/interop/layers_exr.h"
@@ -41,10 +43,16 @@ struct ModelOptions {
   void add(CLI::App* app, const char* what) {
     model_opt = app->add_option("--model", model, what);
     app->add_option("--model-scale", scale, "The mesh's units in metres (uniform scale)")
-        ->check(finite_number())->check(CLI::Range(1e-9, 1e9))->capture_default_str()->needs(model_opt);
-    auto* pose = app->add_option("--model-pose", pose_file, "Object poses CSV: px,py,pz,rx_deg,ry_deg,rz_deg per row")
+        ->check(finite_number())
+        ->check(CLI::Range(1e-9, 1e9))
+        ->capture_default_str()
+        ->needs(model_opt);
+    auto* pose = app->add_option("--model-pose", pose_file,
+                                 "Object poses CSV: px,py,pz,rx_deg,ry_deg,rz_deg per row")
                      ->needs(model_opt);
-    app->add_option("--model-at", at, "One object pose: px,py,pz[,rx_deg,ry_deg,rz_deg]")->needs(model_opt)->excludes(pose);
+    app->add_option("--model-at", at, "One object pose: px,py,pz[,rx_deg,ry_deg,rz_deg]")
+        ->needs(model_opt)
+        ->excludes(pose);
   }
   // Usage checks (exit 2); `required`: --model must be given.
   void check(bool required) const {
@@ -53,11 +61,14 @@ struct ModelOptions {
       return;
     }
     if (pose_file.empty() && at.empty())
-      throw UsageError{"--model: give the object's pose with either --model-pose POSES.csv or --model-at px,py,pz[,rx,ry,rz]"};
+      throw UsageError{
+          "--model: give the object's pose with either --model-pose POSES.csv or --model-at "
+          "px,py,pz[,rx,ry,rz]"};
     if (!at.empty()) parse_at();
   }
   modes::ObjectPose parse_at() const {
-    const std::vector<double> v = parse_numbers("--model-at", at, "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)");
+    const std::vector<double> v =
+        parse_numbers("--model-at", at, "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)");
     if (v.size() != 3 && v.size() != 6)
       throw UsageError{"--model-at: expected px,py,pz or px,py,pz,rx,ry,rz, got '" + at + "'"};
     modes::ObjectPose p;
@@ -80,7 +91,6 @@ nlohmann::json light_json(const VirtualLight& l) {
   return j;
 }
 
-
 // ---------------------------------------------------------------------------------------------
 
 struct RvCommand {
@@ -97,14 +107,16 @@ struct RvCommand {
     // The command line first (exit 2), then the data (exit 1).
     const bool rigid = !model.model.empty();
     if (rigid == !camera.empty())
-      throw UsageError{"give exactly one of --model MESH.obj (RV rigid) or --camera FRAMES (RV non-rigid)"};
+      throw UsageError{
+          "give exactly one of --model MESH.obj (RV rigid) or --camera FRAMES (RV non-rigid)"};
     model.check(false);
     if (Status s = shadow.check(); !s) throw UsageError{s.message()};
     pose.check(true);
     const std::optional<glm::dvec3> position = pose.position(), direction = pose.direction();
 
-    const bool device = !camera.empty() && camera.size() < 4 &&
-                        std::all_of(camera.begin(), camera.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
+    const bool device =
+        !camera.empty() && camera.size() < 4 &&
+        std::all_of(camera.begin(), camera.end(), [](char ch) { return ch >= '0' && ch <= '9'; });
     if (!rigid && device && max_frames == 0)
       throw UsageError{"--camera " + camera + ": a camera device never ends; give --max-frames N"};
     modes::ModeOptions mo;
@@ -145,7 +157,8 @@ struct RvCommand {
       frames = int(std::max(lights.size(), mo.poses.size()));
     } else {
       frames = run.frame_count();
-      if (max_frames > 0) frames = frames < 0 ? (max_frames == 1 ? 1 : -1) : std::min(frames, max_frames);
+      if (max_frames > 0)
+        frames = frames < 0 ? (max_frames == 1 ? 1 : -1) : std::min(frames, max_frames);
     }
     FrameSink sink("-o", output);
     if (Status s = sink.check(frames, layers); !s) throw UsageError{s.message()};
@@ -189,11 +202,16 @@ struct RvCommand {
       if (dark[i] > dark_max) dark_max = dark[i], dark_worst = int(i);
     }
     if (check_bright) {
-      std::fprintf(stderr, "vlight: dark fraction of the filmed frames (luma < t1 = %g): mean %.3f, largest %.3f (frame %d)\n",
+      std::fprintf(stderr,
+                   "vlight: dark fraction of the filmed frames (luma < t1 = %g): mean %.3f, "
+                   "largest %.3f (frame %d)\n",
                    double(shadow.t1), dark_mean, dark_max, dark_worst);
       if (dark_max > 0.5)
-        std::fprintf(stderr, "vlight: warning: the bright-screen assumption looks violated: %.0f%% of frame %d is darker "
-                     "than t1 (more than half the frame is dark)\n", 100 * dark_max, dark_worst);
+        std::fprintf(stderr,
+                     "vlight: warning: the bright-screen assumption looks violated: %.0f%% of "
+                     "frame %d is darker "
+                     "than t1 (more than half the frame is dark)\n",
+                     100 * dark_max, dark_worst);
     }
     if (report.json) {
       nlohmann::json j = {{"mode", rigid ? "rigid" : "filmed"},
@@ -203,14 +221,19 @@ struct RvCommand {
                           {"frames_written", n},
                           {"frames", out_frames}};
       if (check_bright)
-        j["bright_check"] = {{"t1", shadow.t1}, {"mean_dark_fraction", dark_mean}, {"max_dark_fraction", dark_max},
-                             {"worst_frame", dark_worst}, {"violated", dark_max > 0.5}};
+        j["bright_check"] = {{"t1", shadow.t1},
+                             {"mean_dark_fraction", dark_mean},
+                             {"max_dark_fraction", dark_max},
+                             {"worst_frame", dark_worst},
+                             {"violated", dark_max > 0.5}};
       print_json(j);
     } else if (!sink.several()) {
-      std::printf("wrote %s (%s, %.1f%% of the view in shadow)\n", output.c_str(), rigid ? "rigid" : "filmed",
+      std::printf("wrote %s (%s, %.1f%% of the view in shadow)\n", output.c_str(),
+                  rigid ? "rigid" : "filmed",
                   100.0 * out_frames[0]["shadow_fraction"].get<double>());
     } else {
-      std::printf("wrote %d frames to %s/ (frame_0000.png ... frame_%04d.png)\n", n, sink.dir().string().c_str(), n - 1);
+      std::printf("wrote %d frames to %s/ (frame_0000.png ... frame_%04d.png)\n", n,
+                  sink.dir().string().c_str(), n - 1);
     }
     return kExitOk;
   }
@@ -221,12 +244,14 @@ struct RvCommand {
 struct VrCommand {
   std::string projector, output, simulate, room;
   ModelOptions model;
-  double soft_edge = 0.0, ambient_t = lightfield::kDefaultAmbientT, ambient_level = -1;  // < 0: the room's ambient_level
+  double soft_edge = 0.0, ambient_t = lightfield::kDefaultAmbientT,
+         ambient_level = -1;  // < 0: the room's ambient_level
   ReportOptions report;
 
   int run() {
     model.check(true);
-    if (!simulate.empty() && fs::path(simulate).lexically_normal() == fs::path(output).lexically_normal()) {
+    if (!simulate.empty() &&
+        fs::path(simulate).lexically_normal() == fs::path(output).lexically_normal()) {
       throw UsageError{"--simulate: must differ from -o"};
     }
 
@@ -264,7 +289,8 @@ struct VrCommand {
       if (auto ok = run.step(pr->light, &info, mo.room); !ok) return fail(ok.error());
       if (Status s = sink.write(i, run.frame()); !s) return fail(s.error());
       in_cone = info.pixels_counted;
-      nlohmann::json f = {{"file", sink.final_path(i).string()}, {"object_pose", pose_json(info.object_pose)},
+      nlohmann::json f = {{"file", sink.final_path(i).string()},
+                          {"object_pose", pose_json(info.object_pose)},
                           {"dark_fraction_in_cone", info.shadow_fraction},
                           {"shadow_fraction", info.shadow_fraction}};
       if (mo.room) {
@@ -295,15 +321,16 @@ struct VrCommand {
       }
       print_json(j);
     } else if (!sink.several()) {
-      std::printf("wrote %s (%dx%d projector frame, %.1f%% of the cone dark)\n", output.c_str(), pr->camera.width,
-                  pr->camera.height, 100.0 * out_frames[0]["dark_fraction_in_cone"].get<double>());
+      std::printf("wrote %s (%dx%d projector frame, %.1f%% of the cone dark)\n", output.c_str(),
+                  pr->camera.width, pr->camera.height,
+                  100.0 * out_frames[0]["dark_fraction_in_cone"].get<double>());
       if (!simulate.empty()) std::printf("simulated view: %s\n", simulate.c_str());
     } else {
-      std::printf("wrote %d frames to %s/ (frame_0000.png ... frame_%04d.png)\n", frames, sink.dir().string().c_str(),
-                  frames - 1);
+      std::printf("wrote %d frames to %s/ (frame_0000.png ... frame_%04d.png)\n", frames,
+                  sink.dir().string().c_str(), frames - 1);
       if (!simulate.empty())
-        std::printf("simulated views: %s/ (frame_0000.png ... frame_%04d.png)\n", view_sink.dir().string().c_str(),
-                    frames - 1);
+        std::printf("simulated views: %s/ (frame_0000.png ... frame_%04d.png)\n",
+                    view_sink.dir().string().c_str(), frames - 1);
     }
     return kExitOk;
   }
@@ -313,43 +340,62 @@ struct VrCommand {
 
 void add_rv(CLI::App& root, std::vector<Subcommand>* out) {
   auto cmd = std::make_shared<RvCommand>();
-  CLI::App* app = root.add_subcommand(
-      "rv", "RV mode: a real object's shadow in the virtual world (rigid: a measured mesh; non-rigid: filmed frames)");
-  app->add_option("--world", cmd->world, "Virtual world (vlight.scene JSON); its camera is the viewpoint "
-                                         "(default: the embedded sample scene)");
+  CLI::App* app = root.add_subcommand("rv",
+                                      "RV mode: a real object's shadow in the virtual world "
+                                      "(rigid: a measured mesh; non-rigid: filmed frames)");
+  app->add_option("--world", cmd->world,
+                  "Virtual world (vlight.scene JSON); its camera is the viewpoint "
+                  "(default: the embedded sample scene)");
   app->add_option("--ambient-level", cmd->ambient_level,
-                  "Radiance of the world's ambient light (the A layer; default: the world's ambient_level, 0.05)")
-      ->check(finite_number())->check(CLI::Range(0.0, 1e6));
+                  "Radiance of the world's ambient light (the A layer; default: the world's "
+                  "ambient_level, 0.05)")
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1e6));
   cmd->model.add(app, "RV rigid: the real object's measured mesh (OBJ)");
-  auto* camera = app->add_option("--camera", cmd->camera, "RV non-rigid: the frames filmed from the light: a "
-                                                         "folder of images, a video file or a camera device (0, 1, ...)")
+  auto* camera = app->add_option("--camera", cmd->camera,
+                                 "RV non-rigid: the frames filmed from the light: a "
+                                 "folder of images, a video file or a camera device (0, 1, ...)")
                      ->excludes(cmd->model.model_opt);
   // The options of RV non-rigid alone need --camera; --camera needs its intrinsics.
-  auto* intrinsics = app->add_option("--intrinsics", cmd->intrinsics, "RV non-rigid: the light camera's intrinsics (JSON)")
+  auto* intrinsics = app->add_option("--intrinsics", cmd->intrinsics,
+                                     "RV non-rigid: the light camera's intrinsics (JSON)")
                          ->needs(camera);
   camera->needs(intrinsics);
   app->add_option("--t1", cmd->shadow.t1, "Eq. 2: brightness below which a pixel is fully shadowed")
-      ->check(finite_number())->capture_default_str()->needs(camera);
-  app->add_option("--t2", cmd->shadow.t2, "Eq. 2: brightness above which a pixel is lit")
-      ->check(finite_number())->capture_default_str()->needs(camera);
-  app->add_option("--m0", cmd->shadow.m0, "Shadow factor of a full shadow (Eq. 2's M0; also the rigid silhouette's)")
-      ->check(finite_number())->capture_default_str();
-  app->add_flag("--check-bright", cmd->check_bright,
-                "RV non-rigid: report how much of each filmed frame is dark (the bright-screen assumption)")
+      ->check(finite_number())
+      ->capture_default_str()
       ->needs(camera);
-  app->add_option("--max-frames", cmd->max_frames, "RV non-rigid: stop after N filmed frames (a camera device needs it)")
+  app->add_option("--t2", cmd->shadow.t2, "Eq. 2: brightness above which a pixel is lit")
+      ->check(finite_number())
+      ->capture_default_str()
+      ->needs(camera);
+  app->add_option("--m0", cmd->shadow.m0,
+                  "Shadow factor of a full shadow (Eq. 2's M0; also the rigid silhouette's)")
+      ->check(finite_number())
+      ->capture_default_str();
+  app->add_flag("--check-bright", cmd->check_bright,
+                "RV non-rigid: report how much of each filmed frame is dark (the bright-screen "
+                "assumption)")
+      ->needs(camera);
+  app->add_option("--max-frames", cmd->max_frames,
+                  "RV non-rigid: stop after N filmed frames (a camera device needs it)")
       ->check(CLI::Range(1, 1000000))
       ->needs(camera);
   cmd->pose.add(app, "Light position X,Y,Z (m, rig frame)",
                 "Light direction X,Y,Z (default: towards the world's object centre)",
                 "Cone half-angle in degrees, (0, 90); none = omnidirectional");
-  app->add_option("--ambient", cmd->shadow.ambient_t, "t of Eq. 1: I = (1 - t) M K S + t A, in [0, 1]")
-      ->check(finite_number())->capture_default_str();
-  app->add_option("--shadow-size", cmd->shadow.shadow_size, "Pixels per side of the light's shadow image")
+  app->add_option("--ambient", cmd->shadow.ambient_t,
+                  "t of Eq. 1: I = (1 - t) M K S + t A, in [0, 1]")
+      ->check(finite_number())
       ->capture_default_str();
-  app->add_flag("--layers", cmd->layers, "Write one multi-layer EXR with the layers S, M, K, A and I (one frame)");
+  app->add_option("--shadow-size", cmd->shadow.shadow_size,
+                  "Pixels per side of the light's shadow image")
+      ->capture_default_str();
+  app->add_flag("--layers", cmd->layers,
+                "Write one multi-layer EXR with the layers S, M, K, A and I (one frame)");
   cmd->report.add(app, "Print a JSON report on stdout", false);
-  app->add_option("-o,--output", cmd->output, "OUT.png / OUT.exr (one frame), or a directory (several)")
+  app->add_option("-o,--output", cmd->output,
+                  "OUT.png / OUT.exr (one frame), or a directory (several)")
       ->required();
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }
@@ -359,22 +405,35 @@ void add_vr(CLI::App& root, std::vector<Subcommand>* out) {
   CLI::App* app = root.add_subcommand(
       "vr", "VR mode: the projector frame that casts a virtual object's shadow into a real room");
   cmd->model.add(app, "The virtual object's mesh (OBJ)");
-  app->add_option("--projector", cmd->projector, "The projector: intrinsics, pose and cone (JSON)")->required();
-  app->add_option("--soft-edge", cmd->soft_edge, "Soften the silhouette's edge over PX projector pixels")
-      ->check(finite_number())->check(CLI::Range(0.0, 512.0))->capture_default_str();
+  app->add_option("--projector", cmd->projector, "The projector: intrinsics, pose and cone (JSON)")
+      ->required();
+  app->add_option("--soft-edge", cmd->soft_edge,
+                  "Soften the silhouette's edge over PX projector pixels")
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 512.0))
+      ->capture_default_str();
   app->add_option("-o,--output", cmd->output,
-                  "FRAME.png / FRAME.exr, the projector's frame in its own pixels (a directory with several poses)")
+                  "FRAME.png / FRAME.exr, the projector's frame in its own pixels (a directory "
+                  "with several poses)")
       ->required();
   // The room's options need --simulate.
-  auto* simulate = app->add_option("--simulate", cmd->simulate,
-                                   "Also write VIEW.png / VIEW.exr: the room lit by the frame, seen from the room's "
-                                   "camera (a directory with several poses)");
-  app->add_option("--room", cmd->room, "The room (vlight.scene JSON; default: the embedded sample scene)")->needs(simulate);
+  auto* simulate = app->add_option(
+      "--simulate", cmd->simulate,
+      "Also write VIEW.png / VIEW.exr: the room lit by the frame, seen from the room's "
+      "camera (a directory with several poses)");
+  app->add_option("--room", cmd->room,
+                  "The room (vlight.scene JSON; default: the embedded sample scene)")
+      ->needs(simulate);
   app->add_option("--ambient", cmd->ambient_t, "t of Eq. 1 for the simulated view, in [0, 1]")
-      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str()->needs(simulate);
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str()
+      ->needs(simulate);
   app->add_option("--ambient-level", cmd->ambient_level,
                   "Radiance of the room's ambient light (default: the room's ambient_level, 0.05)")
-      ->check(finite_number())->check(CLI::Range(0.0, 1e6))->needs(simulate);
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1e6))
+      ->needs(simulate);
   cmd->report.add(app, "Print a JSON report on stdout", false);
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }

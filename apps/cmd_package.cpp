@@ -4,8 +4,8 @@
 
 #include "cli_common.h"
 #include "vlight/interop/rti_formats.h"
-#include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/package.h"
+#include "vlight/lightfield/reflectance_model.h"
 
 namespace vlight::cli {
 namespace fs = std::filesystem;
@@ -20,27 +20,29 @@ void add_check(CLI::App& root, std::vector<Subcommand>* out) {
   CLI::App* app = root.add_subcommand(
       "check", "Verify a package: schema, every file's size and SHA-256, dimensions, pixels");
   app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
-  app->add_flag("--json", opt->json, "Print {\"ok\", \"problems\": [{file, field, what}]} on stdout");
-  out->push_back({app, [opt]() {
-    auto problems = check_package(opt->package);
-    if (opt->json) {
-      nlohmann::json j;
-      j["ok"] = problems.empty();
-      j["package"] = opt->package;
-      j["problems"] = nlohmann::json::array();
-      for (const auto& p : problems)
-        j["problems"].push_back({{"file", p.file}, {"field", p.field}, {"what", p.what}});
-      print_json(j);
-    } else {
-      for (const auto& p : problems) {
-        Problem q = p;
-        if (q.file != opt->package) q.file = (fs::path(opt->package) / q.file).string();
-        fail(q.to_string());
-      }
-      if (problems.empty()) std::printf("%s: ok\n", opt->package.c_str());
-    }
-    return problems.empty() ? kExitOk : kExitFailed;
-  }});
+  app->add_flag("--json", opt->json,
+                "Print {\"ok\", \"problems\": [{file, field, what}]} on stdout");
+  out->push_back(
+      {app, [opt]() {
+         auto problems = check_package(opt->package);
+         if (opt->json) {
+           nlohmann::json j;
+           j["ok"] = problems.empty();
+           j["package"] = opt->package;
+           j["problems"] = nlohmann::json::array();
+           for (const auto& p : problems)
+             j["problems"].push_back({{"file", p.file}, {"field", p.field}, {"what", p.what}});
+           print_json(j);
+         } else {
+           for (const auto& p : problems) {
+             Problem q = p;
+             if (q.file != opt->package) q.file = (fs::path(opt->package) / q.file).string();
+             fail(q.to_string());
+           }
+           if (problems.empty()) std::printf("%s: ok\n", opt->package.c_str());
+         }
+         return problems.empty() ? kExitOk : kExitFailed;
+       }});
 }
 
 void add_info(CLI::App& root, std::vector<Subcommand>* out) {
@@ -51,68 +53,79 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
       "info", "Describe a package (lights, image size, domain, camera) or a model file");
-  app->add_option("package", opt->package, "Package directory (NAME.vlight), or a .ptm / .rti / model EXR")
+  app->add_option("package", opt->package,
+                  "Package directory (NAME.vlight), or a .ptm / .rti / model EXR")
       ->required();
   app->add_flag("--json", opt->json, "Print the description as JSON on stdout");
-  out->push_back({app, [opt]() {
-    std::error_code ec;
-    if (std::filesystem::is_regular_file(opt->package, ec)) {
-      auto model = interop::is_rti_model_file(opt->package) ? interop::read_rti_model(opt->package)
-                                                            : read_model_exr(opt->package);
-      if (!model) return fail(model.error());
-      nlohmann::json j = {{"model", opt->package},    {"method", model->spec.name()},
-                          {"terms", model->spec.terms()}, {"width", model->width},
-                          {"height", model->height},  {"fit_space", to_string(model->space)}};
-      if (opt->json) print_json(j);
-      else
-        std::printf("%s\n  model    %s (%d terms per channel)\n  size     %dx%d\n  fitted   %s values\n",
-                    opt->package.c_str(), model->spec.name().c_str(), model->spec.terms(), model->width,
-                    model->height, to_string(model->space));
-      return kExitOk;
-    }
-    auto pkg = Package::open(opt->package);
-    if (!pkg) return fail(pkg.error());
-    const Manifest& m = pkg->manifest();
-    const bool planar = m.domain.kind == DomainKind::kPlanar;
-    glm::dvec3 lo(INFINITY), hi(-INFINITY);
-    uint64_t bytes = 0;
-    for (const auto& s : m.lights) {
-      const glm::dvec3 c = planar ? s.position : s.direction;
-      lo = glm::min(lo, c);
-      hi = glm::max(hi, c);
-      bytes += s.bytes;
-    }
-    nlohmann::json j;
-    j["package"] = opt->package;
-    j["version"] = m.version;
-    j["lights"] = m.lights.size();
-    j["width"] = m.camera.width;
-    j["height"] = m.camera.height;
-    j["domain"] = to_string(m.domain.kind);
-    j["object_center"] = to_json(m.domain.object_center);
-    j["camera"] = {{"fx", m.camera.fx}, {"fy", m.camera.fy}, {"cx", m.camera.cx}, {"cy", m.camera.cy}};
-    j[planar ? "position_min" : "direction_min"] = to_json(lo);
-    j[planar ? "position_max" : "direction_max"] = to_json(hi);
-    j["ambient"] = m.ambient ? m.ambient->file : "mean of the images";
-    j["depth"] = m.depth ? nlohmann::json(m.depth->file) : nlohmann::json(nullptr);
-    j["image_bytes"] = bytes;
-    j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
-    j["capture"] = {{"plan", m.capture_plan}, {"device", m.capture_device}, {"created", m.capture_created}};
-    if (opt->json) {
-      print_json(j);
-    } else {
-      std::printf("%s\n  lights   %zu (%s)\n  images   %dx%d RGB half, %.1f MB\n", opt->package.c_str(),
-                  m.lights.size(), to_string(m.domain.kind), m.camera.width, m.camera.height,
-                  bytes / 1e6);
-      std::printf("  %s x [%.3f, %.3f]  y [%.3f, %.3f]  z [%.3f, %.3f]\n",
-                  planar ? "positions (m)" : "directions", lo.x, hi.x, lo.y, hi.y, lo.z, hi.z);
-      std::printf("  object   (%.3f, %.3f, %.3f) m\n  ambient  %s\n  captured %s by %s (plan %s)\n",
-                  m.domain.object_center.x, m.domain.object_center.y, m.domain.object_center.z,
-                  m.ambient ? m.ambient->file.c_str() : "mean of the images",
-                  m.capture_created.c_str(), m.capture_device.c_str(), m.capture_plan.c_str());
-    }
-    return kExitOk;
-  }});
+  out->push_back(
+      {app, [opt]() {
+         std::error_code ec;
+         if (std::filesystem::is_regular_file(opt->package, ec)) {
+           auto model = interop::is_rti_model_file(opt->package)
+                            ? interop::read_rti_model(opt->package)
+                            : read_model_exr(opt->package);
+           if (!model) return fail(model.error());
+           nlohmann::json j = {
+               {"model", opt->package},        {"method", model->spec.name()},
+               {"terms", model->spec.terms()}, {"width", model->width},
+               {"height", model->height},      {"fit_space", to_string(model->space)}};
+           if (opt->json)
+             print_json(j);
+           else
+             std::printf(
+                 "%s\n  model    %s (%d terms per channel)\n  size     %dx%d\n  fitted   %s "
+                 "values\n",
+                 opt->package.c_str(), model->spec.name().c_str(), model->spec.terms(),
+                 model->width, model->height, to_string(model->space));
+           return kExitOk;
+         }
+         auto pkg = Package::open(opt->package);
+         if (!pkg) return fail(pkg.error());
+         const Manifest& m = pkg->manifest();
+         const bool planar = m.domain.kind == DomainKind::kPlanar;
+         glm::dvec3 lo(INFINITY), hi(-INFINITY);
+         uint64_t bytes = 0;
+         for (const auto& s : m.lights) {
+           const glm::dvec3 c = planar ? s.position : s.direction;
+           lo = glm::min(lo, c);
+           hi = glm::max(hi, c);
+           bytes += s.bytes;
+         }
+         nlohmann::json j;
+         j["package"] = opt->package;
+         j["version"] = m.version;
+         j["lights"] = m.lights.size();
+         j["width"] = m.camera.width;
+         j["height"] = m.camera.height;
+         j["domain"] = to_string(m.domain.kind);
+         j["object_center"] = to_json(m.domain.object_center);
+         j["camera"] = {
+             {"fx", m.camera.fx}, {"fy", m.camera.fy}, {"cx", m.camera.cx}, {"cy", m.camera.cy}};
+         j[planar ? "position_min" : "direction_min"] = to_json(lo);
+         j[planar ? "position_max" : "direction_max"] = to_json(hi);
+         j["ambient"] = m.ambient ? m.ambient->file : "mean of the images";
+         j["depth"] = m.depth ? nlohmann::json(m.depth->file) : nlohmann::json(nullptr);
+         j["image_bytes"] = bytes;
+         j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
+         j["capture"] = {{"plan", m.capture_plan},
+                         {"device", m.capture_device},
+                         {"created", m.capture_created}};
+         if (opt->json) {
+           print_json(j);
+         } else {
+           std::printf("%s\n  lights   %zu (%s)\n  images   %dx%d RGB half, %.1f MB\n",
+                       opt->package.c_str(), m.lights.size(), to_string(m.domain.kind),
+                       m.camera.width, m.camera.height, bytes / 1e6);
+           std::printf("  %s x [%.3f, %.3f]  y [%.3f, %.3f]  z [%.3f, %.3f]\n",
+                       planar ? "positions (m)" : "directions", lo.x, hi.x, lo.y, hi.y, lo.z, hi.z);
+           std::printf(
+               "  object   (%.3f, %.3f, %.3f) m\n  ambient  %s\n  captured %s by %s (plan %s)\n",
+               m.domain.object_center.x, m.domain.object_center.y, m.domain.object_center.z,
+               m.ambient ? m.ambient->file.c_str() : "mean of the images",
+               m.capture_created.c_str(), m.capture_device.c_str(), m.capture_plan.c_str());
+         }
+         return kExitOk;
+       }});
 }
 
 }  // namespace vlight::cli

@@ -1,6 +1,8 @@
 // vlight render PKG --pos X,Y,Z [--dir X,Y,Z] [--cone DEG] ... -o OUT.(exr|png)
 // vlight render PKG --path PATH.csv -o DIR/   (one frame per pose, plus a contact sheet)
 // vlight render MODEL.(ptm|rti|exr) ...      (a fitted model file: no package, no cone)
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -8,8 +10,6 @@
 #include <filesystem>
 #include <functional>
 #include <optional>
-
-#include <unistd.h>
 
 #include "cli_common.h"
 #include "vlight/interop/layers_exr.h"
@@ -30,7 +30,7 @@ namespace {
 
 struct RenderCommand {
   std::string package, output, method = std::string(kDefaultMethod), format = "png",
-      fit_space = to_string(kDefaultFitSpace);
+                               fit_space = to_string(kDefaultFitSpace);
   bool method_given = false, fit_space_given = false;
   PoseOptions pose;
   ReportOptions report;
@@ -49,13 +49,15 @@ struct RenderCommand {
 
   static nlohmann::json frame_json(const FrameInfo& info, const Source& src) {
     nlohmann::json w = nlohmann::json::array();
-    for (const Weight& x : info.weights) w.push_back({{"light", src.light_id(x.sample)}, {"weight", x.weight}});
+    for (const Weight& x : info.weights)
+      w.push_back({{"light", src.light_id(x.sample)}, {"weight", x.weight}});
     nlohmann::json j = {{"status", to_string(info.query.status)},
                         {"lit", info.query.lit},
                         {"fell_back", info.weights.fell_back},
                         {"plane_point", to_json(info.query.plane_point)},
                         {"weights", w}};
-    if (glm::length(info.model_direction) > 0) j["model_direction_rti"] = to_json(info.model_direction);
+    if (glm::length(info.model_direction) > 0)
+      j["model_direction_rti"] = to_json(info.model_direction);
     return j;
   }
 
@@ -93,13 +95,16 @@ struct RenderCommand {
     std::optional<FittedModel> model;
     Source src;
     if (model_file) {
-      if (method_given) throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
-      if (pose.cone_deg) throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
+      if (method_given)
+        throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
+      if (pose.cone_deg)
+        throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
       if (ambient_given && ambient > 0)
         throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
       if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
       if (direction) throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
-      auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package) : read_model_exr(package);
+      auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package)
+                                                   : read_model_exr(package);
       if (!m) return fail(m.error());
       model.emplace(std::move(*m));
       src.width = model->width;
@@ -119,7 +124,9 @@ struct RenderCommand {
       src.width = pkg->manifest().camera.width;
       src.height = pkg->manifest().camera.height;
       src.method = ropt.method.name();
-      src.render = [&relighter](const VirtualLight& l, Image* out) { return relighter->render(l, out); };
+      src.render = [&relighter](const VirtualLight& l, Image* out) {
+        return relighter->render(l, out);
+      };
       src.light_id = [&relighter](int i) { return relighter->grid().sample(i).id; };
     }
     Image frame;
@@ -146,7 +153,8 @@ struct RenderCommand {
         print_json(j);
       } else {
         if (model || ropt.method.fitted())
-          std::printf("wrote %s (%s, %s)\n", output.c_str(), to_string(info->query.status), src.method.c_str());
+          std::printf("wrote %s (%s, %s)\n", output.c_str(), to_string(info->query.status),
+                      src.method.c_str());
         else
           std::printf("wrote %s (%s, %d light%s)\n", output.c_str(), to_string(info->query.status),
                       info->weights.count, info->weights.count == 1 ? "" : "s");
@@ -159,16 +167,20 @@ struct RenderCommand {
     if (model)
       for (const auto& p : *poses)
         if (p.cone_half_angle_deg)
-          return fail(pose.path + ": cone_deg: a model file has no camera for a cone (render a package)");
+          return fail(pose.path +
+                      ": cone_deg: a model file has no camera for a cone (render a package)");
     if (Status st = sink.open(); !st) return fail(st.error());
     auto display = sink.display();  // the contact sheet's thumbnails are display-referred
     if (!display) return fail(display.error());
     const int n = int(poses->size());
     // The contact sheet shows at most kMaxContactSheetFrames frames, evenly spaced.
     const int shown = std::min(n, kMaxContactSheetFrames);
-    auto on_sheet = [&](int i) { return (int64_t(i) * shown) / n != (int64_t(i - 1) * shown) / n || i == 0; };
+    auto on_sheet = [&](int i) {
+      return (int64_t(i) * shown) / n != (int64_t(i - 1) * shown) / n || i == 0;
+    };
     const int columns = std::max(1, int(std::ceil(std::sqrt(shown * 1.5))));
-    const int tw = sheet_width > 0 ? sheet_width : std::min(src.width, std::max(64, 1600 / columns));
+    const int tw =
+        sheet_width > 0 ? sheet_width : std::min(src.width, std::max(64, 1600 / columns));
     const int th = std::max(1, int(std::lround(double(tw) * src.height / src.width)));
     std::vector<Image> thumbs;
     nlohmann::json frames = nlohmann::json::array();
@@ -198,12 +210,15 @@ struct RenderCommand {
     std::sort(render_ms.begin(), render_ms.end());
     const double median_ms = render_ms[render_ms.size() / 2];
     Image sheet = tile_images(thumbs, columns, 4, 0.1f);
-    if (Status s = write_png_display(sink.staged("contact_sheet.png"), sheet); !s) return fail(s.error());
+    if (Status s = write_png_display(sink.staged("contact_sheet.png"), sheet); !s)
+      return fail(s.error());
     if (Status s = sink.commit(); !s) return fail(s.error());
     const fs::path sheet_file = sink.final_named("contact_sheet.png");
     if (report.json) {
-      print_json({{"frames", frames}, {"contact_sheet", sheet_file.string()},
-                  {"method", src.method}, {"median_render_ms", median_ms}});
+      print_json({{"frames", frames},
+                  {"contact_sheet", sheet_file.string()},
+                  {"method", src.method},
+                  {"median_render_ms", median_ms}});
     } else {
       std::printf("wrote %d frames to %s/ (frame_0000.%s ... frame_%04d.%s)\n", n,
                   sink.dir().string().c_str(), format.c_str(), n - 1, format.c_str());
@@ -219,19 +234,25 @@ struct RenderCommand {
 
 void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   auto cmd = std::make_shared<RenderCommand>();
-  CLI::App* app = root.add_subcommand("render", "Relight a package for a virtual light (or a path of them)");
+  CLI::App* app =
+      root.add_subcommand("render", "Relight a package for a virtual light (or a path of them)");
   app->add_option("package", cmd->package,
                   "Package directory (NAME.vlight), or a model file (.ptm, .rti, model .exr)")
       ->required();
-  cmd->pose.add(app,
-                "Light position X,Y,Z (m, rig frame); in a directional package or a model file, the light's "
-                "direction from the object",
-                "Light direction X,Y,Z (default: towards the object centre)",
-                "Cone half-angle in degrees, (0, 90); none = omnidirectional point light");
+  cmd->pose.add(
+      app,
+      "Light position X,Y,Z (m, rig frame); in a directional package or a model file, the light's "
+      "direction from the object",
+      "Light direction X,Y,Z (default: towards the object centre)",
+      "Cone half-angle in degrees, (0, 90); none = omnidirectional point light");
   app->add_option("--falloff", cmd->falloff, "Fraction of the cone over which its edge fades")
-      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str();
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str();
   app->add_option("--intensity", cmd->intensity, "Light intensity relative to the captured lights")
-      ->check(finite_number())->check(CLI::Range(0.0, 1e6))->capture_default_str();
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1e6))
+      ->capture_default_str();
   app->add_option("--method", cmd->method, "The relighting method:\n" + methods_help())
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->method_given = true; });
@@ -239,8 +260,11 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
                   "ptm / hsh:N: fit scene-linear or display-referred (sRGB-encoded) values")
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->fit_space_given = true; });
-  app->add_option("--ambient", cmd->ambient, "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")
-      ->check(finite_number())->check(CLI::Range(0.0, 1.0))->capture_default_str()
+  app->add_option("--ambient", cmd->ambient,
+                  "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1.0))
+      ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->ambient_given = true; });
   app->add_option("-o,--output", cmd->output, "OUT.exr / OUT.png, or a directory with --path")
       ->required();

@@ -25,7 +25,8 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    if (e.get_exit_code() == 0) return app.exit(e);  // --help (of the selected subcommand), --version
+    if (e.get_exit_code() == 0)
+      return app.exit(e);  // --help (of the selected subcommand), --version
     return usage(std::string(e.what()) + " (see --help)");
   } catch (const UsageError& e) {
     return usage(e.message);

@@ -40,7 +40,8 @@ const std::vector<std::vector<uint16_t>>& images() {
 
 void set_counters(benchmark::State& state, double bytes_per_frame) {
   // Time per frame is the Time column (ms); frames per second and bytes moved per second here.
-  state.counters["fps"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["fps"] =
+      benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["GBps"] = benchmark::Counter(bytes_per_frame * double(state.iterations()) / 1e9,
                                               benchmark::Counter::kIsRate);
   state.counters["cores"] = double(std::thread::hardware_concurrency());
@@ -118,7 +119,8 @@ __attribute__((target("avx2"))) void read_write_range(const std::vector<const ui
   }
 }
 #else
-void read_write_range(const std::vector<const uint16_t*>& src, float* out, size_t begin, size_t end) {
+void read_write_range(const std::vector<const uint16_t*>& src, float* out, size_t begin,
+                      size_t end) {
   for (size_t i = 8 * begin; i < 8 * end; ++i) {
     uint16_t a = 0;
     for (const uint16_t* s : src) a = uint16_t(a + s[i]);
@@ -129,9 +131,9 @@ void read_write_range(const std::vector<const uint16_t*>& src, float* out, size_
 
 void stream_read_write(const std::vector<const uint16_t*>& src, float* out) {
   const size_t n = kElements / 8;  // 8 output floats = 16 input bytes per image
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](const tbb::blocked_range<size_t>& r) {
-    read_write_range(src, out, r.begin(), r.end());
-  });
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, n, 4096),
+      [&](const tbb::blocked_range<size_t>& r) { read_write_range(src, out, r.begin(), r.end()); });
 }
 
 void BM_StreamReadWriteBound(benchmark::State& state) {
@@ -165,7 +167,9 @@ struct FramePackage {
       Image img(kWidth, kHeight, 3);
       for (int y = 0; y < kHeight; ++y)
         for (int x = 0; x < kWidth; ++x)
-          for (int c = 0; c < 3; ++c) img.at(x, y, c) = 0.5f + 0.4f * std::sin(0.01f * (x + i * 37) + c) * std::cos(0.013f * y);
+          for (int c = 0; c < 3; ++c)
+            img.at(x, y, c) =
+                0.5f + 0.4f * std::sin(0.01f * (x + i * 37) + c) * std::cos(0.013f * y);
       (void)w->add_image(i, img);
     }
     (void)w->commit();
@@ -224,9 +228,27 @@ BENCHMARK(BM_RenderMethod)->DenseRange(0, 3)->UseRealTime()->Unit(benchmark::kMi
 
 }  // namespace
 
-BENCHMARK(BM_StreamReadBound)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_StreamReadWriteBound)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StreamReadBound)
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(4)
+    ->Arg(8)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_StreamReadWriteBound)
+    ->Arg(1)
+    ->Arg(2)
+    ->Arg(4)
+    ->Arg(8)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 BENCHMARK(BM_Blend)->Arg(1)->Arg(2)->Arg(4)->Arg(8)->UseRealTime()->Unit(benchmark::kMillisecond);
-BENCHMARK(BM_RenderFrame)->Args({1, 0})->Args({4, 0})->Args({4, 1})->Args({8, 1})->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderFrame)
+    ->Args({1, 0})
+    ->Args({4, 0})
+    ->Args({4, 1})
+    ->Args({8, 1})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
 
 BENCHMARK_MAIN();

@@ -18,7 +18,8 @@ struct SamplePackage {
   std::unique_ptr<lightfield::Package> package;
   capture::Scene scene = capture::sample_scene(160, 120);
   SamplePackage() {
-    dir = std::filesystem::temp_directory_path() / ("vlight-eval-bench-" + std::to_string(::getpid()));
+    dir = std::filesystem::temp_directory_path() /
+          ("vlight-eval-bench-" + std::to_string(::getpid()));
     capture::SynthOptions o;
     o.progress = false;
     (void)capture::synth_package(scene, *capture::preset_plan("naemura2002"), dir, o);
@@ -44,7 +45,8 @@ void BM_EvalSample(benchmark::State& state) {
   }
   for (const auto& m : last.methods) state.counters[m.method + "_ms"] = m.ms_per_frame;
   state.counters["queries"] = double(last.queries.size());
-  state.SetLabel("7 methods, " + std::to_string(last.queries.size()) + " queries, 160x120, 2 cores");
+  state.SetLabel("7 methods, " + std::to_string(last.queries.size()) +
+                 " queries, 160x120, 2 cores");
 }
 BENCHMARK(BM_EvalSample)->Unit(benchmark::kSecond)->UseRealTime()->Iterations(2);
 

@@ -1,10 +1,9 @@
 // Ingest throughput (images/s, MB/s of photographs read) beside oiiotool converting the same
 // JPEGs to half-float EXR, measured in the same run. Target: >= 0.9x oiiotool's rate.
 // 24 synthetic 1920x1080 JPEGs (quality 90) with an .lp file, in a temporary folder.
+#include <OpenImageIO/imageio.h>
 #include <benchmark/benchmark.h>
 #include <unistd.h>
-
-#include <OpenImageIO/imageio.h>
 
 #include <algorithm>
 #include <cmath>
@@ -35,7 +34,8 @@ struct Photos {
           for (int c = 0; c < 3; ++c)
             px[(size_t(y) * kWidth + x) * 3 + c] = (unsigned char)std::clamp(
                 128.0 + 90.0 * std::sin(0.01 * x + 0.3 * i + c) * std::cos(0.013 * y) +
-                    std::normal_distribution<double>(0, 6)(r), 0.0, 255.0);
+                    std::normal_distribution<double>(0, 6)(r),
+                0.0, 255.0);
       char name[32];
       std::snprintf(name, sizeof(name), "img%02d.jpg", i);
       auto out = OIIO::ImageOutput::create("jpeg");
@@ -93,10 +93,13 @@ void BM_Oiiotool(benchmark::State& state) {
     std::snprintf(name, sizeof(name), "img%02d", i);
     // Appended piecewise: GCC 12 warns falsely (-Wrestrict) on " " + std::string.
     cmd.append(" ").append((p.dir / "photos" / name).string()).append(".jpg");
-    cmd.append(" -d half --compression zip -o ").append((p.dir / "oiio" / name).string()).append(".exr");
+    cmd.append(" -d half --compression zip -o ")
+        .append((p.dir / "oiio" / name).string())
+        .append(".exr");
   }
   for (auto _ : state)
-    if (std::system(cmd.c_str()) != 0) state.SkipWithError("oiiotool failed (is openimageio-tools installed?)");
+    if (std::system(cmd.c_str()) != 0)
+      state.SkipWithError("oiiotool failed (is openimageio-tools installed?)");
   counters(state);
 }
 

@@ -1,5 +1,5 @@
-// LightGrid queries: time per k-nearest query (the Time column, ns) for the paper's 128 lights and for 10,000,
-// and the whole selection (virtual light -> query -> weights) per method.
+// LightGrid queries: time per k-nearest query (the Time column, ns) for the paper's 128 lights and
+// for 10,000, and the whole selection (virtual light -> query -> weights) per method.
 #include <benchmark/benchmark.h>
 
 #include <map>
@@ -36,7 +36,8 @@ std::vector<LightSample> layout(int n) {
 const LightGrid& grid(int n) {
   static std::map<int, LightGrid> grids;
   auto it = grids.find(n);
-  if (it == grids.end()) it = grids.emplace(n, std::move(*LightGrid::build(LightDomain{}, layout(n)))).first;
+  if (it == grids.end())
+    it = grids.emplace(n, std::move(*LightGrid::build(LightDomain{}, layout(n)))).first;
   return it->second;
 }
 
@@ -82,7 +83,13 @@ void BM_Build(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_Knn)->Args({128, 1})->Args({128, 4})->Args({128, 8})->Args({10000, 1})->Args({10000, 4})->Args({10000, 8});
+BENCHMARK(BM_Knn)
+    ->Args({128, 1})
+    ->Args({128, 4})
+    ->Args({128, 8})
+    ->Args({10000, 1})
+    ->Args({10000, 4})
+    ->Args({10000, 8});
 BENCHMARK_CAPTURE(BM_Select, nearest, "nearest")->Arg(128)->Arg(10000);
 BENCHMARK_CAPTURE(BM_Select, knn4, "knn:4")->Arg(128)->Arg(10000);
 BENCHMARK_CAPTURE(BM_Select, delaunay, "delaunay")->Arg(128)->Arg(10000);

@@ -6,8 +6,8 @@
 #include <benchmark/benchmark.h>
 
 #include <algorithm>
-#include <cmath>
 #include <chrono>
+#include <cmath>
 #include <cstdint>
 #include <cstdio>
 #include <cstdlib>
@@ -65,7 +65,8 @@ std::vector<HalfImage> matte_images(int width, int height, const std::vector<glm
   std::vector<float> normal(pixels * 3), albedo(pixels * 3);
   Random r(seed);
   for (size_t p = 0; p < pixels; ++p) {
-    const glm::vec3 n = glm::normalize(glm::vec3(1.2f * r.uniform() - 0.6f, 1.2f * r.uniform() - 0.6f, 1.0f));
+    const glm::vec3 n =
+        glm::normalize(glm::vec3(1.2f * r.uniform() - 0.6f, 1.2f * r.uniform() - 0.6f, 1.0f));
     for (int c = 0; c < 3; ++c) {
       normal[p * 3 + c] = n[c];
       albedo[p * 3 + c] = 0.15f + 0.7f * r.uniform();
@@ -78,8 +79,9 @@ std::vector<HalfImage> matte_images(int width, int height, const std::vector<glm
     Random noise(seed * 1000 + i);
     Image img(width, height, 3);
     for (size_t p = 0; p < pixels; ++p) {
-      const float shade = std::max(0.0f, normal[p * 3] * l.x + normal[p * 3 + 1] * l.y +
-                                             normal[p * 3 + 2] * l.z) + 0.05f;
+      const float shade =
+          std::max(0.0f, normal[p * 3] * l.x + normal[p * 3 + 1] * l.y + normal[p * 3 + 2] * l.z) +
+          0.05f;
       for (int c = 0; c < 3; ++c) {
         const float v = albedo[p * 3 + c] * shade * (0.99f + 0.02f * noise.uniform());
         img.pixels[p * 3 + c] = std::clamp(v, 0.0f, 1.0f);
@@ -135,11 +137,13 @@ void BM_FitModel(benchmark::State& state) {
     benchmark::DoNotOptimize(model->planes.data());
     benchmark::ClobberMemory();
   }
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   const double mpx = double(kFitWidth) * kFitHeight / 1e6;
   // Wall time per megapixel (ms, averaged over the iterations) and megapixels per second.
   state.counters["ms_per_Mpx"] = benchmark::Counter(ms / mpx, benchmark::Counter::kAvgIterations);
-  state.counters["Mpx_per_s"] = benchmark::Counter(mpx, benchmark::Counter::kIsIterationInvariantRate);
+  state.counters["Mpx_per_s"] =
+      benchmark::Counter(mpx, benchmark::Counter::kIsIterationInvariantRate);
   state.counters["cores"] = double(std::thread::hardware_concurrency());
   // Every input image read once: 72 images x 6 bytes per pixel (RGB half).
   state.SetBytesProcessed(state.iterations() * int64_t(kFitLights) * kFitWidth * kFitHeight * 6);
@@ -182,7 +186,8 @@ void BM_EvaluateModel(benchmark::State& state) {
   }
   const double elements = double(kEvalWidth) * kEvalHeight * 3;
   // Time per frame is the Time column (ms); frames per second and bytes moved per second here.
-  state.counters["fps"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["fps"] =
+      benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["GBps"] = benchmark::Counter(
       (double(t) * elements * 2 + elements * 4) * double(state.iterations()) / 1e9,
       benchmark::Counter::kIsRate);

@@ -37,13 +37,14 @@ struct Data {
       for (int i = 0; i <= rings; ++i)
         for (int j = 0; j < seg; ++j) {
           const double th = M_PI * i / rings, ph = 2 * M_PI * j / seg;
-          o << "v " << 0.1 * std::sin(th) * std::cos(ph) << " " << 0.1 * std::cos(th) << " " << 0.1 * std::sin(th) * std::sin(ph) << "\n";
+          o << "v " << 0.1 * std::sin(th) * std::cos(ph) << " " << 0.1 * std::cos(th) << " "
+            << 0.1 * std::sin(th) * std::sin(ph) << "\n";
         }
       auto idx = [&](int i, int j) { return i * seg + (j % seg) + 1; };
       for (int i = 0; i < rings; ++i)
         for (int j = 0; j < seg; ++j)
-          o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\nf " << idx(i, j) << " "
-            << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
+          o << "f " << idx(i, j) << " " << idx(i + 1, j) << " " << idx(i + 1, j + 1) << "\nf "
+            << idx(i, j) << " " << idx(i + 1, j + 1) << " " << idx(i, j + 1) << "\n";
     }
     object = std::make_unique<RealObject>(std::move(*RealObject::load(dir / "sphere.obj")));
     capture::Scene s;
@@ -92,7 +93,8 @@ VirtualLight light_for(int frame) {
 }
 
 void counters(benchmark::State& state) {
-  state.counters["fps"] = benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["fps"] =
+      benchmark::Counter(double(state.iterations()), benchmark::Counter::kIsRate);
   state.counters["cores"] = double(std::thread::hardware_concurrency());
 }
 
@@ -130,8 +132,10 @@ void BM_RvFilmed(benchmark::State& state) {
 }
 
 void BM_VrProjectorFrame(benchmark::State& state) {
-  auto pr = parse_projector(R"({"width": 1280, "height": 720, "fov_y_deg": 40, "position": [0, 0, 0.6],
-                                 "direction": [0, 0.05, 1], "cone_deg": 30})", "bench");
+  auto pr =
+      parse_projector(R"({"width": 1280, "height": 720, "fov_y_deg": 40, "position": [0, 0, 0.6],
+                                 "direction": [0, 0.05, 1], "cone_deg": 30})",
+                      "bench");
   int f = 0;
   for (auto _ : state) {
     ObjectPose pose;
@@ -145,8 +149,10 @@ void BM_VrProjectorFrame(benchmark::State& state) {
 
 void BM_VrSimulatedRoom(benchmark::State& state) {
   const World& w = data().world(state.range(0));
-  auto pr = parse_projector(R"({"width": 1280, "height": 720, "fov_y_deg": 40, "position": [0, 0, 0.6],
-                                 "direction": [0, 0.05, 1], "cone_deg": 30})", "bench");
+  auto pr =
+      parse_projector(R"({"width": 1280, "height": 720, "fov_y_deg": 40, "position": [0, 0, 0.6],
+                                 "direction": [0, 0.05, 1], "cone_deg": 30})",
+                      "bench");
   ObjectPose pose;
   pose.position = {0, 0, 1.5};
   const Image frame = projector_frame(*pr, *data().object, pose, 0);
@@ -178,7 +184,8 @@ void BM_VV(benchmark::State& state) {
       Image img(kW, kH, 3);
       for (int y = 0; y < kH; ++y)
         for (int x = 0; x < kW; ++x)
-          for (int c = 0; c < 3; ++c) img.at(x, y, c) = 0.3f + 0.2f * std::sin(0.01f * x * (i + 1) + c) * std::cos(0.01f * y);
+          for (int c = 0; c < 3; ++c)
+            img.at(x, y, c) = 0.3f + 0.2f * std::sin(0.01f * x * (i + 1) + c) * std::cos(0.01f * y);
       (void)w->add_image(i, img);
     }
     (void)w->commit();
@@ -197,10 +204,30 @@ void BM_VV(benchmark::State& state) {
   counters(state);
 }
 
-BENCHMARK(BM_RvRigid)->ArgName("mesh_world")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_RvFilmed)->ArgName("mesh_world")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_VrProjectorFrame)->ArgName("soft_edge_px")->Arg(0)->Arg(8)->Unit(benchmark::kMillisecond)->UseRealTime();
-BENCHMARK(BM_VrSimulatedRoom)->ArgName("mesh_world")->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RvRigid)
+    ->ArgName("mesh_world")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_RvFilmed)
+    ->ArgName("mesh_world")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_VrProjectorFrame)
+    ->ArgName("soft_edge_px")
+    ->Arg(0)
+    ->Arg(8)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_VrSimulatedRoom)
+    ->ArgName("mesh_world")
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 BENCHMARK(BM_VV)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace

@@ -18,7 +18,7 @@ packages=(
   liblo-dev
   libimgui-dev libepoxy-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0
-  clang libclang-rt-14-dev
+  clang libclang-rt-14-dev clang-format-14
 )
 
 missing=()

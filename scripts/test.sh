@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # Installs what is missing, builds, and runs every test:
+#   0. the formatting check (scripts/check-format.sh: every C++ file as .clang-format says);
 #   1. the libFuzzer targets (clang, ASan + UBSan), a bounded number of inputs each (tests/fuzz);
 #   2. the unit tests under ASan + UBSan (build-sanitize/);
-#   3. the whole suite, unit and integration, on the Release build (build/) - last, so that the
+#   3. lightfield's unit tests (the module with SIMD kernels) built without them,
+#      -DVLIGHT_SIMD=OFF: the portable build of a non-x86 machine (build-portable/);
+#   4. the whole suite, unit and integration, on the Release build (build/) - last, so that the
 #      closing summary is the whole suite's.
-# VLIGHT_NO_FUZZ=1 / VLIGHT_NO_SANITIZERS=1 skip stages 1 / 2.
+# VLIGHT_NO_FUZZ=1 / VLIGHT_NO_SANITIZERS=1 / VLIGHT_NO_PORTABLE=1 skip stages 1 / 2 / 3.
 set -euo pipefail
 root="$(cd "$(dirname "$0")/.." && pwd)"
 jobs="${JOBS:-2}"
 bash "$root/scripts/install-deps.sh"
+bash "$root/scripts/check-format.sh"
 bash "$root/scripts/build.sh"
 # Leaks inside third-party libraries are suppressed (tests/lsan.supp); ours are not.
 export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
@@ -27,6 +31,14 @@ if [ "${VLIGHT_NO_SANITIZERS:-0}" != 1 ]; then
     CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_SANITIZE=address,undefined -DVLIGHT_BUILD_BENCH=OFF" \
     bash "$root/scripts/build.sh"
   (cd "$root/build-sanitize" && ctest --output-on-failure -j"$jobs" -L unit)
+fi
+
+if [ "${VLIGHT_NO_PORTABLE:-0}" != 1 ]; then
+  echo "test.sh: lightfield unit tests without the SIMD kernels (-DVLIGHT_SIMD=OFF)" >&2
+  BUILD_DIR="$root/build-portable" TARGETS="lightfield_tests" \
+    CMAKE_ARGS="-DVLIGHT_SIMD=OFF -DVLIGHT_BUILD_BENCH=OFF -DVLIGHT_BUILD_VIEWER=OFF" \
+    bash "$root/scripts/build.sh"
+  "$root/build-portable/tests/lightfield/lightfield_tests"
 fi
 
 # The viewer's window tests need an X display: without one, a private Xvfb server (Mesa's

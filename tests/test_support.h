@@ -39,20 +39,22 @@ class TempDir {
 
 // A UV sphere of radius `r` (metres) centred at the origin, as an OBJ file: the geometry-based
 // modes' analytic test object (its silhouette's radius is within r (1 - cos(pi / segments))).
-inline void write_sphere_obj(const std::filesystem::path& file, double r, int rings = 64, int segments = 128) {
+inline void write_sphere_obj(const std::filesystem::path& file, double r, int rings = 64,
+                             int segments = 128) {
   std::FILE* f = std::fopen(file.c_str(), "w");
   if (!f) return;
   const double pi = 3.14159265358979323846;
   for (int i = 0; i <= rings; ++i)
     for (int j = 0; j < segments; ++j) {
       const double th = pi * i / rings, ph = 2 * pi * j / segments;
-      std::fprintf(f, "v %.9g %.9g %.9g\n", r * std::sin(th) * std::cos(ph), r * std::cos(th), r * std::sin(th) * std::sin(ph));
+      std::fprintf(f, "v %.9g %.9g %.9g\n", r * std::sin(th) * std::cos(ph), r * std::cos(th),
+                   r * std::sin(th) * std::sin(ph));
     }
   auto idx = [&](int i, int j) { return i * segments + (j % segments) + 1; };
   for (int i = 0; i < rings; ++i)
     for (int j = 0; j < segments; ++j)
-      std::fprintf(f, "f %d %d %d\nf %d %d %d\n", idx(i, j), idx(i + 1, j), idx(i + 1, j + 1), idx(i, j),
-                   idx(i + 1, j + 1), idx(i, j + 1));
+      std::fprintf(f, "f %d %d %d\nf %d %d %d\n", idx(i, j), idx(i + 1, j), idx(i + 1, j + 1),
+                   idx(i, j), idx(i + 1, j + 1), idx(i, j + 1));
   std::fclose(f);
 }
 

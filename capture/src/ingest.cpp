@@ -46,8 +46,8 @@ struct Source {
 
 bool is_image_file(const fs::path& p) {
   static const char* kExt[] = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".exr", ".hdr", ".bmp",
-                               ".tga", ".webp", ".ppm", ".pgm", ".dpx", ".jp2", ".cr2", ".cr3",
-                               ".nef", ".arw", ".dng", ".raf", ".orf", ".rw2", ".pef", ".srw"};
+                               ".tga", ".webp", ".ppm", ".pgm", ".dpx",  ".jp2", ".cr2", ".cr3",
+                               ".nef", ".arw",  ".dng", ".raf", ".orf",  ".rw2", ".pef", ".srw"};
   std::string e = p.extension().string();
   std::transform(e.begin(), e.end(), e.begin(), ::tolower);
   return std::find(std::begin(kExt), std::end(kExt), e) != std::end(kExt);
@@ -127,7 +127,8 @@ Image to_rgb(const Image& in) {
   if (in.channels == 3) return in;
   Image out(in.width, in.height, 3);
   for (size_t p = 0; p < size_t(in.width) * in.height; ++p)
-    for (int c = 0; c < 3; ++c) out.pixels[3 * p + c] = in.pixels[p * in.channels + (in.channels == 1 ? 0 : c)];
+    for (int c = 0; c < 3; ++c)
+      out.pixels[3 * p + c] = in.pixels[p * in.channels + (in.channels == 1 ? 0 : c)];
   return out;
 }
 
@@ -190,8 +191,9 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     }
     headers[i] = *h;
     if (int64_t(h->width) * h->height > o.max_pixels) {
-      bad[i] = s.name + ": declared size " + std::to_string(h->width) + "x" + std::to_string(h->height) +
-               " exceeds the limit of " + std::to_string(o.max_pixels) + " pixels";
+      bad[i] = s.name + ": declared size " + std::to_string(h->width) + "x" +
+               std::to_string(h->height) + " exceeds the limit of " + std::to_string(o.max_pixels) +
+               " pixels";
     } else if (h->channels != 1 && h->channels != 3 && h->channels != 4) {
       bad[i] = s.name + ": " + std::to_string(h->channels) + " channels (1, 3 or 4 supported)";
     } else if (ref < 0) {
@@ -200,8 +202,8 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
                h->channels != headers[ref].channels) {
       bad[i] = s.name + ": " + std::to_string(h->width) + "x" + std::to_string(h->height) + "x" +
                std::to_string(h->channels) + ", but " + (*sources)[ref].name + " is " +
-               std::to_string(headers[ref].width) + "x" + std::to_string(headers[ref].height) + "x" +
-               std::to_string(headers[ref].channels);
+               std::to_string(headers[ref].width) + "x" + std::to_string(headers[ref].height) +
+               "x" + std::to_string(headers[ref].channels);
     }
   }
   auto bad_summary = [&](const std::vector<std::string>& b) {
@@ -263,9 +265,10 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     auto h = lightfield::read_image_header(o.ambient);
     if (!h) return h.error();
     if (h->width != in_w || h->height != in_h)
-      return make_error(o.ambient.string(), "", "is " + std::to_string(h->width) + "x" +
-                                                    std::to_string(h->height) + ", the photographs " +
-                                                    std::to_string(in_w) + "x" + std::to_string(in_h));
+      return make_error(o.ambient.string(), "",
+                        "is " + std::to_string(h->width) + "x" + std::to_string(h->height) +
+                            ", the photographs " + std::to_string(in_w) + "x" +
+                            std::to_string(in_h));
     auto a = lightfield::read_image(o.ambient, o.max_pixels);
     if (!a) return a.error();
     Image rgb = to_rgb(*a);
@@ -286,7 +289,8 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   fs::create_directories(work, ec);
   if (ec) return make_error(work.string(), "", "cannot be created: " + ec.message());
   std::string created;
-  if (auto t = lightfield::read_text_file(work / "created", 64)) created = *t;
+  if (auto t = lightfield::read_text_file(work / "created", 64))
+    created = *t;
   else {
     created = utc_now();
     if (Status s = lightfield::write_file_atomic(work / "created", created); !s) return s.error();
@@ -309,7 +313,8 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     const Source& s = (*sources)[i];
     char name[32];
     std::snprintf(name, sizeof(name), "%05d", i);
-    const fs::path exr = work / (std::string(name) + ".exr"), key_file = work / (std::string(name) + ".key");
+    const fs::path exr = work / (std::string(name) + ".exr"),
+                   key_file = work / (std::string(name) + ".key");
     const std::string key = source_key(s.path, signature);
     auto old_key = lightfield::read_text_file(key_file, 1 << 16);
     std::error_code e;
@@ -359,8 +364,10 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
       continue;
     }
     lightfield::LightSample l;
-    if (directional) l.direction = (*sources)[i].coord;
-    else l.position = (*sources)[i].coord, mean_z += l.position.z;
+    if (directional)
+      l.direction = (*sources)[i].coord;
+    else
+      l.position = (*sources)[i].coord, mean_z += l.position.z;
     m.lights.push_back(l);
     used.push_back(i);
   }
@@ -373,7 +380,8 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   m.provenance["colorspace"] = color->description();
   if (!o.ambient.empty()) m.provenance["ambient"] = o.ambient.filename().string();
   if (o.normalize_exposure) m.provenance["exposure"] = "normalised to " + (*sources)[ref].name;
-  for (size_t k = 0; k < used.size(); ++k) m.provenance["source." + std::to_string(k)] = (*sources)[used[k]].name;
+  for (size_t k = 0; k < used.size(); ++k)
+    m.provenance["source." + std::to_string(k)] = (*sources)[used[k]].name;
   auto writer = lightfield::PackageWriter::begin(destination, m);
   if (!writer) return writer.error();
   for (size_t k = 0; k < used.size(); ++k)

@@ -3,16 +3,15 @@
 
 #include <algorithm>
 #include <array>
-#include <map>
 #include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <sstream>
-#include <system_error>
-
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <sstream>
+#include <system_error>
 
 #include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
@@ -24,8 +23,8 @@ namespace {
 
 using nlohmann::json;
 
-constexpr int kMaxLevelCount = 1000;         // lights per axis of one level
-constexpr double kCoincidentM = 1e-9;        // positions closer than this are one position
+constexpr int kMaxLevelCount = 1000;   // lights per axis of one level
+constexpr double kCoincidentM = 1e-9;  // positions closer than this are one position
 constexpr const char* kPlanFormat = "vlight.plan";
 constexpr int kPlanVersion = 1;
 constexpr int64_t kMaxPlanBytes = int64_t{64} << 20;
@@ -64,7 +63,8 @@ std::string number_text(double v) { return json(v).dump(); }
 
 Expected<std::vector<GridLevel>> parse_levels(const std::string& text) {
   const std::string field = "levels";
-  if (trim(text).empty()) return make_error("", field, "empty (expected e.g. \"8x8@0.18,8x8@0.09\")");
+  if (trim(text).empty())
+    return make_error("", field, "empty (expected e.g. \"8x8@0.18,8x8@0.09\")");
   std::vector<GridLevel> levels;
   std::stringstream ss(text);
   std::string raw;
@@ -218,7 +218,8 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
     if (Status st = r.integer(l, "id", field, &id, true, 0, kMaxLights - 1); !st) return st.error();
     ids.push_back(id);
     glm::dvec3 p;
-    if (Status st = r.vec3(l, "position", field, &p, true, false, kMaxCoordinateM); !st) return st.error();
+    if (Status st = r.vec3(l, "position", field, &p, true, false, kMaxCoordinateM); !st)
+      return st.error();
     plan.positions.push_back(p);
   }
   std::vector<int64_t> sorted = ids;
@@ -226,7 +227,8 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
   const auto dup = std::adjacent_find(sorted.begin(), sorted.end());
   if (dup != sorted.end()) {
     const size_t at = size_t(std::find(ids.begin(), ids.end(), *dup) - ids.begin());
-    const size_t again = size_t(std::find(ids.begin() + long(at) + 1, ids.end(), *dup) - ids.begin());
+    const size_t again =
+        size_t(std::find(ids.begin() + long(at) + 1, ids.end(), *dup) - ids.begin());
     return make_error(name, "lights[" + std::to_string(again) + "].id",
                       "duplicate id " + std::to_string(*dup));
   }
@@ -264,8 +266,8 @@ Status write_plan(const std::filesystem::path& file, const CapturePlan& plan) {
     return make_error(name, "lights", "more than " + std::to_string(kMaxLights) + " lights");
   }
   std::string out;
-  out += "{\"format\": \"" + std::string(kPlanFormat) + "\", \"version\": " +
-         std::to_string(kPlanVersion) + ",\n \"lights\": [\n";
+  out += "{\"format\": \"" + std::string(kPlanFormat) +
+         "\", \"version\": " + std::to_string(kPlanVersion) + ",\n \"lights\": [\n";
   for (size_t i = 0; i < plan.positions.size(); ++i) {
     const glm::dvec3& p = plan.positions[i];
     if (!finite(p)) {
@@ -310,7 +312,8 @@ Status draw_plan_impl(const std::filesystem::path& png, const CapturePlan& plan,
   const double margin = 0.08 * size_px;
   const double scale = (size_px - 2.0 * margin) / span;
   auto to_px = [&](const glm::dvec3& p) {
-    return cv::Point2d(size_px / 2.0 + (p.x - mid.x) * scale, size_px / 2.0 + (p.y - mid.y) * scale);
+    return cv::Point2d(size_px / 2.0 + (p.x - mid.x) * scale,
+                       size_px / 2.0 + (p.y - mid.y) * scale);
   };
   constexpr int kShift = 4;  // sub-pixel bits for cv drawing
   auto fixed = [&](const cv::Point2d& p) {

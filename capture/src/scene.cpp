@@ -19,12 +19,11 @@
 #include <cstdint>
 #include <initializer_list>
 #include <map>
-
 #include <nlohmann/json.hpp>
 
+#include "sample_scene_json.h"
 #include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
-#include "sample_scene_json.h"
 #include "vlight/lightfield/limits.h"
 
 namespace vlight::capture {
@@ -41,9 +40,9 @@ constexpr size_t kMaxMaterials = 10000;
 constexpr double kMaxShininess = 1e5;
 constexpr const char* kEmbeddedName = "sample_scene.json (embedded)";
 
-#define VLIGHT_TRY(expr)                \
-  do {                                  \
-    Status status_ = (expr);            \
+#define VLIGHT_TRY(expr)                       \
+  do {                                         \
+    Status status_ = (expr);                   \
     if (!status_.ok()) return status_.error(); \
   } while (0)
 
@@ -187,8 +186,8 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
     VLIGHT_TRY(positive(out->radius, "radius"));
   } else if (type == "mesh") {
     out->kind = Shape::Kind::kMesh;
-    VLIGHT_TRY(r.keys(s, f, {"type", "material", "name", "file", "translation", "scale",
-                             "rotation_deg"}));
+    VLIGHT_TRY(
+        r.keys(s, f, {"type", "material", "name", "file", "translation", "scale", "rotation_deg"}));
     if (!s.contains("file") || !s["file"].is_string() || s["file"].get<std::string>().empty()) {
       return r.error(f + ".file", "must be a non-empty string (an OBJ file)");
     }
@@ -222,8 +221,10 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
                                     std::to_string(kSceneVersion) + ")");
     }
     if (version < 1) return r.error("version", "must be >= 1");
-    VLIGHT_TRY(r.keys(doc, "", {"format", "version", "description", "camera", "object_center",
-                                "light_intensity", "samples_per_pixel", "ambient_level", "materials", "shapes"}));
+    VLIGHT_TRY(
+        r.keys(doc, "",
+               {"format", "version", "description", "camera", "object_center", "light_intensity",
+                "samples_per_pixel", "ambient_level", "materials", "shapes"}));
 
     Scene scene;
     scene.source = source;
@@ -234,7 +235,8 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
     VLIGHT_TRY(r.number(doc, "light_intensity", "", &scene.light_intensity, false));
     if (!(scene.light_intensity > 0.0)) return r.error("light_intensity", "must be > 0");
     VLIGHT_TRY(r.number(doc, "ambient_level", "", &scene.ambient_level, false));
-    if (!(scene.ambient_level >= 0.0 && scene.ambient_level < 1e6)) return r.error("ambient_level", "must be in [0, 1e6)");
+    if (!(scene.ambient_level >= 0.0 && scene.ambient_level < 1e6))
+      return r.error("ambient_level", "must be in [0, 1e6)");
     int64_t spp = scene.samples_per_pixel;
     VLIGHT_TRY(r.integer(doc, "samples_per_pixel", "", &spp, false, 1, kMaxSamplesPerPixel));
     const auto side = int64_t(std::lround(std::sqrt(double(spp))));
@@ -242,8 +244,8 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
       return r.error("samples_per_pixel", "must be a square (1, 4, 9, ...)");
     }
     if (spp * scene.camera.width * scene.camera.height > kMaxImagePixels) {
-      return r.error("samples_per_pixel", "width x height x samples is more than " +
-                                              std::to_string(kMaxImagePixels));
+      return r.error("samples_per_pixel",
+                     "width x height x samples is more than " + std::to_string(kMaxImagePixels));
     }
     scene.samples_per_pixel = int(spp);
 
@@ -266,8 +268,8 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
       return r.error("shapes", "must be a non-empty array");
     }
     if (doc["shapes"].size() > kMaxShapes) return r.error("shapes", "too many shapes");
-    const std::filesystem::path base_dir = source.empty() ? std::filesystem::path()
-                                                          : source.parent_path();
+    const std::filesystem::path base_dir =
+        source.empty() ? std::filesystem::path() : source.parent_path();
     for (size_t i = 0; i < doc["shapes"].size(); ++i) {
       Shape s;
       VLIGHT_TRY(parse_shape(r, doc["shapes"][i], "shapes[" + std::to_string(i) + "]", by_name,
@@ -301,8 +303,7 @@ Scene sample_scene() {
 }
 
 Scene sample_scene(int width, int height) {
-  assert(width >= 1 && height >= 1 && width <= kMaxImageDimension &&
-         height <= kMaxImageDimension);
+  assert(width >= 1 && height >= 1 && width <= kMaxImageDimension && height <= kMaxImageDimension);
   double fov = 0.0;
   auto parsed = parse_scene_impl(detail::kSampleSceneJson, {}, &fov);
   assert(parsed.ok() && "samples/sample_scene.json must parse");

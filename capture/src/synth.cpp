@@ -2,6 +2,11 @@
 // packaging of one rendered image per planned light.
 #include "vlight/capture/synth.h"
 
+#include <embree3/rtcore.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+#include <tiny_obj_loader.h>
+
 #include <algorithm>
 #include <atomic>
 #include <cmath>
@@ -10,11 +15,6 @@
 #include <limits>
 #include <string>
 #include <vector>
-
-#include <embree3/rtcore.h>
-#include <tbb/blocked_range.h>
-#include <tbb/parallel_for.h>
-#include <tiny_obj_loader.h>
 
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
@@ -124,11 +124,11 @@ struct SynthRenderer::Impl {
   std::vector<GeomInfo> geoms;  // by Embree geometry id
 
   // G-buffer, one entry per camera sample (pixel-major, spp samples per pixel).
-  std::vector<int> material;           // -1: the ray missed
-  std::vector<glm::vec3> position;     // hit point, rig frame
-  std::vector<glm::vec3> origin;       // shadow-ray origin: hit point off the surface
-  std::vector<glm::vec3> normal;       // unit shading normal, facing the camera
-  std::vector<glm::vec3> view;         // unit vector from the hit point to the camera
+  std::vector<int> material;        // -1: the ray missed
+  std::vector<glm::vec3> position;  // hit point, rig frame
+  std::vector<glm::vec3> origin;    // shadow-ray origin: hit point off the surface
+  std::vector<glm::vec3> normal;    // unit shading normal, facing the camera
+  std::vector<glm::vec3> view;      // unit vector from the hit point to the camera
 
   mutable std::atomic<uint64_t> rays{0};
 
@@ -142,9 +142,9 @@ struct SynthRenderer::Impl {
     if (!g) return Error{what + ": Embree cannot create a triangle geometry: " + embree_error};
     auto* v = static_cast<float*>(rtcSetNewGeometryBuffer(
         g, RTC_BUFFER_TYPE_VERTEX, 0, RTC_FORMAT_FLOAT3, 3 * sizeof(float), tris.vertices.size()));
-    auto* idx = static_cast<uint32_t*>(rtcSetNewGeometryBuffer(
-        g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
-        tris.indices.size() / 3));
+    auto* idx = static_cast<uint32_t*>(
+        rtcSetNewGeometryBuffer(g, RTC_BUFFER_TYPE_INDEX, 0, RTC_FORMAT_UINT3, 3 * sizeof(uint32_t),
+                                tris.indices.size() / 3));
     if (!v || !idx) {
       rtcReleaseGeometry(g);
       return Error{what + ": Embree cannot allocate buffers: " + embree_error};
@@ -192,7 +192,8 @@ struct SynthRenderer::Impl {
   Status add_shape(const Scene& sc, size_t index) {
     const Shape& s = sc.shapes[index];
     const std::string field = "shapes[" + std::to_string(index) + "]";
-    const std::string file = sc.source.empty() ? "sample_scene.json (embedded)" : sc.source.string();
+    const std::string file =
+        sc.source.empty() ? "sample_scene.json (embedded)" : sc.source.string();
     if (s.material < 0 || size_t(s.material) >= sc.materials.size()) {
       return make_error(file, field + ".material", "index out of range");
     }
@@ -244,8 +245,8 @@ struct SynthRenderer::Impl {
       std::string why = reader.Error();
       while (!why.empty() && (why.back() == '\n' || why.back() == '\r')) why.pop_back();
       std::replace(why.begin(), why.end(), '\n', ' ');
-      return make_error(file, where,
-                        "cannot load \"" + s.file.string() + "\"" + (why.empty() ? "" : ": " + why));
+      return make_error(
+          file, where, "cannot load \"" + s.file.string() + "\"" + (why.empty() ? "" : ": " + why));
     }
     const tinyobj::attrib_t& attrib = reader.GetAttrib();
     const size_t nv = attrib.vertices.size() / 3;
@@ -268,7 +269,8 @@ struct SynthRenderer::Impl {
         for (int k = 0; k < 3; ++k) {
           const tinyobj::index_t& ix = mesh.indices[offset + size_t(k)];
           if (ix.vertex_index < 0 || size_t(ix.vertex_index) >= nv) {
-            return make_error(file, where, "\"" + s.file.string() + "\": vertex index out of range");
+            return make_error(file, where,
+                              "\"" + s.file.string() + "\": vertex index out of range");
           }
           const float* q = &attrib.vertices[3 * size_t(ix.vertex_index)];
           p[k] = s.center + r * (s.scale * glm::dvec3(q[0], q[1], q[2]));
@@ -293,8 +295,9 @@ struct SynthRenderer::Impl {
         for (int k = 0; k < 3; ++k) corner_normals.push_back(has_n ? n[k] : glm::vec3(0.0f));
         any_normals = any_normals || has_n;
         if (tris.indices.size() / 3 > kMaxMeshTriangles) {
-          return make_error(file, where, "\"" + s.file.string() + "\": more than " +
-                                             std::to_string(kMaxMeshTriangles) + " triangles");
+          return make_error(file, where,
+                            "\"" + s.file.string() + "\": more than " +
+                                std::to_string(kMaxMeshTriangles) + " triangles");
         }
       }
     }
@@ -420,11 +423,14 @@ SynthRenderer& SynthRenderer::operator=(SynthRenderer&&) noexcept = default;
 SynthRenderer::~SynthRenderer() = default;
 
 bool SynthRenderer::planes_only(const Scene& scene) {
-  return !scene.shapes.empty() && std::all_of(scene.shapes.begin(), scene.shapes.end(),
-                                              [](const Shape& s) { return s.kind == Shape::Kind::kPlane; });
+  return !scene.shapes.empty() &&
+         std::all_of(scene.shapes.begin(), scene.shapes.end(),
+                     [](const Shape& s) { return s.kind == Shape::Kind::kPlane; });
 }
 
-Expected<SynthRenderer> SynthRenderer::create(const Scene& scene) { return create(scene, Geometry::kRayTraced); }
+Expected<SynthRenderer> SynthRenderer::create(const Scene& scene) {
+  return create(scene, Geometry::kRayTraced);
+}
 
 Expected<SynthRenderer> SynthRenderer::create(const Scene& scene, Geometry geometry) {
   const std::string file =
@@ -444,7 +450,8 @@ Expected<SynthRenderer> SynthRenderer::create(const Scene& scene, Geometry geome
     return make_error(file, "light_intensity", "must be > 0 and finite");
   }
   if (geometry == Geometry::kPlanesOnly) {
-    if (!planes_only(scene)) return make_error(file, "shapes", "the planes-only path needs a scene of planes");
+    if (!planes_only(scene))
+      return make_error(file, "shapes", "the planes-only path needs a scene of planes");
     auto impl = std::make_unique<Impl>();
     impl->geometry = geometry;
     impl->camera = scene.camera;
@@ -519,7 +526,8 @@ lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light, b
   return image;
 }
 
-void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows, lightfield::Image* out) const {
+void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows,
+                           lightfield::Image* out) const {
   const Impl& m = *impl_;
   shadows = shadows && m.scene != nullptr;  // the planes-only path casts no shadows
   const int w = m.camera.width, h = m.camera.height, spp = m.spp;
@@ -587,8 +595,8 @@ void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows, 
             const double hl = glm::length(hv);
             if (hl > 1e-12) {
               const double ndh = std::max(0.0, glm::dot(n, hv / hl));
-              brdf += mat.specular * ((mat.shininess + 8.0) / (8.0 * kPi) *
-                                      std::pow(ndh, mat.shininess));
+              brdf += mat.specular *
+                      ((mat.shininess + 8.0) / (8.0 * kPi) * std::pow(ndh, mat.shininess));
             }
           }
           sum += brdf * (k * ndl / r2);
@@ -697,8 +705,8 @@ Status synth_package(const Scene& scene, const CapturePlan& plan,
   try {
     if (plan.positions.empty()) return make_error(dest, "", "the capture plan has no lights");
     if (plan.positions.size() > size_t(kMaxLights)) {
-      return make_error(dest, "", "the capture plan has more than " + std::to_string(kMaxLights) +
-                                      " lights");
+      return make_error(dest, "",
+                        "the capture plan has more than " + std::to_string(kMaxLights) + " lights");
     }
     for (size_t i = 0; i < plan.positions.size(); ++i) {
       if (!finite(plan.positions[i])) {

@@ -1,11 +1,10 @@
 #include "vlight/eval/evaluate.h"
 
-#include <nlohmann/json.hpp>
-
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <nlohmann/json.hpp>
 #include <random>
 #include <set>
 
@@ -22,10 +21,14 @@ using Clock = std::chrono::steady_clock;
 
 const char* to_string(QuerySet set) {
   switch (set) {
-    case QuerySet::kMidpoints: return "midpoints";
-    case QuerySet::kRandom: return "random";
-    case QuerySet::kOffPlane: return "off_plane";
-    case QuerySet::kPath: return "path";
+    case QuerySet::kMidpoints:
+      return "midpoints";
+    case QuerySet::kRandom:
+      return "random";
+    case QuerySet::kOffPlane:
+      return "off_plane";
+    case QuerySet::kPath:
+      return "path";
   }
   return "?";
 }
@@ -38,9 +41,12 @@ Expected<QuerySet> parse_query_set(const std::string& text) {
 
 const char* to_string(Protocol p) {
   switch (p) {
-    case Protocol::kTruthScene: return "truth_scene";
-    case Protocol::kTruthPackage: return "truth_package";
-    case Protocol::kLeaveOneOut: return "leave_one_out";
+    case Protocol::kTruthScene:
+      return "truth_scene";
+    case Protocol::kTruthPackage:
+      return "truth_package";
+    case Protocol::kLeaveOneOut:
+      return "leave_one_out";
   }
   return "?";
 }
@@ -51,9 +57,11 @@ Status EvalOptions::check() const {
     if (auto s = parse_method(m); !s) return Error{"methods: " + s.message()};
   if (max_queries < 1 || max_queries > 100000) return Error{"max_queries: must be in 1..100000"};
   if (timing_runs < 1 || timing_runs > 1000) return Error{"timing_runs: must be in 1..1000"};
-  if (!(auto_tolerance_db >= 0 && auto_tolerance_db < 100)) return Error{"auto_tolerance_db: must be in [0, 100)"};
+  if (!(auto_tolerance_db >= 0 && auto_tolerance_db < 100))
+    return Error{"auto_tolerance_db: must be in [0, 100)"};
   if (protocol == Protocol::kTruthScene && !truth_scene) return Error{"truth_scene: none given"};
-  if (protocol == Protocol::kTruthPackage && truth_package.empty()) return Error{"truth_package: none given"};
+  if (protocol == Protocol::kTruthPackage && truth_package.empty())
+    return Error{"truth_package: none given"};
   return {};
 }
 
@@ -72,7 +80,8 @@ bool inside_hull(const std::vector<glm::dvec2>& hull, const glm::dvec2& p) {
   if (hull.size() < 3) return false;
   for (size_t i = 0; i < hull.size(); ++i) {
     const glm::dvec2 a = hull[i], b = hull[(i + 1) % hull.size()];
-    if ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x) < 0) return false;  // counter-clockwise
+    if ((b.x - a.x) * (p.y - a.y) - (b.y - a.y) * (p.x - a.x) < 0)
+      return false;  // counter-clockwise
   }
   return true;
 }
@@ -90,7 +99,8 @@ VirtualLight aimed(const LightDomain& d, const glm::dvec3& p, std::optional<doub
 // from the object centre).
 VirtualLight light_of(const Manifest& m, int i) {
   const LightSample& s = m.lights[i];
-  const glm::dvec3 p = m.domain.kind == DomainKind::kPlanar ? s.position : m.domain.object_center + s.direction;
+  const glm::dvec3 p =
+      m.domain.kind == DomainKind::kPlanar ? s.position : m.domain.object_center + s.direction;
   VirtualLight l = aimed(m.domain, p, std::nullopt);
   l.intensity = s.intensity * s.exposure;  // as the photograph was taken
   return l;
@@ -106,7 +116,8 @@ double capped(double db) { return std::isfinite(db) ? std::min(db, 100.0) : 100.
 
 }  // namespace
 
-Expected<std::vector<Query>> make_queries(const Package& package, QuerySet set, int count, uint32_t seed) {
+Expected<std::vector<Query>> make_queries(const Package& package, QuerySet set, int count,
+                                          uint32_t seed) {
   const Manifest& m = package.manifest();
   const LightDomain& d = m.domain;
   auto grid = LightGrid::build(d, m.lights);
@@ -117,7 +128,8 @@ Expected<std::vector<Query>> make_queries(const Package& package, QuerySet set, 
     out.push_back({aimed(d, p, cone), to_string(set), -1});
   };
   auto index_to_rig = [&](const glm::dvec3& idx) {
-    return planar ? d.origin + idx.x * d.u_axis + idx.y * d.v_axis : d.object_center + glm::normalize(idx);
+    return planar ? d.origin + idx.x * d.u_axis + idx.y * d.v_axis
+                  : d.object_center + glm::normalize(idx);
   };
   if (set == QuerySet::kMidpoints) {
     std::set<std::pair<int, int>> pairs;
@@ -128,7 +140,8 @@ Expected<std::vector<Query>> make_queries(const Package& package, QuerySet set, 
       for (int k = 0; k < n; ++k)
         if (idx[k] != i && dist[k] > 1e-9) pairs.insert({std::min(i, idx[k]), std::max(i, idx[k])});
     }
-    for (auto [a, b] : pairs) add(index_to_rig(0.5 * (grid->index_coord(a) + grid->index_coord(b))), std::nullopt);
+    for (auto [a, b] : pairs)
+      add(index_to_rig(0.5 * (grid->index_coord(a) + grid->index_coord(b))), std::nullopt);
     out = evenly(out, count);
     return out;
   }
@@ -142,15 +155,18 @@ Expected<std::vector<Query>> make_queries(const Package& package, QuerySet set, 
       const glm::dvec2 p(ux(rng), uy(rng));
       if (inside_hull(hull, p)) add(index_to_rig(grid->layout_to_index(p)), std::nullopt);
     }
-    if (out.empty()) return Error{package.path().string() + ": random queries: the lights span no area"};
+    if (out.empty())
+      return Error{package.path().string() + ": random queries: the lights span no area"};
     return out;
   }
   if (!planar)
-    return Error{package.path().string() + ": " + to_string(set) + " queries need a planar package (lights at positions)"};
+    return Error{package.path().string() + ": " + to_string(set) +
+                 " queries need a planar package (lights at positions)"};
   // Off the plane: between the light plane and the object, aimed at it, with a cone.
   const double dist = glm::dot(d.normal, d.object_center - d.origin);
   glm::dvec2 lo(1e300), hi(-1e300);
-  for (int i = 0; i < grid->size(); ++i) lo = glm::min(lo, grid->layout_coord(i)), hi = glm::max(hi, grid->layout_coord(i));
+  for (int i = 0; i < grid->size(); ++i)
+    lo = glm::min(lo, grid->layout_coord(i)), hi = glm::max(hi, grid->layout_coord(i));
   const glm::dvec2 center = 0.5 * (lo + hi), half = 0.5 * (hi - lo);
   auto at = [&](double u, double v, double z) {
     return d.origin + (center.x + u) * d.u_axis + (center.y + v) * d.v_axis + z * d.normal;
@@ -178,8 +194,8 @@ struct Frame {
   Image image;
 };
 
-Expected<Relighter> make_relighter(const Package& pkg, const std::string& method, const EvalOptions& o,
-                                   std::vector<int> lights = {}) {
+Expected<Relighter> make_relighter(const Package& pkg, const std::string& method,
+                                   const EvalOptions& o, std::vector<int> lights = {}) {
   RelightOptions ro;
   ro.method = *parse_method(method);
   ro.fit_space = o.fit_space;
@@ -188,8 +204,8 @@ Expected<Relighter> make_relighter(const Package& pkg, const std::string& method
 }
 
 // The stability cases of one method (DESIGN.md "Failure cases"), each with its result.
-std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& method, const EvalOptions& o,
-                                        Relighter& base) {
+std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& method,
+                                        const EvalOptions& o, Relighter& base) {
   const Manifest& m = pkg.manifest();
   const LightDomain& d = m.domain;
   const bool planar = d.kind == DomainKind::kPlanar;
@@ -201,8 +217,8 @@ std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& m
     lo = glm::min(lo, p), hi = glm::max(hi, p), mean += p / double(n);
   }
   const double dist = glm::dot(d.normal, d.object_center - d.origin);
-  auto run = [&](Relighter& r, const std::string& name, const VirtualLight& l, const Image* reference,
-                 const std::string& note) {
+  auto run = [&](Relighter& r, const std::string& name, const VirtualLight& l,
+                 const Image* reference, const std::string& note) {
     CaseResult c;
     c.name = name;
     c.note = note;
@@ -233,12 +249,13 @@ std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& m
     run(base, "behind_plane", aimed(d, mean - 0.3 * dist * d.normal, std::nullopt), nullptr,
         "the light behind the light plane (camera side), aimed at the object");
   } else {
-    run(base, "behind_plane", aimed(d, d.object_center - (mean - d.object_center), std::nullopt), nullptr,
-        "a direction from the far hemisphere");
+    run(base, "behind_plane", aimed(d, d.object_center - (mean - d.object_center), std::nullopt),
+        nullptr, "a direction from the far hemisphere");
   }
   // Far outside the captured hull (on the plane, or at a grazing direction).
-  const glm::dvec3 far = planar ? mean + 3.0 * (hi - mean) - glm::dot(3.0 * (hi - mean), d.normal) * d.normal
-                                : d.object_center + glm::normalize(glm::dvec3(1.0, 0.0, -0.05));
+  const glm::dvec3 far =
+      planar ? mean + 3.0 * (hi - mean) - glm::dot(3.0 * (hi - mean), d.normal) * d.normal
+             : d.object_center + glm::normalize(glm::dvec3(1.0, 0.0, -0.05));
   run(base, "outside_hull", aimed(d, far, std::nullopt), nullptr, "clamped to the hull");
   // A sparse region: the lights on one side removed; a removed light's image is the reference.
   {
@@ -255,12 +272,15 @@ std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& m
     // The removed light in the middle of the removed region.
     double target = (median_u + sorted.back()) / 2, bestd = 1e300;
     for (int i = 0; i < n; ++i)
-      if (us[i] > median_u && std::abs(us[i] - target) < bestd) bestd = std::abs(us[i] - target), removed = i;
+      if (us[i] > median_u && std::abs(us[i] - target) < bestd)
+        bestd = std::abs(us[i] - target), removed = i;
     if (removed >= 0 && !kept.empty()) {
       auto r = make_relighter(pkg, method, o, kept);
       auto ref = pkg.image(removed);
-      if (!r) failed("sparse_region", r.message());
-      else if (!ref) failed("sparse_region", ref.message());
+      if (!r)
+        failed("sparse_region", r.message());
+      else if (!ref)
+        failed("sparse_region", ref.message());
       else {
         Image reference = to_float(**ref);
         run(*r, "sparse_region", light_of(m, removed), &reference,
@@ -298,9 +318,12 @@ std::vector<CaseResult> stability_cases(const Package& pkg, const std::string& m
     if (!r) {
       failed("duplicate_lights", r.message());
     } else {
-      const VirtualLight l = aimed(d, 0.5 * (light_of(m, 0).position + light_of(m, std::min(1, n - 1)).position), std::nullopt);
+      const VirtualLight l =
+          aimed(d, 0.5 * (light_of(m, 0).position + light_of(m, std::min(1, n - 1)).position),
+                std::nullopt);
       Image without;
-      if (base.render(l, &without)) run(*r, "duplicate_lights", l, &without, "against the same method without the duplicates");
+      if (base.render(l, &without))
+        run(*r, "duplicate_lights", l, &without, "against the same method without the duplicates");
     }
   }
   return cases;
@@ -328,15 +351,19 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
     auto r = capture::SynthRenderer::create(*o.truth_scene);
     if (!r) return r.error();
     if (r->camera().width != m.camera.width || r->camera().height != m.camera.height)
-      return Error{"truth scene " + (o.truth_scene->source.empty() ? std::string("(the sample scene)") : o.truth_scene->source.string()) + ": camera: " + std::to_string(r->camera().width) + "x" +
-                   std::to_string(r->camera().height) + ", the package's " + std::to_string(m.camera.width) +
-                   "x" + std::to_string(m.camera.height)};
+      return Error{"truth scene " +
+                   (o.truth_scene->source.empty() ? std::string("(the sample scene)")
+                                                  : o.truth_scene->source.string()) +
+                   ": camera: " + std::to_string(r->camera().width) + "x" +
+                   std::to_string(r->camera().height) + ", the package's " +
+                   std::to_string(m.camera.width) + "x" + std::to_string(m.camera.height)};
     truth_renderer.emplace(std::move(*r));
     if (!o.custom_queries.empty()) {
       for (const auto& l : o.custom_queries) report.queries.push_back({l, "custom", -1});
     } else {
       for (QuerySet s : o.sets) {
-        auto q = make_queries(pkg, s, s == QuerySet::kPath ? std::max(o.max_queries, 24) : o.max_queries);
+        auto q = make_queries(pkg, s,
+                              s == QuerySet::kPath ? std::max(o.max_queries, 24) : o.max_queries);
         if (!q) return q.error();
         report.queries.insert(report.queries.end(), q->begin(), q->end());
       }
@@ -344,17 +371,21 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   } else if (o.protocol == Protocol::kTruthPackage) {
     auto t = Package::open(o.truth_package);
     if (!t) return t.error();
-    if (t->manifest().camera.width != m.camera.width || t->manifest().camera.height != m.camera.height)
+    if (t->manifest().camera.width != m.camera.width ||
+        t->manifest().camera.height != m.camera.height)
       return Error{o.truth_package.string() + ": camera: not the size of the package's"};
     truth_pkg.emplace(std::move(*t));
     std::vector<int> idx;
     for (int i = 0; i < truth_pkg->size(); ++i) idx.push_back(i);
-    for (int i : evenly(idx, o.max_queries)) report.queries.push_back({light_of(truth_pkg->manifest(), i), "truth_package", i});
+    for (int i : evenly(idx, o.max_queries))
+      report.queries.push_back({light_of(truth_pkg->manifest(), i), "truth_package", i});
   } else {
-    if (pkg.size() < 2) return Error{pkg.path().string() + ": leave-one-out needs at least two lights"};
+    if (pkg.size() < 2)
+      return Error{pkg.path().string() + ": leave-one-out needs at least two lights"};
     std::vector<int> idx;
     for (int i = 0; i < pkg.size(); ++i) idx.push_back(i);
-    for (int i : evenly(idx, o.max_queries)) report.queries.push_back({light_of(m, i), "leave_one_out", i});
+    for (int i : evenly(idx, o.max_queries))
+      report.queries.push_back({light_of(m, i), "leave_one_out", i});
   }
   if (report.queries.empty()) return Error{"no queries"};
 
@@ -364,8 +395,10 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   for (int k = 0; k < nm; ++k) {
     report.methods[k].method = parse_method(o.methods[k])->name();
     auto r = make_relighter(pkg, o.methods[k], o);
-    if (r) relighters[k].emplace(std::move(*r));
-    else report.methods[k].error = r.message();
+    if (r)
+      relighters[k].emplace(std::move(*r));
+    else
+      report.methods[k].error = r.message();
   }
   Progress progress("eval", int64_t(nq) * nm, o.progress);
   std::vector<double> sum8(nm, 0), sumlin(nm, 0), sumssim(nm, 0);
@@ -422,11 +455,13 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       sumssim[k] += quality->ssim;
       auto& ps = per_set[k][q.set];
       ps[0] += p8, ps[1] += pl, ps[2] += quality->ssim, ps[3] += 1;
-      if (res.worst_query < 0 || p8 < res.worst_psnr_srgb8_db) res.worst_psnr_srgb8_db = p8, res.worst_query = qi;
+      if (res.worst_query < 0 || p8 < res.worst_psnr_srgb8_db)
+        res.worst_psnr_srgb8_db = p8, res.worst_query = qi;
       if (path) {
         // Stability: the method's frame-to-frame change beyond the truth's own.
         if (!prev[k].empty() && !prev_truth.empty()) {
-          const double excess = mean_abs_change_srgb8(out, prev[k]) - mean_abs_change_srgb8(reference, prev_truth);
+          const double excess =
+              mean_abs_change_srgb8(out, prev[k]) - mean_abs_change_srgb8(reference, prev_truth);
           pop[k] = std::max(pop[k], excess);
           have_path = true;
         }
@@ -444,7 +479,8 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
     if (!relighters[k]) continue;
     if (res.error.empty()) {
       res.mean = {sum8[k] / nq, sumlin[k] / nq, sumssim[k] / nq};
-      for (auto& [name, s] : per_set[k]) res.per_set[name] = {s[0] / s[3], s[1] / s[3], s[2] / s[3]};
+      for (auto& [name, s] : per_set[k])
+        res.per_set[name] = {s[0] / s[3], s[1] / s[3], s[2] / s[3]};
       if (have_path) res.pop = std::max(0.0, pop[k]);
     }
     Relighter& r = *relighters[k];
@@ -455,7 +491,8 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       l.position += glm::dvec3(1e-6, 0, 0);  // a moving light
       const auto t0 = Clock::now();
       (void)r.render(l, &out);
-      if (i >= 2) ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+      if (i >= 2)
+        ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
     }
     std::sort(ms.begin(), ms.end());
     res.ms_per_frame = ms[ms.size() / 2];
@@ -475,28 +512,35 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   std::vector<int> point_method;
   for (int k = 0; k < nm; ++k)
     if (report.methods[k].error.empty()) {
-      points.push_back({report.methods[k].method, report.methods[k].ms_per_frame, report.methods[k].mean.psnr_srgb8_db});
+      points.push_back({report.methods[k].method, report.methods[k].ms_per_frame,
+                        report.methods[k].mean.psnr_srgb8_db});
       point_method.push_back(k);
     }
   for (int i : pareto_front(points)) report.methods[point_method[i]].pareto = true;
   int best = -1, pick = -1;
   for (int k : point_method)
-    if (best < 0 || report.methods[k].mean.psnr_srgb8_db > report.methods[best].mean.psnr_srgb8_db) best = k;
+    if (best < 0 || report.methods[k].mean.psnr_srgb8_db > report.methods[best].mean.psnr_srgb8_db)
+      best = k;
   if (best >= 0) {
     for (int k : point_method)
-      if (report.methods[k].mean.psnr_srgb8_db >= report.methods[best].mean.psnr_srgb8_db - o.auto_tolerance_db &&
+      if (report.methods[k].mean.psnr_srgb8_db >=
+              report.methods[best].mean.psnr_srgb8_db - o.auto_tolerance_db &&
           (pick < 0 || report.methods[k].ms_per_frame < report.methods[pick].ms_per_frame))
         pick = k;
     const MethodResult& b = report.methods[best];
     const MethodResult& p = report.methods[pick];
     char buf[512];
     if (pick == best)
-      std::snprintf(buf, sizeof(buf), "%s is the most accurate (%.2f dB) and no method within %.2f dB of it is faster (%.2f ms per frame)",
+      std::snprintf(buf, sizeof(buf),
+                    "%s is the most accurate (%.2f dB) and no method within %.2f dB of it is "
+                    "faster (%.2f ms per frame)",
                     p.method.c_str(), p.mean.psnr_srgb8_db, o.auto_tolerance_db, p.ms_per_frame);
     else
-      std::snprintf(buf, sizeof(buf), "%s (%.2f dB, %.2f ms per frame) is within %.2f dB of the most accurate, %s (%.2f dB, %.2f ms), and the cheapest of those",
-                    p.method.c_str(), p.mean.psnr_srgb8_db, p.ms_per_frame, o.auto_tolerance_db, b.method.c_str(),
-                    b.mean.psnr_srgb8_db, b.ms_per_frame);
+      std::snprintf(buf, sizeof(buf),
+                    "%s (%.2f dB, %.2f ms per frame) is within %.2f dB of the most accurate, %s "
+                    "(%.2f dB, %.2f ms), and the cheapest of those",
+                    p.method.c_str(), p.mean.psnr_srgb8_db, p.ms_per_frame, o.auto_tolerance_db,
+                    b.method.c_str(), b.mean.psnr_srgb8_db, b.ms_per_frame);
     report.auto_method = p.method;
     report.auto_reason = buf;
   }
@@ -506,7 +550,8 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
 
 namespace {
 nlohmann::json quality_json(const Quality& q) {
-  return {{"psnr_srgb8_db", q.psnr_srgb8_db}, {"psnr_linear_db", q.psnr_linear_db}, {"ssim", q.ssim}};
+  return {
+      {"psnr_srgb8_db", q.psnr_srgb8_db}, {"psnr_linear_db", q.psnr_linear_db}, {"ssim", q.ssim}};
 }
 nlohmann::json vec_json(const glm::dvec3& v) { return {v.x, v.y, v.z}; }
 }  // namespace
@@ -524,8 +569,11 @@ std::string report_json(const Report& r) {
   j["seconds"] = r.seconds;
   nlohmann::json queries = nlohmann::json::array();
   for (const Query& q : r.queries) {
-    nlohmann::json e = {{"set", q.set}, {"position", vec_json(q.light.position)}, {"direction", vec_json(q.light.direction)}};
-    e["cone_deg"] = q.light.cone_half_angle_deg ? nlohmann::json(*q.light.cone_half_angle_deg) : nlohmann::json(nullptr);
+    nlohmann::json e = {{"set", q.set},
+                        {"position", vec_json(q.light.position)},
+                        {"direction", vec_json(q.light.direction)}};
+    e["cone_deg"] = q.light.cone_half_angle_deg ? nlohmann::json(*q.light.cone_half_angle_deg)
+                                                : nlohmann::json(nullptr);
     if (q.held_out >= 0) e["held_out"] = q.held_out;
     queries.push_back(e);
   }
@@ -548,45 +596,54 @@ std::string report_json(const Report& r) {
     e["bytes_held"] = m.bytes_held;
     nlohmann::json cases = nlohmann::json::array();
     for (const CaseResult& c : m.cases) {
-      nlohmann::json ce = {{"name", c.name}, {"status", c.status}, {"finite", c.finite}, {"note", c.note}};
-      ce["psnr_srgb8_db"] = c.psnr_srgb8_db ? nlohmann::json(*c.psnr_srgb8_db) : nlohmann::json(nullptr);
+      nlohmann::json ce = {
+          {"name", c.name}, {"status", c.status}, {"finite", c.finite}, {"note", c.note}};
+      ce["psnr_srgb8_db"] =
+          c.psnr_srgb8_db ? nlohmann::json(*c.psnr_srgb8_db) : nlohmann::json(nullptr);
       cases.push_back(ce);
     }
     e["cases"] = cases;
     methods.push_back(e);
   }
   j["methods"] = methods;
-  j["auto"] = {{"method", r.auto_method}, {"reason", r.auto_reason}, {"tolerance_db", r.auto_tolerance_db}};
+  j["auto"] = {
+      {"method", r.auto_method}, {"reason", r.auto_reason}, {"tolerance_db", r.auto_tolerance_db}};
   return j.dump(2, ' ', false, nlohmann::json::error_handler_t::replace);
 }
 
 std::string report_markdown(const Report& r, const std::string& chart_file) {
   std::string s;
   char buf[512];
-  std::snprintf(buf, sizeof(buf), "# vlight eval: %s\n\n%dx%d, %d lights (%s), protocol %s, %zu queries, %.1f s.\n\n",
-                r.package.c_str(), r.width, r.height, r.lights, r.domain.c_str(), to_string(r.protocol),
-                r.queries.size(), r.seconds);
+  std::snprintf(buf, sizeof(buf),
+                "# vlight eval: %s\n\n%dx%d, %d lights (%s), protocol %s, %zu queries, %.1f s.\n\n",
+                r.package.c_str(), r.width, r.height, r.lights, r.domain.c_str(),
+                to_string(r.protocol), r.queries.size(), r.seconds);
   s += buf;
-  s += "| method | PSNR sRGB8 (dB) | PSNR linear (dB) | SSIM | worst (dB) | ms/frame | MB held | pop | Pareto |\n";
+  s += "| method | PSNR sRGB8 (dB) | PSNR linear (dB) | SSIM | worst (dB) | ms/frame | MB held | "
+       "pop | Pareto |\n";
   s += "|---|---|---|---|---|---|---|---|---|\n";
   for (const MethodResult& m : r.methods) {
     if (!m.error.empty()) {
       s += "| " + m.method + " | not available: " + m.error + " | | | | | | | |\n";
       continue;
     }
-    std::snprintf(buf, sizeof(buf), "| %s | %.2f | %.2f | %.4f | %.2f | %.2f | %.1f | %s | %s |\n", m.method.c_str(),
-                  m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim, m.worst_psnr_srgb8_db, m.ms_per_frame,
-                  m.bytes_held / 1e6, m.pop ? (std::to_string(*m.pop).substr(0, 5)).c_str() : "-", m.pareto ? "yes" : "");
+    std::snprintf(buf, sizeof(buf), "| %s | %.2f | %.2f | %.4f | %.2f | %.2f | %.1f | %s | %s |\n",
+                  m.method.c_str(), m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim,
+                  m.worst_psnr_srgb8_db, m.ms_per_frame, m.bytes_held / 1e6,
+                  m.pop ? (std::to_string(*m.pop).substr(0, 5)).c_str() : "-",
+                  m.pareto ? "yes" : "");
     s += buf;
   }
   if (!r.auto_method.empty()) s += "\n**auto**: " + r.auto_method + ": " + r.auto_reason + ".\n";
   if (!chart_file.empty()) s += "\n![accuracy against speed](" + chart_file + ")\n";
-  s += "\n## Where each method breaks\n\n| method | case | status | finite | PSNR (dB) | note |\n|---|---|---|---|---|---|\n";
+  s += "\n## Where each method breaks\n\n| method | case | status | finite | PSNR (dB) | note "
+       "|\n|---|---|---|---|---|---|\n";
   for (const MethodResult& m : r.methods)
     for (const CaseResult& c : m.cases) {
-      std::snprintf(buf, sizeof(buf), "| %s | %s | %s | %s | %s | %s |\n", m.method.c_str(), c.name.c_str(),
-                    c.status.c_str(), c.finite ? "yes" : "**no**",
-                    c.psnr_srgb8_db ? std::to_string(*c.psnr_srgb8_db).substr(0, 5).c_str() : "-", c.note.c_str());
+      std::snprintf(buf, sizeof(buf), "| %s | %s | %s | %s | %s | %s |\n", m.method.c_str(),
+                    c.name.c_str(), c.status.c_str(), c.finite ? "yes" : "**no**",
+                    c.psnr_srgb8_db ? std::to_string(*c.psnr_srgb8_db).substr(0, 5).c_str() : "-",
+                    c.note.c_str());
       s += buf;
     }
   return s;

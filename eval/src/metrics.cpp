@@ -71,8 +71,8 @@ class Srgb8Table {
   uint8_t operator()(float x) const {
     // On the bit pattern: negative values (sign bit), infinities and NaN are all >= +inf's.
     uint32_t bits = std::bit_cast<uint32_t>(x);
-    bits = bits < 0x7F800000u ? bits : 0u;           // -> 0
-    bits = std::min(bits, 0x3F800000u);              // >= 1 -> 1
+    bits = bits < 0x7F800000u ? bits : 0u;  // -> 0
+    bits = std::min(bits, 0x3F800000u);     // >= 1 -> 1
     x = std::bit_cast<float>(bits);
     const int code = base_[int(x * float(kBuckets))];  // x = 1: the last entry, 255
     return uint8_t(code + int(x >= threshold_[code + 1]));
@@ -97,9 +97,8 @@ template <class T, class F>
 T block_sum(size_t n, size_t block, const F& f) {
   const size_t blocks = (n + block - 1) / block;
   std::vector<T> part(blocks, T{});
-  tbb::parallel_for(size_t(0), blocks, [&](size_t b) {
-    part[b] = f(b * block, std::min(n, (b + 1) * block));
-  });
+  tbb::parallel_for(size_t(0), blocks,
+                    [&](size_t b) { part[b] = f(b * block, std::min(n, (b + 1) * block)); });
   T sum{};
   for (const T& v : part) sum += v;
   return sum;
@@ -156,7 +155,8 @@ void pair_row(const float* a, const float* b, int width, int stride, unsigned wa
     double squared = 0;
     for (int x = 0; x < width; ++x)
       for (int c = 0; c < NC; ++c) {
-        const double d = double(finite_or_zero(a[x * stride + c])) - finite_or_zero(b[x * stride + c]);
+        const double d =
+            double(finite_or_zero(a[x * stride + c])) - finite_or_zero(b[x * stride + c]);
         squared += d * d;
       }
     sums.squared_linear += squared;
@@ -213,8 +213,8 @@ Measures measure(const Image& a, const Image& b, unsigned want) {
     sums = block_sum<Sums>(size_t(height), 16, [&](size_t y0, size_t y1) {
       Sums s;
       for (size_t y = y0; y < y1; ++y)
-        row_pass(a.pixels.data() + y * row_values, b.pixels.data() + y * row_values, width,
-                 stride, want, true, s, nullptr, nullptr);
+        row_pass(a.pixels.data() + y * row_values, b.pixels.data() + y * row_values, width, stride,
+                 want, true, s, nullptr, nullptr);
       return s;
     });
   } else {

@@ -18,7 +18,8 @@ Status write_layers_exr(const std::filesystem::path& file, const lightfield::Fra
   for (const auto& l : layers) {
     if (l.image->width != w || l.image->height != h)
       return make_error(file.string(), l.name, "layer size differs from I");
-    if (l.image->channels == 1) names.push_back(std::string(l.name) + ".Y");
+    if (l.image->channels == 1)
+      names.push_back(std::string(l.name) + ".Y");
     else
       for (const char* c : {".R", ".G", ".B"}) names.push_back(l.name + std::string(c));
   }
@@ -27,7 +28,8 @@ Status write_layers_exr(const std::filesystem::path& file, const lightfield::Fra
   for (size_t p = 0; p < size_t(w) * h; ++p) {
     int c = 0;
     for (const auto& l : layers)
-      for (int k = 0; k < l.image->channels; ++k) data[p * nch + c++] = l.image->pixels[p * l.image->channels + k];
+      for (int k = 0; k < l.image->channels; ++k)
+        data[p * nch + c++] = l.image->pixels[p * l.image->channels + k];
   }
   OIIO::ImageSpec spec(w, h, nch, OIIO::TypeDesc::HALF);
   spec.channelnames = names;
@@ -36,7 +38,8 @@ Status write_layers_exr(const std::filesystem::path& file, const lightfield::Fra
   const auto tmp = lightfield::temporary_sibling(file);
   auto out = OIIO::ImageOutput::create("openexr");
   if (!out || !out->open(tmp.string(), spec))
-    return make_error(file.string(), "", "cannot be written: " + (out ? out->geterror() : OIIO::geterror()));
+    return make_error(file.string(), "",
+                      "cannot be written: " + (out ? out->geterror() : OIIO::geterror()));
   bool ok = out->write_image(OIIO::TypeDesc::FLOAT, data.data());
   ok = out->close() && ok;
   std::error_code ec;

@@ -54,7 +54,8 @@ Expected<LpFile> parse_lp(const std::string& text, const std::string& name,
       char* end = nullptr;
       declared = std::strtol(f[0].c_str(), &end, 10);
       if (f.size() != 1 || *end != '\0' || declared < 0)
-        return Error{where + ": expected the number of lights on the first line, got '" + line + "'"};
+        return Error{where + ": expected the number of lights on the first line, got '" + line +
+                     "'"};
       if (declared > kMaxLpLights)
         return Error{where + ": " + std::to_string(declared) + " lights exceed the limit of " +
                      std::to_string(kMaxLpLights)};
@@ -62,11 +63,13 @@ Expected<LpFile> parse_lp(const std::string& text, const std::string& name,
       continue;
     }
     if (f.size() != 4)
-      return Error{where + ": expected 'FILE lx ly lz', got " + std::to_string(f.size()) + " fields"};
+      return Error{where + ": expected 'FILE lx ly lz', got " + std::to_string(f.size()) +
+                   " fields"};
     glm::dvec3 d;
     for (int k = 0; k < 3; ++k)
       if (!to_double(f[1 + k], &d[k]))
-        return Error{where + ": " + "xyz"[k] + std::string(": not a finite number ('") + f[1 + k] + "')"};
+        return Error{where + ": " + "xyz"[k] + std::string(": not a finite number ('") + f[1 + k] +
+                     "')"};
     const double len = glm::length(d);
     if (!(len > 1e-9)) return Error{where + ": zero-length light direction"};
     if (std::abs(len - 1.0) > 1e-3) {

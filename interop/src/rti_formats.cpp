@@ -15,8 +15,8 @@
 
 namespace vlight::interop {
 namespace fs = std::filesystem;
-using lightfield::FittedModel;
 using lightfield::FitSpace;
+using lightfield::FittedModel;
 using lightfield::HalfImage;
 using lightfield::ModelSpec;
 
@@ -56,7 +56,8 @@ Status check_model(const fs::path& file, const FittedModel& model, ModelSpec::Ba
   return {};
 }
 
-Status write_bytes(const fs::path& file, const std::string& header, const std::vector<uint8_t>& body) {
+Status write_bytes(const fs::path& file, const std::string& header,
+                   const std::vector<uint8_t>& body) {
   std::string all = header;
   all.append(reinterpret_cast<const char*>(body.data()), body.size());
   return lightfield::write_file_atomic(file, all);
@@ -80,8 +81,9 @@ std::vector<double> ptm_hemisphere_gram() {
     const int rings = std::max(1, int(std::lround(48 * std::sin(theta))));
     for (int j = 0; j < rings; ++j) {
       const double phi = 2 * M_PI * (j + 0.5) / rings;
-      lightfield::basis_values(ptm, {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
-                                     std::cos(theta)}, b);
+      lightfield::basis_values(
+          ptm, {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)},
+          b);
       const double w = std::sin(theta) / rings;  // solid angle of the cell
       for (int p = 0; p < kPtmTerms; ++p)
         for (int q = 0; q < kPtmTerms; ++q) g[p * kPtmTerms + q] += w * b[p] * b[q];
@@ -143,8 +145,9 @@ Status write_ptm(const fs::path& file, const FittedModel& model, PtmFormat forma
   for (int m = 0; m < kPtmTerms; ++m) {
     const float range = q[m].hi - q[m].lo;
     // 254 steps leave room for the integer bias's rounding; a constant term still needs a step.
-    scale[m] = range > 1e-6f * std::max(1.0f, std::abs(q[m].hi)) ? range / 254.0f
-                                                                  : std::max(std::abs(q[m].lo), 1e-3f) / 127.0f;
+    scale[m] = range > 1e-6f * std::max(1.0f, std::abs(q[m].hi))
+                   ? range / 254.0f
+                   : std::max(std::abs(q[m].lo), 1e-3f) / 127.0f;
     bias[m] = std::lround(-q[m].lo / scale[m]);
   }
   std::vector<uint8_t> body(coeff.size() + rgb.size());
@@ -154,8 +157,8 @@ Status write_ptm(const fs::path& file, const FittedModel& model, PtmFormat forma
       const size_t src_row = size_t(h - 1 - y) * w, dst_row = size_t(y) * w;
       for (int x = 0; x < w; ++x)
         for (int m = 0; m < kPtmTerms; ++m)
-          body[(size_t(b) * pixels + dst_row + x) * kPtmTerms + m] =
-              quantize(coeff[(size_t(b) * pixels + src_row + x) * kPtmTerms + m], scale[m], float(bias[m]));
+          body[(size_t(b) * pixels + dst_row + x) * kPtmTerms + m] = quantize(
+              coeff[(size_t(b) * pixels + src_row + x) * kPtmTerms + m], scale[m], float(bias[m]));
     }
   uint8_t* color = body.data() + coeff.size();
   for (int y = 0; y < h && !rgb.empty(); ++y)
@@ -218,7 +221,8 @@ struct Cursor {
     if (e == std::string_view::npos) e = s.size();
     std::string_view l = s.substr(pos, e - pos);
     pos = std::min(s.size(), e + 1);
-    while (!l.empty() && (l.back() == '\r' || l.back() == ' ' || l.back() == '\t')) l.remove_suffix(1);
+    while (!l.empty() && (l.back() == '\r' || l.back() == ' ' || l.back() == '\t'))
+      l.remove_suffix(1);
     *out = l;
     return true;
   }
@@ -291,8 +295,10 @@ Expected<FittedModel> parse_ptm(std::string_view bytes, const std::string& name)
                  std::string(line.substr(0, 32)) + "')"};
   if (!c.line(&line)) return Error{name + ": format: missing"};
   PtmFormat format;
-  if (line == "PTM_FORMAT_RGB") format = PtmFormat::kRgb;
-  else if (line == "PTM_FORMAT_LRGB") format = PtmFormat::kLrgb;
+  if (line == "PTM_FORMAT_RGB")
+    format = PtmFormat::kRgb;
+  else if (line == "PTM_FORMAT_LRGB")
+    format = PtmFormat::kLrgb;
   else
     return Error{name + ": format: '" + std::string(line.substr(0, 40)) +
                  "' is not supported (uncompressed PTM_FORMAT_RGB or PTM_FORMAT_LRGB)"};
@@ -307,13 +313,16 @@ Expected<FittedModel> parse_ptm(std::string_view bytes, const std::string& name)
     if (!c.token(&tok) || !parse_float(tok, &scale[m]))
       return Error{name + ": scale " + std::to_string(m) + ": expected a finite number"};
   for (int m = 0; m < kPtmTerms; ++m)
-    if (!c.token(&tok) || !parse_long(tok, &bias[m]) || bias[m] < -(1L << 24) || bias[m] > (1L << 24))
+    if (!c.token(&tok) || !parse_long(tok, &bias[m]) || bias[m] < -(1L << 24) ||
+        bias[m] > (1L << 24))
       return Error{name + ": bias " + std::to_string(m) + ": expected an integer in +-2^24"};
   // Coefficients must fit the half-float planes (display units; |a| <= 65504).
   for (int m = 0; m < kPtmTerms; ++m) {
-    const double lo = double(scale[m]) * (0.0 - bias[m]) / 255, hi = double(scale[m]) * (255.0 - bias[m]) / 255;
+    const double lo = double(scale[m]) * (0.0 - bias[m]) / 255,
+                 hi = double(scale[m]) * (255.0 - bias[m]) / 255;
     if (std::max(std::abs(lo), std::abs(hi)) > 6e4)
-      return Error{name + ": scale " + std::to_string(m) + ": with its bias, coefficients out of range"};
+      return Error{name + ": scale " + std::to_string(m) +
+                   ": with its bias, coefficients out of range"};
   }
   if (!c.end_of_header()) return Error{name + ": header: expected a line break after the biases"};
   const size_t pixels = size_t(w) * size_t(h);
@@ -342,7 +351,8 @@ Expected<FittedModel> parse_ptm(std::string_view bytes, const std::string& name)
             const uint8_t k = data[pixels * kPtmTerms + fp * 3 + ch];
             v = scale[m] * float(long(b) - bias[m]) / 255.0f * (float(k) / 255.0f);
           }
-          model.planes[m].pixels[ip * 3 + ch] = lightfield::float_to_half(std::isfinite(v) ? v : 0.0f);
+          model.planes[m].pixels[ip * 3 + ch] =
+              lightfield::float_to_half(std::isfinite(v) ? v : 0.0f);
         }
     }
   }
@@ -379,7 +389,8 @@ Expected<FittedModel> parse_hsh(std::string_view bytes, const std::string& name)
   if (!numbers(fields[2], 3, terms))
     return Error{name + ": basis: expected 'terms basis_type element_size'"};
   if (terms[0] != 4 && terms[0] != 9 && terms[0] != 16)
-    return Error{name + ": terms: " + std::to_string(terms[0]) + " (HSH of order 2, 3, 4: 4, 9, 16)"};
+    return Error{name + ": terms: " + std::to_string(terms[0]) +
+                 " (HSH of order 2, 3, 4: 4, 9, 16)"};
   if (terms[2] != 1)
     return Error{name + ": element size: " + std::to_string(terms[2]) + " (only 1 byte)"};
   const int t = int(terms[0]);
@@ -393,7 +404,8 @@ Expected<FittedModel> parse_hsh(std::string_view bytes, const std::string& name)
   for (int m = 0; m < t; ++m)
     if (!std::isfinite(scale[m]) || !std::isfinite(bias[m]) ||
         std::abs(scale[m]) + std::abs(bias[m]) > 6e4f)  // coefficients must fit half floats
-      return Error{name + ": scale and bias " + std::to_string(m) + ": not a finite number in range"};
+      return Error{name + ": scale and bias " + std::to_string(m) +
+                   ": not a finite number in range"};
   const size_t pixels = size_t(w) * h, need = pixels * 3 * t, have = bytes.size() - c.pos;
   if (have < need)
     return Error{name + ": coefficients: truncated (" + std::to_string(have) + " bytes of " +
@@ -446,8 +458,7 @@ Expected<FittedModel> read_rti_model(const fs::path& file) {
   if (!bytes) return bytes.error();
   if (bytes->rfind("PTM_1.2", 0) == 0) return parse_ptm(*bytes, name);
   if (bytes->rfind("#HSH1.2", 0) == 0) return parse_hsh(*bytes, name);
-  if (bytes->rfind("PTM_", 0) == 0)
-    return Error{name + ": version: only PTM_1.2 files are read"};
+  if (bytes->rfind("PTM_", 0) == 0) return Error{name + ": version: only PTM_1.2 files are read"};
   return Error{name + ": not a PTM (PTM_1.2) or HSH (#HSH1.2) file"};
 }
 

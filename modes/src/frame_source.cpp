@@ -1,12 +1,11 @@
 // Filmed frames for RV non-rigid: a folder of images through OpenImageIO, or a video file or
 // camera device through OpenCV's VideoCapture.
-#include <opencv2/core/utils/logger.hpp>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
-
 #include <algorithm>
 #include <cctype>
 #include <filesystem>
+#include <opencv2/core/utils/logger.hpp>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/videoio.hpp>
 
 #include "vlight/lightfield/image.h"
 #include "vlight/modes/modes.h"
@@ -20,7 +19,7 @@ struct FrameSource::Impl {
   int width = 0, height = 0;
   std::vector<fs::path> files;  // a folder's frames
   size_t next_file = 0;
-  cv::VideoCapture capture;     // a video file or a device
+  cv::VideoCapture capture;  // a video file or a device
   bool device = false;
   int64_t frame_no = 0;
 };
@@ -40,16 +39,20 @@ Expected<FrameSource> FrameSource::open(const std::string& spec, int width, int 
     static const char* kExt[] = {".png", ".jpg", ".jpeg", ".exr", ".tif", ".tiff", ".bmp"};
     for (const auto& e : fs::directory_iterator(spec, ec)) {
       std::string ext = e.path().extension().string();
-      std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return char(std::tolower(c)); });
-      if (e.is_regular_file(ec) && std::find(std::begin(kExt), std::end(kExt), ext) != std::end(kExt))
+      std::transform(ext.begin(), ext.end(), ext.begin(),
+                     [](unsigned char c) { return char(std::tolower(c)); });
+      if (e.is_regular_file(ec) &&
+          std::find(std::begin(kExt), std::end(kExt), ext) != std::end(kExt))
         impl->files.push_back(e.path());
     }
     if (impl->files.empty()) return Error{spec + ": no frames (png, jpg, exr, tif or bmp files)"};
     std::sort(impl->files.begin(), impl->files.end());
     return FrameSource(std::move(impl));
   }
-  const bool digits = !spec.empty() && spec.size() < 4 &&
-                      std::all_of(spec.begin(), spec.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); });
+  const bool digits =
+      !spec.empty() && spec.size() < 4 && std::all_of(spec.begin(), spec.end(), [](char c) {
+        return std::isdigit(static_cast<unsigned char>(c));
+      });
   // OpenCV's backends log their own attempts on stderr: our one-line error says what failed.
   cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
   try {
@@ -65,7 +68,8 @@ Expected<FrameSource> FrameSource::open(const std::string& spec, int width, int 
     return Error{spec + ": cannot be opened: " + e.what()};
   }
   if (!impl->capture.isOpened())
-    return Error{spec + (digits ? ": camera device cannot be opened" : ": not a video OpenCV can read")};
+    return Error{spec +
+                 (digits ? ": camera device cannot be opened" : ": not a video OpenCV can read")};
   return FrameSource(std::move(impl));
 }
 
@@ -73,8 +77,9 @@ int FrameSource::count() const { return impl_->capture.isOpened() ? -1 : int(imp
 
 Expected<bool> FrameSource::next(lf::Image* frame) {
   Impl& im = *impl_;
-  const std::string name = im.files.empty() ? im.spec + ": frame " + std::to_string(im.frame_no)
-                                            : (im.next_file < im.files.size() ? im.files[im.next_file].string() : "");
+  const std::string name =
+      im.files.empty() ? im.spec + ": frame " + std::to_string(im.frame_no)
+                       : (im.next_file < im.files.size() ? im.files[im.next_file].string() : "");
   if (!im.files.empty()) {
     if (im.next_file >= im.files.size()) return false;
     auto img = lf::read_image(im.files[im.next_file++]);
@@ -102,17 +107,21 @@ Expected<bool> FrameSource::next(lf::Image* frame) {
       return Error{name + ": " + e.what()};
     }
     cv::Mat rgb;
-    if (bgr.channels() == 1) cv::cvtColor(bgr, rgb, cv::COLOR_GRAY2RGB);
-    else cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
+    if (bgr.channels() == 1)
+      cv::cvtColor(bgr, rgb, cv::COLOR_GRAY2RGB);
+    else
+      cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
     cv::Mat f;
     rgb.convertTo(f, CV_32FC3, bgr.depth() == CV_16U ? 1.0 / 65535 : 1.0 / 255);
     *frame = lf::Image(f.cols, f.rows, 3);
-    for (int y = 0; y < f.rows; ++y) std::copy_n(f.ptr<float>(y), size_t(f.cols) * 3, frame->row(y));
+    for (int y = 0; y < f.rows; ++y)
+      std::copy_n(f.ptr<float>(y), size_t(f.cols) * 3, frame->row(y));
     ++im.frame_no;
   }
   if (frame->width != im.width || frame->height != im.height)
-    return Error{name + ": is " + std::to_string(frame->width) + "x" + std::to_string(frame->height) +
-                 ", the light camera's intrinsics say " + std::to_string(im.width) + "x" + std::to_string(im.height)};
+    return Error{name + ": is " + std::to_string(frame->width) + "x" +
+                 std::to_string(frame->height) + ", the light camera's intrinsics say " +
+                 std::to_string(im.width) + "x" + std::to_string(im.height)};
   for (float& v : frame->pixels) v = std::isfinite(v) ? std::clamp(v, 0.0f, 1.0f) : 0.0f;
   return true;
 }

@@ -1,12 +1,12 @@
 #include "vlight/modes/modes.h"
 
-#include <nlohmann/json.hpp>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cctype>
 #include <cmath>
 #include <limits>
+#include <nlohmann/json.hpp>
 
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/detail/json_reader.h"
@@ -33,35 +33,40 @@ glm::dmat4 ObjectPose::object_to_rig() const {
   return m;
 }
 
-Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, const std::string& file) {
+Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text,
+                                                     const std::string& file) {
   static const char* kNames[] = {"px", "py", "pz", "rx_deg", "ry_deg", "rz_deg"};
   std::vector<ObjectPose> poses;
   bool first_content = true;
-  Status status = lf::for_each_csv_row(text, [&](int line_no, const std::vector<std::string>& fields) -> Status {
-    const std::string where = file + ":" + std::to_string(line_no);
-    if (first_content) {  // a header: a first line that starts with a letter (px,py,...)
-      first_content = false;
-      const size_t k = fields[0].find_first_not_of(" \t");
-      if (k != std::string::npos && std::isalpha(static_cast<unsigned char>(fields[0][k])) &&
-          fields[0].compare(k, 3, "nan") != 0 && fields[0].compare(k, 3, "inf") != 0)
+  Status status = lf::for_each_csv_row(
+      text, [&](int line_no, const std::vector<std::string>& fields) -> Status {
+        const std::string where = file + ":" + std::to_string(line_no);
+        if (first_content) {  // a header: a first line that starts with a letter (px,py,...)
+          first_content = false;
+          const size_t k = fields[0].find_first_not_of(" \t");
+          if (k != std::string::npos && std::isalpha(static_cast<unsigned char>(fields[0][k])) &&
+              fields[0].compare(k, 3, "nan") != 0 && fields[0].compare(k, 3, "inf") != 0)
+            return {};
+        }
+        if (fields.size() != 6)
+          return Error{where + ": expected 6 fields (px,py,pz,rx_deg,ry_deg,rz_deg), got " +
+                       std::to_string(fields.size())};
+        double v[6];
+        for (int i = 0; i < 6; ++i) {
+          const char* s = fields[i].c_str();
+          char* end = nullptr;
+          v[i] = std::strtod(s, &end);
+          while (end && (*end == ' ' || *end == '\t')) ++end;
+          if (end == s || *end != '\0' || !std::isfinite(v[i]) ||
+              std::abs(v[i]) > vlight::kMaxCoordinateM)
+            return Error{where + ": " + kNames[i] + ": not a finite number within 1e6 ('" +
+                         fields[i] + "')"};
+        }
+        poses.push_back({{v[0], v[1], v[2]}, {v[3], v[4], v[5]}});
+        if (poses.size() > size_t(vlight::kMaxPathRows))
+          return Error{file + ": more than " + std::to_string(vlight::kMaxPathRows) + " poses"};
         return {};
-    }
-    if (fields.size() != 6)
-      return Error{where + ": expected 6 fields (px,py,pz,rx_deg,ry_deg,rz_deg), got " + std::to_string(fields.size())};
-    double v[6];
-    for (int i = 0; i < 6; ++i) {
-      const char* s = fields[i].c_str();
-      char* end = nullptr;
-      v[i] = std::strtod(s, &end);
-      while (end && (*end == ' ' || *end == '\t')) ++end;
-      if (end == s || *end != '\0' || !std::isfinite(v[i]) || std::abs(v[i]) > vlight::kMaxCoordinateM)
-        return Error{where + ": " + kNames[i] + ": not a finite number within 1e6 ('" + fields[i] + "')"};
-    }
-    poses.push_back({{v[0], v[1], v[2]}, {v[3], v[4], v[5]}});
-    if (poses.size() > size_t(vlight::kMaxPathRows))
-      return Error{file + ": more than " + std::to_string(vlight::kMaxPathRows) + " poses"};
-    return {};
-  });
+      });
   if (!status) return status.error();
   if (poses.empty()) return Error{file + ": no poses"};
   return poses;
@@ -93,7 +98,8 @@ Expected<World> World::create(const capture::Scene& scene, double ambient_level,
     return Error{"ambient: the ambient level must be finite and >= 0"};
   auto impl = std::make_unique<Impl>();
   const bool planes = capture::SynthRenderer::planes_only(scene) && !ray_traced;
-  auto view = capture::SynthRenderer::create(scene, planes ? capture::Geometry::kPlanesOnly : capture::Geometry::kRayTraced);
+  auto view = capture::SynthRenderer::create(
+      scene, planes ? capture::Geometry::kPlanesOnly : capture::Geometry::kRayTraced);
   if (!view) return view.error();
   impl->view.emplace(std::move(*view));
   capture::Scene casters = scene;
@@ -113,7 +119,9 @@ Expected<World> World::create(const capture::Scene& scene, double ambient_level,
 }
 
 const lf::Camera& World::viewpoint() const { return impl_->view->camera(); }
-bool World::planes_only() const { return impl_->view->geometry() == capture::Geometry::kPlanesOnly; }
+bool World::planes_only() const {
+  return impl_->view->geometry() == capture::Geometry::kPlanesOnly;
+}
 const lf::WorldPoints& World::points() const { return impl_->points; }
 const lf::Image& World::ambient() const { return impl_->ambient; }
 
@@ -147,7 +155,8 @@ RealObject::~RealObject() = default;
 Expected<RealObject> RealObject::load(const std::filesystem::path& obj, double scale) {
   if (!(scale > 0) || !std::isfinite(scale)) return Error{obj.string() + ": scale: must be > 0"};
   std::error_code ec;
-  if (!std::filesystem::is_regular_file(obj, ec)) return Error{obj.string() + ": no such mesh file"};
+  if (!std::filesystem::is_regular_file(obj, ec))
+    return Error{obj.string() + ": no such mesh file"};
   capture::Scene s;
   s.camera = lf::Camera::from_fov(1, 1, 10.0);
   s.materials.push_back({});
@@ -162,7 +171,8 @@ Expected<RealObject> RealObject::load(const std::filesystem::path& obj, double s
   return RealObject(std::make_unique<capture::SynthRenderer>(std::move(*r)));
 }
 
-void RealObject::depth(const lf::Camera& camera, const ObjectPose& pose, std::vector<float>* depth) const {
+void RealObject::depth(const lf::Camera& camera, const ObjectPose& pose,
+                       std::vector<float>* depth) const {
   renderer_->trace_depth(camera, depth, glm::inverse(pose.object_to_rig()));
 }
 
@@ -171,19 +181,20 @@ void RealObject::depth(const lf::Camera& camera, const ObjectPose& pose, std::ve
 
 namespace {
 void ensure(lf::Image* img, int w, int h, int channels) {
-  if (img->width != w || img->height != h || img->channels != channels) *img = lf::Image(w, h, channels);
+  if (img->width != w || img->height != h || img->channels != channels)
+    *img = lf::Image(w, h, channels);
 }
 }  // namespace
 
-lf::FrameLayers compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml,
-                        double ambient_t) {
+lf::FrameLayers compose(const World& world, const lf::VirtualLight& light,
+                        const lf::ShadowImage& Ml, double ambient_t) {
   lf::FrameLayers L;
   compose(world, light, Ml, ambient_t, &L);
   return L;
 }
 
-void compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml, double ambient_t,
-             lf::FrameLayers* out) {
+void compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml,
+             double ambient_t, lf::FrameLayers* out) {
   const lf::Camera& c = world.viewpoint();
   lf::FrameLayers& L = *out;
   world.shade(light, &L.S);
@@ -193,7 +204,8 @@ void compose(const World& world, const lf::VirtualLight& light, const lf::Shadow
   if (L.A.width != c.width || L.A.height != c.height) L.A = world.ambient();
   lf::project_shadow(Ml, world.points(), L.M.pixels.data());
   lf::spot_mask_points(light, world.points(), L.K.pixels.data());
-  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(), L.A.pixels.data()},
+  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(),
+                 L.A.pixels.data()},
                 ambient_t, L.I.pixels.data());
 }
 
@@ -213,8 +225,9 @@ lf::Camera posed_camera(const lf::Camera& intrinsics, const lf::VirtualLight& li
   return c;
 }
 
-lf::ShadowImage filmed_shadow(const World& world, const lf::Camera& camera, const lf::VirtualLight& light,
-                              const lf::Image& frame, const ShadowOptions& o) {
+lf::ShadowImage filmed_shadow(const World& world, const lf::Camera& camera,
+                              const lf::VirtualLight& light, const lf::Image& frame,
+                              const ShadowOptions& o) {
   const lf::Camera cam = posed_camera(camera, light);
   lf::ShadowImage Ml = lf::shadow_from_frame(cam, frame, o.t1, o.t2, o.m0);
   Ml.join(world.occluders(cam, o.m0));
@@ -234,7 +247,8 @@ Expected<lf::Camera> intrinsics_from(const JsonReader& r, const json& doc) {
   if (Status s = r.number(doc, "width", "", &w); !s) return s.error();
   if (Status s = r.number(doc, "height", "", &h); !s) return s.error();
   if (!(w >= 1 && h >= 1 && w <= vlight::kMaxImageDimension && h <= vlight::kMaxImageDimension &&
-        w * h <= double(vlight::kMaxImagePixels)) || w != std::floor(w) || h != std::floor(h))
+        w * h <= double(vlight::kMaxImagePixels)) ||
+      w != std::floor(w) || h != std::floor(h))
     return r.error("width", "width and height must be whole numbers within the image limits");
   lf::Camera c;
   if (doc.contains("fov_y_deg")) {
@@ -277,7 +291,10 @@ Expected<Projector> parse_projector(const std::string& text, const std::string& 
   auto c = intrinsics_from(r, *doc);
   if (!c) return c.error();
   Projector p;
-  if (Status s = r.vec3(*doc, "position", "", &p.light.position, true, false, vlight::kMaxCoordinateM); !s) return s.error();
+  if (Status s =
+          r.vec3(*doc, "position", "", &p.light.position, true, false, vlight::kMaxCoordinateM);
+      !s)
+    return s.error();
   if (Status s = r.vec3(*doc, "direction", "", &p.light.direction); !s) return s.error();
   const glm::dvec3 d = p.light.direction;
   const double big = std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)});
@@ -303,7 +320,8 @@ Expected<Projector> read_projector(const std::filesystem::path& file) {
   return parse_projector(*text, file.string());
 }
 
-lf::Image projector_frame(const Projector& pr, const RealObject& object, const ObjectPose& pose, double soft_edge_px) {
+lf::Image projector_frame(const Projector& pr, const RealObject& object, const ObjectPose& pose,
+                          double soft_edge_px) {
   const lf::Camera& c = pr.camera;
   const int w = c.width, h = c.height;
   std::vector<float> depth;
@@ -334,7 +352,8 @@ lf::Image projector_frame(const Projector& pr, const RealObject& object, const O
   tbb::parallel_for(0, h, [&](int y) {
     for (int x = 0; x < w; ++x) {
       const glm::dvec3 d = c.ray_direction_rig(x + 0.5, y + 0.5);
-      const double k = spot.omni ? 1.0 : std::clamp(spot.value_from_cos(glm::dot(spot.axis, d)), 0.0, 1.0);
+      const double k =
+          spot.omni ? 1.0 : std::clamp(spot.value_from_cos(glm::dot(spot.axis, d)), 0.0, 1.0);
       const float v = float(k) * (1.0f - mask[size_t(y) * w + x]);
       for (int ch = 0; ch < 3; ++ch) out.at(x, y, ch) = std::isfinite(v) ? v : 0.0f;
     }
@@ -342,14 +361,15 @@ lf::Image projector_frame(const Projector& pr, const RealObject& object, const O
   return out;
 }
 
-lf::FrameLayers simulate_projection(const World& room, const Projector& pr, const lf::Image& frame, double ambient_t) {
+lf::FrameLayers simulate_projection(const World& room, const Projector& pr, const lf::Image& frame,
+                                    double ambient_t) {
   lf::FrameLayers L;
   simulate_projection(room, pr, frame, ambient_t, &L);
   return L;
 }
 
-void simulate_projection(const World& room, const Projector& pr, const lf::Image& frame, double ambient_t,
-                         lf::FrameLayers* out) {
+void simulate_projection(const World& room, const Projector& pr, const lf::Image& frame,
+                         double ambient_t, lf::FrameLayers* out) {
   const lf::Camera& c = room.viewpoint();
   const lf::WorldPoints& pts = room.points();
   // Ml = the frame itself (its light, not an occluder: no depth test), K = the projector's frustum.
@@ -373,12 +393,13 @@ void simulate_projection(const World& room, const Projector& pr, const lf::Image
   tbb::parallel_for(tbb::blocked_range<size_t>(0, L.K.pixels.size(), 4096), [&](auto r) {
     for (size_t p = r.begin(); p < r.end(); ++p) {
       glm::dvec2 uv;
-      const bool in = pts.valid[p] && pr.camera.project(glm::dvec3(pts.position[p]), &uv) && uv.x >= 0 &&
-                      uv.y >= 0 && uv.x < pr.camera.width && uv.y < pr.camera.height;
+      const bool in = pts.valid[p] && pr.camera.project(glm::dvec3(pts.position[p]), &uv) &&
+                      uv.x >= 0 && uv.y >= 0 && uv.x < pr.camera.width && uv.y < pr.camera.height;
       L.K.pixels[p] = in ? 1.0f : 0.0f;
     }
   });
-  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(), L.A.pixels.data()},
+  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(),
+                 L.A.pixels.data()},
                 ambient_t, L.I.pixels.data());
 }
 

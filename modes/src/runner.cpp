@@ -10,9 +10,12 @@ namespace lf = vlight::lightfield;
 
 const char* to_string(Mode mode) {
   switch (mode) {
-    case Mode::kRvRigid: return "rv rigid";
-    case Mode::kRvFilmed: return "rv filmed";
-    case Mode::kVr: return "vr";
+    case Mode::kRvRigid:
+      return "rv rigid";
+    case Mode::kRvFilmed:
+      return "rv filmed";
+    case Mode::kVr:
+      return "vr";
   }
   return "?";
 }
@@ -23,9 +26,12 @@ Status ModeOptions::check() const {
     return Error{"--model: the object's mesh (OBJ) is required"};
   if (mode == Mode::kRvFilmed && (camera.empty() || intrinsics.empty()))
     return Error{"--camera: give the filmed frames and the light camera's --intrinsics CAM.json"};
-  if (mode == Mode::kVr && projector.empty()) return Error{"--projector: the projector (JSON) is required"};
-  if (!(model_scale >= 1e-9 && model_scale <= 1e9)) return Error{"--model-scale: must be in [1e-9, 1e9]"};
-  if (!(soft_edge_px >= 0 && soft_edge_px <= 512)) return Error{"--soft-edge: must be in [0, 512] pixels"};
+  if (mode == Mode::kVr && projector.empty())
+    return Error{"--projector: the projector (JSON) is required"};
+  if (!(model_scale >= 1e-9 && model_scale <= 1e9))
+    return Error{"--model-scale: must be in [1e-9, 1e9]"};
+  if (!(soft_edge_px >= 0 && soft_edge_px <= 512))
+    return Error{"--soft-edge: must be in [0, 512] pixels"};
   if (!(ambient_level < 1e6) || (ambient_level < 0 && ambient_level != -1.0))
     return Error{"--ambient-level: must be in [0, 1e6)"};
   return {};
@@ -37,22 +43,23 @@ struct ModeRunner::Impl {
   std::optional<World> world;
   std::optional<RealObject> object;
   std::optional<FrameSource> frames;
-  lf::Camera intrinsics;            // rv filmed: the light camera's; vr: the projector's
+  lf::Camera intrinsics;  // rv filmed: the light camera's; vr: the projector's
   std::optional<Projector> projector;
-  Projector posed;                  // vr: the projector at this frame's light
+  Projector posed;  // vr: the projector at this frame's light
   std::vector<ObjectPose> poses;
   size_t next_pose = 0;
   ObjectPose pose;
   lf::Image filmed, projected;
   lf::FrameLayers layers;
-  std::vector<char> in_cone;        // vr: the projector pixels inside its inner cone
-  lf::VirtualLight cone_of;         // the light in_cone was computed for
+  std::vector<char> in_cone;  // vr: the projector pixels inside its inner cone
+  lf::VirtualLight cone_of;   // the light in_cone was computed for
 
   // VR: the share of the projector's pixels inside its inner cone that the frame leaves dark.
   void dark_in_cone(ModeFrame* info) {
     const Projector& pr = posed;
     const lf::Image& f = projected;
-    if (in_cone.size() != size_t(f.width) * f.height || cone_of.cone_half_angle_deg != pr.light.cone_half_angle_deg ||
+    if (in_cone.size() != size_t(f.width) * f.height ||
+        cone_of.cone_half_angle_deg != pr.light.cone_half_angle_deg ||
         cone_of.falloff != pr.light.falloff) {
       // The cone in the projector's own frame does not move with its pose: computed once.
       const lf::SpotProfile spot = lf::SpotProfile::from(pr.light);
@@ -117,7 +124,8 @@ Expected<std::unique_ptr<ModeRunner>> ModeRunner::open(const ModeOptions& option
     im.object.emplace(std::move(*object));
   }
   if (options.mode != Mode::kVr || options.room) {
-    const double level = options.ambient_level >= 0 ? options.ambient_level : im.scene.ambient_level;
+    const double level =
+        options.ambient_level >= 0 ? options.ambient_level : im.scene.ambient_level;
     auto world = World::create(im.scene, level);
     if (!world) return world.error();
     im.world.emplace(std::move(*world));
@@ -131,7 +139,9 @@ const World& ModeRunner::world() const { return *impl_->world; }
 const lf::Camera& ModeRunner::frame_camera() const {
   return impl_->options.mode == Mode::kVr ? impl_->projector->camera : impl_->world->viewpoint();
 }
-const Projector* ModeRunner::projector() const { return impl_->projector ? &*impl_->projector : nullptr; }
+const Projector* ModeRunner::projector() const {
+  return impl_->projector ? &*impl_->projector : nullptr;
+}
 
 int ModeRunner::frame_count() const {
   if (impl_->frames) return impl_->frames->count();

@@ -1,17 +1,16 @@
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <array>
-#include <functional>
-#include <sstream>
 #include <cstdio>
 #include <fstream>
+#include <functional>
+#include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "test_support.h"
-#include <OpenImageIO/imageio.h>
-#include <glm/glm.hpp>
-
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/package.h"
 
@@ -34,9 +33,12 @@ std::string slurp(const fs::path& p) {
 CliRun vlight(const std::string& args, const std::string& env = "") {
   static int n = 0;
   const fs::path dir = fs::temp_directory_path();
-  const fs::path out = dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n) + ".out");
-  const fs::path err = dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ".err");
-  std::string cmd = env + " " + VLIGHT_BINARY + " " + args + " >" + out.string() + " 2>" + err.string() + " </dev/null";
+  const fs::path out =
+      dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n) + ".out");
+  const fs::path err =
+      dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ".err");
+  std::string cmd = env + " " + VLIGHT_BINARY + " " + args + " >" + out.string() + " 2>" +
+                    err.string() + " </dev/null";
   int raw = std::system(cmd.c_str());
   CliRun r;
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
@@ -57,7 +59,7 @@ class Cli : public ::testing::Test {
     CliRun plan = vlight("capture plan --levels 3x3@0.2 -o " + (*dir_ / "plan.json").string());
     ASSERT_EQ(plan.status, 0) << plan.err;
     CliRun synth = vlight("capture synth --plan " + (*dir_ / "plan.json").string() +
-                       " --size 48x36 -q -o " + (*dir_ / "s.vlight").string());
+                          " --size 48x36 -q -o " + (*dir_ / "s.vlight").string());
     ASSERT_EQ(synth.status, 0) << synth.err;
   }
   static void TearDownTestSuite() { delete dir_; }
@@ -68,7 +70,8 @@ class Cli : public ::testing::Test {
 TempDir* Cli::dir_ = nullptr;
 
 TEST_F(Cli, HelpEverywhere) {
-  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check", "info", "render", "import", "export", "eval"}) {
+  for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check",
+                          "info", "render", "import", "export", "eval"}) {
     CliRun r = vlight(std::string(sub) + " --help");
     EXPECT_EQ(r.status, 0) << sub;
     EXPECT_NE(r.out.find("Usage"), std::string::npos) << sub << ": " << r.out;
@@ -80,22 +83,22 @@ TEST_F(Cli, HelpEverywhere) {
 TEST_F(Cli, UsageErrorsExitTwoWithOneLine) {
   const std::string p = pkg(), o = path("u.png").string();
   const char* bad[] = {
-      "",                                                  // no subcommand
-      "frobnicate",                                        // unknown subcommand
-      "render",                                            // missing package
-      "render PKG --pos 1,2 -o OUT",                       // malformed vector
-      "render PKG --pos 0,0,nan -o OUT",                   // non-finite
-      "render PKG --pos 0,0,1 --method knn:0 -o OUT",      // bad method
-      "render PKG --pos 0,0,1 --ambient 1.5 -o OUT",       // t out of range
-      "render PKG --pos 0,0,1 --cone 95 -o OUT",           // cone out of range
-      "render PKG --pos 0,0,1 -o out.jpg",                 // unknown output type
-      "render PKG -o OUT",                                 // neither --pos nor --path
-      "capture plan -o x.json",                            // neither preset nor levels
-      "capture plan --preset nosuch -o x.json",            // unknown preset
-      "capture plan --levels 8y8@0.1 -o x.json",           // malformed levels
-      "capture synth -o x.vlight",                         // neither plan nor pos
-      "capture synth --pos 0,0,1 --size 0x5 -o x.exr",     // bad size
-      "render PKG --pos 0,0,1 --cone nan -o OUT",          // NaN slips through a plain range check
+      "",                                               // no subcommand
+      "frobnicate",                                     // unknown subcommand
+      "render",                                         // missing package
+      "render PKG --pos 1,2 -o OUT",                    // malformed vector
+      "render PKG --pos 0,0,nan -o OUT",                // non-finite
+      "render PKG --pos 0,0,1 --method knn:0 -o OUT",   // bad method
+      "render PKG --pos 0,0,1 --ambient 1.5 -o OUT",    // t out of range
+      "render PKG --pos 0,0,1 --cone 95 -o OUT",        // cone out of range
+      "render PKG --pos 0,0,1 -o out.jpg",              // unknown output type
+      "render PKG -o OUT",                              // neither --pos nor --path
+      "capture plan -o x.json",                         // neither preset nor levels
+      "capture plan --preset nosuch -o x.json",         // unknown preset
+      "capture plan --levels 8y8@0.1 -o x.json",        // malformed levels
+      "capture synth -o x.vlight",                      // neither plan nor pos
+      "capture synth --pos 0,0,1 --size 0x5 -o x.exr",  // bad size
+      "render PKG --pos 0,0,1 --cone nan -o OUT",       // NaN slips through a plain range check
       "render PKG --pos 0,0,1 --intensity nan -o OUT",
       "render PKG --pos 0,0,1 --falloff inf -o OUT",
       "capture synth --pos 0,0,1 --falloff nan -o x.exr",
@@ -117,7 +120,7 @@ TEST_F(Cli, UsageErrorsExitTwoWithOneLine) {
 
 TEST_F(Cli, CapturePlanPresetAndDrawing) {
   CliRun r = vlight("capture plan --preset naemura2002 --json -o " + path("n.json").string() +
-                 " --draw " + path("n.png").string());
+                    " --draw " + path("n.png").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["lights"], 128);
@@ -159,7 +162,8 @@ TEST_F(Cli, CheckReportsProblemsWithFileAndField) {
   EXPECT_EQ(j["ok"], false);
   bool missing = false, truncated = false;
   for (const auto& p : j["problems"]) {
-    if (p["file"] == "images/0002.exr" && p["field"] == "lights[2].file" && p["what"] == "missing file")
+    if (p["file"] == "images/0002.exr" && p["field"] == "lights[2].file" &&
+        p["what"] == "missing file")
       missing = true;
     if (p["file"] == "images/0005.exr" && p["field"] == "lights[5].bytes") truncated = true;
   }
@@ -173,7 +177,7 @@ TEST_F(Cli, CheckReportsProblemsWithFileAndField) {
       << text.err;
   // Rendering from it fails with the file named, and writes nothing.
   CliRun render = vlight("render " + path("broken.vlight").string() + " --pos 0,0,0.5 -o " +
-                      path("never.png").string());
+                         path("never.png").string());
   EXPECT_EQ(render.status, 1);
   EXPECT_NE(render.err.find("images/0002.exr"), std::string::npos) << render.err;
   EXPECT_EQ(count_lines(render.err), 1);
@@ -190,8 +194,10 @@ TEST_F(Cli, EveryValidationProblemThroughTheCommandLine) {
     std::function<void(json&, const fs::path&)> spoil;
   };
   const Case cases[] = {
-      {"missing", "lights[2].file", [](json&, const fs::path& p) { fs::remove(p / "images/0002.exr"); }},
-      {"checksum", "lights[2].sha256", [](json& j, const fs::path&) { j["lights"][2]["sha256"] = std::string(64, 'a'); }},
+      {"missing", "lights[2].file",
+       [](json&, const fs::path& p) { fs::remove(p / "images/0002.exr"); }},
+      {"checksum", "lights[2].sha256",
+       [](json& j, const fs::path&) { j["lights"][2]["sha256"] = std::string(64, 'a'); }},
       {"truncated", "lights[3].bytes",
        [](json&, const fs::path& p) {
          std::string b = slurp(p / "images/0003.exr");
@@ -199,12 +205,15 @@ TEST_F(Cli, EveryValidationProblemThroughTheCommandLine) {
        }},
       {"dimensions", "lights[5].file",
        [](json& j, const fs::path& p) {
-         ASSERT_TRUE(lightfield::write_exr(p / "images/0005.exr", lightfield::Image(8, 8, 3, 0.5f)).ok());
+         ASSERT_TRUE(
+             lightfield::write_exr(p / "images/0005.exr", lightfield::Image(8, 8, 3, 0.5f)).ok());
          j["lights"][5]["bytes"] = fs::file_size(p / "images/0005.exr");
          j["lights"][5]["sha256"] = *lightfield::sha256_file(p / "images/0005.exr");
        }},
-      {"nan", "lights[6].position[0]", [](json& j, const fs::path&) { j["lights"][6]["position"][0] = "NaN"; }},
-      {"duplicate", "lights[7].position", [](json& j, const fs::path&) { j["lights"][7]["position"] = j["lights"][2]["position"]; }},
+      {"nan", "lights[6].position[0]",
+       [](json& j, const fs::path&) { j["lights"][6]["position"][0] = "NaN"; }},
+      {"duplicate", "lights[7].position",
+       [](json& j, const fs::path&) { j["lights"][7]["position"] = j["lights"][2]["position"]; }},
       {"zero", "lights", [](json& j, const fs::path&) { j["lights"] = json::array(); }},
       {"newer", "version", [](json& j, const fs::path&) { j["version"] = 2; }},
   };
@@ -216,7 +225,8 @@ TEST_F(Cli, EveryValidationProblemThroughTheCommandLine) {
     std::ofstream(p / "manifest.json", std::ios::binary) << j.dump(2);
     CliRun check = vlight("check " + p.string());
     EXPECT_EQ(check.status, 1) << c.name;
-    EXPECT_NE(check.err.find(std::string(": ") + c.field + ": "), std::string::npos) << c.name << ": " << check.err;
+    EXPECT_NE(check.err.find(std::string(": ") + c.field + ": "), std::string::npos)
+        << c.name << ": " << check.err;
     std::istringstream lines(check.err);
     for (std::string line; std::getline(lines, line);)
       EXPECT_EQ(line.rfind("vlight: error: " + p.string(), 0), 0u) << c.name << ": " << line;
@@ -225,7 +235,8 @@ TEST_F(Cli, EveryValidationProblemThroughTheCommandLine) {
     EXPECT_EQ(json::parse(js.out)["ok"], false) << c.name;
     const fs::path out = path(std::string("bad-") + c.name + ".png");
     // The dimension and decode problems surface when the image is needed: at a light's own pose.
-    CliRun render = vlight("render " + p.string() + " --pos 0,0,0.5 --method knn:9 -o " + out.string());
+    CliRun render =
+        vlight("render " + p.string() + " --pos 0,0,0.5 --method knn:9 -o " + out.string());
     EXPECT_EQ(render.status, 1) << c.name << ": " << render.err;
     EXPECT_EQ(count_lines(render.err), 1) << c.name << ": " << render.err;
     EXPECT_EQ(render.err.rfind("vlight: error: ", 0), 0u) << c.name;
@@ -234,8 +245,10 @@ TEST_F(Cli, EveryValidationProblemThroughTheCommandLine) {
 }
 
 TEST_F(Cli, RenderOneFrameAsPngAndExr) {
-  CliRun r = vlight("render " + pkg() + " --pos 0.05,0.02,0.6 --dir 0,0,1 --cone 20 --method delaunay "
-                 "--ambient 0.25 --json -o " + path("f.png").string());
+  CliRun r = vlight("render " + pkg() +
+                    " --pos 0.05,0.02,0.6 --dir 0,0,1 --cone 20 --method delaunay "
+                    "--ambient 0.25 --json -o " +
+                    path("f.png").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["status"], "ok");
@@ -254,7 +267,10 @@ TEST_F(Cli, RenderOneFrameAsPngAndExr) {
   glm::dvec3 p = pkgo->manifest().lights[4].position;
   char pos[128];
   std::snprintf(pos, sizeof(pos), "%.17g,%.17g,%.17g", p.x, p.y, p.z);
-  ASSERT_EQ(vlight("render " + pkg() + " --pos " + pos + " --dir 0,0,1 --ambient 0 -o " + path("f.exr").string()).status, 0);
+  ASSERT_EQ(vlight("render " + pkg() + " --pos " + pos + " --dir 0,0,1 --ambient 0 -o " +
+                   path("f.exr").string())
+                .status,
+            0);
   auto exr = lightfield::read_image(path("f.exr"));
   auto captured = lightfield::read_image(fs::path(pkg()) / "images/0004.exr");
   ASSERT_TRUE(exr.ok() && captured.ok());
@@ -282,7 +298,8 @@ TEST_F(Cli, LayersGoIntoOneMultiLayerExr) {
   for (size_t p = 0; p < size_t(layers->width) * layers->height; ++p) {
     const int rgb[3] = {ir, ig, ib};
     for (int c = 0; c < 3; ++c)
-      max_diff = std::max(max_diff, double(std::abs(layers->pixels[p * 11 + rgb[c]] - plain->pixels[p * 3 + c])));
+      max_diff = std::max(
+          max_diff, double(std::abs(layers->pixels[p * 11 + rgb[c]] - plain->pixels[p * 3 + c])));
     k_min = std::min(k_min, double(layers->pixels[p * 11 + k]));
     k_max = std::max(k_max, double(layers->pixels[p * 11 + k]));
   }
@@ -293,16 +310,20 @@ TEST_F(Cli, LayersGoIntoOneMultiLayerExr) {
 }
 
 TEST_F(Cli, FailureCasesRenderAmbientAndSayWhy) {
-  CliRun r = vlight("render " + pkg() + " --pos 0,0,0.5 --dir 0,0,-1 --cone 20 --ambient 0.25 --json -o " +
-                 path("away.exr").string());
+  CliRun r =
+      vlight("render " + pkg() + " --pos 0,0,0.5 --dir 0,0,-1 --cone 20 --ambient 0.25 --json -o " +
+             path("away.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(json::parse(r.out)["status"], "pointing_away");
-  CliRun behind = vlight("render " + pkg() + " --pos 0,0,2.5 --ambient 0 --json -o " + path("behind.exr").string());
+  CliRun behind = vlight("render " + pkg() + " --pos 0,0,2.5 --ambient 0 --json -o " +
+                         path("behind.exr").string());
   ASSERT_EQ(behind.status, 0);
   EXPECT_EQ(json::parse(behind.out)["status"], "behind_object");
-  CliRun far = vlight("render " + pkg() + " --pos 3,0,0.5 --dir 0,0,1 --json -o " + path("far.exr").string());
+  CliRun far = vlight("render " + pkg() + " --pos 3,0,0.5 --dir 0,0,1 --json -o " +
+                      path("far.exr").string());
   EXPECT_EQ(json::parse(far.out)["status"], "extrapolated");
-  CliRun parallel = vlight("render " + pkg() + " --pos 0,0,0.5 --dir 1,0,0 --json -o " + path("par.exr").string());
+  CliRun parallel = vlight("render " + pkg() + " --pos 0,0,0.5 --dir 1,0,0 --json -o " +
+                           path("par.exr").string());
   EXPECT_EQ(json::parse(parallel.out)["status"], "parallel");
   EXPECT_EQ(far.status, 0);
   EXPECT_EQ(parallel.status, 0);
@@ -326,8 +347,8 @@ TEST_F(Cli, FailureCasesRenderAmbientAndSayWhy) {
 TEST_F(Cli, RenderPathWritesFramesAndContactSheet) {
   std::ofstream(path("p.csv")) << "px,py,pz,dx,dy,dz,cone_deg\n0,0,0.5,0,0,1,20\n0.1,0,0.5,0,0,1\n"
                                   "0.2,0.1,0.7,-0.1,0,1,15\n";
-  CliRun r = vlight("render " + pkg() + " --path " + path("p.csv").string() + " --cone 25 -q --json -o " +
-                 path("frames").string());
+  CliRun r = vlight("render " + pkg() + " --path " + path("p.csv").string() +
+                    " --cone 25 -q --json -o " + path("frames").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   ASSERT_EQ(j["frames"].size(), 3u);
@@ -341,7 +362,8 @@ TEST_F(Cli, RenderPathWritesFramesAndContactSheet) {
   EXPECT_GT(sheet->width, 48);
   // A bad row is reported with its line; nothing is written.
   std::ofstream(path("bad.csv")) << "0,0,0.5,0,0,1\n0,0,oops,0,0,1\n";
-  CliRun bad = vlight("render " + pkg() + " --path " + path("bad.csv").string() + " -o " + path("bad_frames").string());
+  CliRun bad = vlight("render " + pkg() + " --path " + path("bad.csv").string() + " -o " +
+                      path("bad_frames").string());
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.err.find("bad.csv:2: pz: not a finite number"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(path("bad_frames")));
@@ -359,7 +381,8 @@ TEST_F(Cli, PathThatFailsMidwayWritesNoFrames) {
   std::ofstream(p / "manifest.json", std::ios::binary) << j.dump(2);
   glm::dvec3 p0(j["lights"][0]["position"][0], j["lights"][0]["position"][1], 0.0);
   glm::dvec3 p8(j["lights"][8]["position"][0], j["lights"][8]["position"][1], 0.0);
-  std::ofstream(path("midway.csv")) << p0.x << "," << p0.y << ",0.3,0,0,1\n" << p8.x << "," << p8.y << ",0.3,0,0,1\n";
+  std::ofstream(path("midway.csv")) << p0.x << "," << p0.y << ",0.3,0,0,1\n"
+                                    << p8.x << "," << p8.y << ",0.3,0,0,1\n";
   fs::create_directories(path("midway_frames"));
   std::ofstream(path("midway_frames/keep.txt")) << "keep";
   CliRun r = vlight("render " + p.string() + " --path " + path("midway.csv").string() +
@@ -386,7 +409,8 @@ TEST_F(Cli, SynthNeverReplacesADirectoryThatIsNotAPackage) {
 
 TEST_F(Cli, FailedRenderLeavesExistingOutputUntouched) {
   std::ofstream(path("keep.png")) << "precious";
-  CliRun r = vlight("render " + path("nonexistent.vlight").string() + " --pos 0,0,0.5 -o " + path("keep.png").string());
+  CliRun r = vlight("render " + path("nonexistent.vlight").string() + " --pos 0,0,0.5 -o " +
+                    path("keep.png").string());
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("nonexistent.vlight"), std::string::npos);
   EXPECT_EQ(slurp(path("keep.png")), "precious");
@@ -406,10 +430,12 @@ TEST_F(Cli, DirectionalPackageTakesTheLightDirection) {
   }
   auto w = lightfield::PackageWriter::begin(path("dome.vlight"), m);
   ASSERT_TRUE(w.ok()) << w.message();
-  for (int i = 0; i < 4; ++i) ASSERT_TRUE(w->add_image(i, lightfield::Image(8, 6, 3, 0.1f * (i + 1))).ok());
+  for (int i = 0; i < 4; ++i)
+    ASSERT_TRUE(w->add_image(i, lightfield::Image(8, 6, 3, 0.1f * (i + 1))).ok());
   ASSERT_TRUE(w->commit().ok());
   // Any distance along light 1's direction selects light 1 alone.
-  CliRun r = vlight("render " + path("dome.vlight").string() + " --pos 1.2,0,-1.6 --method delaunay --ambient 0 --json -o " +
+  CliRun r = vlight("render " + path("dome.vlight").string() +
+                    " --pos 1.2,0,-1.6 --method delaunay --ambient 0 --json -o " +
                     path("dome.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
@@ -418,7 +444,8 @@ TEST_F(Cli, DirectionalPackageTakesTheLightDirection) {
   auto img = lightfield::read_image(path("dome.exr"));
   ASSERT_TRUE(img.ok());
   EXPECT_NEAR(img->pixels[0], 0.2f, 1e-3);
-  EXPECT_EQ(json::parse(vlight("info --json " + path("dome.vlight").string()).out)["domain"], "directional");
+  EXPECT_EQ(json::parse(vlight("info --json " + path("dome.vlight").string()).out)["domain"],
+            "directional");
 }
 
 TEST_F(Cli, IngestReportsBadPhotographsByNameAndWritesNothing) {
@@ -428,21 +455,23 @@ TEST_F(Cli, IngestReportsBadPhotographsByNameAndWritesNothing) {
   ASSERT_TRUE(lightfield::write_png8(path("photos/b.png"), 8, 8, 3, small).ok());
   std::ofstream(path("photos/c.jpg"), std::ios::binary) << "\xff\xd8\xff\xe0 broken";
   std::ofstream(path("photos/dirs.lp")) << "3\na.png 0 0 1\nb.png 0.6 0 0.8\nc.jpg 0 0.6 0.8\n";
-  CliRun r = vlight("capture ingest " + path("photos").string() + " --lp " + path("photos/dirs.lp").string() +
-                    " -q -o " + path("ingested.vlight").string());
+  CliRun r = vlight("capture ingest " + path("photos").string() + " --lp " +
+                    path("photos/dirs.lp").string() + " -q -o " + path("ingested.vlight").string());
   EXPECT_EQ(r.status, 1);
   EXPECT_EQ(count_lines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("b.png: 8x8x3"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("c.jpg: "), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(path("ingested.vlight")));
-  CliRun skip = vlight("capture ingest " + path("photos").string() + " --lp " + path("photos/dirs.lp").string() +
-                       " --skip-bad -q --json -o " + path("ingested.vlight").string());
+  CliRun skip = vlight("capture ingest " + path("photos").string() + " --lp " +
+                       path("photos/dirs.lp").string() + " --skip-bad -q --json -o " +
+                       path("ingested.vlight").string());
   ASSERT_EQ(skip.status, 0) << skip.err;
   json j = json::parse(skip.out);
   EXPECT_EQ(j["images"], 1);
   EXPECT_EQ(j["skipped"].size(), 2u);
   EXPECT_EQ(vlight("check " + path("ingested.vlight").string()).status, 0);
-  EXPECT_EQ(vlight("capture ingest " + path("photos").string() + " -o x.vlight").status, 2);  // no light file
+  EXPECT_EQ(vlight("capture ingest " + path("photos").string() + " -o x.vlight").status,
+            2);  // no light file
 }
 
 TEST_F(Cli, ImportAnRtiFolderAndExportItsLights) {
@@ -459,19 +488,23 @@ TEST_F(Cli, ImportAnRtiFolderAndExportItsLights) {
   std::string lp = slurp(path("out.lp"));
   EXPECT_EQ(lp.rfind("2\n", 0), 0u) << lp;
   EXPECT_NE(lp.find("rti.vlight/images/0001.exr 0.6 0 0.8"), std::string::npos) << lp;
-  EXPECT_EQ(vlight("import " + path("nonexistent").string() + " -o " + path("n.vlight").string()).status, 1);
+  EXPECT_EQ(
+      vlight("import " + path("nonexistent").string() + " -o " + path("n.vlight").string()).status,
+      1);
 }
 
 TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
   const std::string P = pkg();
   // render --method ptm | hsh:N, in both fit spaces.
-  CliRun r = vlight("render " + P + " --pos 0.05,0,0 --method ptm --json -q -o " + path("ptm.png").string());
+  CliRun r = vlight("render " + P + " --pos 0.05,0,0 --method ptm --json -q -o " +
+                    path("ptm.png").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["method"], "ptm");
   EXPECT_EQ(j["weights"].size(), 0u);
   EXPECT_TRUE(j.contains("model_direction_rti"));
-  r = vlight("render " + P + " --pos 0,0.05,0 --method hsh:2 --fit-space linear --cone 25 --ambient 0.2 -q -o " +
+  r = vlight("render " + P +
+             " --pos 0,0.05,0 --method hsh:2 --fit-space linear --cone 25 --ambient 0.2 -q -o " +
              path("hsh.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(vlight("render " + P + " --pos 0,0,0 --method ptm --fit-space log -o x.png").status, 2);
@@ -482,12 +515,15 @@ TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
   EXPECT_NE(r.err.find("at least 16 lights"), std::string::npos) << r.err;
 
   // export: .ptm (LRGB and RGB), .rti, a model EXR; then import and render those files.
-  r = vlight("export " + P + " -q --ptm " + path("m.ptm").string() + " --hsh " + path("m.rti").string() +
-             " --order 2 --model " + path("m.exr").string() + " --method ptm --json");
+  r = vlight("export " + P + " -q --ptm " + path("m.ptm").string() + " --hsh " +
+             path("m.rti").string() + " --order 2 --model " + path("m.exr").string() +
+             " --method ptm --json");
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_EQ(slurp(path("m.ptm")).rfind("PTM_1.2\nPTM_FORMAT_LRGB\n48\n36\n", 0), 0u);
   EXPECT_EQ(slurp(path("m.rti")).rfind("#HSH1.2\n3\n48 36 3\n4 2 1\n", 0), 0u);
-  ASSERT_EQ(vlight("export " + P + " -q --ptm " + path("rgb.ptm").string() + " --ptm-format rgb").status, 0);
+  ASSERT_EQ(
+      vlight("export " + P + " -q --ptm " + path("rgb.ptm").string() + " --ptm-format rgb").status,
+      0);
   EXPECT_EQ(slurp(path("rgb.ptm")).rfind("PTM_1.2\nPTM_FORMAT_RGB\n", 0), 0u);
   EXPECT_EQ(vlight("export " + P + " --model " + path("n.exr").string()).status, 2);  // no --method
   EXPECT_EQ(vlight("export " + P).status, 2);  // nothing to export
@@ -499,36 +535,53 @@ TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
   EXPECT_EQ(json::parse(r.out)["method"], "hsh:2");
   EXPECT_EQ(json::parse(r.out)["width"], 48);
   for (const char* f : {"imported.exr", "m.rti", "m.ptm", "rgb.ptm", "m.exr"}) {
-    r = vlight("render " + path(f).string() + " --pos 0.1,-0.2,-1 -q -o " + path(std::string(f) + ".png").string());
+    r = vlight("render " + path(f).string() + " --pos 0.1,-0.2,-1 -q -o " +
+               path(std::string(f) + ".png").string());
     EXPECT_EQ(r.status, 0) << f << ": " << r.err;
     EXPECT_TRUE(fs::exists(path(std::string(f) + ".png"))) << f;
   }
   // A path of poses over a model file: frames and a contact sheet.
   std::ofstream(path("model_path.csv")) << "0.1,0,-1,0,0,1\n-0.1,0,-1,0,0,1\n0,0,1,0,0,1\n";
-  r = vlight("render " + path("m.rti").string() + " --path " + path("model_path.csv").string() + " -q -o " +
-             path("model_frames").string());
+  r = vlight("render " + path("m.rti").string() + " --path " + path("model_path.csv").string() +
+             " -q -o " + path("model_frames").string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(path("model_frames/frame_0002.png")));
   // What a model file cannot do is a usage error; a model of the wrong kind, a failure.
-  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --cone 20 -o x.png").status, 2);
-  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --method knn:4 -o x.png").status, 2);
-  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --ambient 0.3 -o x.png").status, 2);
-  EXPECT_EQ(vlight("export " + path("m.ptm").string() + " --hsh " + path("w.rti").string()).status, 1);
+  EXPECT_EQ(vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --cone 20 -o x.png").status,
+            2);
+  EXPECT_EQ(
+      vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --method knn:4 -o x.png").status,
+      2);
+  EXPECT_EQ(
+      vlight("render " + path("m.ptm").string() + " --pos 0,0,-1 --ambient 0.3 -o x.png").status,
+      2);
+  EXPECT_EQ(vlight("export " + path("m.ptm").string() + " --hsh " + path("w.rti").string()).status,
+            1);
   EXPECT_FALSE(fs::exists(path("w.rti")));
-  ASSERT_EQ(vlight("export " + path("m.exr").string() + " --ptm " + path("conv.ptm").string()).status, 0);
-  EXPECT_EQ(vlight("import " + path("m.ptm").string() + " -o " + path("bad-ext.vlight").string()).status, 2);
+  ASSERT_EQ(
+      vlight("export " + path("m.exr").string() + " --ptm " + path("conv.ptm").string()).status, 0);
+  EXPECT_EQ(
+      vlight("import " + path("m.ptm").string() + " -o " + path("bad-ext.vlight").string()).status,
+      2);
   // Options that would be ignored are refused.
-  EXPECT_EQ(vlight("render " + path("m.rti").string() + " --pos 0,0,-1 --dir 0,0,1 -o x.png").status, 2);
-  EXPECT_EQ(vlight("render " + P + " --pos 0,0,0 --method knn:4 --fit-space linear -o x.png").status, 2);
-  EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --ptm-format rgb").status, 2);
+  EXPECT_EQ(
+      vlight("render " + path("m.rti").string() + " --pos 0,0,-1 --dir 0,0,1 -o x.png").status, 2);
+  EXPECT_EQ(
+      vlight("render " + P + " --pos 0,0,0 --method knn:4 --fit-space linear -o x.png").status, 2);
+  EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --ptm-format rgb").status,
+            2);
   EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --method ptm").status, 2);
-  EXPECT_EQ(vlight("export " + path("m.rti").string() + " --hsh " + path("z.rti").string() + " --order 2").status, 2);
+  EXPECT_EQ(
+      vlight("export " + path("m.rti").string() + " --hsh " + path("z.rti").string() + " --order 2")
+          .status,
+      2);
   EXPECT_EQ(vlight("eval " + P + " --sets path").status, 2);
 }
 
 TEST_F(Cli, MalformedModelFilesFailWithOneLineNamingTheFile) {
   std::ofstream(path("bad.ptm"), std::ios::binary) << "PTM_1.2\nPTM_FORMAT_RGB\n9 9\n";
-  CliRun r = vlight("render " + path("bad.ptm").string() + " --pos 0,0,-1 -o " + path("bad.png").string());
+  CliRun r =
+      vlight("render " + path("bad.ptm").string() + " --pos 0,0,-1 -o " + path("bad.png").string());
   EXPECT_EQ(r.status, 1);
   EXPECT_EQ(count_lines(r.err), 1) << r.err;
   EXPECT_NE(r.err.find("bad.ptm: scale 0"), std::string::npos) << r.err;
@@ -542,9 +595,11 @@ TEST_F(Cli, MalformedModelFilesFailWithOneLineNamingTheFile) {
 
 TEST_F(Cli, EvalWritesJsonChartReportAndPicksAMethod) {
   const std::string P = pkg();
-  CliRun r = vlight("eval " + P + " --methods nearest,delaunay,nearfield --truth-scene sample --sets off_plane,path" +
-                    " --max-queries 4 --runs 2 --auto -q --json --chart " + path("eval.png").string() +
-                    " --report " + path("eval.md").string());
+  CliRun r =
+      vlight("eval " + P +
+             " --methods nearest,delaunay,nearfield --truth-scene sample --sets off_plane,path" +
+             " --max-queries 4 --runs 2 --auto -q --json --chart " + path("eval.png").string() +
+             " --report " + path("eval.md").string());
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);  // --json: one document on stdout, nothing else
   EXPECT_FALSE(j["auto"].is_null()) << r.out;
@@ -574,7 +629,7 @@ TEST_F(Cli, EvalWritesJsonChartReportAndPicksAMethod) {
 
 TEST_F(Cli, GroundTruthFrame) {
   CliRun r = vlight("capture synth --pos 0,0,0.5 --dir 0,0,1 --cone 20 --size 40x30 --json -o " +
-                 path("gt.exr").string());
+                    path("gt.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;
   auto img = lightfield::read_image(path("gt.exr"));
   ASSERT_TRUE(img.ok());
@@ -583,14 +638,17 @@ TEST_F(Cli, GroundTruthFrame) {
 }
 
 TEST_F(Cli, BadSceneAndPlanFilesNameTheirFields) {
-  std::ofstream(path("bad_plan.json")) << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, "x", 0]}]})";
-  CliRun r = vlight("capture synth --plan " + path("bad_plan.json").string() + " -o " + path("x.vlight").string());
+  std::ofstream(path("bad_plan.json"))
+      << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, "x", 0]}]})";
+  CliRun r = vlight("capture synth --plan " + path("bad_plan.json").string() + " -o " +
+                    path("x.vlight").string());
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("bad_plan.json"), std::string::npos) << r.err;
   EXPECT_NE(r.err.find("lights[0].position"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(path("x.vlight")));
   std::ofstream(path("bad_scene.json")) << "{not json";
-  CliRun s = vlight("capture synth --scene " + path("bad_scene.json").string() + " --pos 0,0,1 -o " + path("y.exr").string());
+  CliRun s = vlight("capture synth --scene " + path("bad_scene.json").string() +
+                    " --pos 0,0,1 -o " + path("y.exr").string());
   EXPECT_EQ(s.status, 1);
   EXPECT_NE(s.err.find("bad_scene.json"), std::string::npos) << s.err;
   EXPECT_FALSE(fs::exists(path("y.exr")));
@@ -606,7 +664,9 @@ TEST(Demo, ReadmeFirstCommandProducesFramesAndContactSheet) {
   int raw = std::system(cmd.c_str());
   ASSERT_EQ(WEXITSTATUS(raw), 0) << slurp(dir / "log.txt");
   std::string log = slurp(dir / "log.txt");
-  EXPECT_NE(log.find("contact sheet: " + (dir / "frames/contact_sheet.png").string()), std::string::npos) << log;
+  EXPECT_NE(log.find("contact sheet: " + (dir / "frames/contact_sheet.png").string()),
+            std::string::npos)
+      << log;
   int frames = 0;
   for (auto& e : fs::directory_iterator(dir / "frames"))
     frames += e.path().filename().string().rfind("frame_", 0) == 0;

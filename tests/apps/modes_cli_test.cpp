@@ -39,9 +39,11 @@ void spit(const fs::path& p, const std::string& text) {
 CliRun vlight(const std::string& args) {
   static int n = 0;
   const fs::path dir = fs::temp_directory_path();
-  const std::string stem = "vlight-modes-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++);
+  const std::string stem =
+      "vlight-modes-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++);
   const fs::path out = dir / (stem + ".out"), err = dir / (stem + ".err");
-  const std::string cmd = std::string(VLIGHT_BINARY) + " " + args + " >" + out.string() + " 2>" + err.string() + " </dev/null";
+  const std::string cmd = std::string(VLIGHT_BINARY) + " " + args + " >" + out.string() + " 2>" +
+                          err.string() + " </dev/null";
   const int raw = std::system(cmd.c_str());
   CliRun r;
   r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
@@ -54,9 +56,9 @@ CliRun vlight(const std::string& args) {
 
 int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }
 
-
 // A filmed frame: grey `background` with a disc of `disc` grey (radius in pixels) at (cx, cy).
-void write_frame(const fs::path& file, int w, int h, double background, double disc, double cx, double cy, double r) {
+void write_frame(const fs::path& file, int w, int h, double background, double disc, double cx,
+                 double cy, double r) {
   std::vector<uint8_t> px(size_t(w) * h * 3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x) {
@@ -104,10 +106,12 @@ class ModesCli : public ::testing::Test {
   static std::string ps(const std::string& s) { return p(s).string(); }
   // RV rigid with the sphere at z = 1.5 between the light and the plane.
   static std::string rigid(const std::string& rest) {
-    return "rv --world " + ps("world.json") + " --model " + ps("sphere.obj") + " --shadow-size 128 " + rest;
+    return "rv --world " + ps("world.json") + " --model " + ps("sphere.obj") +
+           " --shadow-size 128 " + rest;
   }
   static std::string filmed(const std::string& rest) {
-    return "rv --world " + ps("world.json") + " --intrinsics " + ps("intrinsics.json") + " --shadow-size 128 " + rest;
+    return "rv --world " + ps("world.json") + " --intrinsics " + ps("intrinsics.json") +
+           " --shadow-size 128 " + rest;
   }
   static std::string vr(const std::string& rest) {
     return "vr --model " + ps("sphere.obj") + " --projector " + ps("projector.json") + " " + rest;
@@ -163,7 +167,8 @@ TEST_F(ModesCli, RigidShadowMissesThePlaneFromTheSide) {
 }
 
 TEST_F(ModesCli, RigidLayersAndPlainOutput) {
-  CliRun r = vlight(rigid("--model-at 0,0,1.5 --pos 0,0,0.5 --cone 30 --layers -o " + ps("layers.exr")));
+  CliRun r =
+      vlight(rigid("--model-at 0,0,1.5 --pos 0,0,0.5 --cone 30 --layers -o " + ps("layers.exr")));
   ASSERT_EQ(r.status, 0) << r.err;
   auto h = lightfield::read_image_header(p("layers.exr"));
   ASSERT_TRUE(h.ok()) << h.message();
@@ -173,8 +178,8 @@ TEST_F(ModesCli, RigidLayersAndPlainOutput) {
 }
 
 TEST_F(ModesCli, RigidPathAndPosesGiveOneFramePerPoseInADirectory) {
-  CliRun r = vlight(rigid("--model-pose " + ps("poses.csv") + " --path " + ps("lights.csv") + " --json -o " +
-                          ps("rigid_seq")));
+  CliRun r = vlight(rigid("--model-pose " + ps("poses.csv") + " --path " + ps("lights.csv") +
+                          " --json -o " + ps("rigid_seq")));
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["frames_written"], 3);  // the longer list: 3 lights, 2 object poses
@@ -190,13 +195,15 @@ TEST_F(ModesCli, RigidPathAndPosesGiveOneFramePerPoseInADirectory) {
   }
   expect_no_staging();
   // Several frames go into a directory, never an image file.
-  CliRun bad = vlight(rigid("--model-pose " + ps("poses.csv") + " --pos 0,0,0.5 -o " + ps("two.png")));
+  CliRun bad =
+      vlight(rigid("--model-pose " + ps("poses.csv") + " --pos 0,0,0.5 -o " + ps("two.png")));
   EXPECT_EQ(bad.status, 2) << bad.err;
   EXPECT_FALSE(fs::exists(p("two.png")));
 }
 
 TEST_F(ModesCli, FilmedFramesCastTheirShadow) {
-  CliRun r = vlight(filmed("--camera " + ps("frames") + " --pos 0,0,0.5 --check-bright --json -o " + ps("filmed")));
+  CliRun r = vlight(filmed("--camera " + ps("frames") + " --pos 0,0,0.5 --check-bright --json -o " +
+                           ps("filmed")));
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["mode"], "filmed");
@@ -218,15 +225,16 @@ TEST_F(ModesCli, FilmedFramesCastTheirShadow) {
 
 TEST_F(ModesCli, FilmedLightPathAndOneFrameFile) {
   // One filmed frame (the dark folder): one output file; the path's row 0 lights it.
-  CliRun r = vlight(filmed("--camera " + ps("dark") + " --path " + ps("lights.csv") + " --t1 0.1 --t2 0.3 --m0 0.2 -o " +
-                           ps("dark.exr")));
+  CliRun r = vlight(filmed("--camera " + ps("dark") + " --path " + ps("lights.csv") +
+                           " --t1 0.1 --t2 0.3 --m0 0.2 -o " + ps("dark.exr")));
   ASSERT_EQ(r.status, 0) << r.err;
   expect_image(p("dark.exr"), 160, 120, "openexr");
   EXPECT_TRUE(r.err.empty()) << r.err;
 }
 
 TEST_F(ModesCli, CheckBrightWarnsOnAMostlyDarkFrame) {
-  CliRun r = vlight(filmed("--camera " + ps("dark") + " --pos 0,0,0.5 --check-bright --json -o " + ps("darkw.png")));
+  CliRun r = vlight(filmed("--camera " + ps("dark") + " --pos 0,0,0.5 --check-bright --json -o " +
+                           ps("darkw.png")));
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_GT(j["bright_check"]["max_dark_fraction"].get<double>(), 0.5);
@@ -238,8 +246,8 @@ TEST_F(ModesCli, CheckBrightWarnsOnAMostlyDarkFrame) {
 }
 
 TEST_F(ModesCli, ProjectorFrameAndSimulatedRoom) {
-  CliRun r = vlight(vr("--model-at 0,0,1.5 --soft-edge 3 --json -o " + ps("proj.png") + " --simulate " + ps("view.png") +
-                       " --room " + ps("world.json")));
+  CliRun r = vlight(vr("--model-at 0,0,1.5 --soft-edge 3 --json -o " + ps("proj.png") +
+                       " --simulate " + ps("view.png") + " --room " + ps("world.json")));
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["frames_written"], 1);
@@ -262,8 +270,9 @@ TEST_F(ModesCli, ProjectorFrameAndSimulatedRoom) {
 }
 
 TEST_F(ModesCli, ProjectorFramesForSeveralPoses) {
-  CliRun r = vlight(vr("--model-pose " + ps("poses.csv") + " --json -o " + ps("proj_seq") + " --simulate " +
-                       ps("view_seq") + " --room " + ps("world.json") + " --ambient 0.1"));
+  CliRun r = vlight(vr("--model-pose " + ps("poses.csv") + " --json -o " + ps("proj_seq") +
+                       " --simulate " + ps("view_seq") + " --room " + ps("world.json") +
+                       " --ambient 0.1"));
   ASSERT_EQ(r.status, 0) << r.err;
   json j = json::parse(r.out);
   EXPECT_EQ(j["frames_written"], 2);
@@ -282,23 +291,32 @@ TEST_F(ModesCli, DataErrorsExitOneWithOneLineNamingTheFile) {
   };
   const std::string out = ps("err_out.png"), dir = ps("err_dir");
   const std::vector<Case> bad = {
-      {"rv --world " + ps("world.json") + " --model " + ps("bad.obj") + " --model-at 0,0,1.5 --pos 0,0,0.5 --json -o " + out,
+      {"rv --world " + ps("world.json") + " --model " + ps("bad.obj") +
+           " --model-at 0,0,1.5 --pos 0,0,0.5 --json -o " + out,
        ps("bad.obj")},
-      {"rv --world " + ps("world.json") + " --model " + ps("nosuch.obj") + " --model-at 0,0,1.5 --pos 0,0,0.5 --json -o " + out,
+      {"rv --world " + ps("world.json") + " --model " + ps("nosuch.obj") +
+           " --model-at 0,0,1.5 --pos 0,0,0.5 --json -o " + out,
        ps("nosuch.obj")},
-      {rigid("--model-pose " + ps("nan_poses.csv") + " --pos 0,0,0.5 --json -o " + out), ps("nan_poses.csv") + ":2"},
-      {rigid("--model-pose " + ps("nosuch.csv") + " --pos 0,0,0.5 --json -o " + out), ps("nosuch.csv")},
-      {rigid("--model-at 0,0,1.5 --path " + ps("nosuch_path.csv") + " --json -o " + dir), ps("nosuch_path.csv")},
-      {"rv --world " + ps("nosuch_world.json") + " --model " + ps("sphere.obj") + " --model-at 0,0,1.5 --pos 0,0,0.5 -o " + out,
+      {rigid("--model-pose " + ps("nan_poses.csv") + " --pos 0,0,0.5 --json -o " + out),
+       ps("nan_poses.csv") + ":2"},
+      {rigid("--model-pose " + ps("nosuch.csv") + " --pos 0,0,0.5 --json -o " + out),
+       ps("nosuch.csv")},
+      {rigid("--model-at 0,0,1.5 --path " + ps("nosuch_path.csv") + " --json -o " + dir),
+       ps("nosuch_path.csv")},
+      {"rv --world " + ps("nosuch_world.json") + " --model " + ps("sphere.obj") +
+           " --model-at 0,0,1.5 --pos 0,0,0.5 -o " + out,
        ps("nosuch_world.json")},
       {filmed("--camera " + ps("empty") + " --pos 0,0,0.5 --json -o " + out), ps("empty")},
-      {filmed("--camera " + ps("mixed") + " --pos 0,0,0.5 --json -o " + dir), ps("mixed/f_001.png")},
-      {"rv --world " + ps("world.json") + " --intrinsics " + ps("nosuch_cam.json") + " --camera " + ps("frames") +
-           " --pos 0,0,0.5 --json -o " + dir,
+      {filmed("--camera " + ps("mixed") + " --pos 0,0,0.5 --json -o " + dir),
+       ps("mixed/f_001.png")},
+      {"rv --world " + ps("world.json") + " --intrinsics " + ps("nosuch_cam.json") + " --camera " +
+           ps("frames") + " --pos 0,0,0.5 --json -o " + dir,
        ps("nosuch_cam.json")},
-      {"vr --model " + ps("sphere.obj") + " --projector " + ps("nosuch_proj.json") + " --model-at 0,0,1.5 --json -o " + out,
+      {"vr --model " + ps("sphere.obj") + " --projector " + ps("nosuch_proj.json") +
+           " --model-at 0,0,1.5 --json -o " + out,
        ps("nosuch_proj.json")},
-      {"vr --model " + ps("bad.obj") + " --projector " + ps("projector.json") + " --model-at 0,0,1.5 --json -o " + out,
+      {"vr --model " + ps("bad.obj") + " --projector " + ps("projector.json") +
+           " --model-at 0,0,1.5 --json -o " + out,
        ps("bad.obj")},
       {vr("--model-pose " + ps("nan_poses.csv") + " --json -o " + dir), ps("nan_poses.csv") + ":2"},
   };
@@ -320,38 +338,43 @@ TEST_F(ModesCli, UsageErrorsExitTwoWithOneLine) {
                     c = " --camera " + ps("frames") + " --intrinsics " + ps("intrinsics.json"),
                     o = " -o " + ps("usage.png");
   const std::vector<std::string> bad = {
-      "rv" + w + m + c + " --model-at 0,0,1.5 --pos 0,0,0.5" + o,        // both --model and --camera
-      "rv" + w + " --pos 0,0,0.5" + o,                                     // neither
-      "rv" + w + c + " --t1 0.5 --t2 0.4 --pos 0,0,0.5" + o,               // t1 >= t2
+      "rv" + w + m + c + " --model-at 0,0,1.5 --pos 0,0,0.5" + o,  // both --model and --camera
+      "rv" + w + " --pos 0,0,0.5" + o,                             // neither
+      "rv" + w + c + " --t1 0.5 --t2 0.4 --pos 0,0,0.5" + o,       // t1 >= t2
       "rv" + w + c + " --t1 0.4 --t2 0.4 --pos 0,0,0.5" + o,
-      "rv" + w + c + " --model-pose " + ps("poses.csv") + " --pos 0,0,0.5" + o,  // --model-pose without --model
-      "rv" + w + c + " --model-at 0,0,1 --pos 0,0,0.5" + o,                // --model-at without --model
-      "rv" + w + m + " --pos 0,0,0.5" + o,                                 // --model without a pose
+      "rv" + w + c + " --model-pose " + ps("poses.csv") + " --pos 0,0,0.5" +
+          o,                                                 // --model-pose without --model
+      "rv" + w + c + " --model-at 0,0,1 --pos 0,0,0.5" + o,  // --model-at without --model
+      "rv" + w + m + " --pos 0,0,0.5" + o,                   // --model without a pose
       "rv" + w + m + " --model-at 0,0,1.5 --model-pose " + ps("poses.csv") + " --pos 0,0,0.5" + o,
-      "rv" + w + m + " --model-at 0,0 --pos 0,0,0.5" + o,                  // malformed pose
+      "rv" + w + m + " --model-at 0,0 --pos 0,0,0.5" + o,  // malformed pose
       "rv" + w + m + " --model-at 0,0,1,nan,0,0 --pos 0,0,0.5" + o,
-      "rv" + w + m + " --model-at 0,0,1.5 --intrinsics " + ps("intrinsics.json") + " --pos 0,0,0.5" + o,
-      "rv" + w + m + " --model-at 0,0,1.5 --t1 0.1 --pos 0,0,0.5" + o,     // --t1 goes with --camera
+      "rv" + w + m + " --model-at 0,0,1.5 --intrinsics " + ps("intrinsics.json") +
+          " --pos 0,0,0.5" + o,
+      "rv" + w + m + " --model-at 0,0,1.5 --t1 0.1 --pos 0,0,0.5" + o,  // --t1 goes with --camera
       "rv" + w + m + " --model-at 0,0,1.5 --check-bright --pos 0,0,0.5" + o,
-      "rv" + w + " --camera " + ps("frames") + " --pos 0,0,0.5" + o,       // no intrinsics
-      "rv" + w + m + " --model-at 0,0,1.5" + o,                            // no light
+      "rv" + w + " --camera " + ps("frames") + " --pos 0,0,0.5" + o,  // no intrinsics
+      "rv" + w + m + " --model-at 0,0,1.5" + o,                       // no light
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --path " + ps("lights.csv") + o,
       "rv" + w + m + " --model-at 0,0,1.5 --path " + ps("lights.csv") + " --dir 0,0,1" + o,
-      "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,2" + o,                // at the object centre: no direction
+      "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,2" + o,  // at the object centre: no direction
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --dir 0,0,0" + o,
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --m0 2" + o,
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --ambient 1.5" + o,
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --shadow-size 8" + o,
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --cone nan" + o,
-      "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --layers" + o,     // --layers needs .exr
+      "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 --layers" + o,  // --layers needs .exr
       "rv" + w + m + " --model-at 0,0,1.5 --pos 0,0,0.5 -o " + ps("usage.jpg"),
-      "rv" + w + m + " --model-at 0,0,1.5 --path " + ps("lights.csv") + " --layers -o " + ps("usage.exr"),
+      "rv" + w + m + " --model-at 0,0,1.5 --path " + ps("lights.csv") + " --layers -o " +
+          ps("usage.exr"),
       "vr --projector " + ps("projector.json") + " --model-at 0,0,1.5" + o,  // no --model
       "vr" + m + " --projector " + ps("projector.json") + o,                 // no pose
       "vr" + m + " --model-at 0,0,1.5" + o,                                  // no projector
-      "vr" + m + " --projector " + ps("projector.json") + " --model-at 0,0,1.5 --room " + ps("world.json") + o,
+      "vr" + m + " --projector " + ps("projector.json") + " --model-at 0,0,1.5 --room " +
+          ps("world.json") + o,
       "vr" + m + " --projector " + ps("projector.json") + " --model-at 0,0,1.5 --soft-edge -1" + o,
-      "vr" + m + " --projector " + ps("projector.json") + " --model-at 0,0,1.5 --simulate " + ps("usage.png") + o,
+      "vr" + m + " --projector " + ps("projector.json") + " --model-at 0,0,1.5 --simulate " +
+          ps("usage.png") + o,
   };
   for (const std::string& args : bad) {
     CliRun r = vlight(args);

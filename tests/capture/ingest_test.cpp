@@ -1,10 +1,11 @@
+#include "vlight/capture/ingest.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
 
 #include "test_support.h"
-#include "vlight/capture/ingest.h"
 #include "vlight/interop/lp.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/package.h"
@@ -63,7 +64,8 @@ TEST(Ingest, PhotographsAndLpBecomeADirectionalPackage) {
   EXPECT_EQ(m.camera.width, 16);
   // RTI (x right, y up, z to the camera) -> rig (x right, y down, z forward).
   auto lp = interop::read_lp(dir / "photos/dirs.lp");
-  EXPECT_NEAR(glm::length(m.lights[3].direction - interop::rti_to_rig(lp->entries[3].direction)), 0, 1e-12);
+  EXPECT_NEAR(glm::length(m.lights[3].direction - interop::rti_to_rig(lp->entries[3].direction)), 0,
+              1e-12);
   // sRGB code 100 -> scene-linear.
   auto img = pkg->image(3);
   ASSERT_TRUE(img.ok());
@@ -81,7 +83,8 @@ TEST(Ingest, BadPhotographsAreReportedByNameAndNothingIsWritten) {
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.message().find("2 bad photographs"), std::string::npos) << r.message();
   EXPECT_NE(r.message().find("img01.png: "), std::string::npos) << r.message();
-  EXPECT_NE(r.message().find("img03.png: 8x8x3, but img00.png is 16x12x3"), std::string::npos) << r.message();
+  EXPECT_NE(r.message().find("img03.png: 8x8x3, but img00.png is 16x12x3"), std::string::npos)
+      << r.message();
   EXPECT_FALSE(fs::exists(dir / "p.vlight"));
   // A corrupt JPEG, too.
   std::ofstream(dir / "photos/img02.jpg", std::ios::binary) << "\xff\xd8\xff\xe0 not really a jpeg";

@@ -1,4 +1,6 @@
 // Capture planning: grids, the paper's preset, serpentine order, plan files and drawings.
+#include "vlight/capture/plan.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -7,7 +9,6 @@
 #include <limits>
 
 #include "test_support.h"
-#include "vlight/capture/plan.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::capture {
@@ -67,10 +68,9 @@ TEST(Plan, SerpentineOrder) {
   EXPECT_EQ(direction_changes, 15);  // 16 rows, alternating
   // The same positions in raster order (every row left to right) travel further.
   CapturePlan raster = *plan;
-  std::sort(raster.positions.begin(), raster.positions.end(),
-            [](const glm::dvec3& a, const glm::dvec3& b) {
-              return a.y != b.y ? a.y < b.y : a.x < b.x;
-            });
+  std::sort(
+      raster.positions.begin(), raster.positions.end(),
+      [](const glm::dvec3& a, const glm::dvec3& b) { return a.y != b.y ? a.y < b.y : a.x < b.x; });
   EXPECT_LT(travel_length_m(*plan), travel_length_m(raster));
 }
 
@@ -108,11 +108,16 @@ TEST(Plan, ParseLevelsErrorsNameTheToken) {
     const char* token;
   };
   const Case cases[] = {
-      {"8x8", "\"8x8\""},           {"0x8@0.1", "\"0x8@0.1\""},
-      {"1001x1@0.1", "1001x1@0.1"}, {"8x8@0", "\"8x8@0\""},
-      {"8x8@-1", "8x8@-1"},         {"8x8@nan", "8x8@nan"},
-      {"8x8@inf", "8x8@inf"},       {"axb@0.1", "axb@0.1"},
-      {"8x8@0.1,8x8@zz", "8x8@zz"}, {"8x8@0.1,", "token 1"},
+      {"8x8", "\"8x8\""},
+      {"0x8@0.1", "\"0x8@0.1\""},
+      {"1001x1@0.1", "1001x1@0.1"},
+      {"8x8@0", "\"8x8@0\""},
+      {"8x8@-1", "8x8@-1"},
+      {"8x8@nan", "8x8@nan"},
+      {"8x8@inf", "8x8@inf"},
+      {"axb@0.1", "axb@0.1"},
+      {"8x8@0.1,8x8@zz", "8x8@zz"},
+      {"8x8@0.1,", "token 1"},
       {"8x8@0.1,,8x8@0.1", "token 1"},
   };
   for (const Case& c : cases) {
@@ -142,11 +147,13 @@ TEST(Plan, JsonRoundTripIsExact) {
   auto back = read_plan(file);
   ASSERT_TRUE(back.ok()) << back.message();
   ASSERT_EQ(back->positions.size(), plan->positions.size());
-  for (size_t i = 0; i < plan->positions.size(); ++i) EXPECT_EQ(back->positions[i], plan->positions[i]);
+  for (size_t i = 0; i < plan->positions.size(); ++i)
+    EXPECT_EQ(back->positions[i], plan->positions[i]);
   // Atomic write: no temporary sibling left behind; rewriting replaces the file.
   ASSERT_TRUE(write_plan(file, *plan).ok());
   int files = 0;
-  for (const auto& e : std::filesystem::directory_iterator(dir.path())) files += e.is_regular_file();
+  for (const auto& e : std::filesystem::directory_iterator(dir.path()))
+    files += e.is_regular_file();
   EXPECT_EQ(files, 1);
 }
 

@@ -178,8 +178,10 @@ TEST_F(RelightAccuracy, OffThePlaneNearfieldBeatsTheWholeImageSelection) {
       worst = std::min(worst, p);
     }
     mean_psnr[m] = sum / queries.size();
-    std::printf("off-plane flashlight (%zu, z 0.3-0.9 m, cone 30 deg, 160x120): %-15s mean %.2f dB, worst %.2f dB\n",
-                queries.size(), m, mean_psnr[m], worst);
+    std::printf(
+        "off-plane flashlight (%zu, z 0.3-0.9 m, cone 30 deg, 160x120): %-15s mean %.2f dB, worst "
+        "%.2f dB\n",
+        queries.size(), m, mean_psnr[m], worst);
   }
   EXPECT_GT(mean_psnr["nearfield"], mean_psnr["knn:4"] + kNearfieldMarginDb);
   // The synthetic package's depth map puts each pixel's surface point where it is.

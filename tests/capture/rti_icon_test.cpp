@@ -74,8 +74,9 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
       sum += psnr_srgb8(predicted, to_float(**pkg->image(held)));
     }
     mean[method] = sum / n;
-    std::printf("rti-icon leave-one-out (%d photographs, 402x395): %-9s mean %.2f dB (8-bit sRGB)\n",
-                n, method, mean[method]);
+    std::printf(
+        "rti-icon leave-one-out (%d photographs, 402x395): %-9s mean %.2f dB (8-bit sRGB)\n", n,
+        method, mean[method]);
   }
   // Fitted models, both fit spaces: each photograph predicted by the fit of the other 71, in
   // closed form (checked against explicit refits below).
@@ -94,8 +95,9 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
       }
       const std::string key = std::string(name) + " " + to_string(space);
       mean[key] = sum / n;
-      std::printf("rti-icon leave-one-out (%d photographs, 402x395): %-15s mean %.2f dB (8-bit sRGB)\n",
-                  n, key.c_str(), mean[key]);
+      std::printf(
+          "rti-icon leave-one-out (%d photographs, 402x395): %-15s mean %.2f dB (8-bit sRGB)\n", n,
+          key.c_str(), mean[key]);
     }
   }
   // The closed form against explicit fits of 71 photographs, on two of them.
@@ -119,7 +121,8 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
   EXPECT_GT(mean["delaunay"], mean["nearest"] + 4.0);
   EXPECT_GT(mean["hsh:3 display"], kMinHsh3DisplayDb);
   for (const char* name : {"ptm", "hsh:2", "hsh:3"})
-    EXPECT_GT(mean[std::string(name) + " display"], mean[std::string(name) + " linear"] + kMinDisplayOverLinearDb)
+    EXPECT_GT(mean[std::string(name) + " display"],
+              mean[std::string(name) + " linear"] + kMinDisplayOverLinearDb)
         << name;
 }
 

@@ -1,13 +1,13 @@
 // Scene files: the embedded sample and the parser's validation of outside input.
+#include "vlight/capture/scene.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
-
 #include <nlohmann/json.hpp>
 
 #include "test_support.h"
-#include "vlight/capture/scene.h"
 
 namespace vlight::capture {
 namespace {
@@ -81,7 +81,8 @@ TEST(Scene, SampleSceneIsEmbedded) {
   EXPECT_TRUE(glossy);
   EXPECT_TRUE(sphere);
   // The embedded copy is the file in samples/.
-  auto from_file = load_scene(std::filesystem::path(VLIGHT_SOURCE_DIR) / "samples/sample_scene.json");
+  auto from_file =
+      load_scene(std::filesystem::path(VLIGHT_SOURCE_DIR) / "samples/sample_scene.json");
   ASSERT_TRUE(from_file.ok()) << from_file.message();
   EXPECT_EQ(from_file->shapes.size(), s.shapes.size());
   EXPECT_EQ(from_file->camera.fy, s.camera.fy);
@@ -129,7 +130,8 @@ TEST(Scene, ErrorsNameFileAndField) {
       {"/shapes/0/u_axis", {0, 0, 2}, "scene.json: shapes[0].u_axis"},
       {"/shapes/0/size", {1, -1}, "scene.json: shapes[0].size: must be > 0"},
       {"/shapes/3", {{"type", "mesh"}, {"material", "white"}}, "scene.json: shapes[3].file"},
-      {"/shapes/3", {{"type", "mesh"}, {"material", "white"}, {"file", "a.obj"}, {"scale", 0}},
+      {"/shapes/3",
+       {{"type", "mesh"}, {"material", "white"}, {"file", "a.obj"}, {"scale", 0}},
        "scene.json: shapes[3].scale: must be > 0"},
       {"/format", "vlight.dataset", "scene.json: format"},
       {"/version", 2, "scene.json: version: 2 is newer"},

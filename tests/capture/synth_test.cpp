@@ -1,12 +1,13 @@
 // The synthetic renderer against closed-form radiance: a plane facing a point light, the
 // inverse-square law, hard shadows, the spot cone, the glossy lobe, spheres and OBJ meshes.
+#include "vlight/capture/synth.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
 
 #include "test_support.h"
-#include "vlight/capture/synth.h"
 #include "vlight/lightfield/spot.h"
 
 namespace vlight::capture {
@@ -193,10 +194,10 @@ TEST(Synth, NeverNaN) {
   const double nan = std::nan("");
   const double inf = std::numeric_limits<double>::infinity();
   lightfield::VirtualLight cases[] = {
-      point_light({0, 0, 2}),          // on the plane
-      point_light({0, 0, 2 - 1e-9}),   // a hair in front of it
-      point_light({0.2, 0, 1.5}),      // inside the sphere
-      point_light({nan, 0, 0}),        point_light({0, inf, 0}), point_light({0, 0, 1e30}),
+      point_light({0, 0, 2}),         // on the plane
+      point_light({0, 0, 2 - 1e-9}),  // a hair in front of it
+      point_light({0.2, 0, 1.5}),     // inside the sphere
+      point_light({nan, 0, 0}),      point_light({0, inf, 0}), point_light({0, 0, 1e30}),
   };
   for (auto& l : cases) EXPECT_TRUE(all_finite_nonnegative(r.render(l)));
   lightfield::VirtualLight odd = point_light({0, 0, 0});

@@ -1,6 +1,8 @@
 // vlight eval's protocols on a tiny synthetic package: leave-one-out, ground truth from the scene
 // (with the off-plane flashlight queries), a truth package; the report's JSON schema; every
 // stability case per method; the auto choice.
+#include "vlight/eval/evaluate.h"
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
@@ -8,7 +10,6 @@
 #include "test_support.h"
 #include "vlight/capture/plan.h"
 #include "vlight/capture/synth.h"
-#include "vlight/eval/evaluate.h"
 
 namespace vlight::test {
 namespace {
@@ -52,7 +53,8 @@ capture::Scene* Eval::scene_ = nullptr;
 Package* Eval::pkg_ = nullptr;
 
 TEST_F(Eval, QuerySets) {
-  for (QuerySet s : {QuerySet::kMidpoints, QuerySet::kRandom, QuerySet::kOffPlane, QuerySet::kPath}) {
+  for (QuerySet s :
+       {QuerySet::kMidpoints, QuerySet::kRandom, QuerySet::kOffPlane, QuerySet::kPath}) {
     auto q = make_queries(*pkg_, s, 10);
     ASSERT_TRUE(q.ok()) << q.message();
     EXPECT_GE(int(q->size()), 2) << to_string(s);
@@ -89,8 +91,8 @@ TEST_F(Eval, LeaveOneOutReportsEveryMethodAndItsFailureCases) {
       names.insert(c.name);
       EXPECT_TRUE(c.finite) << c.name;  // never NaN, whatever the case
     }
-    EXPECT_EQ(names, (std::set<std::string>{"parallel", "behind_plane", "outside_hull", "sparse_region",
-                                            "single_image", "duplicate_lights"}));
+    EXPECT_EQ(names, (std::set<std::string>{"parallel", "behind_plane", "outside_hull",
+                                            "sparse_region", "single_image", "duplicate_lights"}));
     for (const CaseResult& c : m.cases) {
       if (c.name == "parallel") {
         EXPECT_EQ(c.status, "parallel");
@@ -106,7 +108,8 @@ TEST_F(Eval, LeaveOneOutReportsEveryMethodAndItsFailureCases) {
       }
       // Duplicates change nothing for the methods that take one light per position (knn and
       // rbf count a duplicate twice: a different, still finite, blend).
-      if (c.name == "duplicate_lights" && (m.method == "nearest" || m.method == "delaunay" || m.method == "nearfield")) {
+      if (c.name == "duplicate_lights" &&
+          (m.method == "nearest" || m.method == "delaunay" || m.method == "nearfield")) {
         ASSERT_TRUE(c.psnr_srgb8_db.has_value());
         EXPECT_GT(*c.psnr_srgb8_db, 60.0);
       }
@@ -173,19 +176,24 @@ TEST_F(Eval, ReportJsonSchemaAndMarkdown) {
   json j = json::parse(report_json(*r));
   EXPECT_EQ(j["format"], "vlight.eval");
   EXPECT_EQ(j["version"], 1);
-  for (const char* key : {"package", "width", "height", "lights", "domain", "protocol", "seconds", "queries", "methods", "auto"})
+  for (const char* key : {"package", "width", "height", "lights", "domain", "protocol", "seconds",
+                          "queries", "methods", "auto"})
     EXPECT_TRUE(j.contains(key)) << key;
   ASSERT_EQ(j["methods"].size(), 2u);
   EXPECT_FALSE(j["methods"][0].contains("error"));
   ASSERT_TRUE(j["methods"][1].contains("error"));
-  EXPECT_NE(j["methods"][1]["error"].get<std::string>().find("do not determine"), std::string::npos);
+  EXPECT_NE(j["methods"][1]["error"].get<std::string>().find("do not determine"),
+            std::string::npos);
   for (const auto& m : j["methods"]) {
     if (m.contains("error")) continue;
-    for (const char* key : {"method", "mean", "per_set", "worst", "ms_per_frame", "bytes_held", "pareto", "cases", "pop"})
+    for (const char* key : {"method", "mean", "per_set", "worst", "ms_per_frame", "bytes_held",
+                            "pareto", "cases", "pop"})
       EXPECT_TRUE(m.contains(key)) << key;
-    for (const char* key : {"psnr_srgb8_db", "psnr_linear_db", "ssim"}) EXPECT_TRUE(m["mean"][key].is_number()) << key;
+    for (const char* key : {"psnr_srgb8_db", "psnr_linear_db", "ssim"})
+      EXPECT_TRUE(m["mean"][key].is_number()) << key;
     for (const auto& c : m["cases"])
-      for (const char* key : {"name", "status", "finite", "psnr_srgb8_db", "note"}) EXPECT_TRUE(c.contains(key));
+      for (const char* key : {"name", "status", "finite", "psnr_srgb8_db", "note"})
+        EXPECT_TRUE(c.contains(key));
   }
   EXPECT_TRUE(j["auto"]["method"].is_string());
   const std::string md = report_markdown(*r, "chart.png");

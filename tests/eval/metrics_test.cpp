@@ -94,7 +94,8 @@ TEST(MetricsPsnr, KnownEightBitErrorGivesKnownPsnr) {
   std::vector<int> pred = ref;
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
-      for (int c = 0; c < 3; ++c) pred[(size_t(y) * w + x) * 3 + c] += ((x + y) % 2 ? 1 : -1) * (c + 1);
+      for (int c = 0; c < 3; ++c)
+        pred[(size_t(y) * w + x) * 3 + c] += ((x + y) % 2 ? 1 : -1) * (c + 1);
   const Image a = from_codes(w, h, pred), b = from_codes(w, h, ref);
   const double expected = 10 * std::log10(255.0 * 255.0 / (14.0 / 3.0));
   EXPECT_NEAR(psnr_srgb8(a, b), expected, 0.01);
@@ -126,8 +127,8 @@ TEST(MetricsPsnr, LinearValuesAreNotClampedAndOnlyColourChannelsCount) {
   Image a(4, 4, 4, 2.0f), b(4, 4, 4, 2.0f);
   for (int y = 0; y < 4; ++y)
     for (int x = 0; x < 4; ++x) {
-      a.at(x, y, 0) = 3.0f;        // error 1 on one of three colour channels
-      a.at(x, y, 3) = 0.0f;        // alpha differs wildly: ignored
+      a.at(x, y, 0) = 3.0f;  // error 1 on one of three colour channels
+      a.at(x, y, 3) = 0.0f;  // alpha differs wildly: ignored
     }
   EXPECT_NEAR(psnr_linear(a, b), 10 * std::log10(3.0), 1e-12);
   EXPECT_EQ(psnr_srgb8(a, b), kIdenticalDb);  // both clip to 255

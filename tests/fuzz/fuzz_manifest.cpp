@@ -9,7 +9,8 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   using namespace vlight::lightfield;
   Manifest m;
-  auto problems = parse_manifest(std::string(reinterpret_cast<const char*>(data), size), "fuzz", &m);
+  auto problems =
+      parse_manifest(std::string(reinterpret_cast<const char*>(data), size), "fuzz", &m);
   if (problems.empty()) {
     Manifest again;
     if (!parse_manifest(manifest_to_json(m), "fuzz", &again).empty() ||

@@ -10,7 +10,9 @@
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
   const std::string text(reinterpret_cast<const char*>(data) + 1, size - 1);
-  auto finite = [](const glm::dvec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+  auto finite = [](const glm::dvec3& v) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+  };
   switch (data[0] % 3) {
     case 0: {
       auto poses = vlight::modes::parse_object_poses(text, "fuzz.csv");
@@ -21,7 +23,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
     case 1: {
       auto p = vlight::modes::parse_projector(text, "fuzz.json");
-      if (p.ok() && (!finite(p->light.position) || !(std::abs(glm::length(p->light.direction) - 1.0) < 1e-9) ||
+      if (p.ok() && (!finite(p->light.position) ||
+                     !(std::abs(glm::length(p->light.direction) - 1.0) < 1e-9) ||
                      !(p->camera.fx > 0) || p->camera.width < 1))
         std::abort();
       break;

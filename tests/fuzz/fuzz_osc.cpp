@@ -1,5 +1,5 @@
-// Fuzz the tracker's OSC packet decoders (light and object): never a crash or a sanitizer report; a pose it accepts
-// is finite, with a unit direction and a cone in (0, 90) degrees.
+// Fuzz the tracker's OSC packet decoders (light and object): never a crash or a sanitizer report; a
+// pose it accepts is finite, with a unit direction and a cone in (0, 90) degrees.
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -17,7 +17,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   auto object = vlight::viewer::parse_osc_object(data, size);
   if (object.ok()) {
     const auto& o = *object;
-    if (!std::isfinite(o.position.x + o.position.y + o.position.z + o.rotation_deg.x + o.rotation_deg.y + o.rotation_deg.z))
+    if (!std::isfinite(o.position.x + o.position.y + o.position.z + o.rotation_deg.x +
+                       o.rotation_deg.y + o.rotation_deg.z))
       std::abort();
   }
   return 0;

@@ -18,10 +18,12 @@ void check(const vlight::lightfield::FittedModel& m) {
       int(m.planes.size()) != m.spec.terms())
     std::abort();
   for (const HalfImage& p : m.planes)
-    if (p.width != m.width || p.height != m.height || p.channels != 3 || p.pixels.size() != elements)
+    if (p.width != m.width || p.height != m.height || p.channels != 3 ||
+        p.pixels.size() != elements)
       std::abort();
   std::vector<float> out(elements);
-  m.evaluate_rows(glm::normalize(glm::dvec3(0.3, -0.2, 0.9)), glm::dvec3(1.0), 0, m.height, out.data());
+  m.evaluate_rows(glm::normalize(glm::dvec3(0.3, -0.2, 0.9)), glm::dvec3(1.0), 0, m.height,
+                  out.data());
   for (float v : out)
     if (!std::isfinite(v) || v < 0.0f) std::abort();
 }

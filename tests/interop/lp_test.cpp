@@ -1,10 +1,11 @@
+#include "vlight/interop/lp.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <fstream>
 
 #include "test_support.h"
-#include "vlight/interop/lp.h"
 #include "vlight/lightfield/color.h"
 
 namespace vlight::test {
@@ -166,10 +167,12 @@ TEST(LayersExr, ChannelGroupsAreNamed) {
   auto in = OIIO::ImageInput::open((dir / "l.exr").string());
   ASSERT_TRUE(in);
   const auto& names = in->spec().channelnames;
-  const std::vector<std::string> expect = {"S.R", "S.G", "S.B", "M.Y", "K.Y", "A.R", "A.G", "A.B", "I.R", "I.G", "I.B"};
+  const std::vector<std::string> expect = {"S.R", "S.G", "S.B", "M.Y", "K.Y", "A.R",
+                                           "A.G", "A.B", "I.R", "I.G", "I.B"};
   // OpenEXR stores channels sorted by name; every one must be there.
   ASSERT_EQ(names.size(), expect.size());
-  for (const auto& e : expect) EXPECT_NE(std::find(names.begin(), names.end(), e), names.end()) << e;
+  for (const auto& e : expect)
+    EXPECT_NE(std::find(names.begin(), names.end(), e), names.end()) << e;
   std::vector<float> px(4 * 2 * 11);
   ASSERT_TRUE(in->read_image(0, 0, 0, 11, OIIO::TypeDesc::FLOAT, px.data()));
   const int k = int(std::find(names.begin(), names.end(), "K.Y") - names.begin());

@@ -1,5 +1,7 @@
 // .ptm (PTM_1.2 LRGB and RGB) and .rti (#HSH1.2): files written by hand from the format, round
 // trips through the writers, row order, and every malformed header field.
+#include "vlight/interop/rti_formats.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -9,7 +11,6 @@
 #include <random>
 
 #include "test_support.h"
-#include "vlight/interop/rti_formats.h"
 #include "vlight/lightfield/file_io.h"
 
 namespace vlight::test {
@@ -53,7 +54,8 @@ FittedModel random_model(const char* name, int w, int h, unsigned seed) {
 double render_psnr(const FittedModel& a, const FittedModel& b) {
   double se = 0;
   size_t n = 0;
-  for (const glm::dvec3& l : {glm::dvec3(0, 0, 1), glm::dvec3(0.5, 0.2, 0.84), glm::dvec3(-0.3, -0.6, 0.74)}) {
+  for (const glm::dvec3& l :
+       {glm::dvec3(0, 0, 1), glm::dvec3(0.5, 0.2, 0.84), glm::dvec3(-0.3, -0.6, 0.74)}) {
     Image x, y;
     a.evaluate(glm::normalize(l), glm::dvec3(1.0), &x);
     b.evaluate(glm::normalize(l), glm::dvec3(1.0), &y);
@@ -212,7 +214,8 @@ TEST(RtiFormats, WritersRefuseModelsTheyCannotHold) {
 
 // Each malformed field is reported by name; none crashes.
 TEST(RtiFormats, MalformedFilesNameTheField) {
-  const std::string ptm_ok = "PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + std::string(18, 'x');
+  const std::string ptm_ok =
+      "PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + std::string(18, 'x');
   ASSERT_TRUE(parse_ptm(ptm_ok, "f.ptm").ok());
   struct Case {
     std::string bytes, field;
@@ -227,9 +230,11 @@ TEST(RtiFormats, MalformedFilesNameTheField) {
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 nan 1 1 1\n0 0 0 0 0 0\n", "scale 2"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0.5 0 0\n", "bias 3"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n-9223372036854775808 0 0 0 0 0\n", "bias 0"},
-      {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1e30 1 1\n0 0 0 0 0 0\n" + std::string(18, 'x'), "scale 3"},
+      {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1e30 1 1\n0 0 0 0 0 0\n" + std::string(18, 'x'),
+       "scale 3"},
       {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0 x", "header"},
-      {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + std::string(17, 'x'), "truncated"},
+      {"PTM_1.2\nPTM_FORMAT_RGB\n1 1\n1 1 1 1 1 1\n0 0 0 0 0 0\n" + std::string(17, 'x'),
+       "truncated"},
   };
   for (const auto& c : ptm_cases) {
     auto r = parse_ptm(c.bytes, "f.ptm");
@@ -241,7 +246,8 @@ TEST(RtiFormats, MalformedFilesNameTheField) {
     return std::string(reinterpret_cast<const char*>(v.data()), v.size() * sizeof(float));
   };
   const std::string hsh_head = "#HSH1.2\n3\n1 1 3\n4 2 1\n";
-  ASSERT_TRUE(parse_hsh(hsh_head + floats({1, 1, 1, 1, 0, 0, 0, 0}) + std::string(12, 'x'), "f.rti").ok());
+  ASSERT_TRUE(
+      parse_hsh(hsh_head + floats({1, 1, 1, 1, 0, 0, 0, 0}) + std::string(12, 'x'), "f.rti").ok());
   const std::vector<Case> hsh_cases = {
       {"#HSH1.1\n", "version"},
       {"#HSH1.2\n# only comments\n", "header"},

@@ -1,9 +1,10 @@
+#include "vlight/lightfield/blend.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "test_support.h"
-#include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/image.h"
 
@@ -31,13 +32,15 @@ TEST(Half, ConversionRoundTrips) {
 void reference(const std::vector<BlendInput>& in, size_t n, std::vector<double>* out) {
   out->assign(n, 0.0);
   for (const auto& b : in)
-    for (size_t j = 0; j < n; ++j) (*out)[j] += double(b.weight[j % 3]) * half_to_float(b.pixels[j]);
+    for (size_t j = 0; j < n; ++j)
+      (*out)[j] += double(b.weight[j % 3]) * half_to_float(b.pixels[j]);
 }
 
 TEST(Blend, MatchesReferenceForEveryKAndOddSizes) {
   std::printf("blend implementation: %s\n", blend_implementation());
   for (int k : {0, 1, 2, 3, 4, 8, 17}) {
-    for (size_t pixels : {size_t(1), size_t(7), size_t(16), size_t(33), size_t(1000), size_t(4099)}) {
+    for (size_t pixels :
+         {size_t(1), size_t(7), size_t(16), size_t(33), size_t(1000), size_t(4099)}) {
       const size_t n = pixels * 3;
       std::vector<std::vector<uint16_t>> data;
       std::vector<BlendInput> in(k);
@@ -58,7 +61,8 @@ TEST(Blend, MatchesReferenceForEveryKAndOddSizes) {
         blend_span(in.data(), k, 3, n - 3, part.data());
         EXPECT_EQ(part[0], -7.0f);
         EXPECT_EQ(part[n - 1], -7.0f);
-        for (size_t j = 3; j < n - 3; ++j) ASSERT_NEAR(part[j], ref[j], 1e-5 * (1.0 + std::abs(ref[j])));
+        for (size_t j = 3; j < n - 3; ++j)
+          ASSERT_NEAR(part[j], ref[j], 1e-5 * (1.0 + std::abs(ref[j])));
       }
     }
   }
@@ -80,7 +84,8 @@ TEST(Blend, CompositeSpanIsEquationOne) {
   const size_t pixels = 37;
   auto a = random_halves(pixels * 3, 9);
   std::vector<float> K(pixels), M(pixels), S(pixels * 3), out(pixels * 3), Af(pixels * 3);
-  for (size_t p = 0; p < pixels; ++p) K[p] = float(p) / pixels, M[p] = 1.0f - 0.5f * float(p) / pixels;
+  for (size_t p = 0; p < pixels; ++p)
+    K[p] = float(p) / pixels, M[p] = 1.0f - 0.5f * float(p) / pixels;
   for (size_t j = 0; j < S.size(); ++j) S[j] = 0.01f * float(j), Af[j] = half_to_float(a[j]);
   S[5] = NAN;
   S[7] = INFINITY;

@@ -1,11 +1,11 @@
+#include "vlight/lightfield/compositor.h"
+
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
-#include <cmath>
-
 #include "test_support.h"
-#include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/display.h"
 
 namespace vlight::test {
@@ -38,9 +38,9 @@ TEST(Compositor, Equation2AtItsBreakpoints) {
   const float t1 = 0.2f, t2 = 0.6f, m0 = 0.3f;
   EXPECT_EQ(shadow_factor(0.0f, t1, t2, m0), m0);
   EXPECT_EQ(shadow_factor(0.1999f, t1, t2, m0), m0);
-  EXPECT_EQ(shadow_factor(t1, t1, t2, m0), m0);                        // l = t1: ramp starts at M0
+  EXPECT_EQ(shadow_factor(t1, t1, t2, m0), m0);  // l = t1: ramp starts at M0
   EXPECT_NEAR(shadow_factor(0.4f, t1, t2, m0), m0 + (1 - m0) * 0.5f, 1e-6);  // mid-ramp
-  EXPECT_NEAR(shadow_factor(0.5999f, t1, t2, m0), 1.0f, 1e-3);           // continuous at t2
+  EXPECT_NEAR(shadow_factor(0.5999f, t1, t2, m0), 1.0f, 1e-3);               // continuous at t2
   EXPECT_EQ(shadow_factor(t2, t1, t2, m0), 1.0f);
   EXPECT_EQ(shadow_factor(5.0f, t1, t2, m0), 1.0f);
   EXPECT_EQ(shadow_factor(NAN, t1, t2, m0), m0);
@@ -61,7 +61,9 @@ TEST(DisplayTransform, BuiltInSrgbMatchesTheStandard) {
     for (int c = 0; c < 3; ++c) img.at(i, 0, c) = in[i];
   img.at(0, 0, 1) = NAN;
   d->apply(img);
-  auto srgb = [](double x) { return x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1 / 2.4) - 0.055; };
+  auto srgb = [](double x) {
+    return x <= 0.0031308 ? 12.92 * x : 1.055 * std::pow(x, 1 / 2.4) - 0.055;
+  };
   EXPECT_NEAR(img.at(0, 0, 0), 0.0, 1e-6);
   EXPECT_EQ(img.at(0, 0, 1), 0.0f);  // NaN -> 0
   EXPECT_NEAR(img.at(1, 0, 0), srgb(0.0031308), 1e-4);
@@ -104,9 +106,9 @@ TEST(DisplayTransform, Rgba8TableAgreesWithTheExactPath) {
     }
   }
   EXPECT_LT(differ, int(exact.size() / 100));  // half rounding moves only values near a code edge
-  EXPECT_EQ(rgba[4 * 100 + 0], 0);    // NaN
-  EXPECT_EQ(rgba[4 * 100 + 1], 255);  // 1e6
-  EXPECT_EQ(rgba[4 * 100 + 2], 0);    // -1e6
+  EXPECT_EQ(rgba[4 * 100 + 0], 0);             // NaN
+  EXPECT_EQ(rgba[4 * 100 + 1], 255);           // 1e6
+  EXPECT_EQ(rgba[4 * 100 + 2], 0);             // -1e6
 }
 
 TEST(DisplayTransform, HonoursOcioEnvironment) {

@@ -1,3 +1,5 @@
+#include "vlight/lightfield/interpolants.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -5,7 +7,6 @@
 #include <map>
 
 #include "lightfield_fixtures.h"
-#include "vlight/lightfield/interpolants.h"
 
 namespace vlight::test {
 namespace {
@@ -63,7 +64,8 @@ TEST(Interpolants, ParseMethodNames) {
   EXPECT_EQ(parse_method("knn")->name(), "knn:4");
   EXPECT_EQ(parse_method("knn:7")->name(), "knn:7");
   EXPECT_EQ(parse_method("delaunay")->name(), "delaunay");
-  for (const char* bad : {"knn:0", "knn:65", "knn:x", "knn:", "rbf?", "", "knn:3.5", "delaunay:2", "hsh:5"})
+  for (const char* bad :
+       {"knn:0", "knn:65", "knn:x", "knn:", "rbf?", "", "knn:3.5", "delaunay:2", "hsh:5"})
     EXPECT_FALSE(parse_method(bad).ok()) << bad;
 }
 

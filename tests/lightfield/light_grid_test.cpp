@@ -1,10 +1,11 @@
+#include "vlight/lightfield/light_grid.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
 
 #include "lightfield_fixtures.h"
-#include "vlight/lightfield/light_grid.h"
 
 namespace vlight::test {
 namespace {

@@ -2,13 +2,14 @@
 // own line to the light with the inverse-square ratio; the lattice blend against a direct
 // per-pixel blend (vectorised and portable: this suite runs under both); the failure cases.
 // Also rbf, the smooth whole-image method.
+#include "vlight/lightfield/nearfield.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <map>
 
 #include "lightfield_fixtures.h"
-#include "vlight/lightfield/nearfield.h"
 #include "vlight/lightfield/relighter.h"
 
 namespace vlight::test {
@@ -52,7 +53,8 @@ TEST_F(Nearfield, ReproducesTheCapturedImageAtACapturedLight) {
     ASSERT_TRUE(r.render(towards_object(pkg_->manifest().lights[i].position), &out).ok());
     auto img = pkg_->image(i);
     for (size_t j = 0; j < out.size(); ++j)
-      ASSERT_NEAR(out.pixels[j], half_to_float((*img)->pixels[j]), 1e-5) << "light " << i << " at " << j;
+      ASSERT_NEAR(out.pixels[j], half_to_float((*img)->pixels[j]), 1e-5)
+          << "light " << i << " at " << j;
   }
 }
 
@@ -106,7 +108,8 @@ TEST_F(Nearfield, LatticeBlendEqualsTheDirectPerPixelBlend) {
       for (int c = 0; c < 3; ++c) {
         double e = 0;
         for (const auto& [smp, w] : nf.weights_at(x, y))
-          e += w * half_to_float((*pkg_->image(smp))->pixels[(size_t(y) * m.camera.width + x) * 3 + c]);
+          e += w *
+               half_to_float((*pkg_->image(smp))->pixels[(size_t(y) * m.camera.width + x) * 3 + c]);
         ASSERT_NEAR(out.at(x, y, c), e, 1e-4 * (1 + std::abs(e))) << x << "," << y << "," << c;
       }
 }
@@ -129,7 +132,8 @@ TEST_F(Nearfield, FailureCasesAndLayers) {
       ASSERT_NEAR(out.pixels[j], 0.25f * half_to_float((*ambient)->pixels[j]), 1e-5);
   }
   // Parallel to the plane, far outside the hull, with a cone: finite, non-negative.
-  for (const VirtualLight& l : {towards_object({5.0, -4.0, 0.2}, 25.0), towards_object({0.0, 0.0, 1.79})}) {
+  for (const VirtualLight& l :
+       {towards_object({5.0, -4.0, 0.2}, 25.0), towards_object({0.0, 0.0, 1.79})}) {
     ASSERT_TRUE(r.render(l, &out).ok());
     for (float v : out.pixels) ASSERT_TRUE(std::isfinite(v) && v >= 0.0f);
   }
@@ -149,7 +153,8 @@ TEST_F(Nearfield, ALightPastTheSurfaceLightsNothing) {
   auto w = PackageWriter::begin(dir_ / "z.vlight", m);
   ASSERT_TRUE(w.ok());
   for (int i = 0; i < 25; ++i) ASSERT_TRUE(w->add_image(i, test_image(32, 24, i)).ok());
-  ASSERT_TRUE(w->set_depth(Image(32, 24, 1, 1.0f)).ok());  // every surface 1 m away; the proxy at 1.8
+  ASSERT_TRUE(
+      w->set_depth(Image(32, 24, 1, 1.0f)).ok());  // every surface 1 m away; the proxy at 1.8
   ASSERT_TRUE(w->commit().ok());
   auto pkg = Package::open(dir_ / "z.vlight");
   ASSERT_TRUE(pkg.ok());

@@ -1,3 +1,5 @@
+#include "vlight/lightfield/package.h"
+
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -6,7 +8,6 @@
 #include <nlohmann/json.hpp>
 
 #include "lightfield_fixtures.h"
-#include "vlight/lightfield/package.h"
 
 namespace vlight::test {
 namespace {
@@ -25,7 +26,8 @@ nlohmann::json read_json(const fs::path& p) { return nlohmann::json::parse(read_
 void write_json(const fs::path& p, const nlohmann::json& j) { write_file(p, j.dump(2)); }
 
 // True if some problem's field and message contain the given texts.
-bool has_problem(const std::vector<Problem>& ps, const std::string& field, const std::string& what) {
+bool has_problem(const std::vector<Problem>& ps, const std::string& field,
+                 const std::string& what) {
   for (const auto& p : ps)
     if (p.field.find(field) != std::string::npos && p.what.find(what) != std::string::npos)
       return true;
@@ -82,7 +84,8 @@ TEST_F(PackageTest, DirectionalDomainRoundTrip) {
   m.domain.kind = DomainKind::kDirectional;
   m.domain.object_center = {0, 0, 0};
   for (size_t i = 0; i < m.lights.size(); ++i)
-    m.lights[i].direction = glm::normalize(glm::dvec3(m.lights[i].position.x, m.lights[i].position.y, -1.0));
+    m.lights[i].direction =
+        glm::normalize(glm::dvec3(m.lights[i].position.x, m.lights[i].position.y, -1.0));
   auto w = PackageWriter::begin(dir_ / "d.vlight", m);
   ASSERT_TRUE(w.ok());
   for (int i = 0; i < 4; ++i) ASSERT_TRUE(w->add_image(i, test_image(8, 8, i)).ok());
@@ -101,7 +104,8 @@ TEST_F(PackageTest, DepthMapRoundTripsAndIsChecked) {
   ASSERT_TRUE(writer.ok());
   for (int i = 0; i < 4; ++i) ASSERT_TRUE(writer->add_image(i, test_image(8, 6, i)).ok());
   Image depth(8, 6, 1);
-  for (size_t p = 0; p < depth.size(); ++p) depth.pixels[p] = p == 5 ? NAN : 1.5f + 0.01f * float(p);
+  for (size_t p = 0; p < depth.size(); ++p)
+    depth.pixels[p] = p == 5 ? NAN : 1.5f + 0.01f * float(p);
   ASSERT_TRUE(writer->set_depth(depth).ok());
   ASSERT_TRUE(writer->commit().ok());
   EXPECT_TRUE(check_package(d).empty()) << dump(check_package(d));
@@ -414,7 +418,8 @@ TEST_F(PackageTest, WriteKilledMidwayLeavesNoPackage) {
     if (pid == 0) {
       ::setenv("VLIGHT_CRASH_DEST", dest.c_str(), 1);
       ::execl("/proc/self/exe", "lightfield_tests", "--gtest_also_run_disabled_tests",
-              "--gtest_filter=PackageCrashChild.DISABLED_WritesHalfAPackageAndDies", (char*)nullptr);
+              "--gtest_filter=PackageCrashChild.DISABLED_WritesHalfAPackageAndDies",
+              (char*)nullptr);
       ::_exit(127);
     }
     int status = 0;

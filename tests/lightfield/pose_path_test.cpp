@@ -1,7 +1,8 @@
+#include "vlight/lightfield/pose_path.h"
+
 #include <gtest/gtest.h>
 
 #include "test_support.h"
-#include "vlight/lightfield/pose_path.h"
 
 namespace vlight::test {
 namespace {
@@ -9,7 +10,8 @@ using namespace vlight::lightfield;
 
 TEST(PosePath, ParsesRowsHeaderCommentsAndCones) {
   auto p = parse_pose_path(
-      "px,py,pz,dx,dy,dz,cone_deg\n# a comment\n\n0,0,1,0,0,1\r\n0.1,0.2,0.3,0,0,1,20\n", "p.csv", 15.0);
+      "px,py,pz,dx,dy,dz,cone_deg\n# a comment\n\n0,0,1,0,0,1\r\n0.1,0.2,0.3,0,0,1,20\n", "p.csv",
+      15.0);
   ASSERT_TRUE(p.ok()) << p.message();
   ASSERT_EQ(p->size(), 2u);
   EXPECT_EQ(*(*p)[0].cone_half_angle_deg, 15.0);

@@ -1,13 +1,14 @@
 // Fitted models (PTM, HSH): the bases, exact recovery of known coefficients in both fit spaces,
 // the closed-form leave-one-out against an explicit refit, the failure cases, the model file,
 // and the Relighter's fitted methods.
+#include "vlight/lightfield/reflectance_model.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "lightfield_fixtures.h"
-#include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/relighter.h"
 
 namespace vlight::test {
@@ -108,14 +109,17 @@ TEST(ReflectanceModel, HshBasisIsOrthonormalOnTheHemisphere) {
     const double theta = (i + 0.5) / nt * (M_PI / 2);
     for (int j = 0; j < np; ++j) {
       const double phi = (j + 0.5) / np * 2 * M_PI;
-      basis_values(spec, {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)}, b);
+      basis_values(
+          spec, {std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta)},
+          b);
       const double dw = std::sin(theta) * (M_PI / 2 / nt) * (2 * M_PI / np);
       for (int p = 0; p < t; ++p)
         for (int q = 0; q < t; ++q) gram[p * t + q] += b[p] * b[q] * dw;
     }
   }
   for (int p = 0; p < t; ++p)
-    for (int q = 0; q < t; ++q) EXPECT_NEAR(gram[p * t + q], p == q ? 1.0 : 0.0, 0.1) << p << "," << q;
+    for (int q = 0; q < t; ++q)
+      EXPECT_NEAR(gram[p * t + q], p == q ? 1.0 : 0.0, 0.1) << p << "," << q;
 }
 
 TEST(ReflectanceModel, FitRecoversKnownCoefficientsInBothSpaces) {
@@ -234,7 +238,8 @@ TEST(ReflectanceModel, ClosedFormLeaveOneOutMatchesAnExplicitRefit) {
         refit->evaluate(dirs[held], glm::dvec3(1.0), &explicit_prediction);
         double worst = 0;
         for (size_t j = 0; j < closed->size(); ++j)
-          worst = std::max(worst, double(std::abs(closed->pixels[j] - explicit_prediction.pixels[j])));
+          worst =
+              std::max(worst, double(std::abs(closed->pixels[j] - explicit_prediction.pixels[j])));
         EXPECT_LT(worst, 2e-3) << "held " << held;
       }
     }
@@ -383,7 +388,8 @@ TEST(ReflectanceModel, DisplayDecodeFollowsTheCurve) {
 }
 
 TEST(ReflectanceModel, SrgbCurveRoundTrips) {
-  for (float v : {0.0f, 0.001f, 0.02f, 0.2f, 0.5f, 1.0f, 3.0f}) EXPECT_NEAR(srgb_decode(srgb_encode(v)), v, 1e-5f * std::max(1.0f, v));
+  for (float v : {0.0f, 0.001f, 0.02f, 0.2f, 0.5f, 1.0f, 3.0f})
+    EXPECT_NEAR(srgb_decode(srgb_encode(v)), v, 1e-5f * std::max(1.0f, v));
   EXPECT_EQ(srgb_encode(-1.0f), 0.0f);
   EXPECT_EQ(srgb_encode(NAN), 0.0f);
   EXPECT_EQ(srgb_decode(NAN), 0.0f);

@@ -1,9 +1,10 @@
+#include "vlight/lightfield/relighter.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "lightfield_fixtures.h"
-#include "vlight/lightfield/relighter.h"
 
 namespace vlight::test {
 namespace {

@@ -1,8 +1,8 @@
+#include "vlight/lightfield/spot.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
-
-#include "vlight/lightfield/spot.h"
 
 namespace vlight::test {
 namespace {

@@ -23,35 +23,51 @@ std::string manifest_message(const std::string& text, const std::string& field) 
 
 TEST(JsonReaders, SameFaultSameMessage) {
   // A NaN token where a finite number belongs.
-  EXPECT_EQ(modes::parse_projector(R"({"width": 64, "height": 48, "fov_y_deg": NaN, "position": [0, 0, 0],
-                                       "direction": [0, 0, 1]})", "p.json").message(),
-            "p.json: fov_y_deg: not a finite number");
-  EXPECT_EQ(modes::parse_intrinsics(R"({"width": 64, "height": NaN, "fov_y_deg": 40})", "c.json").message(),
+  EXPECT_EQ(
+      modes::parse_projector(R"({"width": 64, "height": 48, "fov_y_deg": NaN, "position": [0, 0, 0],
+                                       "direction": [0, 0, 1]})",
+                             "p.json")
+          .message(),
+      "p.json: fov_y_deg: not a finite number");
+  EXPECT_EQ(modes::parse_intrinsics(R"({"width": 64, "height": NaN, "fov_y_deg": 40})", "c.json")
+                .message(),
             "c.json: height: not a finite number");
   const std::string scene = R"({"format": "vlight.scene", "version": 1,
       "camera": {"width": 32, "height": 24, "fov_y_deg": Infinity}, "shapes": []})";
-  EXPECT_EQ(capture::parse_scene(scene, "s.json").message(), "s.json: camera.fov_y_deg: not a finite number");
+  EXPECT_EQ(capture::parse_scene(scene, "s.json").message(),
+            "s.json: camera.fov_y_deg: not a finite number");
   const TempDir dir;
   const auto plan = dir.path() / "plan.json";
-  std::ofstream(plan) << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, -Infinity, 0]}]})";
-  EXPECT_EQ(capture::read_plan(plan).message(), plan.string() + ": lights[0].position[1]: not a finite number");
-  const std::string manifest = R"({"format": "vlight.dataset", "version": 1, "camera": {"width": NaN}})";
+  std::ofstream(plan)
+      << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [0, -Infinity, 0]}]})";
+  EXPECT_EQ(capture::read_plan(plan).message(),
+            plan.string() + ": lights[0].position[1]: not a finite number");
+  const std::string manifest =
+      R"({"format": "vlight.dataset", "version": 1, "camera": {"width": NaN}})";
   EXPECT_EQ(manifest_message(manifest, "camera.width"), "m.json: camera.width: must be an integer");
-  const std::string manifest2 = R"({"format": "vlight.dataset", "version": 1, "camera": {"fx": NaN}})";
+  const std::string manifest2 =
+      R"({"format": "vlight.dataset", "version": 1, "camera": {"fx": NaN}})";
   EXPECT_EQ(manifest_message(manifest2, "camera.fx"), "m.json: camera.fx: not a finite number");
 
   // A string where a number belongs; a missing field; a non-integer where an integer belongs.
-  EXPECT_EQ(modes::parse_intrinsics(R"({"width": "wide", "height": 48, "fov_y_deg": 40})", "c.json").message(),
+  EXPECT_EQ(modes::parse_intrinsics(R"({"width": "wide", "height": 48, "fov_y_deg": 40})", "c.json")
+                .message(),
             "c.json: width: not a number");
-  EXPECT_EQ(modes::parse_intrinsics(R"({"height": 48, "fov_y_deg": 40})", "c.json").message(), "c.json: width: missing");
-  std::ofstream(plan) << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0.5, "position": [0, 0, 0]}]})";
-  EXPECT_EQ(capture::read_plan(plan).message(), plan.string() + ": lights[0].id: must be an integer");
-  EXPECT_EQ(capture::parse_scene(R"({"format": "vlight.scene", "version": 1.5})", "s.json").message(),
-            "s.json: version: must be an integer");
+  EXPECT_EQ(modes::parse_intrinsics(R"({"height": 48, "fov_y_deg": 40})", "c.json").message(),
+            "c.json: width: missing");
+  std::ofstream(plan)
+      << R"({"format": "vlight.plan", "version": 1, "lights": [{"id": 0.5, "position": [0, 0, 0]}]})";
+  EXPECT_EQ(capture::read_plan(plan).message(),
+            plan.string() + ": lights[0].id: must be an integer");
+  EXPECT_EQ(
+      capture::parse_scene(R"({"format": "vlight.scene", "version": 1.5})", "s.json").message(),
+      "s.json: version: must be an integer");
   // Nesting beyond the limit, in any of them.
   const std::string deep = std::string(100, '[') + std::string(100, ']');
-  EXPECT_EQ(modes::parse_intrinsics("{\"a\": " + deep + "}", "c.json").message(), "c.json: nested deeper than 64 levels");
-  EXPECT_EQ(capture::parse_scene("{\"a\": " + deep + "}", "s.json").message(), "s.json: nested deeper than 64 levels");
+  EXPECT_EQ(modes::parse_intrinsics("{\"a\": " + deep + "}", "c.json").message(),
+            "c.json: nested deeper than 64 levels");
+  EXPECT_EQ(capture::parse_scene("{\"a\": " + deep + "}", "s.json").message(),
+            "s.json: nested deeper than 64 levels");
 }
 
 }  // namespace

@@ -3,6 +3,8 @@
 // known centre and radius R = d * tan(asin(r / D)) (d: light to plane, D: light to sphere centre).
 // RV rigid (a measured mesh), RV non-rigid (a filmed dark disc), a virtual object of the world,
 // and VR (the projector's frame, and the room it lights) must all give that disc.
+#include "vlight/modes/modes.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,17 +12,16 @@
 
 #include "test_support.h"
 #include "vlight/lightfield/compositor.h"
-#include "vlight/modes/modes.h"
 
 namespace vlight::test {
 namespace {
 using namespace vlight::lightfield;
 using namespace vlight::modes;
 
-constexpr double kR = 0.1;                      // sphere radius, m
-const glm::dvec3 kLightOnAxis{0.0, 0.0, 0.5};   // light; the sphere 1 m further, the plane at z = 2
+constexpr double kR = 0.1;                     // sphere radius, m
+const glm::dvec3 kLightOnAxis{0.0, 0.0, 0.5};  // light; the sphere 1 m further, the plane at z = 2
 constexpr double kPlaneZ = 2.0;
-constexpr int kView = 320;                      // view pixels per side, fov 40 degrees
+constexpr int kView = 320;  // view pixels per side, fov 40 degrees
 
 capture::Scene plane_world(bool with_virtual_sphere = false, glm::dvec3 sphere_at = {0, 0, 1.5}) {
   capture::Scene s;
@@ -69,7 +70,8 @@ Disc measure(const float* M, int w, int h) {
 // The expected disc in view pixels for a light at `p` with the sphere 1 m beyond it on the axis.
 Disc expected(const Camera& view, glm::dvec3 p) {
   const double R = (kPlaneZ - p.z) * std::tan(std::asin(kR / 1.0));
-  return {view.fx * R / kPlaneZ, view.cx + view.fx * p.x / kPlaneZ, view.cy + view.fy * p.y / kPlaneZ};
+  return {view.fx * R / kPlaneZ, view.cx + view.fx * p.x / kPlaneZ,
+          view.cy + view.fy * p.y / kPlaneZ};
 }
 
 class ModesTest : public ::testing::Test {
@@ -103,8 +105,9 @@ TEST_F(ModesTest, RigidSphereCastsTheAnalyticDisc) {
     EXPECT_NEAR(d.radius_px, e.radius_px, 0.75) << p.x;
     EXPECT_NEAR(d.cx, e.cx, 0.5);
     EXPECT_NEAR(d.cy, e.cy, 0.5);
-    std::printf("[ rigid ] disc radius %.2f px (analytic %.2f), centre (%.2f, %.2f) vs (%.2f, %.2f)\n",
-                d.radius_px, e.radius_px, d.cx, d.cy, e.cx, e.cy);
+    std::printf(
+        "[ rigid ] disc radius %.2f px (analytic %.2f), centre (%.2f, %.2f) vs (%.2f, %.2f)\n",
+        d.radius_px, e.radius_px, d.cx, d.cy, e.cx, e.cy);
     // Eq. 1 in the shadow: only the ambient term; lit outside. No NaN anywhere.
     const size_t centre = size_t(std::lround(e.cy)) * kView + size_t(std::lround(e.cx));
     EXPECT_NEAR(L.I.pixels[3 * centre], 0.25 * L.A.pixels[3 * centre], 1e-6);
@@ -127,7 +130,8 @@ TEST_F(ModesTest, FilmedDarkDiscGivesTheSameDisc) {
   const VirtualLight light = light_at(kLightOnAxis);
   const ShadowImage Ml = filmed_shadow(*world_, cam, light, frame, opt);
   FrameLayers L = compose(*world_, light, Ml, 0.25);
-  const Disc d = measure(L.M.pixels.data(), kView, kView), e = expected(world_->viewpoint(), kLightOnAxis);
+  const Disc d = measure(L.M.pixels.data(), kView, kView),
+             e = expected(world_->viewpoint(), kLightOnAxis);
   EXPECT_NEAR(d.radius_px, e.radius_px, 1.0);
   EXPECT_NEAR(d.cx, e.cx, 0.5);
   EXPECT_NEAR(d.cy, e.cy, 0.5);
@@ -150,7 +154,8 @@ TEST_F(ModesTest, VirtualObjectsShadowLikeRealOnes) {
   std::vector<float> M = L.M.pixels;
   const WorldPoints& pts = w->points();
   for (size_t p = 0; p < M.size(); ++p)
-    if (pts.valid[p] && std::abs(pts.position[p].z - kPlaneZ) > 1e-3) M[p] = 0.0f;  // count sphere pixels as shadow
+    if (pts.valid[p] && std::abs(pts.position[p].z - kPlaneZ) > 1e-3)
+      M[p] = 0.0f;  // count sphere pixels as shadow
   const Disc d = measure(M.data(), kView, kView), e = expected(w->viewpoint(), kLightOnAxis);
   EXPECT_NEAR(d.radius_px, e.radius_px, 0.75);
   // The sphere itself is lit where it faces the light: its own depth does not shadow it.
@@ -171,16 +176,19 @@ TEST_F(ModesTest, PlanesOnlyPathAgreesWithRayTracing) {
   FrameLayers a = compose(*world_, light, rigid_shadow(*world_, *object_, pose, light, opt), 0.25);
   FrameLayers b = compose(*traced, light, rigid_shadow(*traced, *object_, pose, light, opt), 0.25);
   double worst_s = 0, worst_m = 0, sum_m = 0;
-  for (size_t i = 0; i < a.S.pixels.size(); ++i) worst_s = std::max(worst_s, double(std::abs(a.S.pixels[i] - b.S.pixels[i])));
+  for (size_t i = 0; i < a.S.pixels.size(); ++i)
+    worst_s = std::max(worst_s, double(std::abs(a.S.pixels[i] - b.S.pixels[i])));
   for (size_t i = 0; i < a.M.pixels.size(); ++i) {
     const double d = std::abs(a.M.pixels[i] - b.M.pixels[i]);
     worst_m = std::max(worst_m, d);
     sum_m += d;
   }
   EXPECT_LT(worst_s, 1e-4);
-  EXPECT_LT(sum_m / a.M.pixels.size(), 1e-4);  // a float hit point can move a bilinear tap at the edge
+  EXPECT_LT(sum_m / a.M.pixels.size(),
+            1e-4);  // a float hit point can move a bilinear tap at the edge
   EXPECT_LT(worst_m, 0.05);
-  std::printf("[ planes vs ray traced ] S max %.2g, M max %.2g mean %.2g\n", worst_s, worst_m, sum_m / a.M.pixels.size());
+  std::printf("[ planes vs ray traced ] S max %.2g, M max %.2g mean %.2g\n", worst_s, worst_m,
+              sum_m / a.M.pixels.size());
 }
 
 // VR: the projector's frame is dark on the virtual object's silhouette, lit in the cone, dark
@@ -195,9 +203,9 @@ TEST_F(ModesTest, ProjectorFrameAndTheRoomItLights) {
   for (double soft : {0.0, 8.0}) {
     const Image frame = projector_frame(*pr, *object_, pose, soft);
     ASSERT_EQ(frame.width, 256);
-    EXPECT_EQ(frame.at(128, 128, 0), 0.0f);    // on the silhouette
+    EXPECT_EQ(frame.at(128, 128, 0), 0.0f);       // on the silhouette
     EXPECT_EQ(frame.at(128, 128 + 60, 0), 1.0f);  // inside the cone, off the object
-    EXPECT_EQ(frame.at(2, 2, 0), 0.0f);        // outside the cone
+    EXPECT_EQ(frame.at(2, 2, 0), 0.0f);           // outside the cone
     double dark = 0;
     for (int y = 0; y < 256; ++y)
       for (int x = 0; x < 256; ++x)
@@ -206,7 +214,8 @@ TEST_F(ModesTest, ProjectorFrameAndTheRoomItLights) {
     EXPECT_NEAR(std::sqrt(dark / M_PI), rho, 0.75) << soft;
     if (soft > 0) {
       int between = 0;
-      for (int x = 128; x < 200; ++x) between += frame.at(x, 128, 0) > 0.05f && frame.at(x, 128, 0) < 0.95f;
+      for (int x = 128; x < 200; ++x)
+        between += frame.at(x, 128, 0) > 0.05f && frame.at(x, 128, 0) < 0.95f;
       EXPECT_GE(between, 4);  // a soft edge
     } else {
       FrameLayers L = simulate_projection(*world_, *pr, frame, 0.25);
@@ -214,8 +223,10 @@ TEST_F(ModesTest, ProjectorFrameAndTheRoomItLights) {
       std::vector<float> M = L.M.pixels;
       for (int y = 0; y < kView; ++y)
         for (int x = 0; x < kView; ++x)
-          if (std::hypot(x + 0.5 - kView / 2, y + 0.5 - kView / 2) > 100) M[size_t(y) * kView + x] = 1.0f;
-      const Disc d = measure(M.data(), kView, kView), e = expected(world_->viewpoint(), kLightOnAxis);
+          if (std::hypot(x + 0.5 - kView / 2, y + 0.5 - kView / 2) > 100)
+            M[size_t(y) * kView + x] = 1.0f;
+      const Disc d = measure(M.data(), kView, kView),
+                 e = expected(world_->viewpoint(), kLightOnAxis);
       EXPECT_NEAR(d.radius_px, e.radius_px, 1.0);
       EXPECT_NEAR(d.cx, e.cx, 0.5);
       for (float v : L.I.pixels) ASSERT_TRUE(std::isfinite(v));
@@ -241,7 +252,8 @@ TEST(ShadowFromFrame, Eq2AtItsBreakpoints) {
 
 TEST(ModesErrors, ClearMessages) {
   TempDir dir;
-  auto nan_pose = parse_object_poses("px,py,pz,rx,ry,rz\n0,0,1,0,0,0\n0,nan,1,0,0,0\n", "poses.csv");
+  auto nan_pose =
+      parse_object_poses("px,py,pz,rx,ry,rz\n0,0,1,0,0,0\n0,nan,1,0,0,0\n", "poses.csv");
   ASSERT_FALSE(nan_pose.ok());
   EXPECT_EQ(nan_pose.message(), "poses.csv:3: py: not a finite number within 1e6 ('nan')");
   auto nan_first = parse_object_poses("nan,0,1,0,0,0\n", "first.csv");  // not taken for a header
@@ -258,10 +270,12 @@ TEST(ModesErrors, ClearMessages) {
   ASSERT_FALSE(frames.ok());
   EXPECT_NE(frames.message().find("no frames"), std::string::npos) << frames.message();
   EXPECT_FALSE(FrameSource::open((dir / "nothing").string(), 64, 64).ok());
-  auto proj = parse_projector(R"({"width": 64, "height": 64, "fov_y_deg": 60, "position": [0, 0, 0]})", "p.json");
+  auto proj = parse_projector(
+      R"({"width": 64, "height": 64, "fov_y_deg": 60, "position": [0, 0, 0]})", "p.json");
   ASSERT_FALSE(proj.ok());
   EXPECT_EQ(proj.message(), "p.json: direction: missing");
-  EXPECT_FALSE(parse_intrinsics(R"({"width": 64, "height": 64, "fx": -1, "fy": 1})", "c.json").ok());
+  EXPECT_FALSE(
+      parse_intrinsics(R"({"width": 64, "height": 64, "fx": -1, "fy": 1})", "c.json").ok());
   ShadowOptions o;
   o.t1 = 0.5f;
   o.t2 = 0.4f;

@@ -1,9 +1,9 @@
 // The viewer's input logic without a window: mouse, scroll, right-drag and keys to poses.
+#include "vlight/viewer/controller.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
-
-#include "vlight/viewer/controller.h"
 
 namespace vlight::test {
 namespace {
@@ -44,7 +44,8 @@ TEST(Controller, ScrollSetsTheDistanceAndRightDragTurnsTheBeam) {
   c.scroll(-1e9);
   EXPECT_NEAR(c.state().light.position.z, 0.0, 1e-12);
   c.right_drag(50, 0);  // 10 degrees of yaw
-  EXPECT_NEAR(std::acos(glm::dot(c.state().light.direction, glm::dvec3(0, 0, 1))) * 180 / M_PI, 10.0, 1e-9);
+  EXPECT_NEAR(std::acos(glm::dot(c.state().light.direction, glm::dvec3(0, 0, 1))) * 180 / M_PI,
+              10.0, 1e-9);
   c.right_drag(1e6, 1e6);  // clamped at 80 degrees each way
   EXPECT_GT(c.state().light.direction.z, 0.0);
   c.key(Key::kReset);

@@ -1,8 +1,9 @@
 // The OSC tracker protocol: packets decoded and checked; real UDP packets on loopback to a
 // running receiver; 10,000 random and malformed packets, and the receiver still answers.
-#include <gtest/gtest.h>
+#include "vlight/viewer/osc.h"
 
 #include <arpa/inet.h>
+#include <gtest/gtest.h>
 #include <lo/lo.h>
 #include <netinet/in.h>
 #include <sys/socket.h>
@@ -14,8 +15,6 @@
 #include <thread>
 #include <vector>
 
-#include "vlight/viewer/osc.h"
-
 namespace vlight::test {
 namespace {
 using namespace vlight::viewer;
@@ -24,10 +23,14 @@ using namespace vlight::viewer;
 std::vector<char> message(const char* path, const char* types, std::vector<double> values) {
   lo_message m = lo_message_new();
   for (size_t i = 0; types[i]; ++i) {
-    if (types[i] == 'f') lo_message_add_float(m, float(values[i]));
-    else if (types[i] == 'd') lo_message_add_double(m, values[i]);
-    else if (types[i] == 'i') lo_message_add_int32(m, int(values[i]));
-    else if (types[i] == 's') lo_message_add_string(m, "x");
+    if (types[i] == 'f')
+      lo_message_add_float(m, float(values[i]));
+    else if (types[i] == 'd')
+      lo_message_add_double(m, values[i]);
+    else if (types[i] == 'i')
+      lo_message_add_int32(m, int(values[i]));
+    else if (types[i] == 's')
+      lo_message_add_string(m, "x");
   }
   size_t size = 0;
   void* data = lo_message_serialise(m, path, nullptr, &size);
@@ -66,7 +69,8 @@ TEST(Osc, RefusesEveryMalformedMessage) {
   };
   for (const auto& b : bad) EXPECT_FALSE(parse_osc_light(b.data(), b.size()).ok());
   auto good = message(kOscLightPath, "ffffff", {0, 0, 0, 0, 0, 1});
-  for (size_t cut = 0; cut < good.size(); ++cut) EXPECT_FALSE(parse_osc_light(good.data(), cut).ok()) << cut;
+  for (size_t cut = 0; cut < good.size(); ++cut)
+    EXPECT_FALSE(parse_osc_light(good.data(), cut).ok()) << cut;
   EXPECT_FALSE(parse_osc_light("#bundle\0\0\0\0\0\0\0\0\1", 16).ok());
 }
 
@@ -194,7 +198,8 @@ TEST(Osc, TenThousandRandomAndMalformedPacketsAndItStillAnswers) {
     return p && std::abs(p->position.z - 0.7) < 1e-6;
   }));
   EXPECT_GT(rx.malformed() + rx.good(), 1000u);  // most arrived (UDP may drop some)
-  for (float v : {float(rx.latest()->position.x), float(rx.latest()->direction.z)}) EXPECT_TRUE(std::isfinite(v));
+  for (float v : {float(rx.latest()->position.x), float(rx.latest()->direction.z)})
+    EXPECT_TRUE(std::isfinite(v));
   (void)sent;
 }
 

@@ -1,8 +1,9 @@
 // The viewer's session without a window: where poses come from (start-up pose, path, tracker),
 // that a frame is the relighter's frame, recording, methods built on demand (a fit on a thread,
 // a method the package cannot have), the layers view, background loading.
-#include <gtest/gtest.h>
+#include "vlight/viewer/session.h"
 
+#include <gtest/gtest.h>
 #include <lo/lo.h>
 
 #include <chrono>
@@ -13,7 +14,6 @@
 #include "../lightfield/lightfield_fixtures.h"
 #include "vlight/lightfield/pose_path.h"
 #include "vlight/modes/modes.h"
-#include "vlight/viewer/session.h"
 
 namespace vlight::test {
 namespace {
@@ -103,7 +103,8 @@ TEST_F(SessionTest, FrameIsTheRelightersFrame) {
 }
 
 TEST_F(SessionTest, PlaysThePathInALoopAndRecordsWhatItShowed) {
-  std::vector<VirtualLight> path = {pose({0.0, 0.0, 0.1}, 20), pose({0.05, 0.0, 0.1}, 25), pose({0.05, 0.05, 0.2}, 30)};
+  std::vector<VirtualLight> path = {pose({0.0, 0.0, 0.1}, 20), pose({0.05, 0.0, 0.1}, 25),
+                                    pose({0.05, 0.05, 0.2}, 30)};
   ASSERT_TRUE(write_pose_path(dir_ / "p.csv", path).ok());
   options_.path = dir_ / "p.csv";
   options_.record = dir_ / "rec.csv";
@@ -124,7 +125,8 @@ TEST_F(SessionTest, PlaysThePathInALoopAndRecordsWhatItShowed) {
   auto rec = read_pose_path(dir_ / "rec.csv");
   ASSERT_TRUE(rec.ok()) << rec.message();
   ASSERT_EQ(rec->size(), 6u);
-  for (int i = 0; i < 5; ++i) EXPECT_NEAR(glm::length((*rec)[i].position - path[i % 3].position), 0.0, 1e-6);
+  for (int i = 0; i < 5; ++i)
+    EXPECT_NEAR(glm::length((*rec)[i].position - path[i % 3].position), 0.0, 1e-6);
 }
 
 TEST_F(SessionTest, BadPathIsAnErrorNamingTheLine) {
@@ -142,7 +144,8 @@ TEST_F(SessionTest, TrackerPoseTakesOverAndHolds) {
   const int port = s->report().osc_port;
   ASSERT_GT(port, 0);
   lo_address to = lo_address_new("127.0.0.1", std::to_string(port).c_str());
-  ASSERT_TRUE(lo_send(to, "/vlight/light", "fffffff", 0.04f, -0.03f, 0.15f, 0.0f, 0.0f, 1.0f, 33.0f) > 0);
+  ASSERT_TRUE(
+      lo_send(to, "/vlight/light", "fffffff", 0.04f, -0.03f, 0.15f, 0.0f, 0.0f, 1.0f, 33.0f) > 0);
   bool shown = false;
   for (int i = 0; i < 400 && !shown; ++i) {
     ASSERT_TRUE(s->step().ok());
@@ -213,7 +216,6 @@ TEST_F(SessionTest, BackgroundLoadingFillsIn) {
   EXPECT_TRUE(s->report().load_error.empty());
 }
 
-
 // The geometry-based modes in the viewer: the frame is the modes' compositor output for the same
 // light and object pose; a tracked object (/vlight/object) moves the shadow.
 TEST(SessionModes, RvRigidFrameIsTheModesFrameAndTheObjectCanBeTracked) {
@@ -243,7 +245,8 @@ TEST(SessionModes, RvRigidFrameIsTheModesFrameAndTheObjectCanBeTracked) {
   pose.position = *o.model_position;
   modes::ShadowOptions so;
   so.shadow_size = 256;
-  const FrameLayers L = modes::compose(*world, r.light, modes::rigid_shadow(*world, *ball, pose, r.light, so), 0.25);
+  const FrameLayers L =
+      modes::compose(*world, r.light, modes::rigid_shadow(*world, *ball, pose, r.light, so), 0.25);
   EXPECT_EQ((*s)->frame().pixels, L.I.pixels);
 
   // A tracked object: the shadow moves (here off the world: only the virtual objects' remain).

@@ -2,10 +2,9 @@
 // screenshot against `vlight render` of the same pose, the layers view, a tracker sending real
 // UDP packets to the running viewer (and a storm of 10,000 malformed ones first), recording,
 // usage errors, and the one-line message without a display.
-#include <gtest/gtest.h>
-
 #include <arpa/inet.h>
 #include <fcntl.h>
+#include <gtest/gtest.h>
 #include <lo/lo.h>
 #include <netinet/in.h>
 #include <poll.h>
@@ -89,20 +88,24 @@ class Child {
     return true;
   }
   // Waits (up to `timeout`) for a stderr line containing `text`; returns that line.
-  std::string wait_for_line(const std::string& text, std::chrono::seconds timeout = std::chrono::seconds(60)) {
+  std::string wait_for_line(const std::string& text,
+                            std::chrono::seconds timeout = std::chrono::seconds(60)) {
     const auto t0 = std::chrono::steady_clock::now();
     while (std::chrono::steady_clock::now() - t0 < timeout) {
       const size_t at = result_.err.find(text);
       if (at != std::string::npos) {
         const size_t b = result_.err.rfind('\n', at), e = result_.err.find('\n', at);
-        if (e != std::string::npos) return result_.err.substr(b == std::string::npos ? 0 : b + 1, e - (b == std::string::npos ? 0 : b + 1));
+        if (e != std::string::npos)
+          return result_.err.substr(b == std::string::npos ? 0 : b + 1,
+                                    e - (b == std::string::npos ? 0 : b + 1));
       }
       if (!pump(10)) break;
     }
     return {};
   }
   // Waits for the child to exit (killing it after `timeout`), calling `tick` every ~2 ms.
-  RunResult finish(std::function<void()> tick = {}, std::chrono::seconds timeout = std::chrono::seconds(120)) {
+  RunResult finish(std::function<void()> tick = {},
+                   std::chrono::seconds timeout = std::chrono::seconds(120)) {
     const auto t0 = std::chrono::steady_clock::now();
     int raw = 0;
     for (;;) {
@@ -140,7 +143,8 @@ bool have_display() {
   const char* d = std::getenv("DISPLAY");
   if (d && *d) return true;
   const char* req = std::getenv("VLIGHT_REQUIRE_DISPLAY");
-  if (req && std::string(req) == "1") ADD_FAILURE() << "VLIGHT_REQUIRE_DISPLAY=1 but DISPLAY is not set";
+  if (req && std::string(req) == "1")
+    ADD_FAILURE() << "VLIGHT_REQUIRE_DISPLAY=1 but DISPLAY is not set";
   return false;
 }
 #define NEED_DISPLAY() \
@@ -163,7 +167,8 @@ Diff compare_png(const fs::path& a, const fs::path& b, int x0 = 0, int panel_wid
   d.height = A->height;
   const int w = panel_width ? panel_width : A->width;
   if (w != B->width || A->height != B->height || A->channels < 3 || B->channels < 3) {
-    ADD_FAILURE() << "sizes differ: " << A->width << "x" << A->height << " vs " << B->width << "x" << B->height;
+    ADD_FAILURE() << "sizes differ: " << A->width << "x" << A->height << " vs " << B->width << "x"
+                  << B->height;
     return d;
   }
   double se = 0;
@@ -171,7 +176,8 @@ Diff compare_png(const fs::path& a, const fs::path& b, int x0 = 0, int panel_wid
   for (int y = 0; y < B->height; ++y)
     for (int x = 0; x < w; ++x)
       for (int c = 0; c < 3; ++c) {
-        const int va = int(std::lround(A->at(x0 + x, y, c) * 255)), vb = int(std::lround(B->at(x, y, c) * 255));
+        const int va = int(std::lround(A->at(x0 + x, y, c) * 255)),
+                  vb = int(std::lround(B->at(x, y, c) * 255));
         d.max_codes = std::max(d.max_codes, std::abs(va - vb));
         se += double(va - vb) * (va - vb);
       }
@@ -215,7 +221,8 @@ class View : public ::testing::Test {
     dir_ = new TempDir();
     RunResult plan = vlight({"capture", "plan", "--levels", "3x3@0.2", "-o", path("plan.json")});
     ASSERT_EQ(plan.status, 0) << plan.err;
-    RunResult synth = vlight({"capture", "synth", "--plan", path("plan.json"), "--size", "64x48", "-q", "-o", pkg()});
+    RunResult synth = vlight(
+        {"capture", "synth", "--plan", path("plan.json"), "--size", "64x48", "-q", "-o", pkg()});
     ASSERT_EQ(synth.status, 0) << synth.err;
   }
   static void TearDownTestSuite() { delete dir_; }
@@ -267,22 +274,25 @@ TEST_F(View, UsageAndDataErrors) {
 TEST_F(View, ScreenshotMatchesRender) {
   NEED_DISPLAY();
   for (const std::string method : {"nearest", "knn:4", "delaunay", "nearfield", "ptm"}) {
-    const std::string shot = path("view-" + method + ".png"), ref = path("render-" + method + ".png");
-    RunResult v = vlight({"view", pkg(), "--methods", method, "--pos", "0.04,-0.03,0.15", "--cone", "22",
-                    "--ambient", "0.25", "--frames", "3", "--screenshot", shot, "--json"});
+    const std::string shot = path("view-" + method + ".png"),
+                      ref = path("render-" + method + ".png");
+    RunResult v =
+        vlight({"view", pkg(), "--methods", method, "--pos", "0.04,-0.03,0.15", "--cone", "22",
+                "--ambient", "0.25", "--frames", "3", "--screenshot", shot, "--json"});
     ASSERT_EQ(v.status, 0) << v.err;
     auto j = nlohmann::json::parse(v.out);
     EXPECT_EQ(j["last"]["method"], method);
     EXPECT_EQ(j["last"]["loaded"], 9);
     EXPECT_EQ(j["last"]["stand_ins"], 0);
-    RunResult r = vlight({"render", pkg(), "--method", method, "--pos", "0.04,-0.03,0.15", "--cone", "22",
-                    "--ambient", "0.25", "-q", "-o", ref});
+    RunResult r = vlight({"render", pkg(), "--method", method, "--pos", "0.04,-0.03,0.15", "--cone",
+                          "22", "--ambient", "0.25", "-q", "-o", ref});
     ASSERT_EQ(r.status, 0) << r.err;
     Diff d = compare_png(shot, ref);
     EXPECT_EQ(d.width, 64);
     EXPECT_LE(d.max_codes, 1) << method;
     EXPECT_GE(d.psnr_db, 50.0) << method;
-    std::printf("[ view vs render ] %-9s max %d code, %.1f dB\n", method.c_str(), d.max_codes, d.psnr_db);
+    std::printf("[ view vs render ] %-9s max %d code, %.1f dB\n", method.c_str(), d.max_codes,
+                d.psnr_db);
   }
 }
 
@@ -291,7 +301,8 @@ TEST_F(View, ScreenshotMatchesRender) {
 TEST_F(View, DefaultOptionsGiveRendersPicture) {
   NEED_DISPLAY();
   const std::string shot = path("view-default.png"), ref = path("render-default.png");
-  RunResult v = vlight({"view", pkg(), "--pos", "0.04,-0.03,0.15", "--frames", "3", "--screenshot", shot, "--json"});
+  RunResult v = vlight(
+      {"view", pkg(), "--pos", "0.04,-0.03,0.15", "--frames", "3", "--screenshot", shot, "--json"});
   ASSERT_EQ(v.status, 0) << v.err;
   auto j = nlohmann::json::parse(v.out);
   EXPECT_EQ(j["last"]["method"], std::string(kDefaultMethod));
@@ -303,8 +314,8 @@ TEST_F(View, DefaultOptionsGiveRendersPicture) {
   EXPECT_LE(d.max_codes, 1);
   EXPECT_GE(d.psnr_db, 50.0);
   // The test can fail: the defaults are a real choice, not an empty frame of both.
-  RunResult other = vlight({"render", pkg(), "--pos", "0.04,-0.03,0.15", "--method", "nearest", "--ambient", "0",
-                            "-q", "-o", path("render-other.png")});
+  RunResult other = vlight({"render", pkg(), "--pos", "0.04,-0.03,0.15", "--method", "nearest",
+                            "--ambient", "0", "-q", "-o", path("render-other.png")});
   ASSERT_EQ(other.status, 0) << other.err;
   EXPECT_GT(compare_png(shot, path("render-other.png")).max_codes, 1);
   std::printf("[ view vs render, defaults ] max %d code, %.1f dB\n", d.max_codes, d.psnr_db);
@@ -321,8 +332,9 @@ TEST_F(View, PathPlaybackAndRecording) {
     poses.push_back(l);
   }
   ASSERT_TRUE(write_pose_path(path("path.csv"), poses).ok());
-  RunResult v = vlight({"view", pkg(), "--methods", "delaunay", "--path", path("path.csv"), "--frames", "5",
-                  "--record", path("rec.csv"), "--screenshot", path("path-last.png")});
+  RunResult v =
+      vlight({"view", pkg(), "--methods", "delaunay", "--path", path("path.csv"), "--frames", "5",
+              "--record", path("rec.csv"), "--screenshot", path("path-last.png")});
   ASSERT_EQ(v.status, 0) << v.err;
   auto rec = read_pose_path(path("rec.csv"));
   ASSERT_TRUE(rec.ok()) << rec.message();
@@ -333,10 +345,12 @@ TEST_F(View, PathPlaybackAndRecording) {
   }
   const auto& last = poses.back();
   char pos[128], dir[128];
-  std::snprintf(pos, sizeof(pos), "%.6f,%.6f,%.6f", last.position.x, last.position.y, last.position.z);
-  std::snprintf(dir, sizeof(dir), "%.6f,%.6f,%.6f", last.direction.x, last.direction.y, last.direction.z);
-  RunResult r = vlight({"render", pkg(), "--method", "delaunay", "--pos", pos, "--dir", dir, "--cone", "22",
-                  "--ambient", "0.25", "-q", "-o", path("path-ref.png")});
+  std::snprintf(pos, sizeof(pos), "%.6f,%.6f,%.6f", last.position.x, last.position.y,
+                last.position.z);
+  std::snprintf(dir, sizeof(dir), "%.6f,%.6f,%.6f", last.direction.x, last.direction.y,
+                last.direction.z);
+  RunResult r = vlight({"render", pkg(), "--method", "delaunay", "--pos", pos, "--dir", dir,
+                        "--cone", "22", "--ambient", "0.25", "-q", "-o", path("path-ref.png")});
   ASSERT_EQ(r.status, 0) << r.err;
   Diff d = compare_png(path("path-last.png"), path("path-ref.png"));
   EXPECT_LE(d.max_codes, 1);
@@ -345,11 +359,11 @@ TEST_F(View, PathPlaybackAndRecording) {
 // The layers view: S, M, K, A, I side by side; its I panel is the frame itself.
 TEST_F(View, LayersView) {
   NEED_DISPLAY();
-  RunResult v = vlight({"view", pkg(), "--methods", "knn:4", "--pos", "0.04,-0.03,0.15", "--cone", "22",
-                  "--layers", "--frames", "2", "--screenshot", path("layers.png")});
+  RunResult v = vlight({"view", pkg(), "--methods", "knn:4", "--pos", "0.04,-0.03,0.15", "--cone",
+                        "22", "--layers", "--frames", "2", "--screenshot", path("layers.png")});
   ASSERT_EQ(v.status, 0) << v.err;
-  RunResult r = vlight({"render", pkg(), "--method", "knn:4", "--pos", "0.04,-0.03,0.15", "--cone", "22",
-                  "--ambient", "0.25", "-q", "-o", path("layers-ref.png")});
+  RunResult r = vlight({"render", pkg(), "--method", "knn:4", "--pos", "0.04,-0.03,0.15", "--cone",
+                        "22", "--ambient", "0.25", "-q", "-o", path("layers-ref.png")});
   ASSERT_EQ(r.status, 0) << r.err;
   Diff d = compare_png(path("layers.png"), path("layers-ref.png"), 4 * 64, 64);
   EXPECT_EQ(d.width, 5 * 64);
@@ -361,7 +375,8 @@ TEST_F(View, LayersView) {
 void tracker_run(const std::string& tag, bool storm) {
   const std::string shot = View::path("osc-" + tag + ".png");
   Child c({"view", View::path("s.vlight"), "--methods", "knn:4", "--osc", "0", "--frames", "600",
-           "--ambient", "0.25", "--screenshot", shot, "--json"}, true);
+           "--ambient", "0.25", "--screenshot", shot, "--json"},
+          true);
   ASSERT_TRUE(c.started());
   const std::string line = c.wait_for_line("listening for /vlight/light on 127.0.0.1:");
   ASSERT_FALSE(line.empty()) << "the viewer never said where it listens";
@@ -376,15 +391,30 @@ void tracker_run(const std::string& tag, bool storm) {
     for (int i = 0; i < 10000; ++i) {
       std::vector<char> b;
       switch (kind(r)) {
-        case 0: b.resize(len(r)); for (char& ch : b) ch = char(byte(r)); break;
-        case 1: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 1}); b.resize(b.size() / 2); break;
-        case 2: b = osc_message("/vlight/lamp", {0, 0, 0.1f, 0, 0, 1}); break;
-        case 3: b = osc_message("/vlight/light", {0, 0, NAN, 0, 0, 1}); break;
-        case 4: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0}); break;
-        default: b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 0}); break;  // zero direction
+        case 0:
+          b.resize(len(r));
+          for (char& ch : b) ch = char(byte(r));
+          break;
+        case 1:
+          b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 1});
+          b.resize(b.size() / 2);
+          break;
+        case 2:
+          b = osc_message("/vlight/lamp", {0, 0, 0.1f, 0, 0, 1});
+          break;
+        case 3:
+          b = osc_message("/vlight/light", {0, 0, NAN, 0, 0, 1});
+          break;
+        case 4:
+          b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0});
+          break;
+        default:
+          b = osc_message("/vlight/light", {0, 0, 0.1f, 0, 0, 0});
+          break;  // zero direction
       }
       udp.send(b);
-      if (i % 64 == 63) std::this_thread::sleep_for(std::chrono::milliseconds(1));  // a fast tracker, not a flood
+      if (i % 64 == 63)
+        std::this_thread::sleep_for(std::chrono::milliseconds(1));  // a fast tracker, not a flood
     }
   }
   RunResult run = c.finish([&] { udp.send(good); });
@@ -399,14 +429,16 @@ void tracker_run(const std::string& tag, bool storm) {
   if (storm) {
     // Loopback may still drop some; most arrive, and every one that does is refused.
     EXPECT_GE(int(last["osc"]["malformed"]), 5000) << last.dump();
-    std::printf("[ osc storm ] %d of 10000 malformed packets received and ignored\n", int(last["osc"]["malformed"]));
+    std::printf("[ osc storm ] %d of 10000 malformed packets received and ignored\n",
+                int(last["osc"]["malformed"]));
   }
   const glm::dvec3 d = glm::normalize(glm::dvec3(-0.1, 0.0, 1.0));
   char dir[128];
   std::snprintf(dir, sizeof(dir), "%.9f,%.9f,%.9f", d.x, d.y, d.z);
   const std::string ref = View::path("osc-ref-" + tag + ".png");
-  RunResult r = vlight({"render", View::path("s.vlight"), "--method", "knn:4", "--pos", "0.05,0.02,0.12", "--dir",
-                        dir, "--cone", "26", "--ambient", "0.25", "-q", "-o", ref});
+  RunResult r =
+      vlight({"render", View::path("s.vlight"), "--method", "knn:4", "--pos", "0.05,0.02,0.12",
+              "--dir", dir, "--cone", "26", "--ambient", "0.25", "-q", "-o", ref});
   ASSERT_EQ(r.status, 0) << r.err;
   Diff diff = compare_png(shot, ref);
   EXPECT_LE(diff.max_codes, 1);
@@ -422,12 +454,11 @@ TEST_F(View, TrackerStormIsCountedAndTheViewerStillAnswers) {
   tracker_run("storm", true);
 }
 
-
 // A scripted run's last frame waits for the first fit: one frame is enough for a screenshot.
 TEST_F(View, OneFrameWaitsForTheFit) {
   NEED_DISPLAY();
-  RunResult v = vlight({"view", pkg(), "--methods", "ptm", "--pos", "0.04,-0.03,0.15", "--cone", "22",
-                        "--frames", "1", "--screenshot", path("fit1.png"), "--json"});
+  RunResult v = vlight({"view", pkg(), "--methods", "ptm", "--pos", "0.04,-0.03,0.15", "--cone",
+                        "22", "--frames", "1", "--screenshot", path("fit1.png"), "--json"});
   ASSERT_EQ(v.status, 0) << v.err;
   EXPECT_EQ(nlohmann::json::parse(v.out)["last"]["method"], "ptm");
   auto header = read_image_header(path("fit1.png"));
@@ -439,7 +470,8 @@ TEST_F(View, OneFrameWaitsForTheFit) {
 // A package that cannot have the only method: an error, and no screenshot.
 TEST_F(View, AMethodThePackageCannotHaveIsAnError) {
   NEED_DISPLAY();
-  RunResult v = vlight({"view", pkg(), "--methods", "hsh:4", "--frames", "3", "--screenshot", path("none.png")});
+  RunResult v = vlight(
+      {"view", pkg(), "--methods", "hsh:4", "--frames", "3", "--screenshot", path("none.png")});
   EXPECT_EQ(v.status, 1) << v.err;
   EXPECT_EQ(std::count(v.err.begin(), v.err.end(), '\n'), 1) << v.err;
   EXPECT_NE(v.err.find("hsh:4"), std::string::npos) << v.err;
@@ -450,47 +482,56 @@ TEST_F(View, AMethodThePackageCannotHaveIsAnError) {
 // `vlight render --path` reads them.
 TEST_F(View, RecordedOmniPosesPlayBackOmni) {
   NEED_DISPLAY();
-  RunResult a = vlight({"view", pkg(), "--no-cone", "--pos", "0.02,0.01,0.1", "--frames", "2", "--record", path("omni.csv")});
+  RunResult a = vlight({"view", pkg(), "--no-cone", "--pos", "0.02,0.01,0.1", "--frames", "2",
+                        "--record", path("omni.csv")});
   ASSERT_EQ(a.status, 0) << a.err;
   RunResult b = vlight({"view", pkg(), "--path", path("omni.csv"), "--frames", "2", "--json"});
   ASSERT_EQ(b.status, 0) << b.err;
   EXPECT_TRUE(nlohmann::json::parse(b.out)["last"]["cone_deg"].is_null()) << b.out;
 }
 
-
 // The geometry-based modes in the window: its screenshot is `vlight rv`'s / `vlight vr`'s frame.
 TEST_F(View, ModesMatchTheirCommands) {
   NEED_DISPLAY();
   write_sphere_obj(path("ball.obj"), 0.06, 16, 32);
-  const std::vector<std::string> common = {"--model", path("ball.obj"), "--model-at", "-0.05,-0.05,1.3",
-                                           "--pos", "0.05,-0.15,0.5", "--cone", "25"};
+  const std::vector<std::string> common = {
+      "--model", path("ball.obj"), "--model-at", "-0.05,-0.05,1.3",
+      "--pos",   "0.05,-0.15,0.5", "--cone",     "25"};
   auto with = [&](std::vector<std::string> a, const std::vector<std::string>& b) {
     a.insert(a.end(), b.begin(), b.end());
     return a;
   };
-  RunResult v = vlight(with({"view", "--mode", "rv", "--frames", "2", "--screenshot", path("view-rv.png"), "--json"}, common));
+  RunResult v = vlight(
+      with({"view", "--mode", "rv", "--frames", "2", "--screenshot", path("view-rv.png"), "--json"},
+           common));
   ASSERT_EQ(v.status, 0) << v.err;
   EXPECT_EQ(nlohmann::json::parse(v.out)["last"]["method"], "rv rigid");
   RunResult r = vlight(with({"rv", "-o", path("rv.png"), "--json"}, common));
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_LE(compare_png(path("view-rv.png"), path("rv.png")).max_codes, 1);
   // One modes runner: the same numbers from both front ends (and a shadow to count).
-  const double rv_share = nlohmann::json::parse(r.out)["frames"][0]["shadow_fraction"].get<double>();
+  const double rv_share =
+      nlohmann::json::parse(r.out)["frames"][0]["shadow_fraction"].get<double>();
   EXPECT_GT(rv_share, 0.001);
   EXPECT_DOUBLE_EQ(nlohmann::json::parse(v.out)["last"]["shadow_fraction"].get<double>(), rv_share);
 
-  std::ofstream(path("proj.json")) << R"({"width": 160, "height": 120, "fov_y_deg": 40, "position": [0, 0, 0],
+  std::ofstream(path("proj.json"))
+      << R"({"width": 160, "height": 120, "fov_y_deg": 40, "position": [0, 0, 0],
       "direction": [0, 0, 1], "cone_deg": 25})";
-  const std::vector<std::string> vr = {"--model", path("ball.obj"), "--model-at", "0,0,1.0", "--projector", path("proj.json")};
-  RunResult vv = vlight(with({"view", "--mode", "vr", "--pos", "0,0,0", "--dir", "0,0,1", "--frames", "2",
-                              "--screenshot", path("view-vr.png"), "--json"}, vr));
+  const std::vector<std::string> vr = {"--model", path("ball.obj"), "--model-at",
+                                       "0,0,1.0", "--projector",    path("proj.json")};
+  RunResult vv = vlight(with({"view", "--mode", "vr", "--pos", "0,0,0", "--dir", "0,0,1",
+                              "--frames", "2", "--screenshot", path("view-vr.png"), "--json"},
+                             vr));
   ASSERT_EQ(vv.status, 0) << vv.err;
   RunResult rr = vlight(with({"vr", "-o", path("vr.png"), "--json"}, vr));
   ASSERT_EQ(rr.status, 0) << rr.err;
   EXPECT_LE(compare_png(path("view-vr.png"), path("vr.png")).max_codes, 1);
-  const double vr_share = nlohmann::json::parse(rr.out)["frames"][0]["shadow_fraction"].get<double>();
+  const double vr_share =
+      nlohmann::json::parse(rr.out)["frames"][0]["shadow_fraction"].get<double>();
   EXPECT_GT(vr_share, 0.01);
-  EXPECT_DOUBLE_EQ(nlohmann::json::parse(vv.out)["last"]["shadow_fraction"].get<double>(), vr_share);
+  EXPECT_DOUBLE_EQ(nlohmann::json::parse(vv.out)["last"]["shadow_fraction"].get<double>(),
+                   vr_share);
 }
 
 }  // namespace

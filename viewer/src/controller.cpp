@@ -1,14 +1,14 @@
 #include "vlight/viewer/controller.h"
 
-#include <glm/gtc/matrix_transform.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <glm/gtc/matrix_transform.hpp>
 
 namespace vlight::viewer {
 using lightfield::DomainKind;
 
-FlashlightController::FlashlightController(const lightfield::LightDomain& domain, glm::dvec2 half_extent_m,
+FlashlightController::FlashlightController(const lightfield::LightDomain& domain,
+                                           glm::dvec2 half_extent_m,
                                            std::vector<std::string> methods)
     : domain_(domain), half_extent_(half_extent_m), methods_(std::move(methods)) {
   if (methods_.empty()) methods_.push_back("knn:4");
@@ -38,8 +38,9 @@ void FlashlightController::mouse_move(double x, double y) {
   // Window pixels to [-1, 1]; the image's y runs down, as the rig frame's.
   const double nx = std::clamp(2.0 * x / width_ - 1.0, -1.0, 1.0);
   const double ny = std::clamp(2.0 * y / height_ - 1.0, -1.0, 1.0);
-  plane_uv_ = domain_.kind == DomainKind::kPlanar ? glm::dvec2(nx * half_extent_.x, ny * half_extent_.y)
-                                                  : glm::dvec2(nx, ny);
+  plane_uv_ = domain_.kind == DomainKind::kPlanar
+                  ? glm::dvec2(nx * half_extent_.x, ny * half_extent_.y)
+                  : glm::dvec2(nx, ny);
   external_ = false;
   update_direction();
 }
@@ -72,21 +73,42 @@ void FlashlightController::key(Key k) {
       state_.ambient_t = default_ambient_t_;
       external_ = false;
       break;
-    case Key::kNextMethod: state_.method = (state_.method + 1) % n; break;
-    case Key::kPreviousMethod: state_.method = (state_.method + n - 1) % n; break;
-    case Key::kConeWider: cone_deg_ = std::min(80.0, cone_deg_ + 2.0); break;
-    case Key::kConeNarrower: cone_deg_ = std::max(2.0, cone_deg_ - 2.0); break;
-    case Key::kConeToggle: cone_on_ = !cone_on_; break;
-    case Key::kAmbientUp: state_.ambient_t = std::min(1.0, state_.ambient_t + 0.05); break;
-    case Key::kAmbientDown: state_.ambient_t = std::max(0.0, state_.ambient_t - 0.05); break;
-    case Key::kLayers: state_.layers = !state_.layers; break;
+    case Key::kNextMethod:
+      state_.method = (state_.method + 1) % n;
+      break;
+    case Key::kPreviousMethod:
+      state_.method = (state_.method + n - 1) % n;
+      break;
+    case Key::kConeWider:
+      cone_deg_ = std::min(80.0, cone_deg_ + 2.0);
+      break;
+    case Key::kConeNarrower:
+      cone_deg_ = std::max(2.0, cone_deg_ - 2.0);
+      break;
+    case Key::kConeToggle:
+      cone_on_ = !cone_on_;
+      break;
+    case Key::kAmbientUp:
+      state_.ambient_t = std::min(1.0, state_.ambient_t + 0.05);
+      break;
+    case Key::kAmbientDown:
+      state_.ambient_t = std::max(0.0, state_.ambient_t - 0.05);
+      break;
+    case Key::kLayers:
+      state_.layers = !state_.layers;
+      break;
   }
-  if (external_) state_.light.cone_half_angle_deg = cone_on_ ? std::optional<double>(cone_deg_) : std::nullopt;
-  else update_direction();
+  if (external_)
+    state_.light.cone_half_angle_deg = cone_on_ ? std::optional<double>(cone_deg_) : std::nullopt;
+  else
+    update_direction();
 }
 
-bool FlashlightController::set_pose(const glm::dvec3& p, const glm::dvec3& d, std::optional<double> cone_deg) {
-  auto finite = [](const glm::dvec3& v) { return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z); };
+bool FlashlightController::set_pose(const glm::dvec3& p, const glm::dvec3& d,
+                                    std::optional<double> cone_deg) {
+  auto finite = [](const glm::dvec3& v) {
+    return std::isfinite(v.x) && std::isfinite(v.y) && std::isfinite(v.z);
+  };
   if (!finite(p) || !finite(d)) return false;
   // Scaled by its largest component first: huge and tiny directions normalise without overflow.
   const double big = std::max({std::abs(d.x), std::abs(d.y), std::abs(d.z)});

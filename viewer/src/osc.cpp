@@ -21,18 +21,22 @@ namespace {
 
 // An OSC message at `expected_path` whose arguments are all finite numbers (f, d or i): copied
 // into `v` (at most 8). Errors say why, for the counters and tests.
-Status decode_numbers(const void* data, size_t size, const char* expected_path, double* v, int* count) {
-  if (size < 8 || size > 65536 || size % 4 != 0) return Error{"not an OSC message (size " + std::to_string(size) + ")"};
+Status decode_numbers(const void* data, size_t size, const char* expected_path, double* v,
+                      int* count) {
+  if (size < 8 || size > 65536 || size % 4 != 0)
+    return Error{"not an OSC message (size " + std::to_string(size) + ")"};
   const char* bytes = static_cast<const char*>(data);
   if (bytes[0] != '/') return Error{"not an OSC message (no address)"};
   const size_t path_len = strnlen(bytes, size);
   if (path_len == size) return Error{"not an OSC message (unterminated address)"};
   const std::string path(bytes, path_len);
-  if (path != expected_path) return Error{"address " + path.substr(0, 64) + " is not " + expected_path};
+  if (path != expected_path)
+    return Error{"address " + path.substr(0, 64) + " is not " + expected_path};
   std::vector<char> copy(bytes, bytes + size);  // liblo takes a mutable buffer
   int result = 0;
   lo_message m = lo_message_deserialise(copy.data(), copy.size(), &result);
-  if (!m) return Error{"not a well-formed OSC message (liblo error " + std::to_string(result) + ")"};
+  if (!m)
+    return Error{"not a well-formed OSC message (liblo error " + std::to_string(result) + ")"};
   struct Free {
     lo_message m;
     ~Free() { lo_message_free(m); }
@@ -62,7 +66,9 @@ Status decode_numbers(const void* data, size_t size, const char* expected_path, 
         v[i] = n;
         break;
       }
-      default: return Error{"argument " + std::to_string(i) + " is not a number (type '" + std::string(1, types[i]) + "')"};
+      default:
+        return Error{"argument " + std::to_string(i) + " is not a number (type '" +
+                     std::string(1, types[i]) + "')"};
     }
     if (!std::isfinite(v[i])) return Error{"argument " + std::to_string(i) + " is not finite"};
   }
@@ -117,8 +123,10 @@ struct OscReceiver::Shared {
   std::thread thread;
 };
 
-Expected<std::unique_ptr<OscReceiver>> OscReceiver::start(int port, const std::string& bind_address) {
-  if (port < 0 || port > 65535) return Error{"--osc: port " + std::to_string(port) + " is out of range"};
+Expected<std::unique_ptr<OscReceiver>> OscReceiver::start(int port,
+                                                          const std::string& bind_address) {
+  if (port < 0 || port > 65535)
+    return Error{"--osc: port " + std::to_string(port) + " is out of range"};
   sockaddr_in addr{};
   addr.sin_family = AF_INET;
   addr.sin_port = htons(uint16_t(port));
@@ -158,8 +166,9 @@ void OscReceiver::run() {
     const ssize_t n = ::recv(socket_, buf.data(), buf.size(), 0);
     if (n < 0) continue;
     // The light or, at its own address, the real or virtual object's pose.
-    const bool object = size_t(n) > std::strlen(kOscObjectPath) &&
-                        std::memcmp(buf.data(), kOscObjectPath, std::strlen(kOscObjectPath) + 1) == 0;
+    const bool object =
+        size_t(n) > std::strlen(kOscObjectPath) &&
+        std::memcmp(buf.data(), kOscObjectPath, std::strlen(kOscObjectPath) + 1) == 0;
     std::function<void()> wake;
     if (object) {
       auto pose = parse_osc_object(buf.data(), size_t(n));

@@ -1,6 +1,7 @@
 #include "vlight/viewer/session.h"
 
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
@@ -10,8 +11,6 @@
 #include <map>
 #include <mutex>
 #include <thread>
-
-#include <unistd.h>
 
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
@@ -25,10 +24,14 @@ namespace lf = vlight::lightfield;
 Status ViewerOptions::check() const {
   if (mode != "vv" && mode != "rv" && mode != "vr") return Error{"--mode: use vv, rv or vr"};
   if (mode == "vv" && package.empty()) return Error{"PACKAGE: no package given (or --mode rv|vr)"};
-  if (mode != "vv" && !package.empty()) return Error{"PACKAGE: --mode " + mode + " relights a world, not a package"};
-  if (mode == "rv" && model.empty() == camera.empty()) return Error{"--mode rv: give --model (rigid) or --camera (non-rigid)"};
-  if (mode == "rv" && !camera.empty() && intrinsics.empty()) return Error{"--camera goes with --intrinsics"};
-  if (mode == "vr" && (model.empty() || projector.empty())) return Error{"--mode vr: give --model and --projector"};
+  if (mode != "vv" && !package.empty())
+    return Error{"PACKAGE: --mode " + mode + " relights a world, not a package"};
+  if (mode == "rv" && model.empty() == camera.empty())
+    return Error{"--mode rv: give --model (rigid) or --camera (non-rigid)"};
+  if (mode == "rv" && !camera.empty() && intrinsics.empty())
+    return Error{"--camera goes with --intrinsics"};
+  if (mode == "vr" && (model.empty() || projector.empty()))
+    return Error{"--mode vr: give --model and --projector"};
   if (mode == "vv" && (!model.empty() || !camera.empty() || !projector.empty() || !world.empty()))
     return Error{"--model, --camera, --projector and --world go with --mode rv or vr"};
   if (!model_pose.empty() && model_position) return Error{"--model-pose and --model-at: give one"};
@@ -37,8 +40,10 @@ Status ViewerOptions::check() const {
   if (Status s = so.check(); !s) return s;
   if (!(ambient_level < 1e6) || (ambient_level < 0 && ambient_level != -1.0))
     return Error{"--ambient-level: must be in [0, 1e6)"};
-  if (!(soft_edge_px >= 0 && soft_edge_px <= 512)) return Error{"--soft-edge: must be in [0, 512] pixels"};
-  if (cone_deg && !(*cone_deg > 0 && *cone_deg < 90)) return Error{"--cone: must be in (0, 90) degrees"};
+  if (!(soft_edge_px >= 0 && soft_edge_px <= 512))
+    return Error{"--soft-edge: must be in [0, 512] pixels"};
+  if (cone_deg && !(*cone_deg > 0 && *cone_deg < 90))
+    return Error{"--cone: must be in (0, 90) degrees"};
   if (!(ambient_t >= 0 && ambient_t <= 1)) return Error{"--ambient: t must be in [0, 1]"};
   if (!(falloff >= 0 && falloff <= 1)) return Error{"--falloff: must be in [0, 1]"};
   if (osc_port < -1 || osc_port > 65535) return Error{"--osc: port must be in 0..65535"};
@@ -85,8 +90,9 @@ struct FrameKey {
   // `loads`: whether images loaded since count (only for a frame that used stand-ins).
   bool same(const FrameKey& o, bool loads) const {
     return light.position == o.light.position && light.direction == o.light.direction &&
-           light.cone_half_angle_deg == o.light.cone_half_angle_deg && light.falloff == o.light.falloff &&
-           method == o.method && ambient_t == o.ambient_t && layers == o.layers &&
+           light.cone_half_angle_deg == o.light.cone_half_angle_deg &&
+           light.falloff == o.light.falloff && method == o.method && ambient_t == o.ambient_t &&
+           layers == o.layers &&
            (!loads || (loaded == o.loaded && ambient_loaded == o.ambient_loaded));
   }
 };
@@ -217,7 +223,8 @@ struct ViewerSession::Impl {
           Expected<lf::Relighter> result = Error{"not built"};
           try {
             auto r = build(want);
-            result = r ? Expected<lf::Relighter>(std::move(**r)) : Expected<lf::Relighter>(r.error());
+            result =
+                r ? Expected<lf::Relighter>(std::move(**r)) : Expected<lf::Relighter>(r.error());
           } catch (const std::exception& e) {
             result = Error{std::string("the fit failed: ") + e.what()};
           }
@@ -243,7 +250,7 @@ struct ViewerSession::Impl {
   // controller (the light plane z = 0, aimed at the world's object centre).
   Status open_mode(lf::LightDomain* domain) {
     modes::ModeOptions mo;
-    mo.mode = options.mode == "vr" ? modes::Mode::kVr
+    mo.mode = options.mode == "vr"     ? modes::Mode::kVr
               : options.camera.empty() ? modes::Mode::kRvRigid
                                        : modes::Mode::kRvFilmed;
     mo.world = options.world;
@@ -294,7 +301,8 @@ struct ViewerSession::Impl {
     // Nothing new (filmed frames always are): the last frame stands.
     const bool filmed = mode->mode() == modes::Mode::kRvFilmed;
     const FrameKey key{light, mode_name, report.ambient_t, report.layers, 0, false};
-    if (!filmed && last_key && last_key->same(key, false) && pose.position == report.object_position &&
+    if (!filmed && last_key && last_key->same(key, false) &&
+        pose.position == report.object_position &&
         pose.rotation_deg == report.object_rotation_deg && report.rendered > 0)
       return false;
     last_key = key;
@@ -308,8 +316,10 @@ struct ViewerSession::Impl {
     report.object_rotation_deg = info.object_pose.rotation_deg;
     report.shadow_fraction = info.shadow_fraction;
     if (info.dark_fraction) report.dark_fraction = *info.dark_fraction;
-    if (vr) frame = report.layers ? mode->layers().I : mode->frame();
-    else frame = report.layers ? layers_mosaic(mode->layers()) : mode->frame();
+    if (vr)
+      frame = report.layers ? mode->layers().I : mode->frame();
+    else
+      frame = report.layers ? layers_mosaic(mode->layers()) : mode->frame();
     return true;
   }
 
@@ -397,9 +407,11 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
   }
   if (!options.record.empty()) {  // refuse a recording that could not be written, before it starts
     std::error_code ec;
-    const auto dir = options.record.has_parent_path() ? options.record.parent_path() : std::filesystem::path(".");
+    const auto dir = options.record.has_parent_path() ? options.record.parent_path()
+                                                      : std::filesystem::path(".");
     if (!std::filesystem::is_directory(dir, ec) || ::access(dir.c_str(), W_OK) != 0)
-      return Error{options.record.string() + ": --record: the folder does not exist or cannot be written"};
+      return Error{options.record.string() +
+                   ": --record: the folder does not exist or cannot be written"};
   }
   if (options.osc_port >= 0) {
     auto osc = OscReceiver::start(options.osc_port, options.osc_bind);
@@ -428,7 +440,9 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
 FlashlightController& ViewerSession::controller() { return *impl_->controller; }
 const lf::LightGrid* ViewerSession::grid() const { return impl_->grid ? &*impl_->grid : nullptr; }
 const lf::Camera& ViewerSession::view_camera() const { return impl_->camera; }
-bool ViewerSession::is_loaded(int light) const { return impl_->package && impl_->package->is_loaded(light); }
+bool ViewerSession::is_loaded(int light) const {
+  return impl_->package && impl_->package->is_loaded(light);
+}
 const lf::Image& ViewerSession::frame() const { return impl_->frame; }
 const FrameReport& ViewerSession::report() const { return impl_->report; }
 
@@ -451,10 +465,12 @@ Expected<bool> ViewerSession::step() {
     auto changed = im.step_mode(light);
     if (!changed) return changed.error();
     if (!*changed) return false;
-    rep.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    rep.render_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     ++rep.rendered;
     rep.method = im.mode_name;
-    if (!im.options.record.empty() && (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
+    if (!im.options.record.empty() &&
+        (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
       im.recorded.push_back(light);
     return true;
   }
@@ -481,7 +497,8 @@ Expected<bool> ViewerSession::step() {
   relighter->set_ambient_t(rep.ambient_t);
   // Loads matter only to a last frame that used stand-ins or waited for the ambient view.
   const bool filling_in = !rep.info.stand_ins.empty() || rep.info.ambient_pending;
-  FrameKey key{light, im.shown_method, rep.ambient_t, rep.layers, rep.loaded, im.package->ambient_loaded()};
+  FrameKey key{light,      im.shown_method, rep.ambient_t,
+               rep.layers, rep.loaded,      im.package->ambient_loaded()};
   if (im.last_key && im.last_key->same(key, filling_in)) return false;
 
   const auto t0 = std::chrono::steady_clock::now();
@@ -493,13 +510,15 @@ Expected<bool> ViewerSession::step() {
     info = relighter->render(light, &im.frame);
   }
   if (!info) return info.error();
-  rep.render_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  rep.render_ms =
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
   ++rep.rendered;
   rep.method = im.shown_method;
   rep.info = std::move(*info);
   if (!rep.info.stand_ins.empty()) ++rep.frames_with_stand_ins;
   rep.light_ids.clear();
-  for (const lf::Weight& w : rep.info.weights) rep.light_ids.push_back(relighter->grid().sample(w.sample).id);
+  for (const lf::Weight& w : rep.info.weights)
+    rep.light_ids.push_back(relighter->grid().sample(w.sample).id);
   im.last_key = key;
   {
     std::lock_guard<std::mutex> lock(im.mutex);

@@ -83,7 +83,7 @@ struct Viewer::Impl {
   float image_rect[4] = {0, 0, 1, 1};  // where the frame is drawn, window pixels x0, y0, x1, y1
   int zoom = 1;                        // whole-number magnification, 0 when minified
   bool filter_set = false;
-  GLint max_texture = 0;               // GL_MAX_TEXTURE_SIZE
+  GLint max_texture = 0;  // GL_MAX_TEXTURE_SIZE
   uint64_t frames_drawn = 0;
   std::string gl_renderer, gl_version;
 
@@ -180,21 +180,48 @@ struct Viewer::Impl {
       FlashlightController& c = im.session->controller();
       switch (key) {
         case GLFW_KEY_ESCAPE:
-        case GLFW_KEY_Q: glfwSetWindowShouldClose(w, GLFW_TRUE); break;
-        case GLFW_KEY_R: c.key(Key::kReset); im.session->stop_path(); break;
-        case GLFW_KEY_TAB: c.key(mods & GLFW_MOD_SHIFT ? Key::kPreviousMethod : Key::kNextMethod); break;
-        case GLFW_KEY_M: c.key(Key::kNextMethod); break;
-        case GLFW_KEY_N: c.key(Key::kPreviousMethod); break;
-        case GLFW_KEY_RIGHT_BRACKET: c.key(Key::kConeWider); break;
-        case GLFW_KEY_LEFT_BRACKET: c.key(Key::kConeNarrower); break;
-        case GLFW_KEY_C: c.key(Key::kConeToggle); break;
+        case GLFW_KEY_Q:
+          glfwSetWindowShouldClose(w, GLFW_TRUE);
+          break;
+        case GLFW_KEY_R:
+          c.key(Key::kReset);
+          im.session->stop_path();
+          break;
+        case GLFW_KEY_TAB:
+          c.key(mods & GLFW_MOD_SHIFT ? Key::kPreviousMethod : Key::kNextMethod);
+          break;
+        case GLFW_KEY_M:
+          c.key(Key::kNextMethod);
+          break;
+        case GLFW_KEY_N:
+          c.key(Key::kPreviousMethod);
+          break;
+        case GLFW_KEY_RIGHT_BRACKET:
+          c.key(Key::kConeWider);
+          break;
+        case GLFW_KEY_LEFT_BRACKET:
+          c.key(Key::kConeNarrower);
+          break;
+        case GLFW_KEY_C:
+          c.key(Key::kConeToggle);
+          break;
         case GLFW_KEY_EQUAL:
-        case GLFW_KEY_KP_ADD: c.key(Key::kAmbientUp); break;
+        case GLFW_KEY_KP_ADD:
+          c.key(Key::kAmbientUp);
+          break;
         case GLFW_KEY_MINUS:
-        case GLFW_KEY_KP_SUBTRACT: c.key(Key::kAmbientDown); break;
-        case GLFW_KEY_L: c.key(Key::kLayers); break;
-        case GLFW_KEY_H: im.overlay = !im.overlay; break;
-        case GLFW_KEY_SPACE: im.session->stop_path(); break;
+        case GLFW_KEY_KP_SUBTRACT:
+          c.key(Key::kAmbientDown);
+          break;
+        case GLFW_KEY_L:
+          c.key(Key::kLayers);
+          break;
+        case GLFW_KEY_H:
+          im.overlay = !im.overlay;
+          break;
+        case GLFW_KEY_SPACE:
+          im.session->stop_path();
+          break;
         default:
           if (key >= GLFW_KEY_1 && key <= GLFW_KEY_9 && key - GLFW_KEY_1 < int(c.methods().size()))
             c.set_method(key - GLFW_KEY_1);
@@ -237,12 +264,15 @@ struct Viewer::Impl {
     display.to_rgba8(frame, rgba.data());
     int fw = frame.width, fh = frame.height;
     // A frame past the GPU's texture size (a wide layers view) is shown at 1/f of its size.
-    const int f = max_texture > 0 ? std::max((fw + max_texture - 1) / max_texture, (fh + max_texture - 1) / max_texture) : 1;
+    const int f = max_texture > 0 ? std::max((fw + max_texture - 1) / max_texture,
+                                             (fh + max_texture - 1) / max_texture)
+                                  : 1;
     if (f > 1) {
       const int w = fw / f, h = fh / f;
       for (int y = 0; y < h; ++y)
         for (int x = 0; x < w; ++x)
-          std::memcpy(&rgba[(size_t(y) * w + x) * 4], &rgba[(size_t(y) * f * fw + size_t(x) * f) * 4], 4);
+          std::memcpy(&rgba[(size_t(y) * w + x) * 4],
+                      &rgba[(size_t(y) * f * fw + size_t(x) * f) * 4], 4);
       fw = w;
       fh = h;
     }
@@ -250,7 +280,8 @@ struct Viewer::Impl {
     if (fw != tex_w || fh != tex_h) {
       tex_w = fw;
       tex_h = fh;
-      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, tex_w, tex_h, 0, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
+      glTexImage2D(GL_TEXTURE_2D, 0, GL_RGBA8, tex_w, tex_h, 0, GL_RGBA, GL_UNSIGNED_BYTE,
+                   rgba.data());
     } else {
       glTexSubImage2D(GL_TEXTURE_2D, 0, 0, 0, tex_w, tex_h, GL_RGBA, GL_UNSIGNED_BYTE, rgba.data());
     }
@@ -278,7 +309,7 @@ struct Viewer::Impl {
       filter_set = true;
     }
     const int w = int(std::lround(tex_w * s)), h = int(std::lround(tex_h * s));
-    const int x0 = (fb_w - w) / 2, y0 = (fb_h - h) / 2;  // window pixels, top-left origin
+    const int x0 = (fb_w - w) / 2, y0 = (fb_h - h) / 2;        // window pixels, top-left origin
     if (w != fb_w || h != fb_h) glClear(GL_COLOR_BUFFER_BIT);  // (the frame covers the rest)
     image_rect[0] = float(x0);
     image_rect[1] = float(y0);
@@ -299,7 +330,8 @@ struct Viewer::Impl {
 
   // Reads back window pixels (x0, y0, w, h; top-left origin) as RGB PNG, one pixel of each
   // `step` x `step` block (the frame's own pixels when it is drawn magnified).
-  Status read_back(const std::filesystem::path& file, int x0, int y0, int w, int h, int fb_h, int step = 1) {
+  Status read_back(const std::filesystem::path& file, int x0, int y0, int w, int h, int fb_h,
+                   int step = 1) {
     std::vector<uint8_t> px(size_t(w) * h * 4);
     glFinish();
     glReadPixels(x0, fb_h - y0 - h, w, h, GL_RGBA, GL_UNSIGNED_BYTE, px.data());
@@ -321,8 +353,10 @@ void Viewer::Impl::draw_overlay() {
   ImGui::Text("%.0f fps   render %.2f ms", ImGui::GetIO().Framerate, r.render_ms);
   ImGui::Text("method  %s  (%d/%zu)", r.method.c_str(), session->controller().state().method + 1,
               session->controller().methods().size());
-  if (!r.preparing.empty()) ImGui::TextColored(ImVec4(1, 0.8f, 0.3f, 1), "fitting %s ...", r.preparing.c_str());
-  if (!r.method_error.empty()) ImGui::TextColored(ImVec4(1, 0.4f, 0.4f, 1), "%s", r.method_error.c_str());
+  if (!r.preparing.empty())
+    ImGui::TextColored(ImVec4(1, 0.8f, 0.3f, 1), "fitting %s ...", r.preparing.c_str());
+  if (!r.method_error.empty())
+    ImGui::TextColored(ImVec4(1, 0.4f, 0.4f, 1), "%s", r.method_error.c_str());
   const auto& L = r.light;
   ImGui::Text("light   %s", r.pose_source.c_str());
   ImGui::Text("  pos   %+.3f %+.3f %+.3f m", L.position.x, L.position.y, L.position.z);
@@ -331,21 +365,27 @@ void Viewer::Impl::draw_overlay() {
     ImGui::Text("  cone  %.1f deg", *L.cone_half_angle_deg);
   else
     ImGui::Text("  cone  off (omnidirectional)");
-  ImGui::Text("ambient t  %.2f%s", r.ambient_t, r.info.ambient_pending ? "  (ambient view loading)" : "");
+  ImGui::Text("ambient t  %.2f%s", r.ambient_t,
+              r.info.ambient_pending ? "  (ambient view loading)" : "");
   const lf::QueryStatus st = r.info.query.status;
   const ImVec4 st_color = st == lf::QueryStatus::kOk ? ImVec4(0.5f, 1, 0.5f, 1)
-                          : r.info.query.lit        ? ImVec4(1, 0.8f, 0.3f, 1)
-                                                    : ImVec4(1, 0.4f, 0.4f, 1);
+                          : r.info.query.lit         ? ImVec4(1, 0.8f, 0.3f, 1)
+                                                     : ImVec4(1, 0.4f, 0.4f, 1);
   if (session->grid())
-    ImGui::TextColored(st_color, "query   %s%s", lf::to_string(st), r.info.query.lit ? "" : " (ambient only)");
+    ImGui::TextColored(st_color, "query   %s%s", lf::to_string(st),
+                       r.info.query.lit ? "" : " (ambient only)");
   if (!session->grid()) {  // rv / vr: the object and the shadow instead of lights and images
-    ImGui::Text("object  %+.3f %+.3f %+.3f m", r.object_position.x, r.object_position.y, r.object_position.z);
-    ImGui::Text("  turn  %+.1f %+.1f %+.1f deg", r.object_rotation_deg.x, r.object_rotation_deg.y, r.object_rotation_deg.z);
-    ImGui::Text("%s %.1f%%", r.method == "vr" ? "frame dark" : "in shadow ", 100.0 * r.shadow_fraction);
+    ImGui::Text("object  %+.3f %+.3f %+.3f m", r.object_position.x, r.object_position.y,
+                r.object_position.z);
+    ImGui::Text("  turn  %+.1f %+.1f %+.1f deg", r.object_rotation_deg.x, r.object_rotation_deg.y,
+                r.object_rotation_deg.z);
+    ImGui::Text("%s %.1f%%", r.method == "vr" ? "frame dark" : "in shadow ",
+                100.0 * r.shadow_fraction);
     if (r.method == "rv filmed") {
       const bool bright = r.dark_fraction <= 0.5;
-      ImGui::TextColored(bright ? ImVec4(0.5f, 1, 0.5f, 1) : ImVec4(1, 0.4f, 0.4f, 1), "filmed dark %.1f%%%s",
-                         100.0 * r.dark_fraction, bright ? "" : "  (bright-screen assumption fails)");
+      ImGui::TextColored(bright ? ImVec4(0.5f, 1, 0.5f, 1) : ImVec4(1, 0.4f, 0.4f, 1),
+                         "filmed dark %.1f%%%s", 100.0 * r.dark_fraction,
+                         bright ? "" : "  (bright-screen assumption fails)");
     }
     if (r.osc_port >= 0)
       ImGui::Text("OSC :%d  %llu good, %llu malformed", r.osc_port, (unsigned long long)r.osc_good,
@@ -372,7 +412,8 @@ void Viewer::Impl::draw_overlay() {
     ImGui::TextColored(ImVec4(1, 0.8f, 0.3f, 1), "%zu not loaded yet: nearest loaded stand in%s",
                        r.info.stand_ins.size(), none ? " (some left out)" : "");
   }
-  if (!r.load_error.empty()) ImGui::TextColored(ImVec4(1, 0.4f, 0.4f, 1), "%s", r.load_error.c_str());
+  if (!r.load_error.empty())
+    ImGui::TextColored(ImVec4(1, 0.4f, 0.4f, 1), "%s", r.load_error.c_str());
   if (r.osc_port >= 0)
     ImGui::Text("OSC :%d  %llu good, %llu malformed", r.osc_port, (unsigned long long)r.osc_good,
                 (unsigned long long)r.osc_malformed);
@@ -393,7 +434,8 @@ void Viewer::Impl::draw_overlay() {
   const double span = std::max({hi.x - lo.x, hi.y - lo.y, 1e-9});
   auto to_map = [&](glm::dvec2 p) {
     const glm::dvec2 c = (p - 0.5 * (lo + hi)) / span;
-    return ImVec2(origin.x + side * float(0.5 + 0.9 * c.x), origin.y + side * float(0.5 + 0.9 * c.y));
+    return ImVec2(origin.x + side * float(0.5 + 0.9 * c.x),
+                  origin.y + side * float(0.5 + 0.9 * c.y));
   };
   const auto& hull = grid.hull();
   for (size_t i = 0; i < hull.size(); ++i)
@@ -407,8 +449,8 @@ void Viewer::Impl::draw_overlay() {
       dl->AddCircle(p, 2.0f, IM_COL32(170, 170, 190, 255));
   }
   for (const lf::Weight& w : r.info.weights)
-    dl->AddCircleFilled(to_map(grid.layout_coord(w.sample)), 2.5f + 5.0f * float(std::sqrt(w.weight)),
-                        IM_COL32(255, 150, 40, 230));
+    dl->AddCircleFilled(to_map(grid.layout_coord(w.sample)),
+                        2.5f + 5.0f * float(std::sqrt(w.weight)), IM_COL32(255, 150, 40, 230));
   if (r.info.query.lit) {
     const ImVec2 p = to_map(q);
     dl->AddLine(ImVec2(p.x - 6, p.y), ImVec2(p.x + 6, p.y), IM_COL32(255, 60, 60, 255), 2.0f);
@@ -439,9 +481,10 @@ Expected<std::unique_ptr<Viewer>> Viewer::open(const ViewerOptions& options) {
   glfwSetErrorCallback(on_glfw_error);
   if (!glfwInit()) {
     const char* display = std::getenv("DISPLAY");
-    return Error{std::string("no display (") +
-                 (display && *display ? std::string("DISPLAY=") + display + ": " : "DISPLAY is not set: ") +
-                 g_glfw_error + "); vlight view needs a window, vlight render writes frames without one"};
+    return Error{
+        std::string("no display (") +
+        (display && *display ? std::string("DISPLAY=") + display + ": " : "DISPLAY is not set: ") +
+        g_glfw_error + "); vlight view needs a window, vlight render writes frames without one"};
   }
   auto display = lf::DisplayTransform::create();
   if (!display) {
@@ -478,8 +521,10 @@ Expected<std::unique_ptr<Viewer>> Viewer::open(const ViewerOptions& options) {
   glfwWindowHint(GLFW_CONTEXT_VERSION_MINOR, 3);
   glfwWindowHint(GLFW_OPENGL_PROFILE, GLFW_OPENGL_CORE_PROFILE);
   glfwWindowHint(GLFW_OPENGL_FORWARD_COMPAT, GLFW_TRUE);
-  const std::string title = "vlight view: " + (options.mode == "vv" ? options.package.filename().string()
-                                                                   : options.mode + " " + options.model.filename().string());
+  const std::string title =
+      "vlight view: " + (options.mode == "vv"
+                             ? options.package.filename().string()
+                             : options.mode + " " + options.model.filename().string());
   im.window = glfwCreateWindow(w, h, title.c_str(), nullptr, nullptr);
   if (!im.window) return Error{"cannot open an OpenGL 3.3 core window: " + g_glfw_error};
   glfwMakeContextCurrent(im.window);
@@ -526,11 +571,12 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
   if (!screenshot.empty() && im.tex_w == 0)
     shot = Error{screenshot.string() + ": no frame to write (" +
                  (im.session->report().method_error.empty() ? std::string("nothing rendered yet")
-                                                            : im.session->report().method_error) + ")"};
+                                                            : im.session->report().method_error) +
+                 ")"};
   else if (!screenshot.empty() && !im.options.screenshot_overlay) {
     const int x0 = int(im.image_rect[0]), y0 = int(im.image_rect[1]);
-    shot = im.read_back(screenshot, x0, y0, int(im.image_rect[2]) - x0, int(im.image_rect[3]) - y0, fb_h,
-                        std::max(1, im.zoom));
+    shot = im.read_back(screenshot, x0, y0, int(im.image_rect[2]) - x0, int(im.image_rect[3]) - y0,
+                        fb_h, std::max(1, im.zoom));
   }
   if (im.overlay) {
     ImGui_ImplOpenGL3_NewFrame();
@@ -547,7 +593,8 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
   ++im.frames_drawn;
   FrameTimes& t = im.times;
   if (t.total_ms.size() >= kMaxTimedFrames)  // a long session keeps its recent frames
-    for (auto* v : {&t.total_ms, &t.step_ms, &t.upload_ms, &t.draw_ms}) v->erase(v->begin(), v->begin() + v->size() / 2);
+    for (auto* v : {&t.total_ms, &t.step_ms, &t.upload_ms, &t.draw_ms})
+      v->erase(v->begin(), v->begin() + v->size() / 2);
   t.total_ms.push_back(ms_since(t0));
   t.step_ms.push_back(step_ms);
   t.upload_ms.push_back(upload_ms);

@@ -57,7 +57,8 @@ __attribute__((target("avx2,f16c"))) void rgba8_row_f16c(const float* in, int wi
   int x = 0;
   for (; x + 8 <= width; x += 8) {  // 8 pixels = 24 floats = 3 conversions
     for (int j = 0; j < 3; ++j) {
-      const __m128i v = _mm256_cvtps_ph(_mm256_loadu_ps(in + 3 * x + 8 * j), _MM_FROUND_TO_NEAREST_INT);
+      const __m128i v =
+          _mm256_cvtps_ph(_mm256_loadu_ps(in + 3 * x + 8 * j), _MM_FROUND_TO_NEAREST_INT);
       _mm_store_si128(reinterpret_cast<__m128i*>(h + 8 * j), v);
     }
     for (int p = 0; p < 8; ++p) {
@@ -81,7 +82,8 @@ __attribute__((target("avx2,f16c"))) void rgba8_row_f16c(const float* in, int wi
 
 void rgba8_row_portable(const float* in, int width, const uint8_t* table, uint8_t* out) {
   for (int x = 0; x < width; ++x) {
-    for (int c = 0; c < 3; ++c) out[4 * x + c] = table[size_t(c) << 16 | float_to_half(in[3 * x + c])];
+    for (int c = 0; c < 3; ++c)
+      out[4 * x + c] = table[size_t(c) << 16 | float_to_half(in[3 * x + c])];
     out[4 * x + 3] = 255;
   }
 }
@@ -107,8 +109,8 @@ Expected<DisplayTransform> DisplayTransform::create() {
       dvt->setDisplay(display);
       dvt->setView(view);
       proc = config->getProcessor(dvt);
-      impl->description = std::string("OCIO config ") + env + ": scene_linear -> " + display +
-                          " / " + view;
+      impl->description =
+          std::string("OCIO config ") + env + ": scene_linear -> " + display + " / " + view;
     } else {
       // OCIO 2.1 has no built-in configs: a raw config and the sRGB curve built in code
       // (IEC 61966-2-1: gamma 2.4 with a linear segment, offset 0.055), inverted to encode.
@@ -158,7 +160,8 @@ void DisplayTransform::to_rgba8(const Image& linear, uint8_t* out) const {
   if (impl_->table.empty()) {  // a transform that mixes channels: OCIO per band of rows
     tbb::parallel_for(tbb::blocked_range<int>(0, h, 16), [&](auto r) {
       Image band(w, r.end() - r.begin(), 3);
-      std::copy(linear.row(r.begin()), linear.row(r.begin()) + band.pixels.size(), band.pixels.begin());
+      std::copy(linear.row(r.begin()), linear.row(r.begin()) + band.pixels.size(),
+                band.pixels.begin());
       apply(band);
       for (size_t p = 0; p < size_t(w) * band.height; ++p) {
         uint8_t* o = out + (size_t(r.begin()) * w + p) * 4;

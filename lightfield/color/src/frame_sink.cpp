@@ -31,7 +31,8 @@ Status FrameSink::check(int frames, bool layers) {
   several_ = frames != 1;
   const std::string out = output_.string();
   if (!several_) {
-    if (!image_ext(output_)) return Error{option_ + ": '" + out + "' must end in .png or .exr (one frame)"};
+    if (!image_ext(output_))
+      return Error{option_ + ": '" + out + "' must end in .png or .exr (one frame)"};
     if (layers && !has_extension(output_, ".exr"))
       return Error{"--layers: the output must be an OpenEXR file (.exr)"};
     return {};
@@ -39,7 +40,8 @@ Status FrameSink::check(int frames, bool layers) {
   const std::string count = frames > 0 ? std::to_string(frames) + " frames" : "several frames";
   if (layers) return Error{"--layers writes one frame; this run has " + count};
   if (image_ext(output_))
-    return Error{option_ + ": " + count + " go into a directory, but '" + out + "' names an image file"};
+    return Error{option_ + ": " + count + " go into a directory, but '" + out +
+                 "' names an image file"};
   return {};
 }
 
@@ -53,7 +55,8 @@ Status FrameSink::open() {
   if (!several_) return {};
   const fs::path d = dir();
   std::error_code ec;
-  if (fs::exists(d, ec) && !fs::is_directory(d, ec)) return Error{output_.string() + ": exists and is not a directory"};
+  if (fs::exists(d, ec) && !fs::is_directory(d, ec))
+    return Error{output_.string() + ": exists and is not a directory"};
   std::string name = ".";  // built piecewise: GCC 12 misreports "." + string (-Wrestrict)
   name += d.filename().string();
   name += ".tmp-" + std::to_string(::getpid());
@@ -72,8 +75,12 @@ std::string frame_name(int i, const std::string& format) {
 }
 }  // namespace
 
-fs::path FrameSink::write_path(int i) const { return several_ ? staging_ / frame_name(i, format_) : output_; }
-fs::path FrameSink::final_path(int i) const { return several_ ? dir() / frame_name(i, format_) : output_; }
+fs::path FrameSink::write_path(int i) const {
+  return several_ ? staging_ / frame_name(i, format_) : output_;
+}
+fs::path FrameSink::final_path(int i) const {
+  return several_ ? dir() / frame_name(i, format_) : output_;
+}
 
 Expected<const DisplayTransform*> FrameSink::display() {
   if (!display_) {
@@ -100,10 +107,13 @@ Status FrameSink::commit() {
   std::error_code ec;
   fs::create_directories(d, ec);
   if (ec || !fs::is_directory(d))
-    return Error{output_.string() + ": cannot create the output directory" + (ec ? ": " + ec.message() : "")};
+    return Error{output_.string() + ": cannot create the output directory" +
+                 (ec ? ": " + ec.message() : "")};
   for (const auto& e : fs::directory_iterator(staging_)) {
     fs::rename(e.path(), d / e.path().filename(), ec);
-    if (ec) return Error{(d / e.path().filename()).string() + ": cannot be moved into place: " + ec.message()};
+    if (ec)
+      return Error{(d / e.path().filename()).string() +
+                   ": cannot be moved into place: " + ec.message()};
   }
   return {};
 }

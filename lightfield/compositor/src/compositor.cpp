@@ -13,14 +13,16 @@
 namespace vlight::lightfield {
 
 #if VLIGHT_X86_SIMD
-__attribute__((target("avx2,f16c,fma"))) void detail::composite_avx2(const float* S, const float* M, const float* K,
-                                                             const uint16_t* A, float t, size_t pixels,
-                                                             float* out) {
+__attribute__((target("avx2,f16c,fma"))) void detail::composite_avx2(const float* S, const float* M,
+                                                                     const float* K,
+                                                                     const uint16_t* A, float t,
+                                                                     size_t pixels, float* out) {
   const detail::Eq1Avx2 eq1(t);
   size_t p = 0;
   for (; p + 8 <= pixels; p += 8) {
     const float* s = S + 3 * p;
-    eq1.store8(_mm256_loadu_ps(s), _mm256_loadu_ps(s + 8), _mm256_loadu_ps(s + 16), M, K, A, p, out + 3 * p);
+    eq1.store8(_mm256_loadu_ps(s), _mm256_loadu_ps(s + 8), _mm256_loadu_ps(s + 16), M, K, A, p,
+               out + 3 * p);
   }
   detail::composite_portable(S, M, K, A, t, p, pixels, out);
 }

@@ -22,15 +22,17 @@ inline float eq1(float s, float m, float a, float t) {
 // Pixels [begin, end): out = Eq. 1 of S, M, K (one float per pixel, null = 1) and A (RGB, float
 // or binary16, null = 0). out may be S.
 template <class Ambient>
-void composite_portable(const float* S, const float* M, const float* K, const Ambient* A, float t, size_t begin,
-                        size_t end, float* out) {
+void composite_portable(const float* S, const float* M, const float* K, const Ambient* A, float t,
+                        size_t begin, size_t end, float* out) {
   const float* table = half_to_float_table();
   for (size_t p = begin; p < end; ++p) {
     const float m = (M ? M[p] : 1.0f) * (K ? K[p] : 1.0f);
     for (int c = 0; c < 3; ++c) {
       float a = 0.0f;
-      if constexpr (std::is_same_v<Ambient, uint16_t>) a = A ? table[A[3 * p + c]] : 0.0f;
-      else a = A ? A[3 * p + c] : 0.0f;
+      if constexpr (std::is_same_v<Ambient, uint16_t>)
+        a = A ? table[A[3 * p + c]] : 0.0f;
+      else
+        a = A ? A[3 * p + c] : 0.0f;
       out[3 * p + c] = eq1(S[3 * p + c], m, a, t);
     }
   }
@@ -38,8 +40,8 @@ void composite_portable(const float* S, const float* M, const float* K, const Am
 
 #if VLIGHT_X86_SIMD
 // Eq. 1 on `pixels` pixels with AVX2 (Eq1Avx2 below, 8 pixels a step), compositor.cpp.
-void composite_avx2(const float* S, const float* M, const float* K, const uint16_t* A, float t, size_t pixels,
-                    float* out);
+void composite_avx2(const float* S, const float* M, const float* K, const uint16_t* A, float t,
+                    size_t pixels, float* out);
 
 // Eq. 1 on 8 interleaved RGB pixels held in three vectors; M and K are expanded to the RGB
 // pattern with permutes, non-finite results become 0.
@@ -58,10 +60,9 @@ struct Eq1Avx2 {
   // S's 8 pixels in v0..v2 (pixel p of M, K, A), I stored at `out`. `kGeneral`: S as given
   // (times 1 - t, non-finite results 0); false: S already times (1 - t) and finite (the blend).
   template <bool kGeneral = true>
-  __attribute__((target("avx2,f16c,fma"), always_inline)) inline void store8(__m256 v0, __m256 v1, __m256 v2,
-                                                                            const float* M, const float* K,
-                                                                            const uint16_t* A, size_t p,
-                                                                            float* out) const {
+  __attribute__((target("avx2,f16c,fma"), always_inline)) inline void store8(
+      __m256 v0, __m256 v1, __m256 v2, const float* M, const float* K, const uint16_t* A, size_t p,
+      float* out) const {
     if constexpr (kGeneral) {
       v0 = _mm256_mul_ps(sv, v0);
       v1 = _mm256_mul_ps(sv, v1);

@@ -28,7 +28,8 @@ ShadowImage ShadowImage::lit(const Camera& camera) {
   return s;
 }
 
-ShadowImage ShadowImage::from_depth(const Camera& camera, const std::vector<float>& depth, float m0) {
+ShadowImage ShadowImage::from_depth(const Camera& camera, const std::vector<float>& depth,
+                                    float m0) {
   ShadowImage s = lit(camera);
   for (size_t i = 0; i < s.depth.size() && i < depth.size(); ++i)
     if (std::isfinite(depth[i]) && depth[i] >= 0) {
@@ -48,7 +49,8 @@ void ShadowImage::join(const ShadowImage& o) {
 
 Camera light_camera(const VirtualLight& light, int size) {
   size = std::max(size, 1);
-  const double half_deg = light.cone_half_angle_deg ? std::clamp(*light.cone_half_angle_deg, 0.5, 89.0) : 60.0;
+  const double half_deg =
+      light.cone_half_angle_deg ? std::clamp(*light.cone_half_angle_deg, 0.5, 89.0) : 60.0;
   Camera c;
   c.width = c.height = size;
   c.fx = c.fy = 0.5 * size / std::tan(half_deg * M_PI / 180.0);
@@ -75,7 +77,8 @@ void project_shadow(const ShadowImage& Ml, const WorldPoints& view, float* M) {
   const int lw = c.width, lh = c.height;
   const size_t n = size_t(view.width) * view.height;
   const glm::dvec3 centre = c.center_rig();
-  const bool usable = lw > 0 && lh > 0 && Ml.factor.size() == size_t(lw) * lh && Ml.depth.size() == Ml.factor.size();
+  const bool usable = lw > 0 && lh > 0 && Ml.factor.size() == size_t(lw) * lh &&
+                      Ml.depth.size() == Ml.factor.size();
   tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](auto r) {
     for (size_t p = r.begin(); p < r.end(); ++p) {
       M[p] = 1.0f;
@@ -122,7 +125,8 @@ void spot_mask_points(const VirtualLight& light, const WorldPoints& view, float*
   });
 }
 
-ShadowImage shadow_from_frame(const Camera& camera, const Image& frame, float t1, float t2, float m0) {
+ShadowImage shadow_from_frame(const Camera& camera, const Image& frame, float t1, float t2,
+                              float m0) {
   ShadowImage s = ShadowImage::lit(camera);
   if (frame.width != camera.width || frame.height != camera.height || frame.channels < 3) return s;
   const size_t n = s.factor.size();

@@ -1,11 +1,10 @@
 #include "vlight/lightfield/spot.h"
 
-#include "vlight/lightfield/detail/cpu_features.h"
-
-
 #include <algorithm>
 #include <cmath>
 #include <cstdlib>
+
+#include "vlight/lightfield/detail/cpu_features.h"
 
 namespace vlight::lightfield {
 
@@ -70,14 +69,19 @@ void mask_row_portable(const MaskRow& r, int x0, int width, float* out) {
 #if VLIGHT_X86_SIMD
 __attribute__((target("avx2,fma"))) void mask_row_avx2(const MaskRow& r, int width, float* out) {
   const __m256 lane = _mm256_setr_ps(0, 1, 2, 3, 4, 5, 6, 7);
-  const __m256 rdx = _mm256_set1_ps(r.rd.x), rdy = _mm256_set1_ps(r.rd.y), rdz = _mm256_set1_ps(r.rd.z);
-  const __m256 ddx = _mm256_set1_ps(r.ddx.x), ddy = _mm256_set1_ps(r.ddx.y), ddz = _mm256_set1_ps(r.ddx.z);
-  const __m256 opx = _mm256_set1_ps(r.op.x), opy = _mm256_set1_ps(r.op.y), opz = _mm256_set1_ps(r.op.z);
-  const __m256 ax = _mm256_set1_ps(r.axis.x), ay = _mm256_set1_ps(r.axis.y), az = _mm256_set1_ps(r.axis.z);
+  const __m256 rdx = _mm256_set1_ps(r.rd.x), rdy = _mm256_set1_ps(r.rd.y),
+               rdz = _mm256_set1_ps(r.rd.z);
+  const __m256 ddx = _mm256_set1_ps(r.ddx.x), ddy = _mm256_set1_ps(r.ddx.y),
+               ddz = _mm256_set1_ps(r.ddx.z);
+  const __m256 opx = _mm256_set1_ps(r.op.x), opy = _mm256_set1_ps(r.op.y),
+               opz = _mm256_set1_ps(r.op.z);
+  const __m256 ax = _mm256_set1_ps(r.axis.x), ay = _mm256_set1_ps(r.axis.y),
+               az = _mm256_set1_ps(r.axis.z);
   const __m256 nrd = _mm256_set1_ps(r.nrd), ndx = _mm256_set1_ps(r.ndx), od = _mm256_set1_ps(r.od);
   const __m256 co = _mm256_set1_ps(r.cos_outer), ib = _mm256_set1_ps(r.inv_band);
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f), three = _mm256_set1_ps(3.0f);
-  const __m256 two = _mm256_set1_ps(2.0f), eps = _mm256_set1_ps(1e-12f), tiny = _mm256_set1_ps(1e-30f);
+  const __m256 two = _mm256_set1_ps(2.0f), eps = _mm256_set1_ps(1e-12f),
+               tiny = _mm256_set1_ps(1e-30f);
   int x = 0;
   for (; x + 8 <= width; x += 8) {
     const __m256 fx = _mm256_add_ps(_mm256_set1_ps(float(x)), lane);
@@ -85,7 +89,8 @@ __attribute__((target("avx2,fma"))) void mask_row_avx2(const MaskRow& r, int wid
                  dzv = _mm256_fmadd_ps(fx, ddz, rdz);
     const __m256 denom = _mm256_fmadd_ps(fx, ndx, nrd);
     const __m256 s = _mm256_div_ps(od, denom);
-    const __m256 valid = _mm256_and_ps(_mm256_cmp_ps(denom, eps, _CMP_GT_OQ), _mm256_cmp_ps(s, zero, _CMP_GT_OQ));
+    const __m256 valid =
+        _mm256_and_ps(_mm256_cmp_ps(denom, eps, _CMP_GT_OQ), _mm256_cmp_ps(s, zero, _CMP_GT_OQ));
     const __m256 vx = _mm256_fmadd_ps(s, dxv, opx), vy = _mm256_fmadd_ps(s, dyv, opy),
                  vz = _mm256_fmadd_ps(s, dzv, opz);
     const __m256 len2 = _mm256_max_ps(

@@ -28,20 +28,19 @@ bool fsync_path(const std::filesystem::path& path) {
   return ok;
 }
 
-
 Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t max_bytes) {
   const std::string name = file.string();
   std::error_code ec;
   if (!std::filesystem::is_regular_file(file, ec)) {
-    return make_error(name, "", std::filesystem::exists(file, ec) ? "not a regular file"
-                                                                  : "no such file");
+    return make_error(name, "",
+                      std::filesystem::exists(file, ec) ? "not a regular file" : "no such file");
   }
   const auto size = std::filesystem::file_size(file, ec);
   if (ec) return make_error(name, "", "cannot read size: " + ec.message());
   if (int64_t(size) > max_bytes) {
-    return make_error(name, "",
-                      std::to_string(size) + " bytes, more than the limit " +
-                          std::to_string(max_bytes));
+    return make_error(
+        name, "",
+        std::to_string(size) + " bytes, more than the limit " + std::to_string(max_bytes));
   }
   std::ifstream in(file, std::ios::binary);
   if (!in) return make_error(name, "", "cannot open for reading");

@@ -1,6 +1,5 @@
 #include "vlight/lightfield/image.h"
 
-
 #include <Imath/half.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
@@ -121,8 +120,7 @@ namespace {
 
 // Writes through OIIO into a temporary sibling, then renames into place.
 Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
-                  OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data,
-                  bool sync) {
+                  OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data, bool sync) {
   if (w <= 0 || h <= 0 || c <= 0) return make_error(file.string(), "", "empty image");
   fs::path tmp = temporary_sibling(file);
   auto out = OIIO::ImageOutput::create(format);

@@ -21,8 +21,10 @@ std::string replace_non_finite_tokens(const std::string& text) {
     char c = text[i];
     if (in_string) {
       out += c;
-      if (c == '\\' && i + 1 < text.size()) out += text[++i];
-      else if (c == '"') in_string = false;
+      if (c == '\\' && i + 1 < text.size())
+        out += text[++i];
+      else if (c == '"')
+        in_string = false;
       continue;
     }
     if (c == '"') {
@@ -60,8 +62,10 @@ bool is_marker(const nlohmann::json& v) {
 std::string num(double x) {
   if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
   char b[64];
-  if (x == std::floor(x) && std::abs(x) < 1e15) std::snprintf(b, sizeof(b), "%.0f", x);
-  else std::snprintf(b, sizeof(b), "%g", x);
+  if (x == std::floor(x) && std::abs(x) < 1e15)
+    std::snprintf(b, sizeof(b), "%.0f", x);
+  else
+    std::snprintf(b, sizeof(b), "%g", x);
   return b;
 }
 std::string range_text(double lo, double hi) { return "[" + num(lo) + ", " + num(hi) + "]"; }
@@ -90,20 +94,25 @@ Expected<nlohmann::json> JsonReader::parse(const std::string& text) const {
   } catch (const json::exception& e) {
     std::string what = e.what();
     const auto pos = what.find("] ");
-    return fail("", "not valid JSON: " + (pos != std::string::npos ? what.substr(pos + 2) : what)).error();
+    return fail("", "not valid JSON: " + (pos != std::string::npos ? what.substr(pos + 2) : what))
+        .error();
   }
-  if (too_deep) return fail("", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels").error();
+  if (too_deep)
+    return fail("", "nested deeper than " + std::to_string(kMaxJsonDepth) + " levels").error();
   if (!doc.is_object()) return fail("", "not a JSON object").error();
   return doc;
 }
 
-Status JsonReader::format(const json& doc, const char* format, int64_t max_version, int64_t* version) const {
+Status JsonReader::format(const json& doc, const char* format, int64_t max_version,
+                          int64_t* version) const {
   const json* f = member(doc, "format");
-  if (!f || !f->is_string() || *f != format) return fail("format", std::string("must be \"") + format + "\"");
+  if (!f || !f->is_string() || *f != format)
+    return fail("format", std::string("must be \"") + format + "\"");
   int64_t v = 0;
   if (Status s = integer(doc, "version", "", &v); !s) return s;
   if (v > max_version)
-    return fail("version", std::to_string(v) + " is newer than this build reads (" + std::to_string(max_version) + ")");
+    return fail("version", std::to_string(v) + " is newer than this build reads (" +
+                               std::to_string(max_version) + ")");
   if (v < 1) return fail("version", "must be >= 1");
   if (version) *version = v;
   return {};
@@ -115,7 +124,8 @@ const nlohmann::json* JsonReader::member(const json& obj, const char* key) const
   return it == obj.end() || it->is_null() ? nullptr : &*it;
 }
 
-Status JsonReader::keys(const json& obj, const std::string& field, std::initializer_list<const char*> allowed) const {
+Status JsonReader::keys(const json& obj, const std::string& field,
+                        std::initializer_list<const char*> allowed) const {
   for (auto it = obj.begin(); it != obj.end(); ++it) {
     bool known = it.key() == "comment";
     for (const char* a : allowed) known = known || it.key() == a;
@@ -124,8 +134,8 @@ Status JsonReader::keys(const json& obj, const std::string& field, std::initiali
   return {};
 }
 
-Status JsonReader::object(const json& parent, const char* key, const std::string& field, const json** out,
-                          bool required) const {
+Status JsonReader::object(const json& parent, const char* key, const std::string& field,
+                          const json** out, bool required) const {
   const json* v = member(parent, key);
   if (!v) return required ? fail(join(field, key), "missing") : Status{};
   if (!v->is_object()) return fail(join(field, key), "must be an object");
@@ -133,8 +143,8 @@ Status JsonReader::object(const json& parent, const char* key, const std::string
   return {};
 }
 
-Status JsonReader::array(const json& parent, const char* key, const std::string& field, const json** out,
-                         bool required) const {
+Status JsonReader::array(const json& parent, const char* key, const std::string& field,
+                         const json** out, bool required) const {
   const json* v = member(parent, key);
   if (!v) return required ? fail(join(field, key), "missing") : Status{};
   if (!v->is_array()) return fail(join(field, key), "must be an array");
@@ -142,7 +152,8 @@ Status JsonReader::array(const json& parent, const char* key, const std::string&
   return {};
 }
 
-Status JsonReader::finite(const json& v, const std::string& field, double* out, double limit) const {
+Status JsonReader::finite(const json& v, const std::string& field, double* out,
+                          double limit) const {
   if (is_marker(v)) return fail(field, "not a finite number");
   if (!v.is_number()) return fail(field, "not a number");
   const double d = v.get<double>();
@@ -152,8 +163,8 @@ Status JsonReader::finite(const json& v, const std::string& field, double* out, 
   return {};
 }
 
-Status JsonReader::number(const json& obj, const char* key, const std::string& field, double* out, bool required,
-                          double lo, double hi) const {
+Status JsonReader::number(const json& obj, const char* key, const std::string& field, double* out,
+                          bool required, double lo, double hi) const {
   const json* v = member(obj, key);
   const std::string f = join(field, key);
   if (!v) return required ? fail(f, "missing") : Status{};
@@ -164,22 +175,23 @@ Status JsonReader::number(const json& obj, const char* key, const std::string& f
   return {};
 }
 
-Status JsonReader::integer(const json& obj, const char* key, const std::string& field, int64_t* out, bool required,
-                           int64_t lo, int64_t hi) const {
+Status JsonReader::integer(const json& obj, const char* key, const std::string& field, int64_t* out,
+                           bool required, int64_t lo, int64_t hi) const {
   const json* v = member(obj, key);
   const std::string f = join(field, key);
   if (!v) return required ? fail(f, "missing") : Status{};
   if (!v->is_number_integer()) return fail(f, "must be an integer");
   const bool in_range = v->is_number_unsigned()
-                            ? (hi >= 0 && v->get<uint64_t>() <= uint64_t(hi) && (lo <= 0 || v->get<uint64_t>() >= uint64_t(lo)))
+                            ? (hi >= 0 && v->get<uint64_t>() <= uint64_t(hi) &&
+                               (lo <= 0 || v->get<uint64_t>() >= uint64_t(lo)))
                             : (v->get<int64_t>() >= lo && v->get<int64_t>() <= hi);
   if (!in_range) return fail(f, "must be in " + std::to_string(lo) + ".." + std::to_string(hi));
   *out = v->get<int64_t>();
   return {};
 }
 
-Status JsonReader::string(const json& obj, const char* key, const std::string& field, std::string* out,
-                          bool required) const {
+Status JsonReader::string(const json& obj, const char* key, const std::string& field,
+                          std::string* out, bool required) const {
   const json* v = member(obj, key);
   const std::string f = join(field, key);
   if (!v) return required ? fail(f, "missing") : Status{};
@@ -188,8 +200,8 @@ Status JsonReader::string(const json& obj, const char* key, const std::string& f
   return {};
 }
 
-Status JsonReader::numbers(const json& obj, const char* key, const std::string& field, int n, double* out,
-                           bool required, bool scalar_ok, double limit) const {
+Status JsonReader::numbers(const json& obj, const char* key, const std::string& field, int n,
+                           double* out, bool required, bool scalar_ok, double limit) const {
   const json* v = member(obj, key);
   const std::string f = join(field, key);
   if (!v) return required ? fail(f, "missing") : Status{};
@@ -200,16 +212,18 @@ Status JsonReader::numbers(const json& obj, const char* key, const std::string& 
     return {};
   }
   if (!v->is_array() || v->size() != size_t(n))
-    return fail(f, "must be an array of " + std::to_string(n) + " numbers" + (scalar_ok ? " or one number" : ""));
+    return fail(f, "must be an array of " + std::to_string(n) + " numbers" +
+                       (scalar_ok ? " or one number" : ""));
   double tmp[16];
   for (int i = 0; i < n && i < 16; ++i)
-    if (Status s = finite((*v)[size_t(i)], f + "[" + std::to_string(i) + "]", &tmp[i], limit); !s) return s;
+    if (Status s = finite((*v)[size_t(i)], f + "[" + std::to_string(i) + "]", &tmp[i], limit); !s)
+      return s;
   for (int i = 0; i < n && i < 16; ++i) out[i] = tmp[i];
   return {};
 }
 
-Status JsonReader::vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out, bool required,
-                        bool scalar_ok, double limit) const {
+Status JsonReader::vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out,
+                        bool required, bool scalar_ok, double limit) const {
   double v[3] = {(*out)[0], (*out)[1], (*out)[2]};
   if (Status s = numbers(obj, key, field, 3, v, required, scalar_ok, limit); !s) return s;
   *out = glm::dvec3(v[0], v[1], v[2]);

@@ -1,21 +1,27 @@
 #include "vlight/lightfield/light_grid.h"
 
-#include <flann/flann.hpp>
-
 #include <algorithm>
 #include <cmath>
+#include <flann/flann.hpp>
 
 namespace vlight::lightfield {
 
 const char* to_string(QueryStatus s) {
   switch (s) {
-    case QueryStatus::kOk: return "ok";
-    case QueryStatus::kExtrapolated: return "extrapolated";
-    case QueryStatus::kParallel: return "parallel";
-    case QueryStatus::kPointingAway: return "pointing_away";
-    case QueryStatus::kBehindObject: return "behind_object";
-    case QueryStatus::kZeroDirection: return "zero_direction";
-    case QueryStatus::kInvalidPose: return "invalid_pose";
+    case QueryStatus::kOk:
+      return "ok";
+    case QueryStatus::kExtrapolated:
+      return "extrapolated";
+    case QueryStatus::kParallel:
+      return "parallel";
+    case QueryStatus::kPointingAway:
+      return "pointing_away";
+    case QueryStatus::kBehindObject:
+      return "behind_object";
+    case QueryStatus::kZeroDirection:
+      return "zero_direction";
+    case QueryStatus::kInvalidPose:
+      return "invalid_pose";
   }
   return "unknown";
 }
@@ -29,7 +35,8 @@ double cross2(const glm::dvec2& o, const glm::dvec2& a, const glm::dvec2& b) {
 // Andrew's monotone chain; counter-clockwise, no collinear points. 1 or 2 points when the
 // layout is degenerate.
 std::vector<glm::dvec2> convex_hull(std::vector<glm::dvec2> p) {
-  std::sort(p.begin(), p.end(), [](auto& a, auto& b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
+  std::sort(p.begin(), p.end(),
+            [](auto& a, auto& b) { return a.x < b.x || (a.x == b.x && a.y < b.y); });
   p.erase(std::unique(p.begin(), p.end()), p.end());
   if (p.size() < 3) return p;
   std::vector<glm::dvec2> h(2 * p.size());
@@ -152,8 +159,8 @@ Expected<LightGrid> LightGrid::build(const LightDomain& domain, std::vector<Ligh
     const LightSample& s = samples[i];
     glm::dvec3 c;
     if (planar) {
-      if (!finite3(s.position) || glm::any(glm::greaterThan(glm::abs(s.position),
-                                                             glm::dvec3(kMaxCoordinateM))))
+      if (!finite3(s.position) ||
+          glm::any(glm::greaterThan(glm::abs(s.position), glm::dvec3(kMaxCoordinateM))))
         return Error{"light grid: lights[" + std::to_string(i) +
                      "].position is not finite or beyond " + std::to_string(int(kMaxCoordinateM)) +
                      " m"};
@@ -162,7 +169,8 @@ Expected<LightGrid> LightGrid::build(const LightDomain& domain, std::vector<Ligh
     } else {
       double len = glm::length(s.direction);
       if (!finite3(s.direction) || !(len > 0))
-        return Error{"light grid: lights[" + std::to_string(i) + "].direction is not a unit vector"};
+        return Error{"light grid: lights[" + std::to_string(i) +
+                     "].direction is not a unit vector"};
       c = s.direction / len;
     }
     im->index_coords[i] = c;

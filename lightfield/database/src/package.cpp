@@ -3,9 +3,8 @@
 #include <fcntl.h>  // AT_FDCWD, renameat2
 #include <openssl/evp.h>
 #include <stdio.h>
-#include <unistd.h>
-
 #include <tbb/parallel_for.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cmath>
@@ -81,7 +80,8 @@ void check_light_coordinates(const Manifest& m, const std::vector<bool>& checked
     std::array<int64_t, 3> key;
     for (int k = 0; k < 3; ++k) key[k] = std::llround(c[k] * 1e7);
     auto [it, inserted] = seen.emplace(key, i);
-    if (!inserted) out->push_back({file, field, "duplicates lights[" + std::to_string(it->second) + "]"});
+    if (!inserted)
+      out->push_back({file, field, "duplicates lights[" + std::to_string(it->second) + "]"});
   }
 }
 
@@ -119,17 +119,22 @@ class ManifestParser {
 
   // Typed fields through the one JSON reader (detail/json_reader.h), its problems collected.
   // `field` is the full name, the parent's followed by ".key".
-  bool number(const json& obj, const char* key, const std::string& field, double* out, bool required = true) {
+  bool number(const json& obj, const char* key, const std::string& field, double* out,
+              bool required = true) {
     return take(reader_.number(obj, key, parent(field, key), out, required), obj, key);
   }
-  bool integer(const json& obj, const char* key, const std::string& field, int64_t* out, bool required = true) {
+  bool integer(const json& obj, const char* key, const std::string& field, int64_t* out,
+               bool required = true) {
     return take(reader_.integer(obj, key, parent(field, key), out, required), obj, key);
   }
-  bool string(const json& obj, const char* key, const std::string& field, std::string* out, bool required = true) {
+  bool string(const json& obj, const char* key, const std::string& field, std::string* out,
+              bool required = true) {
     return take(reader_.string(obj, key, parent(field, key), out, required), obj, key);
   }
-  bool vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out, bool required = true) {
-    return take(reader_.vec3(obj, key, parent(field, key), out, required, false, kMaxCoordinateM), obj, key);
+  bool vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out,
+            bool required = true) {
+    return take(reader_.vec3(obj, key, parent(field, key), out, required, false, kMaxCoordinateM),
+                obj, key);
   }
 
   bool relative_file(const std::string& name, const std::string& field) {
@@ -195,9 +200,12 @@ class ManifestParser {
     if (const json* d = member(j, "domain", "domain", true)) {
       std::string type;
       if (string(*d, "type", "domain.type", &type)) {
-        if (type == "planar") m->domain.kind = DomainKind::kPlanar;
-        else if (type == "directional") m->domain.kind = DomainKind::kDirectional;
-        else problem("domain.type", "is '" + type + "', expected 'planar' or 'directional'");
+        if (type == "planar")
+          m->domain.kind = DomainKind::kPlanar;
+        else if (type == "directional")
+          m->domain.kind = DomainKind::kDirectional;
+        else
+          problem("domain.type", "is '" + type + "', expected 'planar' or 'directional'");
       }
       vec3(*d, "origin", "domain.origin", &m->domain.origin, false);
       vec3(*d, "normal", "domain.normal", &m->domain.normal, false);
@@ -207,12 +215,14 @@ class ManifestParser {
       // packages, the origin (the dome's centre) for directional ones.
       if (m->domain.kind == DomainKind::kDirectional) m->domain.object_center = glm::dvec3(0.0);
       vec3(*d, "object_center", "domain.object_center", &m->domain.object_center, false);
-      for (auto [v, name] : {std::pair{&m->domain.normal, "normal"},
-                             std::pair{&m->domain.u_axis, "u_axis"},
-                             std::pair{&m->domain.v_axis, "v_axis"}}) {
+      for (auto [v, name] :
+           {std::pair{&m->domain.normal, "normal"}, std::pair{&m->domain.u_axis, "u_axis"},
+            std::pair{&m->domain.v_axis, "v_axis"}}) {
         double len = glm::length(*v);
-        if (!(len > 1e-12)) problem(std::string("domain.") + name, "zero-length vector");
-        else *v /= len;
+        if (!(len > 1e-12))
+          problem(std::string("domain.") + name, "zero-length vector");
+        else
+          *v /= len;
       }
     }
 
@@ -329,8 +339,8 @@ class ManifestParser {
         s.sha256 = e.sha256;
         auto [it, inserted] = files.emplace(s.file, i);
         if (!inserted)
-          problem(prefix + ".file", "'" + s.file + "' is also lights[" +
-                                        std::to_string(it->second) + "].file");
+          problem(prefix + ".file",
+                  "'" + s.file + "' is also lights[" + std::to_string(it->second) + "].file");
       }
       bool have = false;
       if (planar) {
@@ -413,8 +423,8 @@ std::string manifest_to_json(const Manifest& m) {
   if (m.depth)
     j["depth"] = {{"file", m.depth->file}, {"bytes", m.depth->bytes}, {"sha256", m.depth->sha256}};
   if (m.ambient)
-    j["ambient"] = {{"file", m.ambient->file}, {"bytes", m.ambient->bytes},
-                    {"sha256", m.ambient->sha256}};
+    j["ambient"] = {
+        {"file", m.ambient->file}, {"bytes", m.ambient->bytes}, {"sha256", m.ambient->sha256}};
   else
     j["ambient"] = nullptr;
   json lights = json::array();
@@ -422,8 +432,10 @@ std::string manifest_to_json(const Manifest& m) {
     json l;
     l["id"] = s.id;
     l["file"] = s.file;
-    if (m.domain.kind == DomainKind::kPlanar) l["position"] = vec_json(s.position);
-    else l["direction"] = vec_json(s.direction);
+    if (m.domain.kind == DomainKind::kPlanar)
+      l["position"] = vec_json(s.position);
+    else
+      l["direction"] = vec_json(s.direction);
     l["intensity"] = vec_json(s.intensity);
     if (s.exposure != 1.0) l["exposure"] = s.exposure;
     l["bytes"] = s.bytes;
@@ -431,8 +443,8 @@ std::string manifest_to_json(const Manifest& m) {
     lights.push_back(l);
   }
   j["lights"] = lights;
-  j["capture"] = {{"plan", m.capture_plan}, {"device", m.capture_device},
-                  {"created", m.capture_created}};
+  j["capture"] = {
+      {"plan", m.capture_plan}, {"device", m.capture_device}, {"created", m.capture_created}};
   json p = json::object();
   for (const auto& [k, v] : m.provenance) p[k] = v;
   j["provenance"] = p;
@@ -440,7 +452,6 @@ std::string manifest_to_json(const Manifest& m) {
 }
 
 namespace {
-
 
 // Verifies one image file against its manifest entry; appends problems.
 void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
@@ -459,8 +470,10 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
                         std::to_string(bytes) + (size < bytes ? " (truncated)" : "")});
   }
   auto digest = sha256_file(path);
-  if (!digest) out->push_back({rel, field + ".file", digest.message()});
-  else if (*digest != sha) out->push_back({rel, field + ".sha256", "does not match the file"});
+  if (!digest)
+    out->push_back({rel, field + ".file", digest.message()});
+  else if (*digest != sha)
+    out->push_back({rel, field + ".sha256", "does not match the file"});
   auto strip = [&](std::string m) {
     if (m.rfind(path.string(), 0) == 0) m = m.substr(path.string().size() + 2);
     return m;
@@ -479,8 +492,8 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
     return;
   }
   if (header->channels != 3) {
-    out->push_back({rel, field + ".file",
-                    std::to_string(header->channels) + " channels, expected 3 (RGB)"});
+    out->push_back(
+        {rel, field + ".file", std::to_string(header->channels) + " channels, expected 3 (RGB)"});
     return;
   }
   auto img = read_half_image(path, int64_t(camera.width) * camera.height);
@@ -515,9 +528,9 @@ std::vector<Problem> check_package(const fs::path& package) {
   }
   auto text = read_text_file(package / "manifest.json", kMaxManifestBytes);
   if (!text) {
-    problems.push_back({"manifest.json", "", fs::exists(package / "manifest.json")
-                                                 ? text.message()
-                                                 : std::string("missing file")});
+    problems.push_back(
+        {"manifest.json", "",
+         fs::exists(package / "manifest.json") ? text.message() : std::string("missing file")});
     return problems;
   }
   Manifest m;
@@ -536,8 +549,8 @@ std::vector<Problem> check_package(const fs::path& package) {
   if (m.depth) items.push_back({m.depth->file, "depth", m.depth->sha256, m.depth->bytes});
   std::vector<std::vector<Problem>> per(items.size());
   tbb::parallel_for(size_t(0), items.size(), [&](size_t i) {
-    check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha,
-                     m.camera, &per[i]);
+    check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha, m.camera,
+                     &per[i]);
   });
   for (auto& p : per) problems.insert(problems.end(), p.begin(), p.end());
   return problems;
@@ -653,9 +666,9 @@ Status PackageWriter::add_image_file(int index, const fs::path& exr) {
   if (!header) return header.error();
   if (header->width != im.manifest.camera.width || header->height != im.manifest.camera.height ||
       header->channels != 3 || header->format != "openexr")
-    return make_error(exr.string(), "", "not a " + std::to_string(im.manifest.camera.width) + "x" +
-                                            std::to_string(im.manifest.camera.height) +
-                                            " RGB OpenEXR file");
+    return make_error(exr.string(), "",
+                      "not a " + std::to_string(im.manifest.camera.width) + "x" +
+                          std::to_string(im.manifest.camera.height) + " RGB OpenEXR file");
   const fs::path target = im.tmp / im.manifest.lights[index].file;
   std::error_code ec;
   fs::remove(target, ec);
@@ -686,7 +699,8 @@ Status PackageWriter::set_ambient(const Image& image) {
 
 Status PackageWriter::set_depth(const Image& depth) {
   if (depth.channels != 1 && depth.channels != 3)
-    return make_error((impl_->destination / "depth.exr").string(), "", "depth: one or three channels");
+    return make_error((impl_->destination / "depth.exr").string(), "",
+                      "depth: one or three channels");
   Image rgb(depth.width, depth.height, 3);
   for (size_t p = 0; p < size_t(depth.width) * depth.height; ++p) {
     const float d = depth.pixels[p * depth.channels];
@@ -714,16 +728,16 @@ Status PackageWriter::commit() {
   std::error_code ec;
   if (fs::exists(im.destination, ec)) {
     // Swap atomically, then remove the old package (now at the temporary path).
-    if (::renameat2(AT_FDCWD, im.tmp.c_str(), AT_FDCWD, im.destination.c_str(),
-                    RENAME_EXCHANGE) != 0)
-      return make_error(dest, "", std::string("cannot replace the existing package: ") +
-                                      std::strerror(errno));
+    if (::renameat2(AT_FDCWD, im.tmp.c_str(), AT_FDCWD, im.destination.c_str(), RENAME_EXCHANGE) !=
+        0)
+      return make_error(
+          dest, "", std::string("cannot replace the existing package: ") + std::strerror(errno));
     im.committed = true;
     fs::remove_all(im.tmp, ec);
   } else {
     if (::rename(im.tmp.c_str(), im.destination.c_str()) != 0)
-      return make_error(dest, "", std::string("cannot be renamed into place: ") +
-                                      std::strerror(errno));
+      return make_error(dest, "",
+                        std::string("cannot be renamed into place: ") + std::strerror(errno));
     im.committed = true;
   }
   fsync_path(im.destination.parent_path());
@@ -845,7 +859,8 @@ bool Package::ambient_loaded() const { return impl_->loaded[impl_->manifest.ligh
 
 Expected<const HalfImage*> Package::image(int index) const {
   if (index < 0 || index >= size())
-    return make_error(impl_->path.string(), "lights", "index " + std::to_string(index) + " out of range");
+    return make_error(impl_->path.string(), "lights",
+                      "index " + std::to_string(index) + " out of range");
   const LightSample& l = impl_->manifest.lights[index];
   return impl_->load(size_t(index), FileEntry{l.file, l.bytes, l.sha256},
                      "lights[" + std::to_string(index) + "]");
@@ -874,7 +889,8 @@ Expected<const HalfImage*> Package::ambient() const {
         img = *image(i);
       } else {
         const LightSample& l = im.manifest.lights[i];
-        auto r = im.read_package_image(im.path / l.file, l.sha256, "lights[" + std::to_string(i) + "]");
+        auto r =
+            im.read_package_image(im.path / l.file, l.sha256, "lights[" + std::to_string(i) + "]");
         if (!r) {
           s.error = r.message();
           return;

@@ -1,9 +1,8 @@
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <map>
+#include <opencv2/imgproc.hpp>
 
 #include "frame_producer.h"
 #include "knn.h"
@@ -98,8 +97,10 @@ class DelaunayInterpolant final : public Interpolant {
       bool real = true;  // triangles touching Subdiv2D's virtual outer vertices are dropped
       for (int k = 0; k < 3 && real; ++k) {
         auto it = point_to_sample.find({t[2 * k], t[2 * k + 1]});
-        if (it == point_to_sample.end()) real = false;
-        else s[k] = it->second;
+        if (it == point_to_sample.end())
+          real = false;
+        else
+          s[k] = it->second;
       }
       if (!real) continue;
       const glm::dvec2 a = grid_.layout_coord(s[0]), b = grid_.layout_coord(s[1]),

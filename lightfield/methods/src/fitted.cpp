@@ -6,7 +6,8 @@ namespace {
 
 class Fitted final : public MethodProducer {
  public:
-  Fitted(FittedModel model, const LightDomain& domain) : model_(std::move(model)), domain_(domain) {}
+  Fitted(FittedModel model, const LightDomain& domain)
+      : model_(std::move(model)), domain_(domain) {}
 
   Status prepare(const VirtualLight& light, FrameInfo* info) override {
     direction_ = model_direction(info->query);
@@ -29,7 +30,8 @@ class Fitted final : public MethodProducer {
   // taken for the fit.
   glm::dvec3 model_direction(const LightQuery& q) const {
     if (domain_.kind == DomainKind::kDirectional) return rig_to_rti_direction(q.index_point);
-    const glm::dvec3 p = domain_.origin + q.index_point.x * domain_.u_axis + q.index_point.y * domain_.v_axis;
+    const glm::dvec3 p =
+        domain_.origin + q.index_point.x * domain_.u_axis + q.index_point.y * domain_.v_axis;
     return rig_to_rti_direction(p - domain_.object_center);
   }
 
@@ -40,7 +42,8 @@ class Fitted final : public MethodProducer {
 
 }  // namespace
 
-Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c, const ModelSpec& spec) {
+Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c,
+                                                       const ModelSpec& spec) {
   FitOptions fo;
   fo.spec = spec;
   fo.space = c.fit_space;

@@ -67,7 +67,8 @@ class WeightedImages final : public MethodProducer {
     blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, S);
   }
   bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const override {
-    blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, I, &eq1);
+    blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, I,
+               &eq1);
     return true;
   }
 
@@ -81,8 +82,8 @@ class WeightedImages final : public MethodProducer {
 
 }  // namespace
 
-Expected<std::unique_ptr<MethodProducer>> weighted_images(const MethodContext& c,
-                                                          std::unique_ptr<Interpolant> interpolant) {
+Expected<std::unique_ptr<MethodProducer>> weighted_images(
+    const MethodContext& c, std::unique_ptr<Interpolant> interpolant) {
   if (!interpolant) return Error{"internal: a weighted method without an interpolant"};
   return std::unique_ptr<MethodProducer>(new WeightedImages(c, std::move(interpolant)));
 }

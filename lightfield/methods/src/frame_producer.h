@@ -52,6 +52,7 @@ Expected<std::unique_ptr<MethodProducer>> make_weighted(const MethodContext& c) 
 }
 
 // A fitted per-pixel model (reflectance_model.h) of every light in use, fitted here.
-Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c, const ModelSpec& spec);
+Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c,
+                                                       const ModelSpec& spec);
 
 }  // namespace vlight::lightfield::methods

@@ -20,8 +20,12 @@ extern constinit const MethodEntry kHsh{
     .default_parameter = 3,
     .min_parameter = 2,
     .max_parameter = 4,
-    .description = "per-pixel hemispherical harmonics of order N (N^2 terms) fitted to every image (smooth)",
-    .traits = {.exact_at_samples = false, .continuous = true, .fitted = true, .per_pixel = true,
+    .description =
+        "per-pixel hemispherical harmonics of order N (N^2 terms) fitted to every image (smooth)",
+    .traits = {.exact_at_samples = false,
+               .continuous = true,
+               .fitted = true,
+               .per_pixel = true,
                .bytes_per_pixel = bytes_per_pixel},
     .make = make,
 };

@@ -39,7 +39,8 @@ extern constinit const MethodEntry kKnn{
     .default_parameter = 4,
     .min_parameter = 1,
     .max_parameter = kMaxK,
-    .description = "the K nearest images, tapered inverse-distance weights (the paper's alpha blend)",
+    .description =
+        "the K nearest images, tapered inverse-distance weights (the paper's alpha blend)",
     .traits = {.exact_at_samples = true, .continuous = true},
     .make = make_weighted<make>,
     .make_interpolant = make,

@@ -31,7 +31,8 @@ std::unique_ptr<Interpolant> make(const LightGrid& grid, int) {
 
 extern constinit const MethodEntry kNearest{
     .name = "nearest",
-    .description = "the one nearest captured image (the paper's base case; pops as the light moves)",
+    .description =
+        "the one nearest captured image (the paper's base case; pops as the light moves)",
     .traits = {.exact_at_samples = true, .continuous = false},
     .make = make_weighted<make>,
     .make_interpolant = make,

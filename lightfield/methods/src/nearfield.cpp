@@ -53,10 +53,13 @@ class Nearfield final : public MethodProducer {
     return {};
   }
 
-  void fill_rows(int y0, int y1, float* S) const override { selector_.blend_rows(y0, y1, pixels_, S); }
+  void fill_rows(int y0, int y1, float* S) const override {
+    selector_.blend_rows(y0, y1, pixels_, S);
+  }
 
   size_t bytes_held() const override {
-    return scale_.size() * (sizeof(glm::dvec3) + sizeof(void*)) + zero_image_.size() * sizeof(uint16_t);
+    return scale_.size() * (sizeof(glm::dvec3) + sizeof(void*)) +
+           zero_image_.size() * sizeof(uint16_t);
   }
 
  private:
@@ -64,9 +67,9 @@ class Nearfield final : public MethodProducer {
   std::unique_ptr<Interpolant> base_;
   NearfieldSelector selector_;
   int size_;
-  std::vector<glm::dvec3> scale_;       // per light, this frame
+  std::vector<glm::dvec3> scale_;        // per light, this frame
   std::vector<const uint16_t*> pixels_;  // the used lights' images
-  std::vector<uint16_t> zero_image_;    // stand-ins: a light with nothing loaded yet
+  std::vector<uint16_t> zero_image_;     // stand-ins: a light with nothing loaded yet
 };
 
 Expected<std::unique_ptr<MethodProducer>> make(const MethodContext& c) {
@@ -80,8 +83,13 @@ Expected<std::unique_ptr<MethodProducer>> make(const MethodContext& c) {
 
 extern constinit const MethodEntry kNearfield{
     .name = "nearfield",
-    .description = "per pixel: the images around where the line from its surface point through the light meets the plane",
-    .traits = {.exact_at_samples = true, .continuous = true, .directional = false, .per_pixel = true},
+    .description =
+        "per pixel: the images around where the line from its surface point through the light "
+        "meets the plane",
+    .traits = {.exact_at_samples = true,
+               .continuous = true,
+               .directional = false,
+               .per_pixel = true},
     .make = make,
 };
 

@@ -1,5 +1,3 @@
-#include "vlight/lightfield/nearfield.h"
-
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -7,6 +5,7 @@
 
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/image.h"
+#include "vlight/lightfield/nearfield.h"
 
 namespace vlight::lightfield {
 
@@ -41,12 +40,14 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
     Weights w;
     for (int i = 0; i < nodes_x; ++i) {
       Node& node = nodes_[size_t(j) * nodes_x + i];
-      const glm::dvec3 ray = camera_.ray_direction_rig(i * lattice_px_ + 0.5, j * lattice_px_ + 0.5);
+      const glm::dvec3 ray =
+          camera_.ray_direction_rig(i * lattice_px_ + 0.5, j * lattice_px_ + 0.5);
       const double denom = glm::dot(n, ray);
       double s = denom != 0 ? (plane_d - glm::dot(n, C)) / denom : -1;
       if (depth_) {
         // The surface point the node's pixel sees, where the depth map has one.
-        const int px = std::min(i * lattice_px_, camera_.width - 1), py = std::min(j * lattice_px_, camera_.height - 1);
+        const int px = std::min(i * lattice_px_, camera_.width - 1),
+                  py = std::min(j * lattice_px_, camera_.height - 1);
         const float dd = half_to_float(depth_->pixels[(size_t(py) * camera_.width + px) * 3]);
         if (dd > 0 && std::isfinite(dd)) s = dd;
       }
@@ -88,9 +89,9 @@ void NearfieldSelector::prepare(const VirtualLight& light, const LightQuery& glo
     for (int cx = 0; cx < nx_; ++cx) {
       Cell& cell = cells_[size_t(cy) * nx_ + cx];
       cell.count = 0;
-      const Node* corner[4] = {&nodes_[size_t(cy) * nodes_x + cx], &nodes_[size_t(cy) * nodes_x + cx + 1],
-                               &nodes_[size_t(cy + 1) * nodes_x + cx],
-                               &nodes_[size_t(cy + 1) * nodes_x + cx + 1]};
+      const Node* corner[4] = {
+          &nodes_[size_t(cy) * nodes_x + cx], &nodes_[size_t(cy) * nodes_x + cx + 1],
+          &nodes_[size_t(cy + 1) * nodes_x + cx], &nodes_[size_t(cy + 1) * nodes_x + cx + 1]};
       for (int k = 0; k < 4; ++k)
         for (int e = 0; e < corner[k]->count; ++e) {
           const int smp = corner[k]->sample[e];
@@ -135,12 +136,9 @@ void blend_segment_portable(int count, const float* wl, const float* wr, const f
 }
 
 #if VLIGHT_X86_SIMD
-__attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, const float* wl,
-                                                                  const float* wr,
-                                                                  const float (*scale)[3],
-                                                                  const uint16_t* const* src,
-                                                                  int pixels, float inv_t,
-                                                                  float* out) {
+__attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(
+    int count, const float* wl, const float* wr, const float (*scale)[3],
+    const uint16_t* const* src, int pixels, float inv_t, float* out) {
   const int full = pixels / 8 * 8;  // 8 pixels = 24 values = three vectors
   // fx per value: value e belongs to pixel e / 3.
   alignas(32) static const float fxe[24] = {0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3,
@@ -168,7 +166,8 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, cons
       for (int u = 0; u < count; ++u) {
         const uint16_t* p = src[u] + size_t(x0) * 3;
         for (int k = 0; k < 3; ++k) {
-          const __m256 v = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 8 * k)));
+          const __m256 v =
+              _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + 8 * k)));
           acc[k] = _mm256_fmadd_ps(ws[u][k], v, acc[k]);
           ws[u][k] = _mm256_add_ps(ws[u][k], step[u][k]);
         }
@@ -186,15 +185,16 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(int count, cons
       wl2[u] = wl[u] + (wr[u] - wl[u]) * a;
       wr2[u] = wl2[u] + (wr[u] - wl[u]);  // same slope per lattice spacing
     }
-    blend_segment_portable(count, wl2, wr2, scale, rest, pixels - full, inv_t, out + size_t(full) * 3);
+    blend_segment_portable(count, wl2, wr2, scale, rest, pixels - full, inv_t,
+                           out + size_t(full) * 3);
   }
 }
 #endif
 
 }  // namespace
 
-void NearfieldSelector::blend_rows(int y_begin, int y_end, const std::vector<const uint16_t*>& images,
-                                   float* out) const {
+void NearfieldSelector::blend_rows(int y_begin, int y_end,
+                                   const std::vector<const uint16_t*>& images, float* out) const {
   const int W = camera_.width, T = lattice_px_;
   const float inv_t = 1.0f / float(T);
   const bool avx2 = detail::have_avx2_fma_f16c();

@@ -15,8 +15,13 @@ int bytes_per_pixel(int) { return 6 * 3 * 2; }  // six RGB half-float coefficien
 
 extern constinit const MethodEntry kPtm{
     .name = "ptm",
-    .description = "per-pixel biquadratic polynomial fitted to every image (Malzbender's PTM; smooth, blurs shadows)",
-    .traits = {.exact_at_samples = false, .continuous = true, .fitted = true, .per_pixel = true,
+    .description =
+        "per-pixel biquadratic polynomial fitted to every image (Malzbender's PTM; smooth, blurs "
+        "shadows)",
+    .traits = {.exact_at_samples = false,
+               .continuous = true,
+               .fitted = true,
+               .per_pixel = true,
                .bytes_per_pixel = bytes_per_pixel},
     .make = make,
 };

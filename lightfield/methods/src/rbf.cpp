@@ -68,7 +68,8 @@ std::unique_ptr<Interpolant> make(const LightGrid& grid, int) {
 
 extern constinit const MethodEntry kRbf{
     .name = "rbf",
-    .description = "normalised Gaussian weights, width adapted to the local light spacing (smooth, not exact)",
+    .description =
+        "normalised Gaussian weights, width adapted to the local light spacing (smooth, not exact)",
     .traits = {.exact_at_samples = false, .continuous = true},
     .make = make_weighted<make>,
     .make_interpolant = make,

@@ -4,17 +4,16 @@
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
-#include <opencv2/core.hpp>
-
 #include <algorithm>
 #include <array>
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <opencv2/core.hpp>
 #include <system_error>
 
-#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/blend.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
@@ -161,7 +160,8 @@ void decode_span_portable(float* p, size_t count, const float s[3]) {
 #if VLIGHT_X86_SIMD
 // The same, eight values at a time: table lookups by gather, interpolated with one FMA; values
 // at or above 1 (rare: brighter than white) go through the exact curve.
-__attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count, const float s[3]) {
+__attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count,
+                                                          const float s[3]) {
   const DecodeTable& decode = decode_table();
   const float* table = decode.v.data();
   // Interleaved RGB: a block of 24 values is three vectors with the channel pattern rotated.
@@ -210,8 +210,7 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
   const int n = int(planes.size());
   for (int m = 0; m < n; ++m) {
     inputs[m].pixels = planes[m].pixels.data();
-    for (int c = 0; c < 3; ++c)
-      inputs[m].weight[c] = float(display ? b[m] : b[m] * intensity[c]);
+    for (int c = 0; c < 3; ++c) inputs[m].weight[c] = float(display ? b[m] : b[m] * intensity[c]);
   }
   const size_t row = size_t(width) * 3;
   const size_t begin = size_t(row_begin) * row, end = size_t(row_end) * row;
@@ -349,31 +348,36 @@ Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
   Progress progress("fit " + spec.name(), first.height, options.progress);
-  tbb::parallel_for(tbb::blocked_range<int>(0, first.height, band_rows), [&](auto r) {
-    Scratch& s = scratch.local();
-    const size_t begin = size_t(r.begin()) * row, end = size_t(r.end()) * row;
-    const size_t count = end - begin;
-    s.values.resize(count);
-    s.sums.assign(count * t, 0.0f);
-    for (int k = 0; k < n; ++k) {
-      const int i = used[k];
-      to_fit_space(*input.images[i], input.scales[i], options.space, begin, end, s.values.data());
-      const float* v = s.values.data();
-      for (int m = 0; m < t; ++m) {
-        const float w = Pf[size_t(m) * n + k];
-        float* sum = s.sums.data() + size_t(m) * count;
-        for (size_t j = 0; j < count; ++j) sum[j] += w * v[j];
-      }
-    }
-    for (int m = 0; m < t; ++m) {
-      const float* sum = s.sums.data() + size_t(m) * count;
-      uint16_t* dst = model.planes[m].pixels.data() + begin;
-      // Finite and within the half range (a sum beyond it would become infinity).
-      for (size_t j = 0; j < count; ++j)
-        dst[j] = float_to_half(std::isfinite(sum[j]) ? std::clamp(sum[j], -65504.0f, 65504.0f) : 0.0f);
-    }
-    progress.advance(r.end() - r.begin());
-  }, tbb::simple_partitioner());  // bands of band_rows rows exactly: the sums stay small
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, first.height, band_rows),
+      [&](auto r) {
+        Scratch& s = scratch.local();
+        const size_t begin = size_t(r.begin()) * row, end = size_t(r.end()) * row;
+        const size_t count = end - begin;
+        s.values.resize(count);
+        s.sums.assign(count * t, 0.0f);
+        for (int k = 0; k < n; ++k) {
+          const int i = used[k];
+          to_fit_space(*input.images[i], input.scales[i], options.space, begin, end,
+                       s.values.data());
+          const float* v = s.values.data();
+          for (int m = 0; m < t; ++m) {
+            const float w = Pf[size_t(m) * n + k];
+            float* sum = s.sums.data() + size_t(m) * count;
+            for (size_t j = 0; j < count; ++j) sum[j] += w * v[j];
+          }
+        }
+        for (int m = 0; m < t; ++m) {
+          const float* sum = s.sums.data() + size_t(m) * count;
+          uint16_t* dst = model.planes[m].pixels.data() + begin;
+          // Finite and within the half range (a sum beyond it would become infinity).
+          for (size_t j = 0; j < count; ++j)
+            dst[j] = float_to_half(std::isfinite(sum[j]) ? std::clamp(sum[j], -65504.0f, 65504.0f)
+                                                         : 0.0f);
+        }
+        progress.advance(r.end() - r.begin());
+      },
+      tbb::simple_partitioner());  // bands of band_rows rows exactly: the sums stay small
   progress.finish();
   return model;
 }
@@ -390,9 +394,8 @@ Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exc
       in.images.push_back(*img);
     }
     const LightSample& s = m.lights[i];
-    const glm::dvec3 rig = m.domain.kind == DomainKind::kPlanar
-                               ? s.position - m.domain.object_center
-                               : s.direction;
+    const glm::dvec3 rig =
+        m.domain.kind == DomainKind::kPlanar ? s.position - m.domain.object_center : s.direction;
     in.directions_rti.push_back(rig_to_rti_direction(rig));
     glm::dvec3 scale;
     for (int c = 0; c < 3; ++c) {
@@ -421,7 +424,8 @@ Expected<FittedModel> fit_model(const Package& package, const FitOptions& option
 }
 
 Expected<Image> predict_left_out(const FittedModel& model, const Package& package, int index) {
-  if (index < 0 || index >= package.size()) return Error{"leave-one-out: no light " + std::to_string(index)};
+  if (index < 0 || index >= package.size())
+    return Error{"leave-one-out: no light " + std::to_string(index)};
   const int t = model.spec.terms();
   if (int(model.fit_directions.size()) != package.size() ||
       int(model.normal_inverse.size()) != t * t)
@@ -434,7 +438,8 @@ Expected<Image> predict_left_out(const FittedModel& model, const Package& packag
   double h = 0;  // leverage b^T (A^T A)^-1 b
   for (int i = 0; i < t; ++i)
     for (int j = 0; j < t; ++j) h += b[i] * model.normal_inverse[size_t(i) * t + j] * b[j];
-  if (!(h < 1 - 1e-9)) return Error{"leave-one-out: light " + std::to_string(index) + " alone determines the fit"};
+  if (!(h < 1 - 1e-9))
+    return Error{"leave-one-out: light " + std::to_string(index) + " alone determines the fit"};
   const HalfImage& image = *in->images[index];
   const glm::dvec3 scale = in->scales[index];
   Image out(model.width, model.height, 3);
@@ -534,9 +539,11 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
   FittedModel model;
   model.source = f;
   auto ms = parse_model_spec(spec.get_string_attribute("vlight:model"));
-  if (!ms) return Error{f + ": vlight:model: " + (spec.get_string_attribute("vlight:model").empty()
-                                                      ? std::string("missing (not a vlight model file)")
-                                                      : ms.message())};
+  if (!ms)
+    return Error{f + ": vlight:model: " +
+                 (spec.get_string_attribute("vlight:model").empty()
+                      ? std::string("missing (not a vlight model file)")
+                      : ms.message())};
   model.spec = *ms;
   auto space = parse_fit_space(spec.get_string_attribute("vlight:fit_space"));
   if (!space) return Error{f + ": vlight:fit_space: " + space.message()};

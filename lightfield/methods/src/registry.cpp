@@ -27,7 +27,8 @@ const MethodEntry* find_method(std::string_view name) {
   return nullptr;
 }
 
-MethodSpec::MethodSpec() : entry(find_method(kDefaultMethod)), parameter(entry->default_parameter) {}
+MethodSpec::MethodSpec()
+    : entry(find_method(kDefaultMethod)), parameter(entry->default_parameter) {}
 
 std::string MethodSpec::name() const {
   if (entry->parameter.empty()) return std::string(entry->name);
@@ -43,13 +44,15 @@ Expected<MethodSpec> parse_method(const std::string& text) {
   m.entry = e;
   m.parameter = e->default_parameter;
   if (colon == std::string::npos) return m;
-  const std::string range = std::to_string(e->min_parameter) + ".." + std::to_string(e->max_parameter);
+  const std::string range =
+      std::to_string(e->min_parameter) + ".." + std::to_string(e->max_parameter);
   if (e->parameter.empty()) return Error{"method '" + text + "': " + base + " takes no parameter"};
   const std::string num = text.substr(colon + 1);
   char* end = nullptr;
   const long p = std::strtol(num.c_str(), &end, 10);
   if (num.empty() || *end != '\0' || p < e->min_parameter || p > e->max_parameter)
-    return Error{"method '" + text + "': " + std::string(e->parameter) + " must be an integer in " + range};
+    return Error{"method '" + text + "': " + std::string(e->parameter) + " must be an integer in " +
+                 range};
   m.parameter = int(p);
   return m;
 }
@@ -101,7 +104,8 @@ std::string method_name_list() {
 }
 
 std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, const MethodSpec& spec) {
-  return spec.entry->make_interpolant ? spec.entry->make_interpolant(grid, spec.parameter) : nullptr;
+  return spec.entry->make_interpolant ? spec.entry->make_interpolant(grid, spec.parameter)
+                                      : nullptr;
 }
 
 }  // namespace vlight::lightfield

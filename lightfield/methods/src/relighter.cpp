@@ -14,13 +14,13 @@
 namespace vlight::lightfield {
 
 Status RelightOptions::check() const {
-  if (!(ambient_t >= 0.0 && ambient_t <= 1.0))
-    return Error{"ambient: t must be in [0, 1]"};
+  if (!(ambient_t >= 0.0 && ambient_t <= 1.0)) return Error{"ambient: t must be in [0, 1]"};
   if (!method.entry) return Error{"method: none"};
   const MethodEntry& e = *method.entry;
-  if (!e.parameter.empty() && (method.parameter < e.min_parameter || method.parameter > e.max_parameter))
-    return Error{"method: " + std::string(e.parameter) + " must be in " + std::to_string(e.min_parameter) +
-                 ".." + std::to_string(e.max_parameter)};
+  if (!e.parameter.empty() &&
+      (method.parameter < e.min_parameter || method.parameter > e.max_parameter))
+    return Error{"method: " + std::string(e.parameter) + " must be in " +
+                 std::to_string(e.min_parameter) + ".." + std::to_string(e.max_parameter)};
   return {};
 }
 
@@ -28,7 +28,7 @@ struct Relighter::Impl {
   const Package* package = nullptr;
   RelightOptions options;
   LightGrid grid;
-  std::vector<int> to_package;              // grid sample -> package light
+  std::vector<int> to_package;               // grid sample -> package light
   std::unique_ptr<MethodProducer> producer;  // the method's S
   // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
   tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
@@ -53,8 +53,10 @@ struct Relighter::Impl {
   // S rows [y0, y1): the method's, or black when the light lights nothing.
   void fill_rows(const FrameInfo& info, int y0, int y1, float* S) const {
     const size_t row = size_t(package->manifest().camera.width) * 3;
-    if (info.query.lit) producer->fill_rows(y0, y1, S);
-    else std::fill(S + y0 * row, S + y1 * row, 0.0f);
+    if (info.query.lit)
+      producer->fill_rows(y0, y1, S);
+    else
+      std::fill(S + y0 * row, S + y1 * row, 0.0f);
   }
 };
 
@@ -162,12 +164,12 @@ Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLay
   auto ambient = im.prepare(light, 1.0, &info);
   if (!ambient) return ambient.error();
   out->S = Image(cam.width, cam.height, 3);
-  tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 8), [&](auto r) {
-    im.fill_rows(info, r.begin(), r.end(), out->S.pixels.data());
-  });
+  tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 8),
+                    [&](auto r) { im.fill_rows(info, r.begin(), r.end(), out->S.pixels.data()); });
   out->M = Image(cam.width, cam.height, 1, 1.0f);
   out->K = Image(cam.width, cam.height, 1, 1.0f);
-  if (info.query.lit && light.cone_half_angle_deg) spot_mask(cam, m.domain, light, out->K.pixels.data());
+  if (info.query.lit && light.cone_half_angle_deg)
+    spot_mask(cam, m.domain, light, out->K.pixels.data());
   out->A = *ambient ? to_float(**ambient) : Image(cam.width, cam.height, 3);
   out->I = Image(cam.width, cam.height, 3);
   composite({cam.width, cam.height, out->S.pixels.data(), out->M.pixels.data(),

@@ -43,7 +43,8 @@ extern constinit const MethodEntry kShepard{
     .default_parameter = 4,
     .min_parameter = 1,
     .max_parameter = kMaxK,
-    .description = "the K nearest images, plain inverse-square-distance weights (pops where the set changes)",
+    .description =
+        "the K nearest images, plain inverse-square-distance weights (pops where the set changes)",
     .traits = {.exact_at_samples = true, .continuous = false},
     .make = make_weighted<make>,
     .make_interpolant = make,

@@ -24,12 +24,12 @@ struct IngestOptions {
   // Exactly one of: a vlight plan (photographs in file-name order), an RTI .lp (directional),
   // a CSV of `file,x,y,z` rows (planar, metres, rig frame).
   std::filesystem::path plan, lp, csv;
-  std::string colorspace = "srgb";      // of the photographs: srgb, linear, or an OCIO space
-  std::filesystem::path ocio_config;    // for other spaces; empty = $OCIO
-  std::filesystem::path ambient;        // dark frame / ambient photograph: subtracted and kept
-  bool normalize_exposure = false;      // scale by EXIF exposure time x ISO / f-number^2
+  std::string colorspace = "srgb";         // of the photographs: srgb, linear, or an OCIO space
+  std::filesystem::path ocio_config;       // for other spaces; empty = $OCIO
+  std::filesystem::path ambient;           // dark frame / ambient photograph: subtracted and kept
+  bool normalize_exposure = false;         // scale by EXIF exposure time x ISO / f-number^2
   std::optional<std::array<int, 4>> crop;  // x, y, width, height in photograph pixels
-  int max_size = 0;                     // longest side after cropping; 0 = keep
+  int max_size = 0;                        // longest side after cropping; 0 = keep
   bool skip_bad = false;
   int64_t max_pixels = kMaxImagePixels;  // declared size limit, checked before decoding
   bool progress = true;

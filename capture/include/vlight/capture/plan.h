@@ -1,13 +1,12 @@
 // Capture planning: where the point light stands for each photograph, in capture order.
-// Plan JSON: {"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [x, y, z]}, ...]}
-// in capture order, metres, rig frame (lightfield/types.h).
+// Plan JSON: {"format": "vlight.plan", "version": 1, "lights": [{"id": 0, "position": [x, y, z]},
+// ...]} in capture order, metres, rig frame (lightfield/types.h).
 #pragma once
 
 #include <filesystem>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/expected.h"
 

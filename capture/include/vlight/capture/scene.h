@@ -5,10 +5,9 @@
 #pragma once
 
 #include <filesystem>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/types.h"
@@ -17,9 +16,9 @@ namespace vlight::capture {
 
 struct Material {
   std::string name;
-  glm::dvec3 albedo{0.8};     // diffuse reflectance, linear RGB in [0, 1]
-  glm::dvec3 specular{0.0};   // glossy lobe weight, linear RGB
-  double shininess = 50.0;    // Blinn-Phong exponent
+  glm::dvec3 albedo{0.8};    // diffuse reflectance, linear RGB in [0, 1]
+  glm::dvec3 specular{0.0};  // glossy lobe weight, linear RGB
+  double shininess = 50.0;   // Blinn-Phong exponent
 };
 
 struct Shape {

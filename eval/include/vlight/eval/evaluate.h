@@ -46,12 +46,12 @@ struct EvalOptions {
   // The registry's default set (methods.h); a method the package cannot have is reported so.
   std::vector<std::string> methods = lightfield::default_method_names();
   Protocol protocol = Protocol::kLeaveOneOut;
-  std::optional<capture::Scene> truth_scene;   // kTruthScene
-  std::filesystem::path truth_package;         // kTruthPackage
+  std::optional<capture::Scene> truth_scene;  // kTruthScene
+  std::filesystem::path truth_package;        // kTruthPackage
   std::vector<QuerySet> sets = {QuerySet::kMidpoints, QuerySet::kOffPlane, QuerySet::kPath};
   std::vector<lightfield::VirtualLight> custom_queries;  // kTruthScene: replaces `sets`
-  int max_queries = 32;        // per set (leave-one-out: lights, evenly spaced)
-  int timing_runs = 7;         // timed frames per method, after 2 warm-up frames
+  int max_queries = 32;  // per set (leave-one-out: lights, evenly spaced)
+  int timing_runs = 7;   // timed frames per method, after 2 warm-up frames
   double auto_tolerance_db = 0.5;
   lightfield::FitSpace fit_space = lightfield::kDefaultFitSpace;
   bool progress = true;
@@ -60,7 +60,8 @@ struct EvalOptions {
 
 // One stability case, per method: a defined result and a status, never a crash.
 struct CaseResult {
-  std::string name;    // parallel, behind_plane, outside_hull, sparse_region, single_image, duplicate_lights
+  std::string
+      name;  // parallel, behind_plane, outside_hull, sparse_region, single_image, duplicate_lights
   std::string status;  // the query status, or "error: ..." when the method cannot be built
   bool finite = true;  // no NaN or infinity in the frame
   std::optional<double> psnr_srgb8_db;  // against a reference where one exists
@@ -69,14 +70,14 @@ struct CaseResult {
 
 struct MethodResult {
   std::string method;
-  std::string error;                   // non-empty: the method could not be built here
-  Quality mean;                        // over all queries
+  std::string error;  // non-empty: the method could not be built here
+  Quality mean;       // over all queries
   std::map<std::string, Quality> per_set;
   double worst_psnr_srgb8_db = 0;
   int worst_query = -1;
-  double ms_per_frame = 0;             // median of timing_runs frames after warm-up
-  uint64_t bytes_held = 0;             // the method's own buffers plus the images it loaded
-  std::optional<double> pop;           // path: largest excess frame-to-frame change (0..255)
+  double ms_per_frame = 0;    // median of timing_runs frames after warm-up
+  uint64_t bytes_held = 0;    // the method's own buffers plus the images it loaded
+  std::optional<double> pop;  // path: largest excess frame-to-frame change (0..255)
   std::vector<CaseResult> cases;
   bool pareto = false;
 };
@@ -91,7 +92,7 @@ struct Report {
   std::string auto_method;  // the cheapest within auto_tolerance_db of the best mean
   std::string auto_reason;
   double auto_tolerance_db = 0.5;
-  double seconds = 0;       // the whole evaluation
+  double seconds = 0;  // the whole evaluation
 };
 
 Expected<Report> evaluate(const lightfield::Package& package, const EvalOptions& options);

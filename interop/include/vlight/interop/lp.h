@@ -6,10 +6,9 @@
 #pragma once
 
 #include <filesystem>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/expected.h"
 
@@ -19,14 +18,15 @@ inline constexpr int kMaxLpLights = 10000;
 inline constexpr int64_t kMaxLpBytes = int64_t{16} << 20;
 
 struct LpEntry {
-  std::string file;       // as written in the .lp (relative to the .lp's folder, usually)
-  glm::dvec3 direction;   // unit vector, RTI convention
-  int line = 0;           // 1-based line number in the .lp
+  std::string file;      // as written in the .lp (relative to the .lp's folder, usually)
+  glm::dvec3 direction;  // unit vector, RTI convention
+  int line = 0;          // 1-based line number in the .lp
 };
 
 struct LpFile {
   std::vector<LpEntry> entries;
-  std::vector<std::string> warnings;  // "dirs.lp:7: direction not of unit length (0.97), normalised"
+  std::vector<std::string>
+      warnings;  // "dirs.lp:7: direction not of unit length (0.97), normalised"
 };
 
 // Errors (one line, with the line number): no rows, a count over kMaxLpLights, a zero or

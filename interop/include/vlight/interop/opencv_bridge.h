@@ -23,7 +23,9 @@ inline cv::Mat to_mat(const lightfield::Image& image, bool bgr = false) {
 // With `bgr`, OpenCV's BGR(A) order becomes RGB(A).
 inline lightfield::Image from_mat(const cv::Mat& mat, bool bgr = false) {
   cv::Mat f;
-  const double scale = mat.depth() == CV_8U ? 1.0 / 255.0 : mat.depth() == CV_16U ? 1.0 / 65535.0 : 1.0;
+  const double scale = mat.depth() == CV_8U    ? 1.0 / 255.0
+                       : mat.depth() == CV_16U ? 1.0 / 65535.0
+                                               : 1.0;
   mat.convertTo(f, CV_MAKETYPE(CV_32F, mat.channels()), scale);
   if (bgr && f.channels() == 3) cv::cvtColor(f, f, cv::COLOR_BGR2RGB);
   if (bgr && f.channels() == 4) cv::cvtColor(f, f, cv::COLOR_BGRA2RGBA);

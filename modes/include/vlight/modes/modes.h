@@ -31,8 +31,8 @@ struct ShadowOptions {
   float t2 = 0.4f;
   float m0 = 0.0f;  // also the darkness of a silhouette's shadow (RV rigid, virtual objects)
   double ambient_t = lightfield::kDefaultAmbientT;  // Eq. 1 (methods.h: every command's t)
-  int shadow_size = 512;  // Ml's pixels per side (RV rigid)
-  Status check() const;   // first invalid field, named as the CLI option
+  int shadow_size = 512;                            // Ml's pixels per side (RV rigid)
+  Status check() const;                             // first invalid field, named as the CLI option
 };
 
 // A rigid object's pose: position (metres, rig frame) and rotation (Euler degrees, X then Y then
@@ -43,14 +43,16 @@ struct ObjectPose {
   glm::dmat4 object_to_rig() const;
 };
 Expected<std::vector<ObjectPose>> read_object_poses(const std::filesystem::path& file);
-Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text, const std::string& file);
+Expected<std::vector<ObjectPose>> parse_object_poses(const std::string& text,
+                                                     const std::string& file);
 
 // The virtual world seen from Pv (the scene's camera): its G-buffer cached once; S lit by the
 // virtual light (with its cone), A under ambient light of `ambient_level`.
 class World {
  public:
   // `ray_traced`: Embree even when the world is all planes (for comparing the two paths).
-  static Expected<World> create(const capture::Scene& scene, double ambient_level, bool ray_traced = false);
+  static Expected<World> create(const capture::Scene& scene, double ambient_level,
+                                bool ray_traced = false);
   World(World&&) noexcept;
   World& operator=(World&&) noexcept;
   ~World();
@@ -59,7 +61,7 @@ class World {
   bool planes_only() const;  // the homography path: no ray tracer
   const lightfield::WorldPoints& points() const;
   const lightfield::Image& ambient() const;
-  lightfield::Image shade(const lightfield::VirtualLight& light) const;  // S, unshadowed
+  lightfield::Image shade(const lightfield::VirtualLight& light) const;           // S, unshadowed
   void shade(const lightfield::VirtualLight& light, lightfield::Image* S) const;  // reusing S
   // The world's objects (not its planes: the ground and walls receive, they do not cast) as
   // occluders seen from the light's camera: Ml's depth for the virtual shadows.
@@ -79,7 +81,8 @@ class RealObject {
   RealObject& operator=(RealObject&&) noexcept;
   ~RealObject();
   // Distance from the camera's centre to the posed object per pixel (+inf: it misses).
-  void depth(const lightfield::Camera& camera, const ObjectPose& pose, std::vector<float>* depth) const;
+  void depth(const lightfield::Camera& camera, const ObjectPose& pose,
+             std::vector<float>* depth) const;
 
  private:
   explicit RealObject(std::unique_ptr<capture::SynthRenderer> r);
@@ -91,26 +94,29 @@ class RealObject {
 lightfield::FrameLayers compose(const World& world, const lightfield::VirtualLight& light,
                                 const lightfield::ShadowImage& Ml, double ambient_t);
 // The same into `out`, reusing its buffers (the per-frame path: nothing allocated after the first).
-void compose(const World& world, const lightfield::VirtualLight& light, const lightfield::ShadowImage& Ml,
-             double ambient_t, lightfield::FrameLayers* out);
+void compose(const World& world, const lightfield::VirtualLight& light,
+             const lightfield::ShadowImage& Ml, double ambient_t, lightfield::FrameLayers* out);
 
 // RV rigid: the real object's silhouette from the light (factor m0), joined by the world's own
 // objects. The light's camera is light_camera(light, shadow_size).
-lightfield::ShadowImage rigid_shadow(const World& world, const RealObject& object, const ObjectPose& pose,
-                                     const lightfield::VirtualLight& light, const ShadowOptions& options);
+lightfield::ShadowImage rigid_shadow(const World& world, const RealObject& object,
+                                     const ObjectPose& pose, const lightfield::VirtualLight& light,
+                                     const ShadowOptions& options);
 
-// RV non-rigid: Eq. 2 on the frame filmed from the light (the camera's intrinsics `camera`, posed at
-// the light), joined by the world's own objects. The frame is display-referred, 0..1.
+// RV non-rigid: Eq. 2 on the frame filmed from the light (the camera's intrinsics `camera`, posed
+// at the light), joined by the world's own objects. The frame is display-referred, 0..1.
 lightfield::ShadowImage filmed_shadow(const World& world, const lightfield::Camera& camera,
-                                      const lightfield::VirtualLight& light, const lightfield::Image& frame,
-                                      const ShadowOptions& options);
+                                      const lightfield::VirtualLight& light,
+                                      const lightfield::Image& frame, const ShadowOptions& options);
 
 // The camera `intrinsics` placed at the light, looking along its direction (as light_camera).
-lightfield::Camera posed_camera(const lightfield::Camera& intrinsics, const lightfield::VirtualLight& light);
+lightfield::Camera posed_camera(const lightfield::Camera& intrinsics,
+                                const lightfield::VirtualLight& light);
 
 // A camera's intrinsics from JSON {"width", "height", and "fov_y_deg" or "fx", "fy" (and
 // optionally "cx", "cy")}: the light's camera in RV non-rigid, the projector in VR.
-Expected<lightfield::Camera> parse_intrinsics(const std::string& json_text, const std::string& file);
+Expected<lightfield::Camera> parse_intrinsics(const std::string& json_text,
+                                              const std::string& file);
 Expected<lightfield::Camera> read_intrinsics(const std::filesystem::path& file);
 
 // The frames filmed from the light (RV non-rigid): a folder of images (in name order), a video
@@ -151,7 +157,8 @@ lightfield::Image projector_frame(const Projector& projector, const RealObject& 
 // projector's light, M = the frame projected onto the room.
 lightfield::FrameLayers simulate_projection(const World& room, const Projector& projector,
                                             const lightfield::Image& frame, double ambient_t);
-void simulate_projection(const World& room, const Projector& projector, const lightfield::Image& frame,
-                         double ambient_t, lightfield::FrameLayers* out);  // reusing out's buffers
+void simulate_projection(const World& room, const Projector& projector,
+                         const lightfield::Image& frame, double ambient_t,
+                         lightfield::FrameLayers* out);  // reusing out's buffers
 
 }  // namespace vlight::modes

@@ -24,18 +24,18 @@ const char* to_string(Mode mode);  // "rv rigid", "rv filmed", "vr"
 
 struct ModeOptions {
   Mode mode = Mode::kRvRigid;
-  std::filesystem::path world;        // rv: the virtual world; vr: the room; empty = the sample scene
-  double ambient_level = -1.0;        // < 0: the world's ambient_level
-  std::filesystem::path model;        // rv rigid: the real object; vr: the virtual object (OBJ)
+  std::filesystem::path world;  // rv: the virtual world; vr: the room; empty = the sample scene
+  double ambient_level = -1.0;  // < 0: the world's ambient_level
+  std::filesystem::path model;  // rv rigid: the real object; vr: the virtual object (OBJ)
   double model_scale = 1.0;
-  std::vector<ObjectPose> poses;      // one per frame, cycling; empty = at the world's object centre
-  std::string camera;                 // rv filmed: a folder, a video file or a device ("0", ...)
-  std::filesystem::path intrinsics;   // rv filmed: the light camera's intrinsics (JSON)
-  std::filesystem::path projector;    // vr: the projector (JSON)
-  double soft_edge_px = 0.0;          // vr: the silhouette's soft edge
-  bool room = false;                  // vr: also build the room the frame lights (simulate)
-  ShadowOptions shadow;               // Eq. 2, Eq. 1's t, Ml's size
-  Status check() const;               // first invalid field, named as the CLI option
+  std::vector<ObjectPose> poses;     // one per frame, cycling; empty = at the world's object centre
+  std::string camera;                // rv filmed: a folder, a video file or a device ("0", ...)
+  std::filesystem::path intrinsics;  // rv filmed: the light camera's intrinsics (JSON)
+  std::filesystem::path projector;   // vr: the projector (JSON)
+  double soft_edge_px = 0.0;         // vr: the silhouette's soft edge
+  bool room = false;                 // vr: also build the room the frame lights (simulate)
+  ShadowOptions shadow;              // Eq. 2, Eq. 1's t, Ml's size
+  Status check() const;              // first invalid field, named as the CLI option
 };
 
 // What is reported about one frame, the same numbers for every front end.
@@ -57,11 +57,11 @@ class ModeRunner {
   ~ModeRunner();
 
   Mode mode() const;
-  const capture::Scene& scene() const;   // the world's (or room's) scene
+  const capture::Scene& scene() const;  // the world's (or room's) scene
   const World& world() const;
   // The frame's camera: the world's viewpoint (rv), the projector's (vr).
   const lightfield::Camera& frame_camera() const;
-  const Projector* projector() const;    // vr only, else null
+  const Projector* projector() const;  // vr only, else null
   // Frames in a run: the poses (at least 1); rv filmed: the folder's frames, -1 for a video or
   // a device (until it ends).
   int frame_count() const;

@@ -3,31 +3,30 @@
 // pose and the view's settings.
 #pragma once
 
+#include <glm/glm.hpp>
 #include <optional>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/types.h"
 
 namespace vlight::viewer {
 
 enum class Key {
-  kReset,          // pose, cone and ambient back to their defaults
+  kReset,  // pose, cone and ambient back to their defaults
   kNextMethod,
   kPreviousMethod,
-  kConeWider,      // +2 degrees (up to 80)
-  kConeNarrower,   // -2 degrees (down to 2)
-  kConeToggle,     // cone on / omnidirectional
-  kAmbientUp,      // t + 0.05 (up to 1)
-  kAmbientDown,    // t - 0.05 (down to 0)
-  kLayers,         // the layers view (S, M, K, A, I side by side) on / off
+  kConeWider,     // +2 degrees (up to 80)
+  kConeNarrower,  // -2 degrees (down to 2)
+  kConeToggle,    // cone on / omnidirectional
+  kAmbientUp,     // t + 0.05 (up to 1)
+  kAmbientDown,   // t - 0.05 (down to 0)
+  kLayers,        // the layers view (S, M, K, A, I side by side) on / off
 };
 
 struct ViewState {
   lightfield::VirtualLight light;
-  int method = 0;          // index into the controller's methods
+  int method = 0;           // index into the controller's methods
   double ambient_t = 0.25;  // Eq. 1's t (the paper's 0.25)
   bool layers = false;
 };
@@ -59,7 +58,8 @@ class FlashlightController {
   // A pose from outside (tracker, recorded path): replaces position and direction, and the cone
   // when given. Non-finite values are ignored (the last good pose holds). Keys keep it; mouse,
   // scroll and drag take the light back.
-  bool set_pose(const glm::dvec3& position, const glm::dvec3& direction, std::optional<double> cone_deg);
+  bool set_pose(const glm::dvec3& position, const glm::dvec3& direction,
+                std::optional<double> cone_deg);
 
   const ViewState& state() const { return state_; }
   const std::string& method() const { return methods_[state_.method]; }
@@ -71,8 +71,8 @@ class FlashlightController {
   glm::dvec2 half_extent_;
   std::vector<std::string> methods_;
   int width_ = 1, height_ = 1;
-  glm::dvec2 plane_uv_{0.0};   // planar: (u, v) on the plane; directional: the disc point
-  double distance_m_ = 0.0;    // planar: from the light plane towards the object
+  glm::dvec2 plane_uv_{0.0};  // planar: (u, v) on the plane; directional: the disc point
+  double distance_m_ = 0.0;   // planar: from the light plane towards the object
   double yaw_deg_ = 0.0, pitch_deg_ = 0.0;  // turn from the aim at the object
   double cone_deg_ = kDefaultConeDeg;
   bool cone_on_ = true;

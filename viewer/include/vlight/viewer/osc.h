@@ -7,11 +7,10 @@
 #include <atomic>
 #include <cstdint>
 #include <functional>
+#include <glm/glm.hpp>
 #include <memory>
 #include <optional>
 #include <string>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/expected.h"
 
@@ -41,7 +40,8 @@ Expected<OscObjectPose> parse_osc_object(const void* data, size_t size);
 // thread of its own.
 class OscReceiver {
  public:
-  static Expected<std::unique_ptr<OscReceiver>> start(int port, const std::string& bind_address = "127.0.0.1");
+  static Expected<std::unique_ptr<OscReceiver>> start(
+      int port, const std::string& bind_address = "127.0.0.1");
   ~OscReceiver();
   int port() const { return port_; }
   // The last good pose and how many good ones have arrived (0: none yet).

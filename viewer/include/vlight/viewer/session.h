@@ -26,17 +26,18 @@ struct ViewerOptions {
   // `model` and `projector`.
   std::string mode = "vv";
   std::filesystem::path package;
-  std::filesystem::path world;            // rv / vr (the room): a vlight.scene; empty = the sample
-  double ambient_level = -1.0;           // < 0: the world's ambient_level
-  std::filesystem::path model;            // the real (rv) or virtual (vr) object's mesh
+  std::filesystem::path world;  // rv / vr (the room): a vlight.scene; empty = the sample
+  double ambient_level = -1.0;  // < 0: the world's ambient_level
+  std::filesystem::path model;  // the real (rv) or virtual (vr) object's mesh
   double model_scale = 1.0;
-  std::filesystem::path model_pose;       // object poses CSV, looping; OSC /vlight/object overrides
+  std::filesystem::path model_pose;  // object poses CSV, looping; OSC /vlight/object overrides
   std::optional<glm::dvec3> model_position, model_rotation_deg;  // a fixed object pose
   std::string camera;                     // rv non-rigid: frames (folder, video, device)
   std::filesystem::path intrinsics;       // rv non-rigid: the light camera's intrinsics JSON
   float t1 = 0.2f, t2 = 0.4f, m0 = 0.0f;  // Eq. 2
   int shadow_size = 512;
-  std::filesystem::path projector;        // vr: the projector's intrinsics and cone (its pose is the light's)
+  std::filesystem::path
+      projector;  // vr: the projector's intrinsics and cone (its pose is the light's)
   double soft_edge_px = 0.0;
   // The methods the method keys cycle through; the first is shown first. Empty = the
   // registry's default set for the package's domain (methods.h), starting at the default
@@ -49,43 +50,43 @@ struct ViewerOptions {
   double falloff = 0.2;
   // A start-up pose (as `vlight render --pos/--dir`; no direction = aimed at the object).
   std::optional<glm::dvec3> position, direction;
-  int osc_port = -1;                      // -1 = no tracker; 0 = any free port
+  int osc_port = -1;  // -1 = no tracker; 0 = any free port
   std::string osc_bind = "127.0.0.1";
-  std::filesystem::path path;             // pose path to play (loops)
+  std::filesystem::path path;  // pose path to play (loops)
   // Path rows without a cone get this one (none = omnidirectional), as `vlight render --path`.
   std::optional<double> path_cone_deg;
-  std::filesystem::path record;           // CSV of the poses shown, written at the end
-  bool background_loading = true;         // false: every image is read before the first frame
-  bool layers = false;                    // start in the layers view
+  std::filesystem::path record;    // CSV of the poses shown, written at the end
+  bool background_loading = true;  // false: every image is read before the first frame
+  bool layers = false;             // start in the layers view
   // Window-only settings (window.h): the frame count and screenshot of a scripted run.
-  int frames = 0;                         // 0 = interactive until the window closes
-  std::filesystem::path screenshot;       // PNG of the last frame (with frames > 0)
-  bool screenshot_overlay = false;        // the screenshot includes the overlay
+  int frames = 0;                    // 0 = interactive until the window closes
+  std::filesystem::path screenshot;  // PNG of the last frame (with frames > 0)
+  bool screenshot_overlay = false;   // the screenshot includes the overlay
   bool overlay = true;
   bool vsync = false;
-  Status check() const;       // first invalid field, named as the CLI option
+  Status check() const;  // first invalid field, named as the CLI option
 };
 
 // The default method list for a package: the registry's default set for its domain.
 std::vector<std::string> default_methods(const lightfield::Manifest& manifest);
 
 struct FrameReport {
-  uint64_t frame = 0;             // frames stepped
-  uint64_t rendered = 0;          // frames whose image was recomputed
+  uint64_t frame = 0;     // frames stepped
+  uint64_t rendered = 0;  // frames whose image was recomputed
   lightfield::VirtualLight light;
-  std::string pose_source;        // "mouse", "path", "osc", "start"
-  std::string method;             // the method that rendered the frame
-  std::string preparing;          // a method being built (a fit), not shown yet
-  std::string method_error;       // why the last method asked for could not be built
-  lightfield::FrameInfo info;     // query, weights (grid indices), stand-ins
-  std::vector<int> light_ids;     // the weighted lights' ids, as info.weights
+  std::string pose_source;     // "mouse", "path", "osc", "start"
+  std::string method;          // the method that rendered the frame
+  std::string preparing;       // a method being built (a fit), not shown yet
+  std::string method_error;    // why the last method asked for could not be built
+  lightfield::FrameInfo info;  // query, weights (grid indices), stand-ins
+  std::vector<int> light_ids;  // the weighted lights' ids, as info.weights
   double ambient_t = 0.0;
   bool layers = false;
-  int loaded = 0, total = 0;      // images in memory / in the package
-  std::string load_error;         // the first image the loader could not read
+  int loaded = 0, total = 0;  // images in memory / in the package
+  std::string load_error;     // the first image the loader could not read
   uint64_t osc_good = 0, osc_malformed = 0;
   int osc_port = -1;
-  double render_ms = 0.0;         // the last recomputed frame
+  double render_ms = 0.0;  // the last recomputed frame
   // rv / vr: the object's pose, the share in shadow and for filmed frames the share darker than
   // t1 (the bright-screen check), as modes::ModeFrame defines them for `vlight rv` / `vr` too.
   glm::dvec3 object_position{0.0}, object_rotation_deg{0.0};
@@ -100,8 +101,9 @@ class ViewerSession {
   ~ViewerSession();
 
   FlashlightController& controller();
-  const lightfield::LightGrid* grid() const;      // the package's lights (the map); null in rv / vr
-  const lightfield::Camera& view_camera() const;  // the frame's camera (package, world or projector)
+  const lightfield::LightGrid* grid() const;  // the package's lights (the map); null in rv / vr
+  const lightfield::Camera& view_camera()
+      const;                        // the frame's camera (package, world or projector)
   bool is_loaded(int light) const;  // light `light`'s image is in memory (the map)
 
   // One frame: the path's next pose, or the latest tracker pose when a new one arrived, or the

@@ -13,16 +13,17 @@
 
 namespace vlight::viewer {
 
-// Per drawn frame (the most recent ~100,000), milliseconds: the whole frame (events to swap), the session's step (selection and
-// CPU render), the display conversion and texture upload, drawing and the swap.
+// Per drawn frame (the most recent ~100,000), milliseconds: the whole frame (events to swap), the
+// session's step (selection and CPU render), the display conversion and texture upload, drawing and
+// the swap.
 struct FrameTimes {
   std::vector<double> total_ms, step_ms, upload_ms, draw_ms;
 };
 
 struct RunStats {
-  int frames = 0;               // frames drawn
-  double seconds = 0.0;         // since the window opened
-  double fps = 0.0;             // 1000 / the mean drawn frame's ms (idle waits not counted)
+  int frames = 0;        // frames drawn
+  double seconds = 0.0;  // since the window opened
+  double fps = 0.0;      // 1000 / the mean drawn frame's ms (idle waits not counted)
   double median_frame_ms = 0.0;
   double median_step_ms = 0.0, median_upload_ms = 0.0, median_draw_ms = 0.0;
   int window_width = 0, window_height = 0;

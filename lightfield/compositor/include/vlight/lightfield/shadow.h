@@ -4,9 +4,8 @@
 // non-rigid, VR); no ray tracing here: the world points come from the mode's renderer.
 #pragma once
 
-#include <vector>
-
 #include <glm/glm.hpp>
+#include <vector>
 
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/types.h"

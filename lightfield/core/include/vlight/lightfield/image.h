@@ -79,7 +79,6 @@ Status write_png_display(const std::filesystem::path& file, const Image& display
 Status write_png8(const std::filesystem::path& file, int width, int height, int channels,
                   const std::vector<uint8_t>& data);
 
-
 // Box-filtered resize (OpenImageIO), any channel count.
 Image resize(const Image& image, int width, int height);
 // Thumbnails (all the same size) tiled row by row, `columns` wide, with `gap` pixels of

@@ -4,8 +4,8 @@
 
 #include <filesystem>
 #include <functional>
-#include <string>
 #include <optional>
+#include <string>
 #include <vector>
 
 #include "vlight/lightfield/expected.h"
@@ -23,8 +23,9 @@ Expected<std::vector<VirtualLight>> parse_pose_path(const std::string& text,
 // The content rows of CSV text, in order: each line's comma-separated fields (a trailing comma
 // gives an empty last field) with its 1-based number; blank lines and '#' comments skipped, CR-LF
 // tolerated. `row` returns an error to stop. Shared by the pose CSV readers.
-Status for_each_csv_row(const std::string& text,
-                        const std::function<Status(int line, const std::vector<std::string>& fields)>& row);
+Status for_each_csv_row(
+    const std::string& text,
+    const std::function<Status(int line, const std::vector<std::string>& fields)>& row);
 
 Status write_pose_path(const std::filesystem::path& file, const std::vector<VirtualLight>& poses);
 

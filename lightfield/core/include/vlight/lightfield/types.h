@@ -8,10 +8,9 @@
 
 #include <array>
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <optional>
 #include <string>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/limits.h"
 
@@ -55,13 +54,13 @@ struct LightDomain {
 
 struct LightSample {
   int id = 0;
-  std::string file;                     // relative to the package root, e.g. "images/0000.exr"
-  glm::dvec3 position{0.0};             // planar domain: rig frame, metres
-  glm::dvec3 direction{0.0, 0.0, -1.0}; // directional domain: unit vector from object to light
-  glm::dvec3 intensity{1.0};            // RGB intensity the image was captured with
-  double exposure = 1.0;                // relative exposure of the photograph
-  uint64_t bytes = 0;                   // file size
-  std::string sha256;                   // lowercase hex
+  std::string file;                      // relative to the package root, e.g. "images/0000.exr"
+  glm::dvec3 position{0.0};              // planar domain: rig frame, metres
+  glm::dvec3 direction{0.0, 0.0, -1.0};  // directional domain: unit vector from object to light
+  glm::dvec3 intensity{1.0};             // RGB intensity the image was captured with
+  double exposure = 1.0;                 // relative exposure of the photograph
+  uint64_t bytes = 0;                    // file size
+  std::string sha256;                    // lowercase hex
 };
 
 // A tracked flashlight. Without a cone it is an omnidirectional point light at `position`,
@@ -87,7 +86,10 @@ struct Weights {
   int count = 0;
   bool fell_back = false;  // the method fell back to knn (degenerate triangulation)
 
-  void clear() { count = 0; fell_back = false; }
+  void clear() {
+    count = 0;
+    fell_back = false;
+  }
   void add(int sample, double weight) {
     if (count < kMaxK) items[count++] = {sample, weight};
   }

@@ -3,10 +3,9 @@
 // triangulation and the convex hull used to clamp queries.
 #pragma once
 
+#include <glm/glm.hpp>
 #include <memory>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/types.h"
@@ -28,10 +27,10 @@ const char* to_string(QueryStatus status);
 
 struct LightQuery {
   QueryStatus status = QueryStatus::kOk;
-  bool lit = true;                    // false: the light contributes nothing, ambient only
-  glm::dvec3 plane_point{0.0};        // planar: where the line meets the plane (rig frame)
-  glm::dvec3 index_point{0.0};        // index space: (u, v, 0) planar, unit vector directional
-  glm::dvec2 layout_point{0.0};       // 2-D layout for triangulation (after hull clamping)
+  bool lit = true;               // false: the light contributes nothing, ambient only
+  glm::dvec3 plane_point{0.0};   // planar: where the line meets the plane (rig frame)
+  glm::dvec3 index_point{0.0};   // index space: (u, v, 0) planar, unit vector directional
+  glm::dvec2 layout_point{0.0};  // 2-D layout for triangulation (after hull clamping)
 };
 
 class LightGrid {
@@ -46,8 +45,8 @@ class LightGrid {
   int dimension() const;  // 2 planar, 3 directional
   const LightDomain& domain() const;
   const LightSample& sample(int index) const;
-  glm::dvec3 index_coord(int index) const;   // (u, v, 0) or unit vector
-  glm::dvec2 layout_coord(int index) const;  // plane coords or azimuthal equidistant
+  glm::dvec3 index_coord(int index) const;      // (u, v, 0) or unit vector
+  glm::dvec2 layout_coord(int index) const;     // plane coords or azimuthal equidistant
   const std::vector<glm::dvec2>& hull() const;  // counter-clockwise, layout space
 
   // Up to k (<= kMaxK + 1) nearest samples to `index_point` in index space, nearest first

@@ -29,7 +29,8 @@ struct FileEntry {
 struct Manifest {
   int version = kDatasetVersion;
   std::string units = "m";
-  std::string frame = "rig";  // x right, y down, z forward (camera optical frame at the grid centre)
+  std::string frame =
+      "rig";  // x right, y down, z forward (camera optical frame at the grid centre)
   LightDomain domain;
   Camera camera;
   std::string color_space = "lin_rec709";  // scene-linear, Rec.709 primaries
@@ -78,8 +79,7 @@ Expected<std::string> sha256_file(const std::filesystem::path& file);
 class PackageWriter {
  public:
   // `manifest` gives everything but the lights' files, sizes and checksums.
-  static Expected<PackageWriter> begin(const std::filesystem::path& destination,
-                                       Manifest manifest);
+  static Expected<PackageWriter> begin(const std::filesystem::path& destination, Manifest manifest);
   PackageWriter(PackageWriter&&) noexcept;
   PackageWriter& operator=(PackageWriter&&) noexcept;
   ~PackageWriter();

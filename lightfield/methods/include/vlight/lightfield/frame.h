@@ -3,9 +3,8 @@
 // then fill rows of S. The relighter (relighter.h) drives it and applies Eq. 1.
 #pragma once
 
-#include <vector>
-
 #include <glm/glm.hpp>
+#include <vector>
 
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/expected.h"

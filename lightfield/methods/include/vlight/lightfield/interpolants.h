@@ -1,5 +1,5 @@
 // Weighted methods' interpolants: one set of weights over the captured images for a query
-// (nearest, knn:K, delaunay, rbf, ...; each in its own file under src/methods/, listed in the
+// (nearest, knn:K, delaunay, rbf, ...; each in its own file in lightfield/methods/src/, listed in the
 // registry, methods.h). The relighter blends the weighted images.
 #pragma once
 

@@ -1,8 +1,8 @@
 // The method registry (DESIGN.md "Selection and interpolation"): every relighting method, by its
 // stable name, with its parameter, traits, one-line description and factory. Help texts,
 // default lists, the viewer's method keys, eval's default set and the tests' method matrix all
-// come from here. A method is one file in lightfield/src/methods/ plus one line in
-// lightfield/src/methods/methods.def (README "Adding a method").
+// come from here. A method is one file in lightfield/methods/src/ plus one line in
+// lightfield/methods/src/methods.def (README "Adding a method").
 #pragma once
 
 #include <memory>
@@ -38,13 +38,13 @@ struct MethodTraits {
 // What a factory is given. Everything referenced outlives the producer.
 struct MethodContext {
   const Package& package;
-  const LightGrid& grid;                // the lights in use (a subset with options.lights)
-  const std::vector<int>& to_package;   // grid sample -> package light
-  int parameter = 0;                    // the entry's parameter (K, the HSH order), else 0
+  const LightGrid& grid;               // the lights in use (a subset with options.lights)
+  const std::vector<int>& to_package;  // grid sample -> package light
+  int parameter = 0;                   // the entry's parameter (K, the HSH order), else 0
   FitSpace fit_space = kDefaultFitSpace;
-  bool progress = false;                // progress of a fit on stderr
-  bool nearfield_depth = true;          // use the package's depth map when it has one
-  bool stand_ins = false;               // never read an image in a frame (RelightOptions)
+  bool progress = false;        // progress of a fit on stderr
+  bool nearfield_depth = true;  // use the package's depth map when it has one
+  bool stand_ins = false;       // never read an image in a frame (RelightOptions)
 };
 
 using MethodFactory = Expected<std::unique_ptr<MethodProducer>> (*)(const MethodContext&);
@@ -71,7 +71,7 @@ const MethodEntry* find_method(std::string_view name);  // by entry name; null =
 struct MethodSpec {
   const MethodEntry* entry = nullptr;  // null = the default method
   int parameter = 0;
-  MethodSpec();  // the default method
+  MethodSpec();              // the default method
   std::string name() const;  // the stable name: "nearest", "knn:4", "delaunay", "hsh:3"
   const MethodTraits& traits() const { return entry->traits; }
   bool fitted() const { return entry->traits.fitted; }

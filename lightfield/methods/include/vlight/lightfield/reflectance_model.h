@@ -12,10 +12,9 @@
 
 #include <filesystem>
 #include <functional>
+#include <glm/glm.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
@@ -27,8 +26,8 @@ class Package;
 struct ModelSpec {
   enum class Basis { kPtm, kHsh };
   Basis basis = Basis::kHsh;
-  int order = 3;          // HSH only: 2..4 (4, 9 or 16 terms)
-  int terms() const;      // 6 for PTM
+  int order = 3;             // HSH only: 2..4 (4, 9 or 16 terms)
+  int terms() const;         // 6 for PTM
   std::string name() const;  // "ptm", "hsh:2", "hsh:3", "hsh:4"
 };
 inline constexpr int kMaxModelTerms = 16;

@@ -8,20 +8,20 @@
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/frame.h"
 #include "vlight/lightfield/image.h"
-#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/light_grid.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/package.h"
 
 namespace vlight::lightfield {
 
 struct RelightOptions {
-  MethodSpec method;       // the registry's default unless set (methods.h)
+  MethodSpec method;  // the registry's default unless set (methods.h)
   // t of Eq. 1, in [0, 1]. 0 here (the method's S alone, as evaluation compares it); the
   // commands default to kDefaultAmbientT.
   double ambient_t = 0.0;
   FitSpace fit_space = kDefaultFitSpace;  // fitted methods (ptm, hsh:N) only
-  bool progress = false;   // progress of a model fit on stderr
-  bool nearfield_depth = true;  // nearfield: the package's depth map when it has one
+  bool progress = false;                  // progress of a model fit on stderr
+  bool nearfield_depth = true;            // nearfield: the package's depth map when it has one
   // The package's lights to use, by index (repeats allowed: duplicate lights); empty = all.
   // Evaluation protocols use it for leave-one-out, sparse regions and degenerate databases.
   std::vector<int> lights;
@@ -29,7 +29,7 @@ struct RelightOptions {
   // not loaded yet is replaced by the nearest loaded one (index space), and the ambient term
   // waits for the ambient view. Fitted methods still read every image at create().
   bool stand_ins = false;
-  Status check() const;    // first invalid field
+  Status check() const;  // first invalid field
 };
 
 // Holds the light grid, the method's producer and every per-frame buffer: render() allocates

@@ -5,13 +5,12 @@
 #pragma once
 
 #include <cstdint>
+#include <glm/glm.hpp>
 #include <initializer_list>
 #include <limits>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
-
-#include <glm/glm.hpp>
-#include <nlohmann/json.hpp>
 
 #include "vlight/lightfield/expected.h"
 
@@ -37,28 +36,30 @@ class JsonReader {
   // The root must be an object.
   Expected<json> parse(const std::string& text) const;
   // {"format": FORMAT, "version": 1..max_version} at the root.
-  Status format(const json& doc, const char* format, int64_t max_version, int64_t* version = nullptr) const;
+  Status format(const json& doc, const char* format, int64_t max_version,
+                int64_t* version = nullptr) const;
 
   Error error(const std::string& field, const std::string& what) const;
 
   // Absent and null fields are "missing" when required, else left as they are (Status ok).
   // Rejects keys outside `allowed` ("comment" is always allowed).
-  Status keys(const json& obj, const std::string& field, std::initializer_list<const char*> allowed) const;
+  Status keys(const json& obj, const std::string& field,
+              std::initializer_list<const char*> allowed) const;
   Status object(const json& parent, const char* key, const std::string& field, const json** out,
                 bool required = true) const;
   Status array(const json& parent, const char* key, const std::string& field, const json** out,
                bool required = true) const;
-  Status number(const json& obj, const char* key, const std::string& field, double* out, bool required = true,
-                double lo = -kInf, double hi = kInf) const;
-  Status integer(const json& obj, const char* key, const std::string& field, int64_t* out, bool required = true,
-                 int64_t lo = INT64_MIN, int64_t hi = INT64_MAX) const;
+  Status number(const json& obj, const char* key, const std::string& field, double* out,
+                bool required = true, double lo = -kInf, double hi = kInf) const;
+  Status integer(const json& obj, const char* key, const std::string& field, int64_t* out,
+                 bool required = true, int64_t lo = INT64_MIN, int64_t hi = INT64_MAX) const;
   Status string(const json& obj, const char* key, const std::string& field, std::string* out,
                 bool required = true) const;
   // `n` finite numbers within +-limit; with `scalar_ok` one number fills all of them.
   Status numbers(const json& obj, const char* key, const std::string& field, int n, double* out,
                  bool required = true, bool scalar_ok = false, double limit = kInf) const;
-  Status vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out, bool required = true,
-              bool scalar_ok = false, double limit = kInf) const;
+  Status vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out,
+              bool required = true, bool scalar_ok = false, double limit = kInf) const;
   // One value that must be a finite number (an element of a larger structure).
   Status finite(const json& v, const std::string& field, double* out, double limit = kInf) const;
 
