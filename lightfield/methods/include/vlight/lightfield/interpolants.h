@@ -1,6 +1,6 @@
 // Weighted methods' interpolants: one set of weights over the captured images for a query
-// (nearest, knn:K, delaunay, rbf, ...; each in its own file in lightfield/methods/src/, listed in the
-// registry, methods.h). The relighter blends the weighted images.
+// (nearest, knn:K, delaunay, rbf, ...; each in its own file in lightfield/methods/src/, listed in
+// the registry, methods.h). The relighter blends the weighted images.
 #pragma once
 
 #include <memory>
