@@ -28,8 +28,12 @@ class Nearfield final : public MethodProducer {
     for (int i = 0; i < size_; ++i) scale_[i] = source_.scale(i, light);
     selector_.prepare(light, info->query, scale_);
     // A stand-in is normalised by its own capture: the lattice is prepared again with its scale.
-    const std::vector<int> used = selector_.used_samples();
-    std::vector<int> use(used.size());
+    // The selector's list is copied: a second prepare() below rebuilds it. Both buffers are
+    // members, so a frame allocates nothing once they have grown.
+    used_.assign(selector_.used_samples().begin(), selector_.used_samples().end());
+    const std::vector<int>& used = used_;
+    std::vector<int>& use = use_;
+    use.resize(used.size());
     bool rescaled = false;
     for (size_t k = 0; k < used.size(); ++k) {
       use[k] = source_.image_sample(used[k], info);
@@ -69,6 +73,7 @@ class Nearfield final : public MethodProducer {
   int size_;
   std::vector<glm::dvec3> scale_;        // per light, this frame
   std::vector<const uint16_t*> pixels_;  // the used lights' images
+  std::vector<int> used_, use_;          // this frame's lights and the images used for them
   std::vector<uint16_t> zero_image_;     // stand-ins: a light with nothing loaded yet
 };
 
