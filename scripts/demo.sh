@@ -25,8 +25,7 @@ mkdir -p "$out"
 "$vlight" capture plan --preset naemura2002 -o "$out/plan.json" --draw "$out/plan.png"
 "$vlight" capture synth --plan "$out/plan.json" ${size:+--size "$size"} -o "$out/sample.vlight"
 "$vlight" check "$out/sample.vlight"
-"$vlight" render "$out/sample.vlight" --path "$root/samples/flashlight_path.csv" \
-  --method knn:4 --ambient 0.25 -o "$out/frames"
+"$vlight" render "$out/sample.vlight" --path "$root/samples/flashlight_path.csv" -o "$out/frames"  # the defaults: delaunay, t = 0.25
 
 echo
 echo "capture plan:  $out/plan.json (drawing $out/plan.png)"
