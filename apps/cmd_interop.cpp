@@ -45,8 +45,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
         ptm_format = "lrgb", method,
         fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
     int order = 3;
-    bool json = false, quiet = false, order_given = false, fit_space_given = false,
-         ptm_format_given = false;
+    bool json = false, quiet = false, order_given = false, fit_space_given = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -57,20 +56,24 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
       ->required();
   app->add_option("--lp", opt->lp,
                   "Write the lights as an RTI .lp file (directions, RTI convention)");
-  app->add_option("--ptm", opt->ptm, "Fit a PTM (display-referred) and write it as PTM_1.2");
+  auto* ptm =
+      app->add_option("--ptm", opt->ptm, "Fit a PTM (display-referred) and write it as PTM_1.2");
   app->add_option("--ptm-format", opt->ptm_format, "lrgb (one polynomial, per-pixel colour) or rgb")
       ->capture_default_str()
-      ->each([opt](const std::string&) { opt->ptm_format_given = true; });
-  app->add_option("--hsh", opt->hsh,
-                  "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti");
+      ->needs(ptm);
+  auto* hsh = app->add_option("--hsh", opt->hsh,
+                              "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti");
   app->add_option("--order", opt->order, "HSH order N for --hsh: 2, 3 or 4 (N*N terms)")
       ->check(CLI::Range(2, 4))
       ->capture_default_str()
+      ->needs(hsh)
       ->each([opt](const std::string&) { opt->order_given = true; });
-  app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method");
-  app->add_option("--method", opt->method, "Model for --model: ptm or hsh:N");
+  auto* model =
+      app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method");
+  app->add_option("--method", opt->method, "Model for --model: ptm or hsh:N")->needs(model);
   app->add_option("--fit-space", opt->fit_space, "Fit space for --model: linear or display")
       ->capture_default_str()
+      ->needs(model)
       ->each([opt](const std::string&) { opt->fit_space_given = true; });
   app->add_flag("--json", opt->json, "Print a JSON report on stdout");
   app->add_flag("-q,--quiet", opt->quiet, "No progress on stderr");
@@ -79,11 +82,6 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
          using namespace lightfield;
          if (opt->lp.empty() && opt->ptm.empty() && opt->hsh.empty() && opt->model.empty())
            throw UsageError{"name at least one of --lp, --ptm, --hsh, --model"};
-         if (opt->ptm_format_given && opt->ptm.empty())
-           throw UsageError{"--ptm-format goes with --ptm"};
-         if (opt->order_given && opt->hsh.empty()) throw UsageError{"--order goes with --hsh"};
-         if ((!opt->method.empty() || opt->fit_space_given) && opt->model.empty())
-           throw UsageError{"--method and --fit-space go with --model"};
          {
            std::error_code fec;
            if (opt->order_given && fs::is_regular_file(opt->input, fec))

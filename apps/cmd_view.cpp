@@ -55,8 +55,6 @@ struct ViewCommand {
     o.cone_deg = cone_deg;       // none: omnidirectional, as `vlight render` without --cone
     o.path_cone_deg = cone_deg;  // path rows without a cone: as `vlight render --path`
     if (no_cone && cone_deg) throw UsageError{"--cone and --no-cone: give one"};
-    if (o.screenshot_overlay && o.screenshot.empty())
-      throw UsageError{"--screenshot-overlay goes with --screenshot"};
     if (!pos.empty()) o.position = parse_vec3("--pos", pos);
     if (!model_at.empty()) {  // px,py,pz[,rx,ry,rz]
       const char* expect = "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)";
@@ -171,9 +169,11 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--record", cmd->o.record, "Write the poses shown to this CSV at the end");
   app->add_option("--frames", cmd->o.frames, "Render N frames, then exit (scripted runs)")
       ->check(CLI::Range(1, 100000000));
-  app->add_option("--screenshot", cmd->o.screenshot, "With --frames: write the last frame as PNG");
+  auto* screenshot = app->add_option("--screenshot", cmd->o.screenshot,
+                                     "With --frames: write the last frame as PNG");
   app->add_flag("--screenshot-overlay", cmd->o.screenshot_overlay,
-                "The screenshot shows the whole window, overlay included");
+                "The screenshot shows the whole window, overlay included")
+      ->needs(screenshot);
   app->add_flag("--layers", cmd->o.layers, "Start in the layers view (S, M, K, A, I side by side)");
   app->add_flag("--preload", cmd->preload,
                 "Read every image before the first frame (default: in the background)");
