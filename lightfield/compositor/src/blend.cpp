@@ -6,7 +6,7 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "eq1.h"
+#include "vlight/lightfield/detail/eq1.h"
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/image.h"
 

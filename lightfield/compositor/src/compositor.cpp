@@ -7,7 +7,7 @@
 #include <cstdlib>
 #include <type_traits>
 
-#include "eq1.h"
+#include "vlight/lightfield/detail/eq1.h"
 #include "vlight/lightfield/detail/cpu_features.h"
 
 namespace vlight::lightfield {

@@ -60,6 +60,10 @@ class Nearfield final : public MethodProducer {
   void fill_rows(int y0, int y1, float* S) const override {
     selector_.blend_rows(y0, y1, pixels_, S);
   }
+  bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const override {
+    selector_.blend_rows(y0, y1, pixels_, I, &eq1);
+    return true;
+  }
 
   size_t bytes_held() const override {
     return scale_.size() * (sizeof(glm::dvec3) + sizeof(void*)) +

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "vlight/lightfield/detail/cpu_features.h"
+#include "vlight/lightfield/detail/eq1.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/nearfield.h"
 
@@ -136,9 +137,12 @@ void blend_segment_portable(int count, const float* wl, const float* wr, const f
 }
 
 #if VLIGHT_X86_SIMD
+// With `eq1` (its layers at this segment's first pixel), Eq. 1 is applied to each 8 pixels
+// before they leave the registers.
 __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(
     int count, const float* wl, const float* wr, const float (*scale)[3],
-    const uint16_t* const* src, int pixels, float inv_t, float* out) {
+    const uint16_t* const* src, int pixels, float inv_t, float* out, const Eq1Layers* eq1) {
+  const detail::Eq1Avx2 e(eq1 ? eq1->t : 0.0f);
   const int full = pixels / 8 * 8;  // 8 pixels = 24 values = three vectors
   // fx per value: value e belongs to pixel e / 3.
   alignas(32) static const float fxe[24] = {0, 0, 0, 1, 1, 1, 2, 2, 2, 3, 3, 3,
@@ -172,6 +176,10 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(
           ws[u][k] = _mm256_add_ps(ws[u][k], step[u][k]);
         }
       }
+      if (eq1) {
+        e.store8(acc[0], acc[1], acc[2], eq1->M, eq1->K, eq1->A, size_t(x0), out + size_t(x0) * 3);
+        continue;
+      }
       for (int k = 0; k < 3; ++k) _mm256_storeu_ps(out + size_t(x0) * 3 + 8 * k, acc[k]);
     }
   }
@@ -187,6 +195,9 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(
     }
     blend_segment_portable(count, wl2, wr2, scale, rest, pixels - full, inv_t,
                            out + size_t(full) * 3);
+    if (eq1)
+      detail::composite_portable(out, eq1->M, eq1->K, eq1->A, eq1->t, size_t(full), size_t(pixels),
+                                 out);
   }
 }
 #endif
@@ -194,7 +205,8 @@ __attribute__((target("avx2,fma,f16c"))) void blend_segment_avx2(
 }  // namespace
 
 void NearfieldSelector::blend_rows(int y_begin, int y_end,
-                                   const std::vector<const uint16_t*>& images, float* out) const {
+                                   const std::vector<const uint16_t*>& images, float* out,
+                                   const Eq1Layers* eq1) const {
   const int W = camera_.width, T = lattice_px_;
   const float inv_t = 1.0f / float(T);
   const bool avx2 = detail::have_avx2_fma_f16c();
@@ -205,8 +217,16 @@ void NearfieldSelector::blend_rows(int y_begin, int y_end,
       const Cell& cell = cells_[size_t(cy) * nx_ + cx];
       const int x0 = cx * T, pixels = std::min(T, W - x0);
       float* dst = out + (size_t(y) * W + x0) * 3;
+      // Eq. 1's layers at this segment's first pixel.
+      Eq1Layers seg;
+      if (eq1) {
+        const size_t p = size_t(y - y_begin) * W + x0;
+        seg = {eq1->M ? eq1->M + p : nullptr, eq1->K ? eq1->K + p : nullptr,
+               eq1->A ? eq1->A + 3 * p : nullptr, eq1->t};
+      }
       if (cell.count == 0) {
         std::fill(dst, dst + size_t(pixels) * 3, 0.0f);
+        if (eq1) composite_span(dst, seg.M, seg.K, seg.A, seg.t, size_t(pixels), dst);
         continue;
       }
       float wl[kMaxNearfieldCellInputs], wr[kMaxNearfieldCellInputs];
@@ -218,11 +238,13 @@ void NearfieldSelector::blend_rows(int y_begin, int y_end,
       }
 #if VLIGHT_X86_SIMD
       if (avx2) {
-        blend_segment_avx2(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
+        blend_segment_avx2(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst,
+                           eq1 ? &seg : nullptr);
         continue;
       }
 #endif
       blend_segment_portable(cell.count, wl, wr, cell.scale, src, pixels, inv_t, dst);
+      if (eq1) composite_span(dst, seg.M, seg.K, seg.A, seg.t, size_t(pixels), dst);
     }
   }
 }

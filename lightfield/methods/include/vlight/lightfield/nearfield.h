@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <vector>
 
+#include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/interpolants.h"
 #include "vlight/lightfield/light_grid.h"
@@ -49,8 +50,10 @@ class NearfieldSelector {
 
   // Blends rows [y_begin, y_end) into `out` (the whole image's base pointer, RGB float), with
   // `images[sample]` the interleaved RGB binary16 pixels of each used sample. Thread-safe.
-  void blend_rows(int y_begin, int y_end, const std::vector<const uint16_t*>& images,
-                  float* out) const;
+  // With `eq1` (its layers at row y_begin's first pixel), each row gets the rest of Eq. 1 as
+  // soon as it is blended, while it is in the first-level cache.
+  void blend_rows(int y_begin, int y_end, const std::vector<const uint16_t*>& images, float* out,
+                  const Eq1Layers* eq1 = nullptr) const;
 
   // The weights at one pixel as the lattice interpolates them (sample, weight incl. scale of
   // channel 0). For tests and the overlay.

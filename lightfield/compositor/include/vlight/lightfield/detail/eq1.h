@@ -1,7 +1,7 @@
 // Eq. 1, I = (1 - t) * M * K * S + t * A, written once: the scalar form and the AVX2 form of
 // 8 pixels, used by composite_span (compositor.cpp) and by the blend kernel's fused epilogue
-// (blend.cpp), so that every path composites with the same arithmetic. Private to the
-// compositor target.
+// (blend.cpp) and nearfield's segment kernel, so that every path composites with the same
+// arithmetic. A detail of lightfield's targets, not of its API.
 #pragma once
 
 #include <cmath>
