@@ -6,8 +6,8 @@
 #include <cstdlib>
 #include <cstring>
 
-#include "vlight/lightfield/detail/eq1.h"
 #include "vlight/lightfield/detail/cpu_features.h"
+#include "vlight/lightfield/detail/eq1.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {

@@ -7,8 +7,8 @@
 #include <cstdlib>
 #include <type_traits>
 
-#include "vlight/lightfield/detail/eq1.h"
 #include "vlight/lightfield/detail/cpu_features.h"
+#include "vlight/lightfield/detail/eq1.h"
 
 namespace vlight::lightfield {
 
