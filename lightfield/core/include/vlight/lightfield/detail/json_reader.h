@@ -55,7 +55,7 @@ class JsonReader {
                  bool required = true, int64_t lo = INT64_MIN, int64_t hi = INT64_MAX) const;
   Status string(const json& obj, const char* key, const std::string& field, std::string* out,
                 bool required = true) const;
-  // `n` finite numbers within +-limit; with `scalar_ok` one number fills all of them.
+  // `n` (at most 16) finite numbers within +-limit; with `scalar_ok` one number fills them all.
   Status numbers(const json& obj, const char* key, const std::string& field, int n, double* out,
                  bool required = true, bool scalar_ok = false, double limit = kInf) const;
   Status vec3(const json& obj, const char* key, const std::string& field, glm::dvec3* out,
