@@ -1,10 +1,7 @@
 // vlight render PKG --pos X,Y,Z [--dir X,Y,Z] [--cone DEG] ... -o OUT.(exr|png)
 // vlight render PKG --path PATH.csv -o DIR/   (one frame per pose, plus a contact sheet)
 // vlight render MODEL.(ptm|rti|exr) ...      (a fitted model file: no package, no cone)
-#include <unistd.h>
-
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -16,10 +13,8 @@
 #include "vlight/interop/rti_formats.h"
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/frame_sink.h"
-#include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/pose_path.h"
-#include "vlight/lightfield/progress.h"
 #include "vlight/lightfield/relighter.h"
 
 namespace vlight::cli {
@@ -169,50 +164,23 @@ struct RenderCommand {
         if (p.cone_half_angle_deg)
           return fail(pose.path +
                       ": cone_deg: a model file has no camera for a cone (render a package)");
-    if (Status st = sink.open(); !st) return fail(st.error());
-    auto display = sink.display();  // the contact sheet's thumbnails are display-referred
-    if (!display) return fail(display.error());
-    const int n = int(poses->size());
-    // The contact sheet shows at most kMaxContactSheetFrames frames, evenly spaced.
-    const int shown = std::min(n, kMaxContactSheetFrames);
-    auto on_sheet = [&](int i) {
-      return (int64_t(i) * shown) / n != (int64_t(i - 1) * shown) / n || i == 0;
-    };
-    const int columns = std::max(1, int(std::ceil(std::sqrt(shown * 1.5))));
-    const int tw =
-        sheet_width > 0 ? sheet_width : std::min(src.width, std::max(64, 1600 / columns));
-    const int th = std::max(1, int(std::lround(double(tw) * src.height / src.width)));
-    std::vector<Image> thumbs;
     nlohmann::json frames = nlohmann::json::array();
-    Progress progress("render", n, !report.quiet);
-    std::vector<double> render_ms;  // per frame; the first ones include loading images
-    for (int i = 0; i < n; ++i) {
+    const int n = int(poses->size());
+    auto render_pose = [&](int i, Image* frame) -> Status {
       VirtualLight light = (*poses)[i];
       light.falloff = falloff;
       light.intensity = base.intensity;
-      auto t0 = std::chrono::steady_clock::now();
-      auto info = src.render(light, &frame);
-      render_ms.push_back(
-          std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
-      if (!info) return fail(info.error());
-      if (Status s = sink.write(i, frame); !s) return fail(s.error());
-      if (on_sheet(i)) {
-        Image thumb = resize(frame, tw, th);
-        (*display)->apply(thumb);
-        thumbs.push_back(std::move(thumb));
-      }
+      auto info = src.render(light, frame);
+      if (!info) return info.error();
       nlohmann::json f = frame_json(*info, src);
       f["file"] = sink.final_path(i).string();
       frames.push_back(f);
-      progress.advance();
-    }
-    progress.finish();
-    std::sort(render_ms.begin(), render_ms.end());
-    const double median_ms = render_ms[render_ms.size() / 2];
-    Image sheet = tile_images(thumbs, columns, 4, 0.1f);
-    if (Status s = write_png_display(sink.staged("contact_sheet.png"), sheet); !s)
-      return fail(s.error());
-    if (Status s = sink.commit(); !s) return fail(s.error());
+      return {};
+    };
+    auto median = write_frame_sequence(sink, n, src.width, src.height, sheet_width, render_pose,
+                                       !report.quiet);
+    if (!median) return fail(median.error());
+    const double median_ms = *median;
     const fs::path sheet_file = sink.final_named("contact_sheet.png");
     if (report.json) {
       print_json({{"frames", frames},

@@ -2,9 +2,15 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <cctype>
+#include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <vector>
+
+#include "vlight/lightfield/limits.h"
+#include "vlight/lightfield/progress.h"
 
 namespace vlight::lightfield {
 namespace fs = std::filesystem;
@@ -116,6 +122,46 @@ Status FrameSink::commit() {
                    ": cannot be moved into place: " + ec.message()};
   }
   return {};
+}
+
+Expected<double> write_frame_sequence(FrameSink& sink, int n, int width, int height,
+                                      int sheet_width,
+                                      const std::function<Status(int, Image*)>& render,
+                                      bool progress) {
+  if (n < 1 || width < 1 || height < 1) return Error{"no frames to write"};
+  if (Status s = sink.open(); !s) return s.error();
+  auto display = sink.display();  // the contact sheet's thumbnails are display-referred
+  if (!display) return display.error();
+  const int shown = std::min(n, kMaxContactSheetFrames);  // evenly spaced
+  auto on_sheet = [&](int i) {
+    return i == 0 || (int64_t(i) * shown) / n != (int64_t(i - 1) * shown) / n;
+  };
+  const int columns = std::max(1, int(std::ceil(std::sqrt(shown * 1.5))));
+  const int tw = sheet_width > 0 ? sheet_width : std::min(width, std::max(64, 1600 / columns));
+  const int th = std::max(1, int(std::lround(double(tw) * height / width)));
+  std::vector<Image> thumbs;
+  std::vector<double> ms;  // per frame; the first ones include loading images
+  Progress bar("render", n, progress);
+  Image frame;
+  for (int i = 0; i < n; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    if (Status s = render(i, &frame); !s) return s.error();
+    ms.push_back(
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+    if (Status s = sink.write(i, frame); !s) return s.error();
+    if (on_sheet(i)) {
+      Image thumb = resize(frame, tw, th);
+      (*display)->apply(thumb);
+      thumbs.push_back(std::move(thumb));
+    }
+    bar.advance();
+  }
+  bar.finish();
+  const Image sheet = tile_images(thumbs, columns, 4, 0.1f);
+  if (Status s = write_png_display(sink.staged("contact_sheet.png"), sheet); !s) return s.error();
+  if (Status s = sink.commit(); !s) return s.error();
+  std::sort(ms.begin(), ms.end());
+  return ms[ms.size() / 2];
 }
 
 }  // namespace vlight::lightfield

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <optional>
 #include <string>
@@ -56,5 +57,15 @@ class FrameSink {
   std::filesystem::path staging_;
   std::optional<DisplayTransform> display_;
 };
+
+// A run of `frames` frames into an opened `sink` of several frames, with a contact sheet
+// (contact_sheet.png, at most kMaxContactSheetFrames thumbnails of `sheet_width` pixels, evenly
+// spaced; 0 = automatic): `render(i, &frame)` makes frame i (scene-linear RGB of width x
+// height); each is written as it comes, the sheet beside them, then the sink commits. A
+// failure leaves the output as it was. Returns the median time of `render`, ms.
+Expected<double> write_frame_sequence(FrameSink& sink, int frames, int width, int height,
+                                      int sheet_width,
+                                      const std::function<Status(int, Image*)>& render,
+                                      bool progress);
 
 }  // namespace vlight::lightfield
