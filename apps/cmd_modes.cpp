@@ -133,11 +133,25 @@ struct RvCommand {
     mo.camera = camera;
     mo.intrinsics = intrinsics;
     mo.shadow = shadow;
+    // The light's path (a single pose is aimed once the world is known) and, for RV rigid, the
+    // frame count: the output is checked against it (exit 2) before the mesh and the world load.
+    std::vector<VirtualLight> lights;
+    if (!position) {
+      auto p = read_pose_path(pose.path, pose.cone_deg);
+      if (!p) return fail(p.error());
+      if (p->empty()) return fail(pose.path + ": no poses");
+      lights = std::move(*p);
+    }
+    FrameSink sink("-o", output);
+    int frames = 0;  // -1: not known (a video or a device)
+    if (rigid) {
+      frames = int(std::max(position ? size_t(1) : lights.size(), mo.poses.size()));
+      if (Status s = sink.check(frames, layers); !s) throw UsageError{s.message()};
+    }
+    // The data: the world, the object or the filmed frames (the modes runner).
     auto runner = modes::ModeRunner::open(mo);
     if (!runner) return fail(runner.error());
     modes::ModeRunner& run = **runner;
-    // The light's poses (aimed at the world's object centre by default).
-    std::vector<VirtualLight> lights;
     if (position) {
       VirtualLight l;
       l.position = *position;
@@ -146,22 +160,13 @@ struct RvCommand {
         throw UsageError{"--pos: the light sits at the scene's object_center; give --dir"};
       l.cone_half_angle_deg = pose.cone_deg;
       lights.push_back(l);
-    } else {
-      auto p = read_pose_path(pose.path, pose.cone_deg);
-      if (!p) return fail(p.error());
-      if (p->empty()) return fail(pose.path + ": no poses");
-      lights = std::move(*p);
     }
-    int frames = 0;  // -1: not known (a video or a device)
-    if (rigid) {
-      frames = int(std::max(lights.size(), mo.poses.size()));
-    } else {
+    if (!rigid) {
       frames = run.frame_count();
       if (max_frames > 0)
         frames = frames < 0 ? (max_frames == 1 ? 1 : -1) : std::min(frames, max_frames);
+      if (Status s = sink.check(frames, layers); !s) throw UsageError{s.message()};
     }
-    FrameSink sink("-o", output);
-    if (Status s = sink.check(frames, layers); !s) throw UsageError{s.message()};
     if (Status s = sink.open(); !s) return fail(s.error());
 
     nlohmann::json out_frames = nlohmann::json::array();

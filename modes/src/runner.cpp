@@ -185,7 +185,7 @@ Expected<bool> ModeRunner::step(const lf::VirtualLight& light, ModeFrame* info, 
   if (im.frames) {
     auto more = im.frames->next(&im.filmed);
     if (!more) return more.error();
-    if (!*more) return false;
+    if (!*more && !(im.options.hold_last_frame && !im.filmed.pixels.empty())) return false;
     if (im.filmed.pixels.empty()) return Error{im.options.camera + ": no frame"};
     info->dark_fraction = lf::dark_fraction(im.filmed, so.t1);
     Ml = filmed_shadow(*im.world, im.intrinsics, light, im.filmed, so);

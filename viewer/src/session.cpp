@@ -271,7 +271,8 @@ struct ViewerSession::Impl {
     mo.intrinsics = options.intrinsics;
     mo.projector = options.projector;
     mo.soft_edge_px = options.soft_edge_px;
-    mo.room = true;  // vr: L shows the room the frame lights
+    mo.room = true;             // vr: L shows the room the frame lights
+    mo.hold_last_frame = true;  // rv filmed: the last filmed frame stands when they end
     mo.shadow.t1 = options.t1, mo.shadow.t2 = options.t2, mo.shadow.m0 = options.m0;
     mo.shadow.shadow_size = options.shadow_size;
     mo.shadow.ambient_t = options.ambient_t;

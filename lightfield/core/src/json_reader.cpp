@@ -68,7 +68,11 @@ std::string num(double x) {
     std::snprintf(b, sizeof(b), "%g", x);
   return b;
 }
-std::string range_text(double lo, double hi) { return "[" + num(lo) + ", " + num(hi) + "]"; }
+std::string range_text(double lo, double hi) {
+  std::string r = "[";  // built piecewise: GCC 12 misreports "[" + string (-Wrestrict)
+  r.append(num(lo)).append(", ").append(num(hi)).append("]");
+  return r;
+}
 
 }  // namespace
 
@@ -195,7 +199,8 @@ Status JsonReader::string(const json& obj, const char* key, const std::string& f
   const json* v = member(obj, key);
   const std::string f = join(field, key);
   if (!v) return required ? fail(f, "missing") : Status{};
-  if (!v->is_string() || is_marker(*v)) return fail(f, "not a string");
+  if (!v->is_string() || v->get_ref<const std::string&>() == kNonFinite)
+    return fail(f, "not a string");
   *out = v->get<std::string>();
   return {};
 }

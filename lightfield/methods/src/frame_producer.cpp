@@ -58,7 +58,11 @@ class WeightedImages final : public MethodProducer {
       BlendInput& in = inputs_[count_++];
       in.pixels = *px;
       const glm::dvec3 s = source_.scale(use, light);
-      for (int c = 0; c < 3; ++c) in.weight[c] = float(w.weight * s[c]);
+      // Finite in float too (a tiny exposure can overflow it): the fused Eq. 1 relies on it.
+      for (int c = 0; c < 3; ++c) {
+        const float v = float(w.weight * s[c]);
+        in.weight[c] = std::isfinite(v) ? v : 0.0f;
+      }
     }
     return {};
   }

@@ -34,8 +34,10 @@ struct ModeOptions {
   std::filesystem::path projector;   // vr: the projector (JSON)
   double soft_edge_px = 0.0;         // vr: the silhouette's soft edge
   bool room = false;                 // vr: also build the room the frame lights (simulate)
-  ShadowOptions shadow;              // Eq. 2, Eq. 1's t, Ml's size
-  Status check() const;              // first invalid field, named as the CLI option
+  // rv filmed: when the frames end, go on with the last one (the viewer) instead of ending.
+  bool hold_last_frame = false;
+  ShadowOptions shadow;  // Eq. 2, Eq. 1's t, Ml's size
+  Status check() const;  // first invalid field, named as the CLI option
 };
 
 // What is reported about one frame, the same numbers for every front end.
@@ -73,7 +75,8 @@ class ModeRunner {
   void set_ambient_t(double t);  // Eq. 1's t for the frames that follow, clamped to [0, 1]
 
   // One frame lit by `light` (vr: the projector posed at the light, with its own cone and
-  // intrinsics). RV filmed reads the next filmed frame: false when they have ended. vr with
+  // intrinsics). RV filmed reads the next filmed frame: false when they have ended
+  // (unless ModeOptions::hold_last_frame: then the last one stands). vr with
   // `room`: also the room lit by the frame (layers()). Allocates nothing after the first frame.
   Expected<bool> step(const lightfield::VirtualLight& light, ModeFrame* info, bool room = false);
 
