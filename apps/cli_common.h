@@ -40,7 +40,7 @@ glm::dvec3 parse_vec3(const std::string& option, const std::string& text);
 struct PoseOptions {
   std::string pos, dir, path;
   std::optional<double> cone_deg;
-  CLI::Option *pos_opt = nullptr, *dir_opt = nullptr, *path_opt = nullptr, *cone_opt = nullptr;
+  CLI::Option *pos_opt = nullptr, *path_opt = nullptr;  // for other options' needs()
   // `pos_help`, `dir_help`, `cone_help`: the subcommand's wording of what they mean.
   void add(CLI::App* app, const std::string& pos_help, const std::string& dir_help,
            const std::string& cone_help);
