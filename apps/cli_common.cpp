@@ -47,14 +47,13 @@ glm::dvec3 parse_vec3(const std::string& option, const std::string& text) {
 }
 
 void PoseOptions::add(CLI::App* app, const std::string& pos_help, const std::string& dir_help,
-                      const std::string& cone_help) {
+                      const std::string& cone_help, const std::string& path_help) {
   pos_opt = app->add_option("--pos", pos, pos_help);
   app->add_option("--dir", dir, dir_help)->needs(pos_opt);
-  app->add_option("--cone", cone_deg, cone_help)
-      ->check(finite_number())
-      ->check(CLI::Range(1e-6, 89.999));
-  path_opt = app->add_option("--path", path, "Light pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row")
-                 ->excludes(pos_opt);
+  cone_opt = app->add_option("--cone", cone_deg, cone_help)
+                 ->check(finite_number())
+                 ->check(CLI::Range(1e-6, 89.999));
+  path_opt = app->add_option("--path", path, path_help)->excludes(pos_opt);
 }
 
 void PoseOptions::check(bool required) const {

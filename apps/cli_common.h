@@ -41,9 +41,11 @@ struct PoseOptions {
   std::string pos, dir, path;
   std::optional<double> cone_deg;
   CLI::Option *pos_opt = nullptr, *path_opt = nullptr;  // for other options' needs()
-  // `pos_help`, `dir_help`, `cone_help`: the subcommand's wording of what they mean.
+  CLI::Option* cone_opt = nullptr;
+  // `*_help`: the subcommand's wording of what they mean.
   void add(CLI::App* app, const std::string& pos_help, const std::string& dir_help,
-           const std::string& cone_help);
+           const std::string& cone_help,
+           const std::string& path_help = "Light pose CSV: px,py,pz,dx,dy,dz[,cone_deg] per row");
   // Usage checks CLI11 cannot state: one of --pos or --path when `required`.
   void check(bool required) const;
   std::optional<glm::dvec3> position() const;   // parsed --pos

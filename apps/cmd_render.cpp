@@ -5,7 +5,6 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <functional>
 #include <optional>
 
 #include "cli_common.h"
@@ -36,28 +35,36 @@ struct RenderCommand {
 
   // What renders the frames: a package's relighter, or a model file on its own.
   struct Source {
+    std::optional<Package> package;
+    std::optional<Relighter> relighter;
+    std::optional<FittedModel> model;
     int width = 0, height = 0;
     std::string method;
-    std::function<Expected<FrameInfo>(const VirtualLight&, Image*)> render;
-    std::function<int(int)> light_id;  // sample index -> the light's id
+    glm::dvec3 object_center{0.0};
+
+    Expected<FrameInfo> render(const VirtualLight& light, Image* out) {
+      return relighter ? relighter->render(light, out) : render_model(*model, light, out);
+    }
+    int light_id(int sample) const {
+      return relighter ? relighter->grid().sample(sample).id : sample;
+    }
+    nlohmann::json frame_json(const FrameInfo& info) const {
+      nlohmann::json w = nlohmann::json::array();
+      for (const Weight& x : info.weights)
+        w.push_back({{"light", light_id(x.sample)}, {"weight", x.weight}});
+      nlohmann::json j = {{"status", to_string(info.query.status)},
+                          {"lit", info.query.lit},
+                          {"fell_back", info.weights.fell_back},
+                          {"plane_point", to_json(info.query.plane_point)},
+                          {"weights", w}};
+      if (glm::length(info.model_direction) > 0)
+        j["model_direction_rti"] = to_json(info.model_direction);
+      return j;
+    }
   };
 
-  static nlohmann::json frame_json(const FrameInfo& info, const Source& src) {
-    nlohmann::json w = nlohmann::json::array();
-    for (const Weight& x : info.weights)
-      w.push_back({{"light", src.light_id(x.sample)}, {"weight", x.weight}});
-    nlohmann::json j = {{"status", to_string(info.query.status)},
-                        {"lit", info.query.lit},
-                        {"fell_back", info.weights.fell_back},
-                        {"plane_point", to_json(info.query.plane_point)},
-                        {"weights", w}};
-    if (glm::length(info.model_direction) > 0)
-      j["model_direction_rti"] = to_json(info.model_direction);
-    return j;
-  }
-
-  int run() {
-    // Validate the command line first (exit 2), then the data (exit 1).
+  // The command line's checks that CLI11 cannot state (exit 2), into the relighter's options.
+  RelightOptions relight_options() const {
     auto method_spec = parse_method(method);
     if (!method_spec) throw UsageError{"--method: " + method_spec.message()};
     RelightOptions ropt;
@@ -65,31 +72,21 @@ struct RenderCommand {
     ropt.ambient_t = ambient;
     if (Status s = ropt.check(); !s) throw UsageError{"--" + s.message()};
     pose.check(true);
-    VirtualLight base;
-    base.falloff = falloff;
-    base.intensity = glm::dvec3(intensity);
-    base.cone_half_angle_deg = pose.cone_deg;
-    const std::optional<glm::dvec3> position = pose.position(), direction = pose.direction();
-    // One frame to a file, or a path's frames into a directory (staged, moved in when all are
-    // written); PNG through the display transform, created only when a PNG is written.
-    FrameSink sink("-o", output, format);
-    if (Status s = sink.check(position ? 1 : -1, layers); !s) throw UsageError{s.message()};
-
     auto fs_space = parse_fit_space(fit_space);
     if (!fs_space) throw UsageError{"--fit-space: " + fs_space.message()};
     if (fit_space_given && !ropt.method.fitted())
       throw UsageError{"--fit-space goes with a fitted method (--method ptm or hsh:N)"};
     ropt.fit_space = *fs_space;
     ropt.progress = !report.quiet;
+    return ropt;
+  }
 
-    // A model file (.ptm, .rti, a vlight model EXR) or a package directory.
+  // A model file (.ptm, .rti, a vlight model EXR: what a package's options cannot apply to is
+  // a usage error) or a package directory.
+  Expected<std::unique_ptr<Source>> open_source(const RelightOptions& ropt) const {
+    auto src = std::make_unique<Source>();
     std::error_code ec;
-    const bool model_file = fs::is_regular_file(package, ec);
-    std::optional<Package> pkg;
-    std::optional<Relighter> relighter;
-    std::optional<FittedModel> model;
-    Source src;
-    if (model_file) {
+    if (fs::is_regular_file(package, ec)) {
       if (method_given)
         throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
       if (pose.cone_deg)
@@ -97,69 +94,77 @@ struct RenderCommand {
       if (ambient_given && ambient > 0)
         throw UsageError{"--ambient: a model file has no ambient view (render a package)"};
       if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
-      if (direction) throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
+      if (!pose.dir.empty())
+        throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
       auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package)
                                                    : read_model_exr(package);
-      if (!m) return fail(m.error());
-      model.emplace(std::move(*m));
-      src.width = model->width;
-      src.height = model->height;
-      src.method = model->spec.name() + " (" + fs::path(package).filename().string() + ")";
-      src.render = [&model](const VirtualLight& l, Image* out) -> Expected<FrameInfo> {
-        return render_model(*model, l, out);
-      };
-      src.light_id = [](int i) { return i; };
-    } else {
-      auto p = Package::open(package);
-      if (!p) return fail(p.error());
-      pkg.emplace(std::move(*p));
-      auto r = Relighter::create(*pkg, ropt);
-      if (!r) return fail(r.error());
-      relighter.emplace(std::move(*r));
-      src.width = pkg->manifest().camera.width;
-      src.height = pkg->manifest().camera.height;
-      src.method = ropt.method.name();
-      src.render = [&relighter](const VirtualLight& l, Image* out) {
-        return relighter->render(l, out);
-      };
-      src.light_id = [&relighter](int i) { return relighter->grid().sample(i).id; };
+      if (!m) return m.error();
+      src->model.emplace(std::move(*m));
+      src->width = src->model->width;
+      src->height = src->model->height;
+      src->method = src->model->spec.name() + " (" + fs::path(package).filename().string() + ")";
+      return src;
     }
-    Image frame;
-    if (position) {
-      VirtualLight light = base;
-      light.position = *position;
-      const glm::dvec3 center = pkg ? pkg->manifest().domain.object_center : glm::dvec3(0.0);
-      light.direction = direction ? *direction : center - *position;
-      Expected<FrameInfo> info = Error{};
-      if (layers) {
-        FrameLayers l;
-        info = relighter->render_layers(light, &l);
-        if (!info) return fail(info.error());
-        if (Status s = interop::write_layers_exr(output, l); !s) return fail(s.error());
-      } else {
-        info = src.render(light, &frame);
-        if (!info) return fail(info.error());
-        if (Status s = sink.write(0, frame); !s) return fail(s.error());
-      }
-      if (report.json) {
-        nlohmann::json j = frame_json(*info, src);
-        j["output"] = output;
-        j["method"] = src.method;
-        print_json(j);
-      } else {
-        if (model || ropt.method.fitted())
-          std::printf("wrote %s (%s, %s)\n", output.c_str(), to_string(info->query.status),
-                      src.method.c_str());
-        else
-          std::printf("wrote %s (%s, %d light%s)\n", output.c_str(), to_string(info->query.status),
-                      info->weights.count, info->weights.count == 1 ? "" : "s");
-      }
-      return kExitOk;
-    }
+    auto p = Package::open(package);
+    if (!p) return p.error();
+    src->package.emplace(std::move(*p));
+    auto r = Relighter::create(*src->package, ropt);
+    if (!r) return r.error();
+    src->relighter.emplace(std::move(*r));
+    const Manifest& m = src->package->manifest();
+    src->width = m.camera.width;
+    src->height = m.camera.height;
+    src->method = ropt.method.name();
+    src->object_center = m.domain.object_center;
+    return src;
+  }
 
+  VirtualLight light_at(const glm::dvec3& position, const glm::dvec3& direction) const {
+    VirtualLight light;
+    light.position = position;
+    light.direction = direction;
+    light.falloff = falloff;
+    light.intensity = glm::dvec3(intensity);
+    light.cone_half_angle_deg = pose.cone_deg;
+    return light;
+  }
+
+  // --pos: one frame (or its layers) to a file.
+  int render_one(Source& src, FrameSink& sink, const glm::dvec3& position) const {
+    const std::optional<glm::dvec3> dir = pose.direction();
+    const VirtualLight light = light_at(position, dir ? *dir : src.object_center - position);
+    Expected<FrameInfo> info = Error{};
+    if (layers) {
+      FrameLayers l;
+      info = src.relighter->render_layers(light, &l);
+      if (!info) return fail(info.error());
+      if (Status s = interop::write_layers_exr(output, l); !s) return fail(s.error());
+    } else {
+      Image frame;
+      info = src.render(light, &frame);
+      if (!info) return fail(info.error());
+      if (Status s = sink.write(0, frame); !s) return fail(s.error());
+    }
+    if (report.json) {
+      nlohmann::json j = src.frame_json(*info);
+      j["output"] = output;
+      j["method"] = src.method;
+      print_json(j);
+    } else if (src.model || src.relighter->model()) {
+      std::printf("wrote %s (%s, %s)\n", output.c_str(), to_string(info->query.status),
+                  src.method.c_str());
+    } else {
+      std::printf("wrote %s (%s, %d light%s)\n", output.c_str(), to_string(info->query.status),
+                  info->weights.count, info->weights.count == 1 ? "" : "s");
+    }
+    return kExitOk;
+  }
+
+  // --path: the frame sequence (frame_sink.h) and its contact sheet into a directory.
+  int render_path(Source& src, FrameSink& sink) const {
     auto poses = read_pose_path(pose.path, pose.cone_deg);
     if (!poses) return fail(poses.error());
-    if (model)
+    if (src.model)
       for (const auto& p : *poses)
         if (p.cone_half_angle_deg)
           return fail(pose.path +
@@ -169,10 +174,10 @@ struct RenderCommand {
     auto render_pose = [&](int i, Image* frame) -> Status {
       VirtualLight light = (*poses)[i];
       light.falloff = falloff;
-      light.intensity = base.intensity;
+      light.intensity = glm::dvec3(intensity);
       auto info = src.render(light, frame);
       if (!info) return info.error();
-      nlohmann::json f = frame_json(*info, src);
+      nlohmann::json f = src.frame_json(*info);
       f["file"] = sink.final_path(i).string();
       frames.push_back(f);
       return {};
@@ -180,21 +185,34 @@ struct RenderCommand {
     auto median = write_frame_sequence(sink, n, src.width, src.height, sheet_width, render_pose,
                                        !report.quiet);
     if (!median) return fail(median.error());
-    const double median_ms = *median;
     const fs::path sheet_file = sink.final_named("contact_sheet.png");
     if (report.json) {
       print_json({{"frames", frames},
                   {"contact_sheet", sheet_file.string()},
                   {"method", src.method},
-                  {"median_render_ms", median_ms}});
+                  {"median_render_ms", *median}});
     } else {
       std::printf("wrote %d frames to %s/ (frame_0000.%s ... frame_%04d.%s)\n", n,
                   sink.dir().string().c_str(), format.c_str(), n - 1, format.c_str());
       std::printf("contact sheet: %s\n", sheet_file.string().c_str());
-      std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", median_ms, src.width,
-                  src.height, src.method.c_str());
+      std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", *median, src.width, src.height,
+                  src.method.c_str());
     }
     return kExitOk;
+  }
+
+  int run() {
+    // The command line first (exit 2), then the data (exit 1). One frame to a file, or a
+    // path's frames into a directory (staged, moved in when all are written); PNG through the
+    // display transform, created only when a PNG is written.
+    const RelightOptions ropt = relight_options();
+    const std::optional<glm::dvec3> position = pose.position();
+    (void)pose.direction();  // a bad --dir is a usage error before any data is read
+    FrameSink sink("-o", output, format);
+    if (Status s = sink.check(position ? 1 : -1, layers); !s) throw UsageError{s.message()};
+    auto src = open_source(ropt);
+    if (!src) return fail(src.error());
+    return position ? render_one(**src, sink, *position) : render_path(**src, sink);
   }
 };
 

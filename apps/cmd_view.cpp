@@ -46,16 +46,17 @@ nlohmann::json last_json(const viewer::FrameReport& r) {
 
 struct ViewCommand {
   viewer::ViewerOptions o;
-  std::string pos, dir, model_at;
+  PoseOptions pose;
+  std::string model_at;
   std::vector<std::string> methods;
-  std::optional<double> cone_deg;
   bool no_cone = false, preload = false, no_overlay = false, json = false;
 
   int run() {
-    o.cone_deg = cone_deg;       // none: omnidirectional, as `vlight render` without --cone
-    o.path_cone_deg = cone_deg;  // path rows without a cone: as `vlight render --path`
-    if (no_cone && cone_deg) throw UsageError{"--cone and --no-cone: give one"};
-    if (!pos.empty()) o.position = parse_vec3("--pos", pos);
+    o.cone_deg = pose.cone_deg;       // none: omnidirectional, as `vlight render` without --cone
+    o.path_cone_deg = pose.cone_deg;  // path rows without a cone: as `vlight render --path`
+    o.position = pose.position();
+    o.direction = pose.direction();
+    o.path = pose.path;
     if (!model_at.empty()) {  // px,py,pz[,rx,ry,rz]
       const char* expect = "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)";
       const std::vector<double> v = parse_numbers("--model-at", model_at, expect);
@@ -65,7 +66,6 @@ struct ViewCommand {
       o.model_position = glm::dvec3(v[0], v[1], v[2]);
       if (v.size() == 6) o.model_rotation_deg = glm::dvec3(v[3], v[4], v[5]);
     }
-    if (!dir.empty()) o.direction = parse_vec3("--dir", dir);
     o.methods = methods;
     o.background_loading = !preload;
     o.overlay = !no_overlay;
@@ -144,15 +144,13 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
          "the package can have, starting at " +
              std::string(lightfield::kDefaultMethod) + "):\n" + lightfield::methods_help())
       ->delimiter(',');
-  app->add_option("--pos", cmd->pos, "Start-up light position X,Y,Z (m, rig frame)");
-  app->add_option("--dir", cmd->dir,
-                  "Start-up light direction X,Y,Z (default: towards the object)");
-  app->add_option("--cone", cmd->cone_deg,
-                  "Start-up cone half-angle, degrees (default: none, omnidirectional as "
-                  "vlight render; key C turns a 20-degree cone on)")
-      ->check(finite_number())
-      ->check(CLI::Range(1e-6, 89.999));
-  app->add_flag("--no-cone", cmd->no_cone, "Start omnidirectional (the default; kept for scripts)");
+  cmd->pose.add(app, "Start-up light position X,Y,Z (m, rig frame)",
+                "Start-up light direction X,Y,Z (default: towards the object)",
+                "Start-up cone half-angle, degrees (default: none, omnidirectional as "
+                "vlight render; key C turns a 20-degree cone on)",
+                "Play a pose CSV (px,py,pz,dx,dy,dz[,cone_deg]), looping");
+  app->add_flag("--no-cone", cmd->no_cone, "Start omnidirectional (the default; kept for scripts)")
+      ->excludes(cmd->pose.cone_opt);
   app->add_option("--falloff", cmd->o.falloff, "Fraction of the cone over which its edge fades")
       ->check(finite_number())
       ->check(CLI::Range(0.0, 1.0))
@@ -165,7 +163,6 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
                   "Listen for /vlight/light tracker poses on this UDP port (0: any)")
       ->check(CLI::Range(0, 65535));
   app->add_option("--osc-bind", cmd->o.osc_bind, "Address to listen on")->capture_default_str();
-  app->add_option("--path", cmd->o.path, "Play a pose CSV (px,py,pz,dx,dy,dz[,cone_deg]), looping");
   app->add_option("--record", cmd->o.record, "Write the poses shown to this CSV at the end");
   app->add_option("--frames", cmd->o.frames, "Render N frames, then exit (scripted runs)")
       ->check(CLI::Range(1, 100000000));

@@ -5,7 +5,8 @@
 //   mesh:   the same planes, a box and an OBJ mesh (a 16k-triangle sphere) as virtual objects
 //           (Embree; the virtual objects join Ml)
 // The real object (RV rigid, VR) is the same OBJ sphere; Ml is 512 x 512; the filmed frame
-// (RV non-rigid) 640 x 480.
+// (RV non-rigid) 640 x 480. Each mode's producer (producers.h) is run by one FrameDriver, as the
+// runner does.
 #include <benchmark/benchmark.h>
 
 #include <cmath>
@@ -16,6 +17,7 @@
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/relighter.h"
 #include "vlight/modes/modes.h"
+#include "vlight/modes/producers.h"
 
 namespace {
 namespace fs = std::filesystem;
@@ -103,11 +105,16 @@ void BM_RvRigid(benchmark::State& state) {
   ShadowOptions o;
   int f = 0;
   FrameLayers L;
+  ShadowImage Ml;
+  WorldFrame producer(w);
+  producer.set_shadow(&Ml);
+  FrameDriver driver;
   for (auto _ : state) {
     const VirtualLight l = light_for(f++);
     ObjectPose pose;
     pose.position = l.position + 0.9 * l.direction;
-    compose(w, l, rigid_shadow(w, *data().object, pose, l, o), o.ambient_t, &L);
+    Ml = rigid_shadow(w, *data().object, pose, l, o);
+    (void)driver.render_layers(producer, l, o.ambient_t, &L);
     benchmark::DoNotOptimize(L.I.pixels.data());
   }
   counters(state);
@@ -123,9 +130,14 @@ void BM_RvFilmed(benchmark::State& state) {
       for (int c = 0; c < 3; ++c) frame.at(x, y, c) = 0.05f;
   int f = 0;
   FrameLayers L;
+  ShadowImage Ml;
+  WorldFrame producer(w);
+  producer.set_shadow(&Ml);
+  FrameDriver driver;
   for (auto _ : state) {
     const VirtualLight l = light_for(f++);
-    compose(w, l, filmed_shadow(w, cam, l, frame, o), o.ambient_t, &L);
+    Ml = filmed_shadow(w, cam, l, frame, o);
+    (void)driver.render_layers(producer, l, o.ambient_t, &L);
     benchmark::DoNotOptimize(L.I.pixels.data());
   }
   counters(state);
@@ -137,11 +149,16 @@ void BM_VrProjectorFrame(benchmark::State& state) {
                                  "direction": [0, 0.05, 1], "cone_deg": 30})",
                       "bench");
   int f = 0;
+  ProjectorFrame producer(*data().object, double(state.range(0)));
+  producer.set_projector(*pr);
+  FrameDriver driver;
+  Image frame;
   for (auto _ : state) {
     ObjectPose pose;
     pose.position = {0.05 * std::cos(0.05 * f), 0.05 * std::sin(0.05 * f), 1.5};
     ++f;
-    Image frame = projector_frame(*pr, *data().object, pose, state.range(0));
+    producer.set_pose(pose);
+    (void)driver.render(producer, pr->light, 0.0, &frame);
     benchmark::DoNotOptimize(frame.pixels.data());
   }
   counters(state);
@@ -157,8 +174,14 @@ void BM_VrSimulatedRoom(benchmark::State& state) {
   pose.position = {0, 0, 1.5};
   const Image frame = projector_frame(*pr, *data().object, pose, 0);
   FrameLayers L;
+  ShadowImage Ml;
+  WorldFrame producer(w);
+  producer.set_shadow(&Ml);
+  producer.set_frustum(&pr->camera);
+  FrameDriver driver;
   for (auto _ : state) {
-    simulate_projection(w, *pr, frame, 0.25, &L);
+    frame_as_light(*pr, frame, &Ml);
+    (void)driver.render_layers(producer, pr->light, 0.25, &L);
     benchmark::DoNotOptimize(L.I.pixels.data());
   }
   counters(state);

@@ -4,6 +4,7 @@ vlight_add_library(modes
   SOURCES
     src/frame_source.cpp
     src/modes.cpp
+    src/producers.cpp
     src/runner.cpp
   PUBLIC_LIBS
     vlight::lightfield

@@ -528,25 +528,33 @@ lightfield::Image SynthRenderer::render(const lightfield::VirtualLight& light, b
 
 void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows,
                            lightfield::Image* out) const {
+  const int w = impl_->camera.width, h = impl_->camera.height;
+  if (out->width != w || out->height != h || out->channels != 3) *out = lightfield::Image(w, h, 3);
+  tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
+    render_rows(light, shadows, rows.begin(), rows.end(), out->pixels.data());
+  });
+}
+
+void SynthRenderer::render_rows(const lightfield::VirtualLight& light, bool shadows, int y0, int y1,
+                                float* image) const {
   const Impl& m = *impl_;
   shadows = shadows && m.scene != nullptr;  // the planes-only path casts no shadows
-  const int w = m.camera.width, h = m.camera.height, spp = m.spp;
-  if (out->width != w || out->height != h || out->channels != 3) *out = lightfield::Image(w, h, 3);
-  lightfield::Image& image = *out;
-  std::fill(image.pixels.begin(), image.pixels.end(), 0.0f);
+  const int w = m.camera.width, spp = m.spp;
   glm::dvec3 scale = m.light_intensity * light.intensity;
   for (int c = 0; c < 3; ++c) scale[c] = std::isfinite(scale[c]) ? std::max(0.0, scale[c]) : 0.0;
-  if (!finite(light.position) || scale == glm::dvec3(0.0)) return;  // lights nothing
+  if (!finite(light.position) || scale == glm::dvec3(0.0)) {  // lights nothing
+    std::fill(image + size_t(y0) * w * 3, image + size_t(y1) * w * 3, 0.0f);
+    return;
+  }
   const glm::dvec3 lp = light.position;
   const lightfield::SpotProfile spot = lightfield::SpotProfile::from(light);
   const double inv_spp = 1.0 / spp;
-
-  tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
+  {
     RTCIntersectContext ctx;
     rtcInitIntersectContext(&ctx);
     uint64_t local_rays = 0;
-    for (int y = rows.begin(); y < rows.end(); ++y) {
-      float* out = image.row(y);
+    for (int y = y0; y < y1; ++y) {
+      float* out = image + size_t(y) * w * 3;
       for (int x = 0; x < w; ++x) {
         glm::dvec3 sum(0.0);
         const size_t base = (size_t(y) * w + x) * spp;
@@ -608,7 +616,7 @@ void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows,
       }
     }
     m.rays.fetch_add(local_rays, std::memory_order_relaxed);
-  });
+  }
 }
 
 lightfield::Image SynthRenderer::render_ambient(double level) const {

@@ -3,6 +3,7 @@ vlight_add_library(lightfield_methods
   SOURCES
     src/delaunay.cpp
     src/fitted.cpp
+    src/frame_driver.cpp
     src/frame_producer.cpp
     src/hsh.cpp
     src/knn.cpp

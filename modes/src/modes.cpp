@@ -14,6 +14,7 @@
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/pose_path.h"
 #include "vlight/lightfield/spot.h"
+#include "vlight/modes/producers.h"
 
 namespace vlight::modes {
 namespace lf = vlight::lightfield;
@@ -137,6 +138,12 @@ void World::shade(const lf::VirtualLight& light, lf::Image* S) const {
   impl_->view->render(omni, /*shadows=*/false, S);
 }
 
+void World::shade_rows(const lf::VirtualLight& light, int y0, int y1, float* S) const {
+  lf::VirtualLight omni = light;  // the cone comes in as K
+  omni.cone_half_angle_deg.reset();
+  impl_->view->render_rows(omni, /*shadows=*/false, y0, y1, S);
+}
+
 lf::ShadowImage World::occluders(const lf::Camera& light_camera, float m0) const {
   if (!impl_->objects) return lf::ShadowImage::lit(light_camera);
   std::vector<float> depth;
@@ -179,13 +186,6 @@ void RealObject::depth(const lf::Camera& camera, const ObjectPose& pose,
 // ---------------------------------------------------------------------------------------------
 // Layers
 
-namespace {
-void ensure(lf::Image* img, int w, int h, int channels) {
-  if (img->width != w || img->height != h || img->channels != channels)
-    *img = lf::Image(w, h, channels);
-}
-}  // namespace
-
 lf::FrameLayers compose(const World& world, const lf::VirtualLight& light,
                         const lf::ShadowImage& Ml, double ambient_t) {
   lf::FrameLayers L;
@@ -195,18 +195,10 @@ lf::FrameLayers compose(const World& world, const lf::VirtualLight& light,
 
 void compose(const World& world, const lf::VirtualLight& light, const lf::ShadowImage& Ml,
              double ambient_t, lf::FrameLayers* out) {
-  const lf::Camera& c = world.viewpoint();
-  lf::FrameLayers& L = *out;
-  world.shade(light, &L.S);
-  ensure(&L.M, c.width, c.height, 1);
-  ensure(&L.K, c.width, c.height, 1);
-  ensure(&L.I, c.width, c.height, 3);
-  if (L.A.width != c.width || L.A.height != c.height) L.A = world.ambient();
-  lf::project_shadow(Ml, world.points(), L.M.pixels.data());
-  lf::spot_mask_points(light, world.points(), L.K.pixels.data());
-  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(),
-                 L.A.pixels.data()},
-                ambient_t, L.I.pixels.data());
+  WorldFrame frame(world);
+  frame.set_shadow(&Ml);
+  lf::FrameDriver driver;
+  (void)driver.render_layers(frame, light, ambient_t, out);  // a world frame cannot fail
 }
 
 lf::ShadowImage rigid_shadow(const World& world, const RealObject& object, const ObjectPose& pose,
@@ -322,42 +314,12 @@ Expected<Projector> read_projector(const std::filesystem::path& file) {
 
 lf::Image projector_frame(const Projector& pr, const RealObject& object, const ObjectPose& pose,
                           double soft_edge_px) {
-  const lf::Camera& c = pr.camera;
-  const int w = c.width, h = c.height;
-  std::vector<float> depth;
-  object.depth(c, pose, &depth);
-  std::vector<float> mask(size_t(w) * h);  // 1 on the silhouette
-  for (size_t i = 0; i < mask.size(); ++i) mask[i] = std::isfinite(depth[i]) ? 1.0f : 0.0f;
-  // Soft edge: two box passes (a tent of half-width soft_edge_px) over the silhouette.
-  const int r = std::clamp(int(std::lround(0.5 * soft_edge_px)), 0, 256);
-  if (r > 0) {
-    std::vector<float> tmp(mask.size());
-    for (int pass = 0; pass < 2; ++pass) {
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          double s = 0;
-          for (int k = -r; k <= r; ++k) s += mask[size_t(y) * w + std::clamp(x + k, 0, w - 1)];
-          tmp[size_t(y) * w + x] = float(s / (2 * r + 1));
-        }
-      for (int y = 0; y < h; ++y)
-        for (int x = 0; x < w; ++x) {
-          double s = 0;
-          for (int k = -r; k <= r; ++k) s += tmp[size_t(std::clamp(y + k, 0, h - 1)) * w + x];
-          mask[size_t(y) * w + x] = float(s / (2 * r + 1));
-        }
-    }
-  }
-  const lf::SpotProfile spot = lf::SpotProfile::from(pr.light);
-  lf::Image out(w, h, 3);
-  tbb::parallel_for(0, h, [&](int y) {
-    for (int x = 0; x < w; ++x) {
-      const glm::dvec3 d = c.ray_direction_rig(x + 0.5, y + 0.5);
-      const double k =
-          spot.omni ? 1.0 : std::clamp(spot.value_from_cos(glm::dot(spot.axis, d)), 0.0, 1.0);
-      const float v = float(k) * (1.0f - mask[size_t(y) * w + x]);
-      for (int ch = 0; ch < 3; ++ch) out.at(x, y, ch) = std::isfinite(v) ? v : 0.0f;
-    }
-  });
+  ProjectorFrame frame(object, soft_edge_px);
+  frame.set_projector(pr);
+  frame.set_pose(pose);
+  lf::Image out;
+  lf::FrameDriver driver;
+  (void)driver.render(frame, pr.light, 0.0, &out);  // a projector frame cannot fail
   return out;
 }
 
@@ -370,37 +332,13 @@ lf::FrameLayers simulate_projection(const World& room, const Projector& pr, cons
 
 void simulate_projection(const World& room, const Projector& pr, const lf::Image& frame,
                          double ambient_t, lf::FrameLayers* out) {
-  const lf::Camera& c = room.viewpoint();
-  const lf::WorldPoints& pts = room.points();
-  // Ml = the frame itself (its light, not an occluder: no depth test), K = the projector's frustum.
-  thread_local lf::ShadowImage Ml;  // reused from frame to frame
-  Ml.camera = pr.camera;
-  const size_t n = size_t(pr.camera.width) * pr.camera.height;
-  Ml.factor.assign(n, 1.0f);
-  Ml.depth.assign(n, 0.0f);
-  if (frame.width == pr.camera.width && frame.height == pr.camera.height && frame.channels >= 3)
-    for (size_t i = 0; i < n; ++i) {
-      const float* px = &frame.pixels[i * frame.channels];
-      Ml.factor[i] = std::clamp(0.2126f * px[0] + 0.7152f * px[1] + 0.0722f * px[2], 0.0f, 1.0f);
-    }
-  lf::FrameLayers& L = *out;
-  room.shade(pr.light, &L.S);
-  ensure(&L.M, c.width, c.height, 1);
-  ensure(&L.K, c.width, c.height, 1);
-  ensure(&L.I, c.width, c.height, 3);
-  if (L.A.width != c.width || L.A.height != c.height) L.A = room.ambient();
-  lf::project_shadow(Ml, pts, L.M.pixels.data());
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, L.K.pixels.size(), 4096), [&](auto r) {
-    for (size_t p = r.begin(); p < r.end(); ++p) {
-      glm::dvec2 uv;
-      const bool in = pts.valid[p] && pr.camera.project(glm::dvec3(pts.position[p]), &uv) &&
-                      uv.x >= 0 && uv.y >= 0 && uv.x < pr.camera.width && uv.y < pr.camera.height;
-      L.K.pixels[p] = in ? 1.0f : 0.0f;
-    }
-  });
-  lf::composite({c.width, c.height, L.S.pixels.data(), L.M.pixels.data(), L.K.pixels.data(),
-                 L.A.pixels.data()},
-                ambient_t, L.I.pixels.data());
+  lf::ShadowImage Ml;
+  frame_as_light(pr, frame, &Ml);
+  WorldFrame room_frame(room);
+  room_frame.set_shadow(&Ml);
+  room_frame.set_frustum(&pr.camera);
+  lf::FrameDriver driver;
+  (void)driver.render_layers(room_frame, pr.light, ambient_t, out);  // cannot fail
 }
 
 }  // namespace vlight::modes

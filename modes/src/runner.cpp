@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "vlight/lightfield/spot.h"
+#include "vlight/modes/producers.h"
 
 namespace vlight::modes {
 namespace lf = vlight::lightfield;
@@ -51,6 +52,11 @@ struct ModeRunner::Impl {
   ObjectPose pose;
   lf::Image filmed, projected;
   lf::FrameLayers layers;
+  // The frame's producers (producers.h) and the one driver that runs them.
+  std::optional<WorldFrame> world_frame;          // rv; vr's room
+  std::optional<ProjectorFrame> projector_frame;  // vr
+  lf::ShadowImage Ml;                             // this frame's shadow image (rv), light (vr room)
+  lf::FrameDriver driver;
   std::vector<char> in_cone;  // vr: the projector pixels inside its inner cone
   lf::VirtualLight cone_of;   // the light in_cone was computed for
 
@@ -129,7 +135,11 @@ Expected<std::unique_ptr<ModeRunner>> ModeRunner::open(const ModeOptions& option
     auto world = World::create(im.scene, level);
     if (!world) return world.error();
     im.world.emplace(std::move(*world));
+    im.world_frame.emplace(*im.world);
+    im.world_frame->set_shadow(&im.Ml);
   }
+  if (im.object && options.mode == Mode::kVr)
+    im.projector_frame.emplace(*im.object, options.soft_edge_px);
   return runner;
 }
 
@@ -173,26 +183,32 @@ Expected<bool> ModeRunner::step(const lf::VirtualLight& light, ModeFrame* info, 
     im.posed.light.position = light.position;
     im.posed.light.direction = light.direction;
     im.posed.camera = posed_camera(im.intrinsics, im.posed.light);
-    im.projected = projector_frame(im.posed, *im.object, im.pose, im.options.soft_edge_px);
+    im.projector_frame->set_projector(im.posed);
+    im.projector_frame->set_pose(im.pose);
+    auto f = im.driver.render(*im.projector_frame, im.posed.light, 0.0, &im.projected);
+    if (!f) return f.error();
     im.dark_in_cone(info);
     if (room) {
       if (!im.world) return Error{"vr: the room was not loaded (ModeOptions::room)"};
-      simulate_projection(*im.world, im.posed, im.projected, so.ambient_t, &im.layers);
+      frame_as_light(im.posed, im.projected, &im.Ml);
+      im.world_frame->set_frustum(&im.posed.camera);
+      auto r = im.driver.render_layers(*im.world_frame, im.posed.light, so.ambient_t, &im.layers);
+      if (!r) return r.error();
     }
     return true;
   }
-  lf::ShadowImage Ml;
   if (im.frames) {
     auto more = im.frames->next(&im.filmed);
     if (!more) return more.error();
     if (!*more && !(im.options.hold_last_frame && !im.filmed.pixels.empty())) return false;
     if (im.filmed.pixels.empty()) return Error{im.options.camera + ": no frame"};
     info->dark_fraction = lf::dark_fraction(im.filmed, so.t1);
-    Ml = filmed_shadow(*im.world, im.intrinsics, light, im.filmed, so);
+    im.Ml = filmed_shadow(*im.world, im.intrinsics, light, im.filmed, so);
   } else {
-    Ml = rigid_shadow(*im.world, *im.object, im.pose, light, so);
+    im.Ml = rigid_shadow(*im.world, *im.object, im.pose, light, so);
   }
-  compose(*im.world, light, Ml, so.ambient_t, &im.layers);
+  auto f = im.driver.render_layers(*im.world_frame, light, so.ambient_t, &im.layers);
+  if (!f) return f.error();
   im.shadow_share(info);
   return true;
 }

@@ -72,57 +72,77 @@ Camera light_camera(const VirtualLight& light, int size) {
   return c;
 }
 
-void project_shadow(const ShadowImage& Ml, const WorldPoints& view, float* M) {
+void project_shadow_span(const ShadowImage& Ml, const WorldPoints& view, size_t p0, size_t p1,
+                         float* M) {
   const Camera& c = Ml.camera;
   const int lw = c.width, lh = c.height;
-  const size_t n = size_t(view.width) * view.height;
   const glm::dvec3 centre = c.center_rig();
   const bool usable = lw > 0 && lh > 0 && Ml.factor.size() == size_t(lw) * lh &&
                       Ml.depth.size() == Ml.factor.size();
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](auto r) {
-    for (size_t p = r.begin(); p < r.end(); ++p) {
-      M[p] = 1.0f;
-      if (!usable || !view.valid[p]) continue;
-      const glm::dvec3 X(view.position[p]);
-      const glm::dvec4 q = c.rig_to_camera * glm::dvec4(X, 1.0);
-      if (!(q.z > 1e-9)) continue;  // behind the light
-      const double u = c.fx * q.x / q.z + c.cx - 0.5, v = c.fy * q.y / q.z + c.cy - 0.5;
-      if (!(u > -0.5 && u < lw - 0.5 && v > -0.5 && v < lh - 0.5)) continue;  // outside its image
-      const float dist = float(glm::length(X - centre));
-      const float limit = dist * 0.995f - 0.001f;  // occluders nearer than this shadow X
-      const int x0 = int(std::floor(u)), y0 = int(std::floor(v));
-      const double fu = u - x0, fv = v - y0;
-      double m = 0.0;
-      for (int k = 0; k < 4; ++k) {
-        const int x = std::clamp(x0 + (k & 1), 0, lw - 1), y = std::clamp(y0 + (k >> 1), 0, lh - 1);
-        const size_t i = size_t(y) * lw + x;
-        const double f = Ml.depth[i] < limit ? Ml.factor[i] : 1.0f;
-        m += f * ((k & 1) ? fu : 1 - fu) * ((k >> 1) ? fv : 1 - fv);
-      }
-      M[p] = std::isfinite(m) ? float(std::clamp(m, 0.0, 1.0)) : 1.0f;
+  for (size_t p = p0; p < p1; ++p) {
+    float& out = M[p - p0];
+    out = 1.0f;
+    if (!usable || !view.valid[p]) continue;
+    const glm::dvec3 X(view.position[p]);
+    const glm::dvec4 q = c.rig_to_camera * glm::dvec4(X, 1.0);
+    if (!(q.z > 1e-9)) continue;  // behind the light
+    const double u = c.fx * q.x / q.z + c.cx - 0.5, v = c.fy * q.y / q.z + c.cy - 0.5;
+    if (!(u > -0.5 && u < lw - 0.5 && v > -0.5 && v < lh - 0.5)) continue;  // outside its image
+    const float dist = float(glm::length(X - centre));
+    const float limit = dist * 0.995f - 0.001f;  // occluders nearer than this shadow X
+    const int x0 = int(std::floor(u)), y0 = int(std::floor(v));
+    const double fu = u - x0, fv = v - y0;
+    double m = 0.0;
+    for (int k = 0; k < 4; ++k) {
+      const int x = std::clamp(x0 + (k & 1), 0, lw - 1), y = std::clamp(y0 + (k >> 1), 0, lh - 1);
+      const size_t i = size_t(y) * lw + x;
+      const double f = Ml.depth[i] < limit ? Ml.factor[i] : 1.0f;
+      m += f * ((k & 1) ? fu : 1 - fu) * ((k >> 1) ? fv : 1 - fv);
     }
+    out = std::isfinite(m) ? float(std::clamp(m, 0.0, 1.0)) : 1.0f;
+  }
+}
+
+void project_shadow(const ShadowImage& Ml, const WorldPoints& view, float* M) {
+  const size_t n = size_t(view.width) * view.height;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](auto r) {
+    project_shadow_span(Ml, view, r.begin(), r.end(), M + r.begin());
   });
 }
 
-void spot_mask_points(const VirtualLight& light, const WorldPoints& view, float* K) {
+void spot_mask_points_span(const VirtualLight& light, const WorldPoints& view, size_t p0, size_t p1,
+                           float* K) {
   const SpotProfile spot = SpotProfile::from(light);
-  const size_t n = size_t(view.width) * view.height;
-  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](auto r) {
-    for (size_t p = r.begin(); p < r.end(); ++p) {
-      if (!view.valid[p]) {
-        K[p] = 0.0f;
-        continue;
-      }
-      if (spot.omni) {
-        K[p] = 1.0f;
-        continue;
-      }
+  for (size_t p = p0; p < p1; ++p) {
+    float& out = K[p - p0];
+    if (!view.valid[p]) {
+      out = 0.0f;
+    } else if (spot.omni) {
+      out = 1.0f;
+    } else {
       const glm::dvec3 d = glm::dvec3(view.position[p]) - spot.position;
       const double len = glm::length(d);
       const double k = len > 0 ? spot.value_from_cos(glm::dot(spot.axis, d / len)) : 0.0;
-      K[p] = std::isfinite(k) ? float(std::clamp(k, 0.0, 1.0)) : 0.0f;
+      out = std::isfinite(k) ? float(std::clamp(k, 0.0, 1.0)) : 0.0f;
     }
+  }
+}
+
+void spot_mask_points(const VirtualLight& light, const WorldPoints& view, float* K) {
+  const size_t n = size_t(view.width) * view.height;
+  tbb::parallel_for(tbb::blocked_range<size_t>(0, n, 4096), [&](auto r) {
+    spot_mask_points_span(light, view, r.begin(), r.end(), K + r.begin());
   });
+}
+
+void frustum_mask_points_span(const Camera& camera, const WorldPoints& view, size_t p0, size_t p1,
+                              float* K) {
+  for (size_t p = p0; p < p1; ++p) {
+    glm::dvec2 uv;
+    const bool in = view.valid[p] && camera.project(glm::dvec3(view.position[p]), &uv) &&
+                    uv.x >= 0 && uv.y >= 0 && uv.x < camera.width && uv.y < camera.height;
+    K[p - p0] = in ? 1.0f : 0.0f;
+  }
 }
 
 ShadowImage shadow_from_frame(const Camera& camera, const Image& frame, float t1, float t2,

@@ -4,7 +4,7 @@
 namespace vlight::lightfield::methods {
 namespace {
 
-class Fitted final : public MethodProducer {
+class Fitted final : public FrameProducer {
  public:
   Fitted(FittedModel model, const LightDomain& domain)
       : model_(std::move(model)), domain_(domain) {}
@@ -42,8 +42,8 @@ class Fitted final : public MethodProducer {
 
 }  // namespace
 
-Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c,
-                                                       const ModelSpec& spec) {
+Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
+                                                      const ModelSpec& spec) {
   FitOptions fo;
   fo.spec = spec;
   fo.space = c.fit_space;
@@ -59,7 +59,7 @@ Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c,
   auto model = fit_model(subset, fo);
   if (!model) return Error{c.package.path().string() + ": " + model.message()};
   model->source = c.package.path().string();
-  return std::unique_ptr<MethodProducer>(new Fitted(std::move(*model), c.grid.domain()));
+  return std::unique_ptr<FrameProducer>(new Fitted(std::move(*model), c.grid.domain()));
 }
 
 }  // namespace vlight::lightfield::methods

@@ -39,7 +39,7 @@ const Camera& ImageSource::camera() const { return package_->manifest().camera; 
 
 namespace {
 
-class WeightedImages final : public MethodProducer {
+class WeightedImages final : public FrameProducer {
  public:
   WeightedImages(const MethodContext& c, std::unique_ptr<Interpolant> interpolant)
       : source_(c), interpolant_(std::move(interpolant)) {
@@ -86,10 +86,10 @@ class WeightedImages final : public MethodProducer {
 
 }  // namespace
 
-Expected<std::unique_ptr<MethodProducer>> weighted_images(
-    const MethodContext& c, std::unique_ptr<Interpolant> interpolant) {
+Expected<std::unique_ptr<FrameProducer>> weighted_images(const MethodContext& c,
+                                                         std::unique_ptr<Interpolant> interpolant) {
   if (!interpolant) return Error{"internal: a weighted method without an interpolant"};
-  return std::unique_ptr<MethodProducer>(new WeightedImages(c, std::move(interpolant)));
+  return std::unique_ptr<FrameProducer>(new WeightedImages(c, std::move(interpolant)));
 }
 
 }  // namespace vlight::lightfield::methods

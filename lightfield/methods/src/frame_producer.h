@@ -42,17 +42,17 @@ class ImageSource {
 };
 
 // A weighted sum of whole captured images (S = sum_i w_i I_i), the weights from `interpolant`.
-Expected<std::unique_ptr<MethodProducer>> weighted_images(const MethodContext& c,
-                                                          std::unique_ptr<Interpolant> interpolant);
+Expected<std::unique_ptr<FrameProducer>> weighted_images(const MethodContext& c,
+                                                         std::unique_ptr<Interpolant> interpolant);
 
 // The factory of a weighted method whose interpolant factory is `make` (MethodEntry::make).
 template <InterpolantFactory make>
-Expected<std::unique_ptr<MethodProducer>> make_weighted(const MethodContext& c) {
+Expected<std::unique_ptr<FrameProducer>> make_weighted(const MethodContext& c) {
   return weighted_images(c, make(c.grid, c.parameter));
 }
 
 // A fitted per-pixel model (reflectance_model.h) of every light in use, fitted here.
-Expected<std::unique_ptr<MethodProducer>> fitted_model(const MethodContext& c,
-                                                       const ModelSpec& spec);
+Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
+                                                      const ModelSpec& spec);
 
 }  // namespace vlight::lightfield::methods

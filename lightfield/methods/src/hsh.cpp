@@ -3,7 +3,7 @@
 namespace vlight::lightfield::methods {
 namespace {
 
-Expected<std::unique_ptr<MethodProducer>> make(const MethodContext& c) {
+Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
   ModelSpec spec;
   spec.basis = ModelSpec::Basis::kHsh;
   spec.order = c.parameter;

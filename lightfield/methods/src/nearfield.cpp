@@ -7,7 +7,7 @@ namespace {
 
 // nearfield.h: per-pixel delaunay weights through the object's surface points (proxy plane or
 // depth map), on a lattice of nodes.
-class Nearfield final : public MethodProducer {
+class Nearfield final : public FrameProducer {
  public:
   Nearfield(const MethodContext& c)
       : source_(c),
@@ -81,11 +81,11 @@ class Nearfield final : public MethodProducer {
   std::vector<uint16_t> zero_image_;     // stand-ins: a light with nothing loaded yet
 };
 
-Expected<std::unique_ptr<MethodProducer>> make(const MethodContext& c) {
+Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
   auto p = std::make_unique<Nearfield>(c);
   if (c.nearfield_depth)
     if (Status s = p->set_depth(c.package); !s) return s.error();
-  return std::unique_ptr<MethodProducer>(std::move(p));
+  return std::unique_ptr<FrameProducer>(std::move(p));
 }
 
 }  // namespace

@@ -1,8 +1,5 @@
 #include "vlight/lightfield/relighter.h"
 
-#include <tbb/enumerable_thread_specific.h>
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cmath>
 #include <optional>
@@ -24,40 +21,80 @@ Status RelightOptions::check() const {
   return {};
 }
 
+namespace {
+
+// The VV mode's producer (frame.h): the whole-image query, the method's S (black when the light
+// lights nothing), the spot mask K of its cone over the package's light domain, M = 1, and the
+// package's ambient view A.
+class VvFrame final : public FrameProducer {
+ public:
+  VvFrame(const Package& package, const LightGrid& grid, std::unique_ptr<FrameProducer> method,
+          bool stand_ins)
+      : package_(package), grid_(grid), method_(std::move(method)), stand_ins_(stand_ins) {}
+
+  // Whether the next frames need A (t > 0, or their layers are shown); read only then.
+  void want_ambient(bool want) { want_ambient_ = want; }
+  FrameProducer& method() const { return *method_; }
+
+  Status prepare(const VirtualLight& light, FrameInfo* info) override {
+    const Camera& cam = package_.manifest().camera;
+    info->query = grid_.query(light);
+    if (Status s = method_->prepare(light, info); !s) return s;
+    light_ = light;
+    lit_ = info->query.lit;
+    FrameLayout& L = info->layout;
+    L.width = cam.width;
+    L.height = cam.height;
+    L.K = lit_ && light.cone_half_angle_deg.has_value();
+    if (!want_ambient_) return {};
+    if (stand_ins_ && !package_.ambient_loaded()) {
+      info->ambient_pending = true;
+      return {};
+    }
+    auto a = package_.ambient();
+    if (!a) return a.error();
+    L.A_half = (*a)->pixels.data();
+    return {};
+  }
+  void fill_masks(int y0, int y1, float* M, float* K) const override {
+    (void)M;
+    const Manifest& m = package_.manifest();
+    if (K) spot_mask_rows(m.camera, m.domain, light_, y0, y1, K);
+  }
+  void fill_rows(int y0, int y1, float* S) const override {
+    const size_t row = size_t(package_.manifest().camera.width) * 3;
+    if (lit_)
+      method_->fill_rows(y0, y1, S);
+    else
+      std::fill(S + y0 * row, S + y1 * row, 0.0f);
+  }
+  bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const override {
+    return lit_ && method_->fill_rows_composited(y0, y1, eq1, I);
+  }
+  size_t bytes_held() const override { return method_->bytes_held(); }
+  const FittedModel* model() const override { return method_->model(); }
+
+ private:
+  const Package& package_;
+  const LightGrid& grid_;
+  std::unique_ptr<FrameProducer> method_;
+  bool stand_ins_ = false;
+  bool want_ambient_ = false;
+  VirtualLight light_;
+  bool lit_ = false;
+};
+
+}  // namespace
+
 struct Relighter::Impl {
   const Package* package = nullptr;
   RelightOptions options;
   LightGrid grid;
-  std::vector<int> to_package;               // grid sample -> package light
-  std::unique_ptr<MethodProducer> producer;  // the method's S
-  // Per-thread spot-mask rows, allocated on a thread's first frame and reused.
-  tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
+  std::vector<int> to_package;  // grid sample -> package light
+  std::unique_ptr<VvFrame> frame;
+  FrameDriver driver;
 
   explicit Impl(LightGrid g) : grid(std::move(g)) {}
-
-  // The query for `light` and the method's selection (FrameInfo), and the ambient view when t > 0
-  // (null: none needed, or with stand-ins not loaded yet).
-  Expected<const HalfImage*> prepare(const VirtualLight& light, double t, FrameInfo* info) {
-    info->query = grid.query(light);
-    if (Status s = producer->prepare(light, info); !s) return s.error();
-    if (!(t > 0)) return nullptr;
-    if (options.stand_ins && !package->ambient_loaded()) {
-      info->ambient_pending = true;
-      return nullptr;
-    }
-    auto a = package->ambient();
-    if (!a) return a.error();
-    return *a;
-  }
-
-  // S rows [y0, y1): the method's, or black when the light lights nothing.
-  void fill_rows(const FrameInfo& info, int y0, int y1, float* S) const {
-    const size_t row = size_t(package->manifest().camera.width) * 3;
-    if (info.query.lit)
-      producer->fill_rows(y0, y1, S);
-    else
-      std::fill(S + y0 * row, S + y1 * row, 0.0f);
-  }
 };
 
 Relighter::Relighter(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
@@ -99,7 +136,8 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
                               .stand_ins = options.stand_ins};
   auto producer = options.method.entry->make(context);
   if (!producer) return producer.error();
-  impl->producer = std::move(*producer);
+  impl->frame =
+      std::make_unique<VvFrame>(package, impl->grid, std::move(*producer), options.stand_ins);
   return Relighter(std::move(impl));
 }
 
@@ -108,74 +146,24 @@ const RelightOptions& Relighter::options() const { return impl_->options; }
 void Relighter::set_ambient_t(double t) {
   impl_->options.ambient_t = std::isfinite(t) ? std::clamp(t, 0.0, 1.0) : 0.0;
 }
-const FittedModel* Relighter::model() const { return impl_->producer->model(); }
+const FittedModel* Relighter::model() const { return impl_->frame->model(); }
 int Relighter::package_index(int grid_index) const { return impl_->to_package[grid_index]; }
 
 size_t Relighter::bytes_held() const {
   const Impl& im = *impl_;
-  size_t b = im.to_package.size() * sizeof(int) + im.producer->bytes_held();
-  for (const auto& rows : im.mask_rows) b += rows.capacity() * sizeof(float);
-  return b;
+  return im.to_package.size() * sizeof(int) + im.frame->bytes_held() + im.driver.bytes_held();
 }
 
 Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   Impl& im = *impl_;
-  const Manifest& m = im.package->manifest();
-  const Camera& cam = m.camera;
-  FrameInfo info;
-  const float t = float(im.options.ambient_t);
-  auto ambient_image = im.prepare(light, t, &info);
-  if (!ambient_image) return ambient_image.error();
-  const uint16_t* ambient = *ambient_image ? (*ambient_image)->pixels.data() : nullptr;
-  const bool spot = info.query.lit && light.cone_half_angle_deg.has_value();
-
-  if (out->width != cam.width || out->height != cam.height || out->channels != 3)
-    *out = Image(cam.width, cam.height, 3);
-  const size_t row = size_t(cam.width) * 3;
-  constexpr int kRows = 8;  // rows per task: a few tens of KiB, stays in cache between passes
-  tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, kRows), [&](auto r) {
-    float* S = out->pixels.data();
-    const float* K = nullptr;
-    if (spot) {
-      auto& rows = im.mask_rows.local();
-      const size_t need = size_t(r.end() - r.begin()) * cam.width;
-      if (rows.size() < need) rows.resize(need);
-      spot_mask_rows(cam, m.domain, light, r.begin(), r.end(), rows.data());
-      K = rows.data();
-    }
-    // Eq. 1 on these rows (M = 1 in the VV mode): fused into the method's pass where it can
-    // (the blend's epilogue), else S then composite_span in place; with t = 0 and no cone, I = S.
-    const Eq1Layers eq1{nullptr, K, ambient ? ambient + r.begin() * row : nullptr, t};
-    if (t == 0.0f && !K) return im.fill_rows(info, r.begin(), r.end(), S);
-    if (info.query.lit && im.producer->fill_rows_composited(r.begin(), r.end(), eq1, S)) return;
-    im.fill_rows(info, r.begin(), r.end(), S);
-    float* I = S + r.begin() * row;
-    composite_span(I, nullptr, K, eq1.A, t, size_t(r.end() - r.begin()) * cam.width, I);
-  });
-  return info;
+  im.frame->want_ambient(im.options.ambient_t > 0);
+  return im.driver.render(*im.frame, light, im.options.ambient_t, out);
 }
 
 Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLayers* out) {
   Impl& im = *impl_;
-  const Manifest& m = im.package->manifest();
-  const Camera& cam = m.camera;
-  FrameInfo info;
-  // The ambient layer is always shown (t = 1 asks for it), whatever t composites it with.
-  auto ambient = im.prepare(light, 1.0, &info);
-  if (!ambient) return ambient.error();
-  out->S = Image(cam.width, cam.height, 3);
-  tbb::parallel_for(tbb::blocked_range<int>(0, cam.height, 8),
-                    [&](auto r) { im.fill_rows(info, r.begin(), r.end(), out->S.pixels.data()); });
-  out->M = Image(cam.width, cam.height, 1, 1.0f);
-  out->K = Image(cam.width, cam.height, 1, 1.0f);
-  if (info.query.lit && light.cone_half_angle_deg)
-    spot_mask(cam, m.domain, light, out->K.pixels.data());
-  out->A = *ambient ? to_float(**ambient) : Image(cam.width, cam.height, 3);
-  out->I = Image(cam.width, cam.height, 3);
-  composite({cam.width, cam.height, out->S.pixels.data(), out->M.pixels.data(),
-             out->K.pixels.data(), out->A.pixels.data()},
-            im.options.ambient_t, out->I.pixels.data());
-  return info;
+  im.frame->want_ambient(true);  // the ambient layer is shown, whatever t composites it with
+  return im.driver.render_layers(*im.frame, light, im.options.ambient_t, out);
 }
 
 FrameInfo render_model(const FittedModel& model, const VirtualLight& light, Image* out) {

@@ -44,6 +44,10 @@ class SynthRenderer {
   lightfield::Image render(const lightfield::VirtualLight& light, bool shadows) const;
   // The same into `out`, reusing its buffer (the per-frame path of the modes).
   void render(const lightfield::VirtualLight& light, bool shadows, lightfield::Image* out) const;
+  // Rows [y0, y1) of the same into `image` (the whole image's base pointer, interleaved RGB of
+  // the camera's size): serial, thread-safe, allocates nothing (a producer's rows).
+  void render_rows(const lightfield::VirtualLight& light, bool shadows, int y0, int y1,
+                   float* image) const;
   Geometry geometry() const;
   // Each pixel's first sample's surface point (the shadow projection's G-buffer).
   lightfield::WorldPoints world_points() const;

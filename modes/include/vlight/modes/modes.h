@@ -63,6 +63,8 @@ class World {
   const lightfield::Image& ambient() const;
   lightfield::Image shade(const lightfield::VirtualLight& light) const;           // S, unshadowed
   void shade(const lightfield::VirtualLight& light, lightfield::Image* S) const;  // reusing S
+  // Rows [y0, y1) of S into `S` (the whole image's base pointer): serial, allocates nothing.
+  void shade_rows(const lightfield::VirtualLight& light, int y0, int y1, float* S) const;
   // The world's objects (not its planes: the ground and walls receive, they do not cast) as
   // occluders seen from the light's camera: Ml's depth for the virtual shadows.
   lightfield::ShadowImage occluders(const lightfield::Camera& light_camera, float m0) const;

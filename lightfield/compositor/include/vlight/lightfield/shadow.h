@@ -46,10 +46,20 @@ Camera light_camera(const VirtualLight& light, int size);
 // 1 outside the light's frustum, behind it, or where the pixel has no world point. `M` has
 // width * height floats.
 void project_shadow(const ShadowImage& Ml, const WorldPoints& view, float* M);
+// The same for the view pixels [p0, p1) (row-major) into M[0, p1 - p0): serial, a producer's rows.
+void project_shadow_span(const ShadowImage& Ml, const WorldPoints& view, size_t p0, size_t p1,
+                         float* M);
 
 // The spot mask K at each view pixel's world point (the cone's angular profile; 1 for an
 // omnidirectional light, 0 where there is no world point).
 void spot_mask_points(const VirtualLight& light, const WorldPoints& view, float* K);
+void spot_mask_points_span(const VirtualLight& light, const WorldPoints& view, size_t p0, size_t p1,
+                           float* K);  // pixels [p0, p1) into K[0, p1 - p0)
+
+// A projector's K at the view pixels [p0, p1): 1 where the world point falls inside its image
+// (its frustum), 0 elsewhere; into K[0, p1 - p0).
+void frustum_mask_points_span(const Camera& camera, const WorldPoints& view, size_t p0, size_t p1,
+                              float* K);
 
 // Eq. 2 on a frame filmed from the light (RV non-rigid): brightness l = Rec.709 luma of the
 // (display-encoded, 0..1) frame; Ml = shadow_factor(l, t1, t2, m0); depth 0 where Ml < 1.

@@ -1,9 +1,12 @@
-// One frame: what a method reports about it (FrameInfo), the compositor's layers (FrameLayers),
-// and the producer interface every method implements (MethodProducer): prepare for a light,
-// then fill rows of S. The relighter (relighter.h) drives it and applies Eq. 1.
+// One frame: what its producer reports about it (FrameInfo), the compositor's layers
+// (FrameLayers), the one producer interface every method and every mode implements
+// (FrameProducer: prepare for a light, then fill rows of the layers), and the one driver that
+// runs a producer in bands of rows and applies Eq. 1 (FrameDriver). The VV mode's producer wraps
+// the method's (relighter.cpp); the geometry-based modes' are in modes/producers.h.
 #pragma once
 
 #include <glm/glm.hpp>
+#include <memory>
 #include <vector>
 
 #include "vlight/lightfield/compositor.h"
@@ -23,7 +26,19 @@ struct StandIn {
   int stand_in = -1;
 };
 
+// The layers a prepared frame has, set by the producer of the whole frame (the VV frame, a
+// mode): its size, whether M and K vary (false: 1 everywhere), and the ambient view A
+// (interleaved RGB, binary16 or float, at the frame's size; both null: 0). A's pixels must not
+// change while the pointer stays the same (the driver converts or copies A once per pointer).
+struct FrameLayout {
+  int width = 0, height = 0;
+  bool M = false, K = false;
+  const uint16_t* A_half = nullptr;
+  const float* A = nullptr;
+};
+
 struct FrameInfo {
+  FrameLayout layout;
   LightQuery query;
   Weights weights;                  // whole-image weights; empty for fitted and per-pixel methods
   glm::dvec3 model_direction{0.0};  // fitted methods: the light direction evaluated (RTI frame)
@@ -38,28 +53,59 @@ struct FrameLayers {
   Image S, M, K, A, I;
 };
 
-// A method's part of a frame: S, the object lit by the virtual light, scene-linear RGB at the
-// package camera's size. Created by the method's registry entry (methods.h).
-class MethodProducer {
+// The one producer interface. A method is one (it fills S; its info->query is the whole-image
+// query, set by the VV frame that wraps it and adds K and A); so is each mode (modes/producers.h:
+// S, M, K and A of a world lit by the light, or a projector's frame).
+class FrameProducer {
  public:
-  virtual ~MethodProducer() = default;
-  // Selects for `light`, whose whole-image query is info->query (lit or not), reads the
-  // images the frame needs and fills the rest of `info`. Not thread-safe; allocates nothing
-  // after the first frame. Fails only when a needed image cannot be read.
+  virtual ~FrameProducer() = default;
+  // The per-frame work that is not split into rows (a method's selection and images; a mode's
+  // shadow image Ml), for `light`; fills the rest of `info` (the whole-frame producer: its
+  // layout). Not thread-safe; allocates nothing after the first frame. Fails only when an
+  // input cannot be read.
   virtual Status prepare(const VirtualLight& light, FrameInfo* info) = 0;
-  // S of the prepared, lit frame for rows [y0, y1), into `S` (the whole image's base pointer,
+  // M and K of the prepared frame for rows [y0, y1), one float per pixel, each pointer at row
+  // y0's first pixel; null for a layer the layout does not have. Thread-safe; allocates nothing.
+  virtual void fill_masks(int y0, int y1, float* M, float* K) const {
+    (void)y0, (void)y1, (void)M, (void)K;
+  }
+  // S of the prepared frame for rows [y0, y1), into `S` (the whole image's base pointer,
   // interleaved RGB float). Thread-safe; allocates nothing.
   virtual void fill_rows(int y0, int y1, float* S) const = 0;
   // The same rows with the rest of Eq. 1 applied as S is written (`eq1`'s layers at row y0's
   // first pixel), into `I` (the whole image's base pointer): one pass over the rows instead of
-  // two. False when the producer does not fuse; the relighter then fills S and composites.
+  // two. False when the producer does not fuse; the driver then fills S and composites.
   virtual bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const {
     (void)y0, (void)y1, (void)eq1, (void)I;
     return false;
   }
-  // Bytes held beyond the package's images (model planes, lattices).
+  // Bytes held beyond the package's images (model planes, lattices, per-frame buffers).
   virtual size_t bytes_held() const { return 0; }
   virtual const FittedModel* model() const { return nullptr; }  // fitted methods only
+};
+
+// The one driver of every frame (render, rv, vr, view, eval, the benchmarks): prepares the
+// producer, then per band of 8 rows, in parallel, fills M and K, then S with Eq. 1 applied
+// (fused into the producer's pass where it can). Holds per-thread mask rows; allocates nothing
+// after the first frame at a size.
+class FrameDriver {
+ public:
+  FrameDriver();
+  FrameDriver(FrameDriver&&) noexcept;
+  FrameDriver& operator=(FrameDriver&&) noexcept;
+  ~FrameDriver();
+  // I = (1 - t) M K S + t A (Eq. 1), t in [0, 1], into `I` (resized on first use).
+  Expected<FrameInfo> render(FrameProducer& producer, const VirtualLight& light, double t,
+                             Image* I);
+  // The same frame as its separate layers into `out` (its buffers reused: the driver's own
+  // while it runs; M and K 1 where the layout has none); out->I equals render()'s I.
+  Expected<FrameInfo> render_layers(FrameProducer& producer, const VirtualLight& light, double t,
+                                    FrameLayers* out);
+  size_t bytes_held() const;  // the per-thread mask rows
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
 };
 
 }  // namespace vlight::lightfield

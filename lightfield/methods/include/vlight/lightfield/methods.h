@@ -20,7 +20,7 @@ namespace vlight::lightfield {
 
 class Package;
 class Interpolant;
-class MethodProducer;
+class FrameProducer;
 
 // What a method is, as the user and the evaluation need to know it.
 struct MethodTraits {
@@ -47,7 +47,7 @@ struct MethodContext {
   bool stand_ins = false;       // never read an image in a frame (RelightOptions)
 };
 
-using MethodFactory = Expected<std::unique_ptr<MethodProducer>> (*)(const MethodContext&);
+using MethodFactory = Expected<std::unique_ptr<FrameProducer>> (*)(const MethodContext&);
 // Weighted methods (one set of weights for the whole image): their interpolant on its own, for
 // the light-grid benchmarks, nearfield's lattice and the weight tests. Null for the others.
 using InterpolantFactory = std::unique_ptr<Interpolant> (*)(const LightGrid&, int parameter);

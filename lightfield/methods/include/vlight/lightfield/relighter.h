@@ -1,5 +1,6 @@
-// Image-based relighting (the VV mode), the driver of every method: virtual light -> query ->
-// the method's producer (frame.h) fills S -> spot mask K -> Eq. 1 with the ambient view (M = 1).
+// Image-based relighting (the VV mode) with any method: virtual light -> query -> the method's
+// producer (frame.h) fills S -> spot mask K -> Eq. 1 with the ambient view (M = 1), all run by
+// the one frame driver (FrameDriver) that also runs the geometry-based modes.
 #pragma once
 
 #include <memory>
@@ -55,7 +56,7 @@ class Relighter {
   // Renders one frame, scene-linear RGB, into `out` (resized on first use). Fails only when a
   // needed image cannot be read.
   Expected<FrameInfo> render(const VirtualLight& light, Image* out);
-  // The same frame as separate layers (allocates; not the per-frame path). I equals render().
+  // The same frame as separate layers into `out`, reusing its buffers. I equals render()'s.
   Expected<FrameInfo> render_layers(const VirtualLight& light, FrameLayers* out);
 
  private:
