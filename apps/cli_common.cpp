@@ -46,6 +46,14 @@ glm::dvec3 parse_vec3(const std::string& option, const std::string& text) {
   return {v[0], v[1], v[2]};
 }
 
+std::vector<double> parse_object_pose(const std::string& option, const std::string& text) {
+  const char* expect = "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)";
+  std::vector<double> v = parse_numbers(option, text, expect);
+  if (v.size() != 3 && v.size() != 6)
+    throw UsageError{option + ": expected " + expect + ", got '" + text + "'"};
+  return v;
+}
+
 void PoseOptions::add(CLI::App* app, const std::string& pos_help, const std::string& dir_help,
                       const std::string& cone_help, const std::string& path_help) {
   pos_opt = app->add_option("--pos", pos, pos_help);

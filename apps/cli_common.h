@@ -33,6 +33,9 @@ std::vector<double> parse_numbers(const std::string& option, const std::string& 
                                   const char* expect);
 // "X,Y,Z" -> three finite numbers, or UsageError naming the option.
 glm::dvec3 parse_vec3(const std::string& option, const std::string& text);
+// "px,py,pz[,rx,ry,rz]" (an object pose, rotation in degrees) -> 3 or 6 finite numbers, or
+// UsageError naming the option.
+std::vector<double> parse_object_pose(const std::string& option, const std::string& text);
 
 // Option groups shared by several subcommands, declared once (as COLMAP's OptionManager).
 // The virtual light's pose: one (--pos, --dir, --cone) or a path of them (--path); --dir needs

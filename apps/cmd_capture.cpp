@@ -24,7 +24,7 @@ struct PlanCommand {
   bool json = false;
 
   int run() {
-    if (preset.empty() == levels.empty()) throw UsageError{"give either --preset or --levels"};
+    if (preset.empty() && levels.empty()) throw UsageError{"give either --preset or --levels"};
     Expected<CapturePlan> plan = Error{};
     if (!preset.empty()) {
       plan = preset_plan(preset);
@@ -84,10 +84,8 @@ struct SynthCommand {
 
   int run() {
     const bool frame_mode = !pos.empty();
-    if (frame_mode == !plan.empty())
+    if (!frame_mode && plan.empty())
       throw UsageError{"give either --plan (a package) or --pos (one ground-truth frame)"};
-    if (!frame_mode && (!dir.empty() || cone_deg))
-      throw UsageError{"--dir and --cone go with --pos"};
     auto s = load();
     if (!s) return fail(s.error());
     if (frame_mode) {
@@ -175,8 +173,10 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   auto plan = std::make_shared<PlanCommand>();
   CLI::App* p =
       capture->add_subcommand("plan", "Write a capture plan (light positions in capture order)");
-  p->add_option("--preset", plan->preset, "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m)");
-  p->add_option("--levels", plan->levels, "Multi-level grid, e.g. 8x8@0.18,8x8@0.09 (metres)");
+  auto* preset =
+      p->add_option("--preset", plan->preset, "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m)");
+  p->add_option("--levels", plan->levels, "Multi-level grid, e.g. 8x8@0.18,8x8@0.09 (metres)")
+      ->excludes(preset);
   p->add_option("--z", plan->z, "Plane Z of the lights (m)")
       ->check(finite_number())
       ->check(CLI::Range(-kMaxCoordinateM, kMaxCoordinateM))
@@ -190,11 +190,14 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   CLI::App* s = capture->add_subcommand(
       "synth", "Synthetic capture (Embree): a package from a plan, or one ground-truth frame");
   s->add_option("--scene", synth->scene, "Scene JSON (default: the embedded sample scene)");
-  s->add_option("--plan", synth->plan, "PLAN.json: render one image per planned light");
-  s->add_option("--pos", synth->pos, "Ground truth: light position X,Y,Z (m)");
-  s->add_option("--dir", synth->dir, "Ground truth: light direction X,Y,Z");
+  auto* plan_opt =
+      s->add_option("--plan", synth->plan, "PLAN.json: render one image per planned light");
+  auto* pos = s->add_option("--pos", synth->pos, "Ground truth: light position X,Y,Z (m)")
+                  ->excludes(plan_opt);
+  s->add_option("--dir", synth->dir, "Ground truth: light direction X,Y,Z")->needs(pos);
   s->add_option("--cone", synth->cone_deg,
                 "Ground truth: cone half-angle (degrees); none = point light")
+      ->needs(pos)
       ->check(finite_number())
       ->check(CLI::Range(1e-6, 89.999));
   s->add_option("--falloff", synth->falloff, "Fraction of the cone over which its edge fades")

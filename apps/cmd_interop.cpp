@@ -60,6 +60,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
       app->add_option("--ptm", opt->ptm, "Fit a PTM (display-referred) and write it as PTM_1.2");
   app->add_option("--ptm-format", opt->ptm_format, "lrgb (one polynomial, per-pixel colour) or rgb")
       ->capture_default_str()
+      ->check(CLI::IsMember({"lrgb", "rgb"}))
       ->needs(ptm);
   auto* hsh = app->add_option("--hsh", opt->hsh,
                               "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti");
@@ -87,11 +88,8 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
            if (opt->order_given && fs::is_regular_file(opt->input, fec))
              throw UsageError{"--order: a model file keeps its own order"};
          }
-         interop::PtmFormat ptm_format = interop::PtmFormat::kLrgb;
-         if (opt->ptm_format == "rgb")
-           ptm_format = interop::PtmFormat::kRgb;
-         else if (opt->ptm_format != "lrgb")
-           throw UsageError{"--ptm-format: use lrgb or rgb"};
+         const interop::PtmFormat ptm_format =
+             opt->ptm_format == "rgb" ? interop::PtmFormat::kRgb : interop::PtmFormat::kLrgb;
          auto space = parse_fit_space(opt->fit_space);
          if (!space) throw UsageError{"--fit-space: " + space.message()};
          std::optional<ModelSpec> model_spec;

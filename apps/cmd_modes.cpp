@@ -67,10 +67,7 @@ struct ModelOptions {
     if (!at.empty()) parse_at();
   }
   modes::ObjectPose parse_at() const {
-    const std::vector<double> v =
-        parse_numbers("--model-at", at, "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)");
-    if (v.size() != 3 && v.size() != 6)
-      throw UsageError{"--model-at: expected px,py,pz or px,py,pz,rx,ry,rz, got '" + at + "'"};
+    const std::vector<double> v = parse_object_pose("--model-at", at);
     modes::ObjectPose p;
     p.position = {v[0], v[1], v[2]};
     if (v.size() == 6) p.rotation_deg = {v[3], v[4], v[5]};

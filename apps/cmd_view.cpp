@@ -58,11 +58,7 @@ struct ViewCommand {
     o.direction = pose.direction();
     o.path = pose.path;
     if (!model_at.empty()) {  // px,py,pz[,rx,ry,rz]
-      const char* expect = "px,py,pz or px,py,pz,rx,ry,rz (finite numbers)";
-      const std::vector<double> v = parse_numbers("--model-at", model_at, expect);
-      if (v.size() != 3 && v.size() != 6)
-        throw UsageError{"--model-at: expected " + std::string(expect) + ", got '" + model_at +
-                         "'"};
+      const std::vector<double> v = parse_object_pose("--model-at", model_at);
       o.model_position = glm::dvec3(v[0], v[1], v[2]);
       if (v.size() == 6) o.model_rotation_deg = glm::dvec3(v[3], v[4], v[5]);
     }
