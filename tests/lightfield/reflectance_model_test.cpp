@@ -291,6 +291,12 @@ TEST(ReflectanceModel, RelighterEvaluatesTheFitAndKeepsTheFailureCases) {
   ASSERT_TRUE(r.ok()) << r.message();
   ASSERT_NE(r->model(), nullptr);
   EXPECT_EQ(r->model()->spec.name(), "ptm");
+  // The registry's memory trait is what the method holds: its model planes, per pixel.
+  const size_t pixels = size_t(16) * 12;
+  EXPECT_GE(r->bytes_held(),
+            size_t(o.method.traits().bytes_per_pixel(o.method.parameter)) * pixels);
+  EXPECT_LT(r->bytes_held(),
+            size_t(o.method.traits().bytes_per_pixel(o.method.parameter)) * pixels + 4096);
   VirtualLight light;
   light.position = positions[6];
   light.direction = pkg->manifest().domain.object_center - light.position;

@@ -4,11 +4,11 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <cctype>
 #include <cmath>
 #include <cstdlib>
 
 #include "vlight/lightfield/detail/cpu_features.h"
+#include "vlight/lightfield/frame_sink.h"
 
 namespace OCIO = OCIO_NAMESPACE;
 
@@ -188,10 +188,8 @@ void DisplayTransform::to_rgba8(const Image& linear, uint8_t* out) const {
 }
 
 Status write_image(const fs::path& file, const Image& linear) {
-  std::string ext = file.extension().string();
-  for (auto& ch : ext) ch = char(std::tolower(static_cast<unsigned char>(ch)));
-  if (ext == ".exr") return write_exr(file, linear);
-  if (ext == ".png") {
+  if (has_extension(file, ".exr")) return write_exr(file, linear);
+  if (has_extension(file, ".png")) {
     auto display = DisplayTransform::create();
     if (!display) return display.error();
     std::vector<uint8_t> bytes;
@@ -199,7 +197,9 @@ Status write_image(const fs::path& file, const Image& linear) {
     display->to_srgb8(linear, &bytes);
     return write_png8(file, linear.width, linear.height, 3, bytes);
   }
-  return make_error(file.string(), "", "unknown image extension '" + ext + "' (use .exr or .png)");
+  return make_error(
+      file.string(), "",
+      "unknown image extension '" + file.extension().string() + "' (use .exr or .png)");
 }
 
 }  // namespace vlight::lightfield

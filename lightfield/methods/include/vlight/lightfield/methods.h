@@ -75,7 +75,6 @@ struct MethodSpec {
   std::string name() const;  // the stable name: "nearest", "knn:4", "delaunay", "hsh:3"
   const MethodTraits& traits() const { return entry->traits; }
   bool fitted() const { return entry->traits.fitted; }
-  bool is(std::string_view entry_name) const { return entry->name == entry_name; }
   bool supports(DomainKind domain) const {
     return domain == DomainKind::kPlanar ? traits().planar : traits().directional;
   }
