@@ -81,6 +81,13 @@ std::optional<glm::dvec3> PoseOptions::direction() const {
   return d;
 }
 
+void FrameOutputOptions::add(CLI::App* app, const std::string& output_help) {
+  app->add_option("-o,--output", output, output_help)->required();
+  format_opt = app->add_option("--format", format, "Frame format in a directory: png or exr")
+                   ->capture_default_str()
+                   ->check(CLI::IsMember({"png", "exr"}));
+}
+
 void ReportOptions::add(CLI::App* app, const std::string& json_help, bool with_quiet) {
   app->add_flag("--json", json, json_help);
   if (with_quiet) app->add_flag("-q,--quiet", quiet, "No progress on stderr");

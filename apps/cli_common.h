@@ -54,6 +54,13 @@ struct PoseOptions {
   std::optional<glm::dvec3> position() const;   // parsed --pos
   std::optional<glm::dvec3> direction() const;  // parsed --dir (non-zero)
 };
+// -o and --format: where a command's frames go, one file (its extension gives the format) or a
+// directory of frame_NNNN files in --format (lightfield::FrameSink).
+struct FrameOutputOptions {
+  std::string output, format = "png";
+  CLI::Option* format_opt = nullptr;  // for needs()
+  void add(CLI::App* app, const std::string& output_help);
+};
 // --json (one document on stdout, nothing else there) and -q (no progress on stderr).
 struct ReportOptions {
   bool json = false, quiet = false;

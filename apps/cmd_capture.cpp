@@ -21,7 +21,7 @@ namespace {
 struct PlanCommand {
   std::string preset, levels, output, draw;
   double z = 0.0;
-  bool json = false;
+  ReportOptions report;
 
   int run() {
     if (preset.empty() && levels.empty()) throw UsageError{"give either --preset or --levels"};
@@ -40,7 +40,7 @@ struct PlanCommand {
       if (Status s = draw_plan(draw, *plan); !s) return fail(s.error());
     if (Status s = write_plan(output, *plan); !s) return fail(s.error());
     const double travel = travel_length_m(*plan);
-    if (json) {
+    if (report.json) {
       nlohmann::json j{{"plan", output},
                        {"lights", plan->positions.size()},
                        {"travel_m", travel},
@@ -61,7 +61,7 @@ struct SynthCommand {
   std::optional<double> cone_deg;
   double falloff = 0.2;
   int spp = 0;
-  bool json = false, quiet = false;
+  ReportOptions report;
 
   Expected<Scene> load() const {
     Expected<Scene> s = scene.empty() ? Expected<Scene>(sample_scene()) : load_scene(scene);
@@ -101,7 +101,7 @@ struct SynthCommand {
       if (!renderer) return fail(renderer.error());
       lightfield::Image img = renderer->render(light);
       if (Status st = lightfield::write_image(output, img); !st) return fail(st.error());
-      if (json)
+      if (report.json)
         print_json({{"output", output},
                     {"width", img.width},
                     {"height", img.height},
@@ -113,9 +113,9 @@ struct SynthCommand {
     auto p = read_plan(plan);
     if (!p) return fail(p.error());
     SynthOptions opt;
-    opt.progress = !quiet;
+    opt.progress = !report.quiet;
     if (Status st = synth_package(*s, *p, output, opt); !st) return fail(st.error());
-    if (json)
+    if (report.json)
       print_json({{"package", output},
                   {"lights", p->positions.size()},
                   {"width", s->camera.width},
@@ -130,7 +130,7 @@ struct SynthCommand {
 struct IngestCommand {
   IngestOptions options;
   std::string output, crop;
-  bool json = false, quiet = false;
+  ReportOptions report;
 
   int run() {
     if (!crop.empty()) {
@@ -140,25 +140,25 @@ struct IngestCommand {
         throw UsageError{"--crop: expected X,Y,W,H (pixels), got '" + crop + "'"};
       options.crop = r;
     }
-    options.progress = !quiet;
+    options.progress = !report.quiet;
     // Option errors (which light file, crop, sizes) are usage errors; a missing folder is data.
     if (Status s = options.check(); !s) {
       if (s.message().rfind(options.folder.string(), 0) == 0) return fail(s.error());
       throw UsageError{"--" + s.message()};
     }
-    auto report = ingest(options, output);
-    if (!report) return fail(report.error());
-    for (const auto& w : report->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
-    for (const auto& s : report->skipped) std::fprintf(stderr, "vlight: skipped: %s\n", s.c_str());
-    if (json) {
+    auto done = ingest(options, output);
+    if (!done) return fail(done.error());
+    for (const auto& w : done->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
+    for (const auto& s : done->skipped) std::fprintf(stderr, "vlight: skipped: %s\n", s.c_str());
+    if (report.json) {
       print_json({{"package", output},
-                  {"images", report->images},
-                  {"reused", report->reused},
-                  {"skipped", report->skipped},
-                  {"warnings", report->warnings}});
+                  {"images", done->images},
+                  {"reused", done->reused},
+                  {"skipped", done->skipped},
+                  {"warnings", done->warnings}});
     } else {
       std::printf("wrote %s: %d images (%d reused from an interrupted run, %zu skipped)\n",
-                  output.c_str(), report->images, report->reused, report->skipped.size());
+                  output.c_str(), done->images, done->reused, done->skipped.size());
     }
     return kExitOk;
   }
@@ -183,7 +183,7 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
       ->capture_default_str();
   p->add_option("-o,--output", plan->output, "PLAN.json")->required();
   p->add_option("--draw", plan->draw, "Also draw the plan to this PNG");
-  p->add_flag("--json", plan->json, "Print a JSON report on stdout");
+  plan->report.add(p, "Print a JSON report on stdout", false);
   out->push_back({p, [plan]() { return plan->run(); }});
 
   auto synth = std::make_shared<SynthCommand>();
@@ -209,8 +209,7 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(1, 64));
   s->add_option("-o,--output", synth->output, "PKG.vlight (with --plan) or OUT.exr (with --pos)")
       ->required();
-  s->add_flag("--json", synth->json, "Print a JSON report on stdout");
-  s->add_flag("-q,--quiet", synth->quiet, "No progress on stderr");
+  synth->report.add(s);
   out->push_back({s, [synth]() { return synth->run(); }});
 
   auto ing = std::make_shared<IngestCommand>();
@@ -236,8 +235,7 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   g->add_flag("--skip-bad", ing->options.skip_bad,
               "Leave out bad photographs (reported) instead of stopping");
   g->add_option("-o,--output", ing->output, "PKG.vlight")->required();
-  g->add_flag("--json", ing->json, "Print a JSON report on stdout");
-  g->add_flag("-q,--quiet", ing->quiet, "No progress on stderr");
+  ing->report.add(g);
   out->push_back({g, [ing]() { return ing->run(); }});
 }
 

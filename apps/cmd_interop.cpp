@@ -45,7 +45,8 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
         ptm_format = "lrgb", method,
         fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
     int order = 3;
-    bool json = false, quiet = false, order_given = false, fit_space_given = false;
+    ReportOptions report;
+    bool order_given = false, fit_space_given = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -76,8 +77,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
       ->capture_default_str()
       ->needs(model)
       ->each([opt](const std::string&) { opt->fit_space_given = true; });
-  app->add_flag("--json", opt->json, "Print a JSON report on stdout");
-  app->add_flag("-q,--quiet", opt->quiet, "No progress on stderr");
+  opt->report.add(app);
   out->push_back(
       {app, [opt]() {
          using namespace lightfield;
@@ -144,7 +144,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
              FitOptions fo;
              fo.spec = spec;
              fo.space = fs_;
-             fo.progress = !opt->quiet;
+             fo.progress = !opt->report.quiet;
              return fit_model(*pkg, fo);
            };
            if (!opt->ptm.empty()) {
@@ -172,7 +172,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
              report["fit_space"] = to_string(*space);
            }
          }
-         if (opt->json) {
+         if (opt->report.json) {
            print_json(report);
          } else {
            for (const char* key : {"lp", "ptm", "hsh", "model"})
@@ -186,7 +186,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
 void add_import(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
     std::string folder, lp, output;
-    bool json = false, quiet = false;
+    ReportOptions report;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -199,8 +199,7 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
                   "The capture's .lp file (default: FOLDER/*.lp when there is one)");
   app->add_option("-o,--output", opt->output, "PKG.vlight (a capture) or MODEL.exr (a model)")
       ->required();
-  app->add_flag("--json", opt->json, "Print a JSON report on stdout");
-  app->add_flag("-q,--quiet", opt->quiet, "No progress on stderr");
+  opt->report.add(app);
   out->push_back(
       {app, [opt]() {
          std::error_code fec;
@@ -213,7 +212,7 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
            auto m = interop::read_rti_model(opt->folder);
            if (!m) return fail(m.error());
            if (Status s = lightfield::write_model_exr(opt->output, *m); !s) return fail(s.error());
-           if (opt->json)
+           if (opt->report.json)
              print_json({{"model", opt->output},
                          {"method", m->spec.name()},
                          {"width", m->width},
@@ -226,7 +225,7 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
          }
          capture::IngestOptions o;
          o.folder = opt->folder;
-         o.progress = !opt->quiet;
+         o.progress = !opt->report.quiet;
          if (!opt->lp.empty()) {
            o.lp = opt->lp;
          } else {
@@ -242,7 +241,7 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
          auto r = capture::ingest(o, opt->output);
          if (!r) return fail(r.error());
          for (const auto& w : r->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
-         if (opt->json)
+         if (opt->report.json)
            print_json({{"package", opt->output}, {"images", r->images}, {"lp", o.lp.string()}});
          else
            std::printf("wrote %s: %d images from %s\n", opt->output.c_str(), r->images,

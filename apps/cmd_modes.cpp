@@ -91,7 +91,8 @@ nlohmann::json light_json(const VirtualLight& l) {
 // ---------------------------------------------------------------------------------------------
 
 struct RvCommand {
-  std::string world, camera, intrinsics, output;
+  std::string world, camera, intrinsics;
+  FrameOutputOptions out;
   ModelOptions model;
   PoseOptions pose;
   ReportOptions report;
@@ -139,7 +140,7 @@ struct RvCommand {
       if (p->empty()) return fail(pose.path + ": no poses");
       lights = std::move(*p);
     }
-    FrameSink sink("-o", output);
+    FrameSink sink("-o", out.output, out.format);
     int frames = 0;  // -1: not known (a video or a device)
     if (rigid) {
       frames = int(std::max(position ? size_t(1) : lights.size(), mo.poses.size()));
@@ -184,7 +185,7 @@ struct RvCommand {
       }
       const FrameLayers& L = run.layers();
       if (layers) {
-        if (Status s = interop::write_layers_exr(output, L); !s) return fail(s.error());
+        if (Status s = interop::write_layers_exr(out.output, L); !s) return fail(s.error());
       } else if (Status s = sink.write(i, L.I); !s) {
         return fail(s.error());
       }
@@ -219,7 +220,7 @@ struct RvCommand {
       nlohmann::json j = {{"mode", rigid ? "rigid" : "filmed"},
                           {"world", world.empty() ? std::string("sample scene (embedded)") : world},
                           {"world_path", run.world().planes_only() ? "planes" : "ray traced"},
-                          {"output", sink.several() ? sink.dir().string() : output},
+                          {"output", sink.several() ? sink.dir().string() : out.output},
                           {"frames_written", n},
                           {"frames", out_frames}};
       if (check_bright)
@@ -230,7 +231,7 @@ struct RvCommand {
                              {"violated", dark_max > 0.5}};
       print_json(j);
     } else if (!sink.several()) {
-      std::printf("wrote %s (%s, %.1f%% of the view in shadow)\n", output.c_str(),
+      std::printf("wrote %s (%s, %.1f%% of the view in shadow)\n", out.output.c_str(),
                   rigid ? "rigid" : "filmed",
                   100.0 * out_frames[0]["shadow_fraction"].get<double>());
     } else {
@@ -244,7 +245,8 @@ struct RvCommand {
 // ---------------------------------------------------------------------------------------------
 
 struct VrCommand {
-  std::string projector, output, simulate, room;
+  std::string projector, simulate, room;
+  FrameOutputOptions out;
   ModelOptions model;
   double soft_edge = 0.0, ambient_t = lightfield::kDefaultAmbientT,
          ambient_level = -1;  // < 0: the room's ambient_level
@@ -253,7 +255,7 @@ struct VrCommand {
   int run() {
     model.check(true);
     if (!simulate.empty() &&
-        fs::path(simulate).lexically_normal() == fs::path(output).lexically_normal()) {
+        fs::path(simulate).lexically_normal() == fs::path(out.output).lexically_normal()) {
       throw UsageError{"--simulate: must differ from -o"};
     }
 
@@ -271,7 +273,7 @@ struct VrCommand {
     mo.ambient_level = ambient_level;
     mo.shadow.ambient_t = ambient_t;
     const int frames = int(poses->size());
-    FrameSink sink("-o", output), view_sink("--simulate", simulate);
+    FrameSink sink("-o", out.output, out.format), view_sink("--simulate", simulate, out.format);
     if (Status s = sink.check(frames, false); !s) throw UsageError{s.message()};
     if (!simulate.empty())
       if (Status s = view_sink.check(frames, false); !s) throw UsageError{s.message()};
@@ -314,7 +316,7 @@ struct VrCommand {
                           {"cone_deg", pr->light.cone_half_angle_deg.value_or(0.0)},
                           {"pixels_in_cone", in_cone}};
       nlohmann::json j = {{"projector", p},
-                          {"output", sink.several() ? sink.dir().string() : output},
+                          {"output", sink.several() ? sink.dir().string() : out.output},
                           {"frames_written", frames},
                           {"frames", out_frames}};
       if (!simulate.empty()) {
@@ -323,7 +325,7 @@ struct VrCommand {
       }
       print_json(j);
     } else if (!sink.several()) {
-      std::printf("wrote %s (%dx%d projector frame, %.1f%% of the cone dark)\n", output.c_str(),
+      std::printf("wrote %s (%dx%d projector frame, %.1f%% of the cone dark)\n", out.output.c_str(),
                   pr->camera.width, pr->camera.height,
                   100.0 * out_frames[0]["dark_fraction_in_cone"].get<double>());
       if (!simulate.empty()) std::printf("simulated view: %s\n", simulate.c_str());
@@ -396,9 +398,7 @@ void add_rv(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_flag("--layers", cmd->layers,
                 "Write one multi-layer EXR with the layers S, M, K, A and I (one frame)");
   cmd->report.add(app, "Print a JSON report on stdout", false);
-  app->add_option("-o,--output", cmd->output,
-                  "OUT.png / OUT.exr (one frame), or a directory (several)")
-      ->required();
+  cmd->out.add(app, "OUT.png / OUT.exr (one frame), or a directory (several)");
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }
 
@@ -414,10 +414,9 @@ void add_vr(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(finite_number())
       ->check(CLI::Range(0.0, 512.0))
       ->capture_default_str();
-  app->add_option("-o,--output", cmd->output,
-                  "FRAME.png / FRAME.exr, the projector's frame in its own pixels (a directory "
-                  "with several poses)")
-      ->required();
+  cmd->out.add(app,
+               "FRAME.png / FRAME.exr, the projector's frame in its own pixels (a directory "
+               "with several poses)");
   // The room's options need --simulate.
   auto* simulate = app->add_option(
       "--simulate", cmd->simulate,

@@ -14,18 +14,17 @@ using namespace vlight::lightfield;
 void add_check(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
     std::string package;
-    bool json = false;
+    ReportOptions report;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
       "check", "Verify a package: schema, every file's size and SHA-256, dimensions, pixels");
   app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
-  app->add_flag("--json", opt->json,
-                "Print {\"ok\", \"problems\": [{file, field, what}]} on stdout");
+  opt->report.add(app, "Print {\"ok\", \"problems\": [{file, field, what}]} on stdout", false);
   out->push_back(
       {app, [opt]() {
          auto problems = check_package(opt->package);
-         if (opt->json) {
+         if (opt->report.json) {
            nlohmann::json j;
            j["ok"] = problems.empty();
            j["package"] = opt->package;
@@ -48,7 +47,7 @@ void add_check(CLI::App& root, std::vector<Subcommand>* out) {
 void add_info(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
     std::string package;
-    bool json = false;
+    ReportOptions report;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -56,7 +55,7 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("package", opt->package,
                   "Package directory (NAME.vlight), or a .ptm / .rti / model EXR")
       ->required();
-  app->add_flag("--json", opt->json, "Print the description as JSON on stdout");
+  opt->report.add(app, "Print the description as JSON on stdout", false);
   out->push_back(
       {app, [opt]() {
          std::error_code ec;
@@ -69,7 +68,7 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
                {"model", opt->package},        {"method", model->spec.name()},
                {"terms", model->spec.terms()}, {"width", model->width},
                {"height", model->height},      {"fit_space", to_string(model->space)}};
-           if (opt->json)
+           if (opt->report.json)
              print_json(j);
            else
              std::printf(
@@ -110,7 +109,7 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
          j["capture"] = {{"plan", m.capture_plan},
                          {"device", m.capture_device},
                          {"created", m.capture_created}};
-         if (opt->json) {
+         if (opt->report.json) {
            print_json(j);
          } else {
            std::printf("%s\n  lights   %zu (%s)\n  images   %dx%d RGB half, %.1f MB\n",

@@ -23,8 +23,9 @@ using namespace vlight::lightfield;
 namespace {
 
 struct RenderCommand {
-  std::string package, output, method = std::string(kDefaultMethod), format = "png",
-                               fit_space = to_string(kDefaultFitSpace);
+  std::string package, method = std::string(kDefaultMethod),
+                       fit_space = to_string(kDefaultFitSpace);
+  FrameOutputOptions out;
   bool method_given = false, fit_space_given = false;
   PoseOptions pose;
   ReportOptions report;
@@ -138,7 +139,7 @@ struct RenderCommand {
       FrameLayers l;
       info = src.relighter->render_layers(light, &l);
       if (!info) return fail(info.error());
-      if (Status s = interop::write_layers_exr(output, l); !s) return fail(s.error());
+      if (Status s = interop::write_layers_exr(out.output, l); !s) return fail(s.error());
     } else {
       Image frame;
       info = src.render(light, &frame);
@@ -147,14 +148,14 @@ struct RenderCommand {
     }
     if (report.json) {
       nlohmann::json j = src.frame_json(*info);
-      j["output"] = output;
+      j["output"] = out.output;
       j["method"] = src.method;
       print_json(j);
     } else if (src.model || src.relighter->model()) {
-      std::printf("wrote %s (%s, %s)\n", output.c_str(), to_string(info->query.status),
+      std::printf("wrote %s (%s, %s)\n", out.output.c_str(), to_string(info->query.status),
                   src.method.c_str());
     } else {
-      std::printf("wrote %s (%s, %d light%s)\n", output.c_str(), to_string(info->query.status),
+      std::printf("wrote %s (%s, %d light%s)\n", out.output.c_str(), to_string(info->query.status),
                   info->weights.count, info->weights.count == 1 ? "" : "s");
     }
     return kExitOk;
@@ -193,7 +194,7 @@ struct RenderCommand {
                   {"median_render_ms", *median}});
     } else {
       std::printf("wrote %d frames to %s/ (frame_0000.%s ... frame_%04d.%s)\n", n,
-                  sink.dir().string().c_str(), format.c_str(), n - 1, format.c_str());
+                  sink.dir().string().c_str(), out.format.c_str(), n - 1, out.format.c_str());
       std::printf("contact sheet: %s\n", sheet_file.string().c_str());
       std::printf("median render time %.2f ms/frame (%dx%d, %s)\n", *median, src.width, src.height,
                   src.method.c_str());
@@ -208,7 +209,7 @@ struct RenderCommand {
     const RelightOptions ropt = relight_options();
     const std::optional<glm::dvec3> position = pose.position();
     (void)pose.direction();  // a bad --dir is a usage error before any data is read
-    FrameSink sink("-o", output, format);
+    FrameSink sink("-o", out.output, out.format);
     if (Status s = sink.check(position ? 1 : -1, layers); !s) throw UsageError{s.message()};
     auto src = open_source(ropt);
     if (!src) return fail(src.error());
@@ -252,12 +253,8 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->ambient_given = true; });
-  app->add_option("-o,--output", cmd->output, "OUT.exr / OUT.png, or a directory with --path")
-      ->required();
-  app->add_option("--format", cmd->format, "Frame format with --path: png or exr")
-      ->capture_default_str()
-      ->check(CLI::IsMember({"png", "exr"}))
-      ->needs(cmd->pose.path_opt);
+  cmd->out.add(app, "OUT.exr / OUT.png, or a directory with --path");
+  cmd->out.format_opt->needs(cmd->pose.path_opt);
   app->add_option("--sheet-width", cmd->sheet_width, "Contact-sheet thumbnail width in pixels")
       ->check(CLI::Range(8, 4096));
   app->add_flag("--layers", cmd->layers,

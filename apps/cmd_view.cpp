@@ -49,7 +49,8 @@ struct ViewCommand {
   PoseOptions pose;
   std::string model_at;
   std::vector<std::string> methods;
-  bool no_cone = false, preload = false, no_overlay = false, json = false;
+  bool no_cone = false, preload = false, no_overlay = false;
+  ReportOptions report;
 
   int run() {
     o.cone_deg = pose.cone_deg;       // none: omnidirectional, as `vlight render` without --cone
@@ -68,7 +69,7 @@ struct ViewCommand {
     if (Status s = o.check(); !s) throw UsageError{s.message()};
     auto stats = viewer::run_viewer(o);
     if (!stats) return fail(stats.error());
-    if (json) {
+    if (report.json) {
       print_json({{"frames", stats->frames},
                   {"seconds", stats->seconds},
                   {"fps", stats->fps},
@@ -172,7 +173,7 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
                 "Read every image before the first frame (default: in the background)");
   app->add_flag("--no-overlay", cmd->no_overlay, "Start with the overlay hidden (key H)");
   app->add_flag("--vsync", cmd->o.vsync, "Wait for the display's refresh");
-  app->add_flag("--json", cmd->json, "At the end, print frame statistics as JSON");
+  cmd->report.add(app, "At the end, print frame statistics as JSON", false);
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }
 

@@ -283,6 +283,11 @@ TEST_F(ModesCli, ProjectorFramesForSeveralPoses) {
     EXPECT_GT(j["frames"][i]["dark_fraction_in_cone"].get<double>(), 0.0);
   }
   expect_no_staging();
+  // --format, the frame output option render --path has too: scene-linear EXR frames.
+  CliRun e = vlight(vr("--model-pose " + ps("poses.csv") + " --format exr -o " + ps("proj_exr")));
+  ASSERT_EQ(e.status, 0) << e.err;
+  for (int i = 0; i < 2; ++i)
+    expect_image(p("proj_exr/frame_000" + std::to_string(i) + ".exr"), 64, 48, "openexr");
 }
 
 TEST_F(ModesCli, DataErrorsExitOneWithOneLineNamingTheFile) {
