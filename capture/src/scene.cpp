@@ -98,10 +98,8 @@ Status parse_camera(const Reader& r, const json& cam, double* fov_y_deg,
 Status parse_material(const Reader& r, const json& m, const std::string& f, Material* out) {
   if (!m.is_object()) return r.error(f, "must be an object");
   VLIGHT_TRY(r.keys(m, f, {"name", "albedo", "specular", "shininess"}));
-  if (!m.contains("name") || !m["name"].is_string() || m["name"].get<std::string>().empty()) {
-    return r.error(f + ".name", "must be a non-empty string");
-  }
-  out->name = m["name"].get<std::string>();
+  VLIGHT_TRY(r.string(m, "name", f, &out->name));
+  if (out->name.empty()) return r.error(f + ".name", "must be a non-empty string");
   VLIGHT_TRY(r.vec3(m, "albedo", f, &out->albedo, false, true));
   VLIGHT_TRY(r.vec3(m, "specular", f, &out->specular, false, true));
   for (int i = 0; i < 3; ++i) {
@@ -188,10 +186,10 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
     out->kind = Shape::Kind::kMesh;
     VLIGHT_TRY(
         r.keys(s, f, {"type", "material", "name", "file", "translation", "scale", "rotation_deg"}));
-    if (!s.contains("file") || !s["file"].is_string() || s["file"].get<std::string>().empty()) {
-      return r.error(f + ".file", "must be a non-empty string (an OBJ file)");
-    }
-    const std::filesystem::path file = s["file"].get<std::string>();
+    std::string file_name;
+    VLIGHT_TRY(r.string(s, "file", f, &file_name));
+    if (file_name.empty()) return r.error(f + ".file", "must be a non-empty string (an OBJ file)");
+    const std::filesystem::path file = file_name;
     out->file = file.is_absolute() ? file : base_dir / file;
     out->center = glm::dvec3(0.0);
     VLIGHT_TRY(r.vec3(s, "translation", f, &out->center, false));

@@ -62,6 +62,17 @@ TEST(JsonReaders, SameFaultSameMessage) {
   EXPECT_EQ(
       capture::parse_scene(R"({"format": "vlight.scene", "version": 1.5})", "s.json").message(),
       "s.json: version: must be an integer");
+  // A NaN token where a string belongs: refused at its field, not read as a name or a file.
+  const std::string named = R"({"format": "vlight.scene", "version": 1,
+      "camera": {"width": 32, "height": 24, "fov_y_deg": 40},
+      "materials": [{"name": NaN, "albedo": [0.5, 0.5, 0.5]}], "shapes": []})";
+  EXPECT_EQ(capture::parse_scene(named, "s.json").message(),
+            "s.json: materials[0].name: not a string");
+  const std::string mesh = R"({"format": "vlight.scene", "version": 1,
+      "camera": {"width": 32, "height": 24, "fov_y_deg": 40},
+      "materials": [{"name": "grey", "albedo": [0.5, 0.5, 0.5]}],
+      "shapes": [{"type": "mesh", "material": "grey", "file": Infinity}]})";
+  EXPECT_EQ(capture::parse_scene(mesh, "s.json").message(), "s.json: shapes[0].file: not a string");
   // Nesting beyond the limit, in any of them.
   const std::string deep = std::string(100, '[') + std::string(100, ']');
   EXPECT_EQ(modes::parse_intrinsics("{\"a\": " + deep + "}", "c.json").message(),

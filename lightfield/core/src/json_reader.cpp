@@ -194,6 +194,10 @@ Status JsonReader::integer(const json& obj, const char* key, const std::string& 
   return {};
 }
 
+bool JsonReader::is_non_finite_token(const json& v) {
+  return v.is_string() && v.get_ref<const std::string&>() == kNonFinite;
+}
+
 Status JsonReader::string(const json& obj, const char* key, const std::string& field,
                           std::string* out, bool required) const {
   const json* v = member(obj, key);

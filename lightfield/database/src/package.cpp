@@ -309,7 +309,9 @@ class ManifestParser {
     if (const json* p = member(j, "provenance", "provenance", false)) {
       if (p->is_object()) {
         for (auto it = p->begin(); it != p->end(); ++it)
-          m->provenance[it.key()] = it->is_string()      ? it->get<std::string>()
+          m->provenance[it.key()] = detail::JsonReader::is_non_finite_token(*it)
+                                        ? std::string("(not a finite number)")
+                                    : it->is_string()    ? it->get<std::string>()
                                     : it->is_primitive() ? it->dump()
                                                          : std::string("(structured value)");
       }

@@ -67,6 +67,8 @@ class JsonReader {
     return field.empty() ? key : field + "." + key;
   }
   const std::string& file() const { return file_; }
+  // A bare NaN / Infinity token of the parsed document (for free-form values read as they are).
+  static bool is_non_finite_token(const json& v);
 
  private:
   Status fail(const std::string& field, const std::string& what) const;
