@@ -83,7 +83,8 @@ std::optional<glm::dvec3> PoseOptions::direction() const {
 
 void FrameOutputOptions::add(CLI::App* app, const std::string& output_help) {
   app->add_option("-o,--output", output, output_help)->required();
-  format_opt = app->add_option("--format", format, "Frame format in a directory: png or exr")
+  format_opt = app->add_option("--format", format,
+                               "Frame format when the frames go to a directory: png or exr")
                    ->capture_default_str()
                    ->check(CLI::IsMember({"png", "exr"}));
 }

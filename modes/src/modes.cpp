@@ -197,7 +197,7 @@ void compose(const World& world, const lf::VirtualLight& light, const lf::Shadow
              double ambient_t, lf::FrameLayers* out) {
   WorldFrame frame(world);
   frame.set_shadow(&Ml);
-  lf::FrameDriver driver;
+  thread_local lf::FrameDriver driver;  // its mask rows reused from frame to frame
   (void)driver.render_layers(frame, light, ambient_t, out);  // a world frame cannot fail
 }
 
@@ -332,12 +332,12 @@ lf::FrameLayers simulate_projection(const World& room, const Projector& pr, cons
 
 void simulate_projection(const World& room, const Projector& pr, const lf::Image& frame,
                          double ambient_t, lf::FrameLayers* out) {
-  lf::ShadowImage Ml;
+  thread_local lf::ShadowImage Ml;  // reused from frame to frame
   frame_as_light(pr, frame, &Ml);
   WorldFrame room_frame(room);
   room_frame.set_shadow(&Ml);
   room_frame.set_frustum(&pr.camera);
-  lf::FrameDriver driver;
+  thread_local lf::FrameDriver driver;
   (void)driver.render_layers(room_frame, pr.light, ambient_t, out);  // cannot fail
 }
 

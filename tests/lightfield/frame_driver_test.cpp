@@ -2,6 +2,7 @@
 // fused or not) and render_layers(), for layouts with and without M, K and A.
 #include <gtest/gtest.h>
 
+#include <atomic>
 #include <cmath>
 
 #include "vlight/lightfield/compositor.h"
@@ -16,7 +17,8 @@ class TestProducer final : public FrameProducer {
  public:
   int w = 37, h = 21;  // odd sizes: bands of 8 rows end short
   bool has_M = false, has_K = false, half_A = false, float_A = false, fuse = false;
-  mutable int fused_calls = 0;
+  float a_scale = 1.0f;                     // another ambient view
+  mutable std::atomic<int> fused_calls{0};  // counted from the driver's parallel bands
   std::vector<uint16_t> A_half;
   std::vector<float> A_float;
 
@@ -29,7 +31,7 @@ class TestProducer final : public FrameProducer {
     A_half.resize(n);
     A_float.resize(n);
     for (size_t i = 0; i < n; ++i) {
-      A_float[i] = 0.5f + 0.002f * float(i % 100);
+      A_float[i] = a_scale * (0.5f + 0.002f * float(i % 100));
       A_half[i] = float_to_half(A_float[i]);
       A_float[i] = half_to_float(A_half[i]);  // the same values either way
     }
@@ -119,6 +121,20 @@ TEST(FrameDriver, LayersReuseTheirBuffersAndFollowAChangedAmbient) {
   ASSERT_TRUE(driver.render_layers(p, VirtualLight{}, 0.5, &L));
   for (float a : L.A.pixels) ASSERT_EQ(a, 0.0f);
   EXPECT_NEAR(L.I.pixels[0], 0.5f * p.S_at(0, 0), 1e-6f);
+  // One FrameLayers shared by two drivers whose producers have different ambient views: each
+  // frame shows its own A (the cache is kept in the layers, not in a driver).
+  FrameDriver other;
+  TestProducer q;
+  q.float_A = true;
+  q.a_scale = 2.0f;
+  p.float_A = true;
+  for (int round = 0; round < 2; ++round) {
+    ASSERT_TRUE(driver.render_layers(p, VirtualLight{}, 0.5, &L));
+    EXPECT_FLOAT_EQ(L.A.pixels[5], p.A_float[5]);
+    ASSERT_TRUE(other.render_layers(q, VirtualLight{}, 0.5, &L));
+    EXPECT_FLOAT_EQ(L.A.pixels[5], q.A_float[5]);
+    EXPECT_NE(p.A_float[5], q.A_float[5]);
+  }
 }
 
 }  // namespace

@@ -23,8 +23,6 @@ struct FrameDriver::Impl {
   // Per-thread M and K rows (render: the layers are not kept), allocated on a thread's first
   // band and reused.
   tbb::enumerable_thread_specific<std::vector<float>> mask_rows;
-  const void* layers_A = nullptr;  // the A that render_layers last wrote into out->A
-  const FrameLayers* layers_out = nullptr;
 };
 
 FrameDriver::FrameDriver() : impl_(std::make_unique<Impl>()) {}
@@ -54,9 +52,10 @@ Expected<FrameInfo> FrameDriver::render(FrameProducer& producer, const VirtualLi
     float *M = nullptr, *K = nullptr;
     if (L.M || L.K) {
       auto& rows = impl_->mask_rows.local();
-      if (rows.size() < 2 * n) rows.resize(2 * n);
+      const size_t need = n * size_t(int(L.M) + int(L.K));
+      if (rows.size() < need) rows.resize(need);
       M = L.M ? rows.data() : nullptr;
-      K = L.K ? rows.data() + n : nullptr;
+      K = L.K ? rows.data() + (L.M ? n : 0) : nullptr;
       producer.fill_masks(y0, y1, M, K);
     }
     if (t == 0.0f && !M && !K) return producer.fill_rows(y0, y1, S);  // I = S
@@ -85,10 +84,10 @@ Expected<FrameInfo> FrameDriver::render_layers(FrameProducer& producer, const Vi
   ensure(&out->K, w, h, 1);
   ensure(&out->I, w, h, 3);
   // A is converted or copied once per source (an ambient view does not change under its
-  // pointer), unless out's A was resized or written by another driver since.
+  // pointer): out->A_source says what out->A holds, whichever driver wrote it.
   const void* A_source = L.A_half ? static_cast<const void*>(L.A_half) : L.A;
-  const bool A_fresh = impl_->layers_A == A_source && impl_->layers_out == out &&
-                       out->A.width == w && out->A.height == h && out->A.channels == 3;
+  const bool A_fresh = out->A_source != nullptr && out->A_source == A_source && out->A.width == w &&
+                       out->A.height == h && out->A.channels == 3;
   ensure(&out->A, w, h, 3);
   const size_t row = size_t(w) * 3;
   tbb::parallel_for(tbb::blocked_range<int>(0, h, kRows), [&](auto r) {
@@ -111,8 +110,7 @@ Expected<FrameInfo> FrameDriver::render_layers(FrameProducer& producer, const Vi
     }
     composite_span(out->S.pixels.data() + y0 * row, M, K, A, t, n, out->I.pixels.data() + y0 * row);
   });
-  impl_->layers_A = A_source;
-  impl_->layers_out = out;
+  out->A_source = A_source;
   return info;
 }
 

@@ -29,7 +29,7 @@ struct StandIn {
 // The layers a prepared frame has, set by the producer of the whole frame (the VV frame, a
 // mode): its size, whether M and K vary (false: 1 everywhere), and the ambient view A
 // (interleaved RGB, binary16 or float, at the frame's size; both null: 0). A's pixels must not
-// change while the pointer stays the same (the driver converts or copies A once per pointer).
+// change while the pointer stays the same (render_layers converts or copies A once per pointer).
 struct FrameLayout {
   int width = 0, height = 0;
   bool M = false, K = false;
@@ -51,6 +51,9 @@ struct FrameInfo {
 // and I = (1 - t) M K S + t A (Eq. 1). S, A, I RGB; M, K one channel.
 struct FrameLayers {
   Image S, M, K, A, I;
+  // The ambient view A was written from (FrameDriver::render_layers' cache: A is written again
+  // when the frame's source differs); reset it to null after changing A by hand.
+  const void* A_source = nullptr;
 };
 
 // The one producer interface. A method is one (it fills S; its info->query is the whole-image
@@ -59,10 +62,10 @@ struct FrameLayers {
 class FrameProducer {
  public:
   virtual ~FrameProducer() = default;
-  // The per-frame work that is not split into rows (a method's selection and images; a mode's
-  // shadow image Ml), for `light`; fills the rest of `info` (the whole-frame producer: its
-  // layout). Not thread-safe; allocates nothing after the first frame. Fails only when an
-  // input cannot be read.
+  // The per-frame work that is not split into rows (a method's selection and images; the
+  // projector frame's silhouette), for `light`; fills the rest of `info` (the whole-frame
+  // producer: its layout). Not thread-safe; allocates nothing after the first frame. Fails only
+  // when an input cannot be read.
   virtual Status prepare(const VirtualLight& light, FrameInfo* info) = 0;
   // M and K of the prepared frame for rows [y0, y1), one float per pixel, each pointer at row
   // y0's first pixel; null for a layer the layout does not have. Thread-safe; allocates nothing.
@@ -84,7 +87,8 @@ class FrameProducer {
   virtual const FittedModel* model() const { return nullptr; }  // fitted methods only
 };
 
-// The one driver of every frame (render, rv, vr, view, eval, the benchmarks): prepares the
+// The one driver of every frame of a package or a mode (render, rv, vr, view, eval, their
+// benchmarks; a model file on its own is render_model's, relighter.h): prepares the
 // producer, then per band of 8 rows, in parallel, fills M and K, then S with Eq. 1 applied
 // (fused into the producer's pass where it can). Holds per-thread mask rows; allocates nothing
 // after the first frame at a size.
