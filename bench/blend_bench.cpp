@@ -202,10 +202,10 @@ void BM_RenderFrame(benchmark::State& state) {
 }
 
 // The methods side by side on the same off-plane flashlight frame (cone, t = 0.25): nearfield's
-// budget is twice the paper's knn:4 selection.
+// budget is twice the paper's knn:4 selection; kernel blends all 9 images.
 void BM_RenderMethod(benchmark::State& state) {
   static FramePackage fp;
-  static const char* kMethods[] = {"nearest", "knn:4", "delaunay", "nearfield"};
+  static const char* kMethods[] = {"nearest", "knn:4", "delaunay", "nearfield", "kernel"};
   const char* method = kMethods[state.range(0)];
   RelightOptions o;
   o.method = *parse_method(method);
@@ -224,7 +224,7 @@ void BM_RenderMethod(benchmark::State& state) {
   }
   state.SetLabel(std::string(method) + ", 1920x1080, cone, t=0.25");
 }
-BENCHMARK(BM_RenderMethod)->DenseRange(0, 3)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderMethod)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

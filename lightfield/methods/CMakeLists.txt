@@ -6,6 +6,7 @@ vlight_add_library(lightfield_methods
     src/frame_driver.cpp
     src/frame_producer.cpp
     src/hsh.cpp
+    src/kernel.cpp
     src/knn.cpp
     src/nearest.cpp
     src/nearfield.cpp

@@ -13,6 +13,7 @@
 #include "vlight/lightfield/interpolants.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/reflectance_model.h"
+#include "vlight/lightfield/relighter.h"
 
 namespace vlight::test {
 namespace {
@@ -20,7 +21,8 @@ using namespace vlight::lightfield;
 namespace fs = std::filesystem;
 
 // Asserted mean leave-one-out PSNR (8-bit sRGB); measured values are printed and in the README.
-// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB; fitted in display / linear
+// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB, kernel 29.15 dB; fitted in
+// display / linear
 // values: ptm 23.44 / 19.19, hsh:2 23.46 / 18.78, hsh:3 25.57 / 19.08 dB.
 constexpr double kMinKnnDb = 28.5;
 constexpr double kMinDelaunayDb = 31.0;
@@ -78,6 +80,29 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
         "rti-icon leave-one-out (%d photographs, 402x395): %-9s mean %.2f dB (8-bit sRGB)\n", n,
         method, mean[method]);
   }
+  // kernel through the relighter: its width and lambda fitted by leave-one-out over the other
+  // 71 photographs only (RelightOptions::lights), then the held-out light rendered.
+  {
+    double sum = 0;
+    for (int held = 0; held < n; ++held) {
+      RelightOptions ro;
+      ro.method = *parse_method("kernel");
+      for (int i = 0; i < n; ++i)
+        if (i != held) ro.lights.push_back(i);
+      auto relighter = Relighter::create(*pkg, ro);
+      ASSERT_TRUE(relighter.ok()) << relighter.message();
+      VirtualLight l;
+      l.position = lights[held].direction;
+      l.direction = -l.position;
+      Image predicted;
+      ASSERT_TRUE(relighter->render(l, &predicted).ok());
+      sum += psnr_srgb8(predicted, to_float(**pkg->image(held)));
+    }
+    mean["kernel"] = sum / n;
+    std::printf(
+        "rti-icon leave-one-out (%d photographs, 402x395): kernel    mean %.2f dB (8-bit sRGB)\n",
+        n, mean["kernel"]);
+  }
   // Fitted models, both fit spaces: each photograph predicted by the fit of the other 71, in
   // closed form (checked against explicit refits below).
   for (const char* name : {"ptm", "hsh:2", "hsh:3"}) {
@@ -119,6 +144,8 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
   EXPECT_GT(mean["knn:4"], kMinKnnDb);
   EXPECT_GT(mean["delaunay"], kMinDelaunayDb);
   EXPECT_GT(mean["delaunay"], mean["nearest"] + 4.0);
+  // Measured 29.15 dB, 2.92 under delaunay: the bound is 3 dB (a fixed width lost 7).
+  EXPECT_GT(mean["kernel"], mean["delaunay"] - 3.0);
   EXPECT_GT(mean["hsh:3 display"], kMinHsh3DisplayDb);
   for (const char* name : {"ptm", "hsh:2", "hsh:3"})
     EXPECT_GT(mean[std::string(name) + " display"],

@@ -126,14 +126,17 @@ TEST(Interpolants, WeightsSumToOneAndStayInRange) {
   std::uniform_real_distribution<double> u(-0.8, 0.8);
   for (const std::string& name : kMethods) {
     auto interp = make_interpolant(g, *parse_method(name));
+    const bool signed_weights = parse_method(name)->traits().signed_weights;
     Weights w;
     for (int q = 0; q < 2000; ++q) {
       interp->weights(on_plane(g, u(r), u(r)), &w);
       ASSERT_GE(w.count, 1) << name;
       EXPECT_NEAR(w.sum(), 1.0, 1e-12) << name;
       for (const auto& x : w) {
-        EXPECT_GE(x.weight, 0.0);
-        EXPECT_LE(x.weight, 1.0);
+        if (!signed_weights) {  // a kernel's weights are signed, still summing to 1
+          EXPECT_GE(x.weight, 0.0);
+          EXPECT_LE(x.weight, 1.0);
+        }
         EXPECT_GE(x.sample, 0);
         EXPECT_LT(x.sample, g.size());
       }

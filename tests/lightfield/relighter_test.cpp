@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "lightfield_fixtures.h"
+#include "vlight/lightfield/interpolants.h"
 
 namespace vlight::test {
 namespace {
@@ -49,6 +50,40 @@ TEST_F(RelighterTest, AtACapturedLightReproducesItsImage) {
       for (size_t j = 0; j < out.pixels.size(); ++j)
         ASSERT_EQ(out.pixels[j], half_to_float((*img)->pixels[j])) << m << " light " << i;
     }
+  }
+}
+
+// kernel (its width and lambda fitted by leave-one-out over the package's images) on the cases
+// where such systems break: every light, one light, duplicates, collinear lights. Its weights
+// sum to 1 and no pixel is NaN.
+TEST_F(RelighterTest, KernelKeepsTheFailureCasesFinite) {
+  const std::vector<std::vector<int>> subsets = {
+      {}, {5}, {5, 5, 6}, {0, 1, 2, 3}, {0, 0, 0, 0, 1, 2, 4, 8}};
+  for (const auto& lights : subsets) {
+    RelightOptions o;
+    o.method = *parse_method("kernel");
+    o.lights = lights;
+    auto r = Relighter::create(*pkg_, o);
+    ASSERT_TRUE(r.ok()) << r.message();
+    Image out;
+    for (int i : {0, 5, 10, 15}) {
+      const glm::dvec3 p = pkg_->manifest().lights[i].position + glm::dvec3(0.013, -0.021, 0);
+      auto info = r->render(at(p), &out);
+      ASSERT_TRUE(info.ok()) << info.message();
+      ASSERT_GE(info->weights.count, 1);
+      EXPECT_NEAR(info->weights.sum(), 1.0, 1e-9) << lights.size();
+      for (float v : out.pixels) ASSERT_TRUE(std::isfinite(v));
+    }
+  }
+  // With lambda = 0 (the interpolant on its own) it is exact: weight 1 at a captured light.
+  Relighter all = make("kernel");
+  auto exact = make_interpolant(all.grid(), *parse_method("kernel"));
+  for (int i = 0; i < all.grid().size(); ++i) {
+    Weights w;
+    exact->weights(all.grid().query(at(pkg_->manifest().lights[i].position)), &w);
+    ASSERT_EQ(w.count, 1);
+    EXPECT_EQ(w.items[0].sample, i);
+    EXPECT_EQ(w.items[0].weight, 1.0);
   }
 }
 

@@ -8,11 +8,12 @@
 #include <cstdint>
 
 #include "vlight/lightfield/compositor.h"
+#include "vlight/lightfield/limits.h"
 
 namespace vlight::lightfield {
 
 inline constexpr int kBlendChannels = 3;
-inline constexpr int kMaxBlendInputs = 80;  // kMaxK images + the ambient view, with room
+inline constexpr int kMaxBlendInputs = kMaxWeights + 8;  // every weight's image, with room
 
 struct BlendInput {
   const uint16_t* pixels = nullptr;  // interleaved RGB binary16, same layout for every input

@@ -82,7 +82,7 @@ struct Weight {
 // What a selector returns: a small list of (sample index, weight) summing to 1. Fixed
 // capacity so that the per-frame path never allocates.
 struct Weights {
-  std::array<Weight, kMaxK> items{};
+  std::array<Weight, kMaxWeights> items{};
   int count = 0;
   bool fell_back = false;  // the method fell back to knn (degenerate triangulation)
 
@@ -91,7 +91,7 @@ struct Weights {
     fell_back = false;
   }
   void add(int sample, double weight) {
-    if (count < kMaxK) items[count++] = {sample, weight};
+    if (count < kMaxWeights) items[count++] = {sample, weight};
   }
   double sum() const {
     double s = 0;

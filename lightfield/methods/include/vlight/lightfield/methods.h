@@ -30,6 +30,7 @@ struct MethodTraits {
   bool directional = true;        // works on packages of light directions (RTI domes)
   bool fitted = false;            // fits a per-pixel model from every image at start-up
   bool per_pixel = false;         // weights differ per pixel (FrameInfo::weights stays empty)
+  bool signed_weights = false;    // weights may be negative (they still sum to 1)
   // Bytes the method holds per image pixel beyond the package's images (fitted planes), for
   // the entry's parameter.
   int (*bytes_per_pixel)(int parameter) = nullptr;

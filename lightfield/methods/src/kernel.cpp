@@ -1,0 +1,271 @@
+// kernel: exact kernel interpolation over every captured light. With unit light directions d
+// (a planar package's: from the object centre to each light) and a Gaussian kernel
+// phi(r) = exp(-r^2 / (2 s^2)) of their chord distance, the interpolant with a constant trend
+//   s(Q) = sum_j c_j phi(|Q - d_j|) + c0,   [Phi + lambda I, 1; 1^T, 0] [c; c0] = [f; 0]
+// gives weights w(Q) = C phi(Q) + b, where [C, b; b^T, .] is that matrix's inverse: they sum to
+// 1 and reproduce a captured image at its light when lambda = 0. Solved once at start-up; a
+// frame is one weighted blend of all N images, weights signed.
+//
+// The width s and lambda are chosen per dataset by leave-one-out in closed form (Rippa 1999; for
+// the augmented system, Fasshauer and Zhang 2007): the error at light i when it is left out is
+// c_i / C_ii, so the squared error summed over the images' pixels is
+//   E(s, lambda) = sum_i (C G C)_ii / C_ii^2,   G = F F^T,
+// with F the images (normalised by their capture intensity and exposure) and G computed once.
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/core.hpp>
+#include <vector>
+
+#include "frame_producer.h"
+
+namespace vlight::lightfield::methods {
+namespace {
+
+constexpr double kSameDirection = 1e-9;  // chord distance: duplicates of one light
+constexpr int kGramPixels = 16384;       // pixels of the Gram matrix (a regular subsample)
+
+// The lights' unit directions, duplicates merged: unique[k] is a direction, group[i] the
+// unique direction of sample i, first[k] the lowest-numbered sample at direction k (which takes
+// its weight, as knn's exact hit does).
+struct Directions {
+  std::vector<glm::dvec3> unique;
+  std::vector<int> group;
+  std::vector<int> group_size;
+  std::vector<int> first;
+};
+
+glm::dvec3 sample_direction(const LightGrid& grid, int i) {
+  const LightDomain& d = grid.domain();
+  if (d.kind == DomainKind::kDirectional) return grid.index_coord(i);
+  const glm::dvec3 v = grid.sample(i).position - d.object_center;
+  const double len = glm::length(v);
+  return len > 0 ? v / len : glm::dvec3(0, 0, -1);
+}
+
+glm::dvec3 query_direction(const LightGrid& grid, const LightQuery& q) {
+  const LightDomain& d = grid.domain();
+  if (d.kind == DomainKind::kDirectional) return q.index_point;
+  const glm::dvec3 v = q.plane_point - d.object_center;
+  const double len = glm::length(v);
+  return len > 0 ? v / len : glm::dvec3(0, 0, -1);
+}
+
+Directions directions(const LightGrid& grid) {
+  Directions out;
+  for (int i = 0; i < grid.size(); ++i) {
+    const glm::dvec3 d = sample_direction(grid, i);
+    int g = -1;
+    for (size_t k = 0; k < out.unique.size() && g < 0; ++k)
+      if (glm::length(out.unique[k] - d) <= kSameDirection) g = int(k);
+    if (g < 0) {
+      g = int(out.unique.size());
+      out.unique.push_back(d);
+      out.group_size.push_back(0);
+      out.first.push_back(i);
+    }
+    out.group.push_back(g);
+    ++out.group_size[size_t(g)];
+  }
+  return out;
+}
+
+// The inverse of the augmented matrix for width s and ridge lambda, or empty when singular.
+cv::Mat augmented_inverse(const std::vector<glm::dvec3>& d, double s, double lambda) {
+  const int n = int(d.size());
+  cv::Mat B(n + 1, n + 1, CV_64F, cv::Scalar(0));
+  const double inv = 1.0 / (2 * s * s);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const glm::dvec3 r = d[size_t(i)] - d[size_t(j)];
+      B.at<double>(i, j) = std::exp(-glm::dot(r, r) * inv) + (i == j ? lambda : 0.0);
+    }
+    B.at<double>(i, n) = B.at<double>(n, i) = 1.0;
+  }
+  cv::Mat Binv;
+  if (cv::invert(B, Binv, cv::DECOMP_LU) == 0) return {};
+  return Binv;
+}
+
+// Rippa's leave-one-out error for the inverse `Binv` and the Gram matrix `G` (unique lights).
+double loo_error(const cv::Mat& Binv, const cv::Mat& G) {
+  const int n = G.rows;
+  const cv::Mat C = Binv(cv::Rect(0, 0, n, n));
+  const cv::Mat CG = C * G;
+  double e = 0;
+  for (int i = 0; i < n; ++i) {
+    const double cii = C.at<double>(i, i);
+    if (!(std::abs(cii) > 1e-300)) return HUGE_VAL;
+    double ci = 0;  // (C G C)_ii
+    for (int k = 0; k < n; ++k) ci += CG.at<double>(i, k) * C.at<double>(k, i);
+    e += ci / (cii * cii);
+  }
+  return std::isfinite(e) && e >= 0 ? e : HUGE_VAL;
+}
+
+// The median distance from each unique light to its nearest other: the kernel width's scale.
+double typical_spacing(const std::vector<glm::dvec3>& d) {
+  std::vector<double> nn;
+  for (size_t i = 0; i < d.size(); ++i) {
+    double best = HUGE_VAL;
+    for (size_t j = 0; j < d.size(); ++j)
+      if (i != j) best = std::min(best, glm::length(d[i] - d[j]));
+    if (std::isfinite(best)) nn.push_back(best);
+  }
+  if (nn.empty()) return 0.5;
+  std::nth_element(nn.begin(), nn.begin() + nn.size() / 2, nn.end());
+  return std::max(nn[nn.size() / 2], 1e-6);
+}
+
+class KernelInterpolant final : public Interpolant {
+ public:
+  // Fails (empty weights() forever) only if the system is singular, which lambda > 0 prevents.
+  KernelInterpolant(const LightGrid& grid, Directions dirs, double width, double lambda)
+      : grid_(grid), dirs_(std::move(dirs)), width_(width), lambda_(lambda) {
+    const int n = int(dirs_.unique.size());
+    const cv::Mat Binv = augmented_inverse(dirs_.unique, width_, lambda_);
+    C_.assign(size_t(n) * n, 0.0);
+    b_.assign(size_t(n), 0.0);
+    phi_.resize(size_t(n));
+    w_.resize(size_t(n));
+    if (Binv.empty()) {  // only the mean of the lights is left: equal weights
+      for (int i = 0; i < n; ++i) b_[size_t(i)] = 1.0 / n;
+      return;
+    }
+    for (int i = 0; i < n; ++i) {
+      for (int j = 0; j < n; ++j) C_[size_t(i) * n + j] = Binv.at<double>(i, j);
+      b_[size_t(i)] = Binv.at<double>(i, n);
+    }
+  }
+  std::string name() const override { return "kernel"; }
+  double width() const { return width_; }
+  double lambda() const { return lambda_; }
+
+  void weights(const LightQuery& q, Weights* out) const override {
+    out->clear();
+    if (!q.lit) return;
+    const int n = int(dirs_.unique.size());
+    const glm::dvec3 Q = query_direction(grid_, q);
+    const double inv = 1.0 / (2 * width_ * width_);
+    int exact = -1;
+    for (int j = 0; j < n; ++j) {
+      const glm::dvec3 r = Q - dirs_.unique[size_t(j)];
+      const double r2 = glm::dot(r, r);
+      if (r2 <= kSameDirection * kSameDirection && lambda_ <= 1e-9) exact = j;
+      phi_[size_t(j)] = std::exp(-r2 * inv);
+    }
+    double sum = 0;
+    for (int i = 0; i < n; ++i) {
+      double w = b_[size_t(i)];
+      const double* row = &C_[size_t(i) * n];
+      for (int j = 0; j < n; ++j) w += row[j] * phi_[size_t(j)];
+      w_[size_t(i)] = exact >= 0 ? (i == exact ? 1.0 : 0.0) : (std::isfinite(w) ? w : 0.0);
+      sum += w_[size_t(i)];
+    }
+    // The weights sum to 1 in exact arithmetic (1^T C = 0, 1^T b = 1); the rounding is spread.
+    for (int i = 0; i < n && exact < 0; ++i) w_[size_t(i)] += (1.0 - sum) / n;
+    // A direction's weight goes to its first light (duplicates are the same light).
+    for (int g = 0; g < n; ++g)
+      if (w_[size_t(g)] != 0.0) out->add(dirs_.first[size_t(g)], w_[size_t(g)]);
+  }
+
+ private:
+  const LightGrid& grid_;
+  Directions dirs_;
+  double width_, lambda_;
+  std::vector<double> C_, b_;
+  // Per-query scratch, sized once (weights() is called from one thread at a time, as every
+  // interpolant's prepare is).
+  mutable std::vector<double> phi_, w_;
+};
+
+// The width and lambda with the least leave-one-out error over the package's images (every
+// image read once), among widths from a half to eight times the lights' typical spacing.
+Expected<std::unique_ptr<Interpolant>> fit_kernel(const MethodContext& c) {
+  const LightGrid& grid = c.grid;
+  Directions dirs = directions(grid);
+  const int n = int(dirs.unique.size());
+  if (grid.size() > kMaxWeights)
+    return Error{c.package.path().string() + ": kernel blends at most " +
+                 std::to_string(kMaxWeights) + " lights; this package has " +
+                 std::to_string(grid.size())};
+  const double spacing = typical_spacing(dirs.unique);
+  if (n < 3) return std::unique_ptr<Interpolant>(new KernelInterpolant(grid, dirs, spacing, 1e-10));
+
+  // G = F F^T over a regular subsample of the pixels, duplicates averaged into their direction.
+  const ImageSource source(c);
+  const Camera& cam = source.camera();
+  const size_t pixels = size_t(cam.width) * cam.height;
+  const size_t stride = std::max<size_t>(1, pixels / kGramPixels);
+  const size_t m = (pixels + stride - 1) / stride;
+  std::vector<float> F(size_t(n) * m * 3, 0.0f);
+  VirtualLight unit;  // intensity 1: the scale is 1 / the captured intensity and exposure
+  for (int s = 0; s < grid.size(); ++s) {
+    auto px = source.pixels(s);
+    if (!px) return px.error();
+    const glm::dvec3 k =
+        source.scale(s, unit) / double(dirs.group_size[size_t(dirs.group[size_t(s)])]);
+    float* row = &F[size_t(dirs.group[size_t(s)]) * m * 3];
+    for (size_t p = 0, q = 0; p < pixels; p += stride, ++q)
+      for (int ch = 0; ch < 3; ++ch)
+        row[3 * q + ch] += float(k[ch]) * half_to_float((*px)[3 * p + ch]);
+  }
+  cv::Mat G(n, n, CV_64F);
+  tbb::parallel_for(0, n, [&](int i) {
+    for (int j = 0; j <= i; ++j) {
+      double sum = 0;
+      const float* a = &F[size_t(i) * m * 3];
+      const float* b = &F[size_t(j) * m * 3];
+      for (size_t e = 0; e < m * 3; ++e) sum += double(a[e]) * b[e];
+      G.at<double>(i, j) = sum;
+    }
+  });
+  for (int i = 0; i < n; ++i)
+    for (int j = i + 1; j < n; ++j) G.at<double>(i, j) = G.at<double>(j, i);
+
+  double best_e = HUGE_VAL, best_s = spacing, best_l = 1e-6;
+  constexpr int kWidths = 24;
+  for (int k = 0; k < kWidths; ++k) {
+    const double s = spacing * 0.25 * std::pow(32.0, double(k) / (kWidths - 1));
+    for (double lambda : {1e-10, 1e-6, 1e-3, 1e-2, 3e-2, 1e-1, 3e-1, 1.0, 3.0}) {
+      const cv::Mat Binv = augmented_inverse(dirs.unique, s, lambda);
+      if (Binv.empty()) continue;
+      const double e = loo_error(Binv, G);
+      if (e < best_e) best_e = e, best_s = s, best_l = lambda;
+    }
+  }
+  return std::unique_ptr<Interpolant>(new KernelInterpolant(grid, std::move(dirs), best_s, best_l));
+}
+
+Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
+  auto interpolant = fit_kernel(c);
+  if (!interpolant) return interpolant.error();
+  return weighted_images(c, std::move(*interpolant));
+}
+
+// The interpolant on its own (no images: the width is the typical spacing, lambda ~ 0).
+std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, int) {
+  Directions dirs = directions(grid);
+  const double s = typical_spacing(dirs.unique);
+  return std::make_unique<KernelInterpolant>(grid, std::move(dirs), s, 1e-10);
+}
+
+}  // namespace
+
+extern constinit const MethodEntry kKernel{
+    .name = "kernel",
+    .description =
+        "exact Gaussian-kernel interpolation over every light (signed weights), its width chosen "
+        "by leave-one-out",
+    // Exact at captured lights only with lambda = 0; leave-one-out picks lambda > 0 on
+    // photographs (rti-icon: 0.03).
+    .traits = {.exact_at_samples = false, .continuous = true, .signed_weights = true},
+    // Not yet in eval's default set or the viewer's keys: in scene-linear values it is less
+    // accurate than delaunay on both datasets here and blends every image (README).
+    .in_default_set = false,
+    .make = make,
+    .make_interpolant = make_interpolant,
+};
+
+}  // namespace vlight::lightfield::methods
