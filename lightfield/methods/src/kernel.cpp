@@ -124,11 +124,10 @@ class KernelInterpolant final : public Interpolant {
   KernelInterpolant(const LightGrid& grid, Directions dirs, double width, double lambda)
       : grid_(grid), dirs_(std::move(dirs)), width_(width), lambda_(lambda) {
     const int n = int(dirs_.unique.size());
+    if (n > kMaxWeights) return;  // only through make_interpolant: weights() gives nearest
     const cv::Mat Binv = augmented_inverse(dirs_.unique, width_, lambda_);
     C_.assign(size_t(n) * n, 0.0);
     b_.assign(size_t(n), 0.0);
-    phi_.resize(size_t(n));
-    w_.resize(size_t(n));
     if (Binv.empty()) {  // only the mean of the lights is left: equal weights
       for (int i = 0; i < n; ++i) b_[size_t(i)] = 1.0 / n;
       return;
@@ -146,6 +145,13 @@ class KernelInterpolant final : public Interpolant {
     out->clear();
     if (!q.lit) return;
     const int n = int(dirs_.unique.size());
+    if (n > kMaxWeights) {
+      int idx;
+      double dist;
+      if (grid_.knn(q.index_point, 1, &idx, &dist) == 1) out->add(idx, 1.0);
+      return;
+    }
+    double phi[kMaxWeights], wt[kMaxWeights];  // on the stack: weights() is thread-safe
     const glm::dvec3 Q = query_direction(grid_, q);
     const double inv = 1.0 / (2 * width_ * width_);
     int exact = -1;
@@ -153,21 +159,21 @@ class KernelInterpolant final : public Interpolant {
       const glm::dvec3 r = Q - dirs_.unique[size_t(j)];
       const double r2 = glm::dot(r, r);
       if (r2 <= kSameDirection * kSameDirection && lambda_ <= 1e-9) exact = j;
-      phi_[size_t(j)] = std::exp(-r2 * inv);
+      phi[j] = std::exp(-r2 * inv);
     }
     double sum = 0;
     for (int i = 0; i < n; ++i) {
       double w = b_[size_t(i)];
       const double* row = &C_[size_t(i) * n];
-      for (int j = 0; j < n; ++j) w += row[j] * phi_[size_t(j)];
-      w_[size_t(i)] = exact >= 0 ? (i == exact ? 1.0 : 0.0) : (std::isfinite(w) ? w : 0.0);
-      sum += w_[size_t(i)];
+      for (int j = 0; j < n; ++j) w += row[j] * phi[j];
+      wt[i] = exact >= 0 ? (i == exact ? 1.0 : 0.0) : (std::isfinite(w) ? w : 0.0);
+      sum += wt[i];
     }
     // The weights sum to 1 in exact arithmetic (1^T C = 0, 1^T b = 1); the rounding is spread.
-    for (int i = 0; i < n && exact < 0; ++i) w_[size_t(i)] += (1.0 - sum) / n;
+    for (int i = 0; i < n && exact < 0; ++i) wt[i] += (1.0 - sum) / n;
     // A direction's weight goes to its first light (duplicates are the same light).
     for (int g = 0; g < n; ++g)
-      if (w_[size_t(g)] != 0.0) out->add(dirs_.first[size_t(g)], w_[size_t(g)]);
+      if (wt[g] != 0.0) out->add(dirs_.first[size_t(g)], wt[g]);
   }
 
  private:
@@ -175,9 +181,6 @@ class KernelInterpolant final : public Interpolant {
   Directions dirs_;
   double width_, lambda_;
   std::vector<double> C_, b_;
-  // Per-query scratch, sized once (weights() is called from one thread at a time, as every
-  // interpolant's prepare is).
-  mutable std::vector<double> phi_, w_;
 };
 
 // The width and lambda with the least leave-one-out error over the package's images (every
