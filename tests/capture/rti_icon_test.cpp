@@ -21,9 +21,8 @@ using namespace vlight::lightfield;
 namespace fs = std::filesystem;
 
 // Asserted mean leave-one-out PSNR (8-bit sRGB); measured values are printed and in the README.
-// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB, kernel 29.15 dB; fitted in
-// display / linear
-// values: ptm 23.44 / 19.19, hsh:2 23.46 / 18.78, hsh:3 25.57 / 19.08 dB.
+// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB, kernel 29.25 dB; fitted in
+// display / linear values: ptm 23.44 / 19.19, hsh:2 23.46 / 18.78, hsh:3 25.57 / 19.08 dB.
 constexpr double kMinKnnDb = 28.5;
 constexpr double kMinDelaunayDb = 31.0;
 constexpr double kMinHsh3DisplayDb = 25.0;
@@ -144,7 +143,7 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
   EXPECT_GT(mean["knn:4"], kMinKnnDb);
   EXPECT_GT(mean["delaunay"], kMinDelaunayDb);
   EXPECT_GT(mean["delaunay"], mean["nearest"] + 4.0);
-  // Measured 29.15 dB, 2.92 under delaunay: the bound is 3 dB (a fixed width lost 7).
+  // Measured 29.25 dB, 2.82 under delaunay: the bound is 3 dB (a fixed width lost 7).
   EXPECT_GT(mean["kernel"], mean["delaunay"] - 3.0);
   EXPECT_GT(mean["hsh:3 display"], kMinHsh3DisplayDb);
   for (const char* name : {"ptm", "hsh:2", "hsh:3"})

@@ -57,7 +57,13 @@ std::vector<std::string> weighted_methods(bool exact_only) {
   }
   return names;
 }
-const std::vector<std::string> kMethods = weighted_methods(true);
+// The exact weighted methods, and kernel: its interpolant on its own has lambda = 0 and is exact
+// (the method's fitted lambda may not be), with signed weights.
+const std::vector<std::string> kMethods = [] {
+  std::vector<std::string> m = weighted_methods(true);
+  m.push_back("kernel");
+  return m;
+}();
 
 TEST(Interpolants, ParseMethodNames) {
   EXPECT_EQ(parse_method("nearest")->name(), "nearest");

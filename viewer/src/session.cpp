@@ -216,7 +216,7 @@ struct ViewerSession::Impl {
     }
     if (!relighters.count(want) && !pending.valid() && !method_errors.count(want)) {
       auto spec = lf::parse_method(want);
-      if (spec && spec->fitted()) {
+      if (spec && (spec->fitted() || spec->traits().reads_all_images)) {
         preparing = want;
         // Reads only the package and the options, both fixed while the session lives.
         pending = std::async(std::launch::async, [this, want]() -> Expected<lf::Relighter> {

@@ -450,7 +450,8 @@ void Viewer::Impl::draw_overlay() {
   }
   for (const lf::Weight& w : r.info.weights)
     dl->AddCircleFilled(to_map(grid.layout_coord(w.sample)),
-                        2.5f + 5.0f * float(std::sqrt(w.weight)), IM_COL32(255, 150, 40, 230));
+                        2.5f + 5.0f * float(std::sqrt(std::abs(w.weight))),  // kernel: signed
+                        IM_COL32(255, 150, 40, 230));
   if (r.info.query.lit) {
     const ImVec2 p = to_map(q);
     dl->AddLine(ImVec2(p.x - 6, p.y), ImVec2(p.x + 6, p.y), IM_COL32(255, 60, 60, 255), 2.0f);

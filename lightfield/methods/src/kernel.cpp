@@ -36,26 +36,20 @@ struct Directions {
   std::vector<int> first;
 };
 
-glm::dvec3 sample_direction(const LightGrid& grid, int i) {
-  const LightDomain& d = grid.domain();
-  if (d.kind == DomainKind::kDirectional) return grid.index_coord(i);
-  const glm::dvec3 v = grid.sample(i).position - d.object_center;
+// The unit direction of an index-space point: itself (directional), or from the object centre
+// to its point on the light plane (planar; the query's point is hull-clamped, as every method's).
+glm::dvec3 index_direction(const LightDomain& d, const glm::dvec3& index_point) {
+  if (d.kind == DomainKind::kDirectional) return index_point;
+  const glm::dvec3 v =
+      d.origin + index_point.x * d.u_axis + index_point.y * d.v_axis - d.object_center;
   const double len = glm::length(v);
-  return len > 0 ? v / len : glm::dvec3(0, 0, -1);
-}
-
-glm::dvec3 query_direction(const LightGrid& grid, const LightQuery& q) {
-  const LightDomain& d = grid.domain();
-  if (d.kind == DomainKind::kDirectional) return q.index_point;
-  const glm::dvec3 v = q.plane_point - d.object_center;
-  const double len = glm::length(v);
-  return len > 0 ? v / len : glm::dvec3(0, 0, -1);
+  return len > 0 && std::isfinite(len) ? v / len : glm::dvec3(0, 0, -1);
 }
 
 Directions directions(const LightGrid& grid) {
   Directions out;
   for (int i = 0; i < grid.size(); ++i) {
-    const glm::dvec3 d = sample_direction(grid, i);
+    const glm::dvec3 d = index_direction(grid.domain(), grid.index_coord(i));
     int g = -1;
     for (size_t k = 0; k < out.unique.size() && g < 0; ++k)
       if (glm::length(out.unique[k] - d) <= kSameDirection) g = int(k);
@@ -71,7 +65,8 @@ Directions directions(const LightGrid& grid) {
   return out;
 }
 
-// The inverse of the augmented matrix for width s and ridge lambda, or empty when singular.
+// The inverse of the augmented matrix for width s and ridge lambda, or empty when singular or
+// ill-conditioned.
 cv::Mat augmented_inverse(const std::vector<glm::dvec3>& d, double s, double lambda) {
   const int n = int(d.size());
   cv::Mat B(n + 1, n + 1, CV_64F, cv::Scalar(0));
@@ -85,6 +80,19 @@ cv::Mat augmented_inverse(const std::vector<glm::dvec3>& d, double s, double lam
   }
   cv::Mat Binv;
   if (cv::invert(B, Binv, cv::DECOMP_LU) == 0) return {};
+  // Refused when ill-conditioned (its 1-norm condition number beyond 1e10): the weights and the
+  // leave-one-out error would be rounding noise.
+  auto norm1 = [](const cv::Mat& A) {
+    double best = 0;
+    for (int j = 0; j < A.cols; ++j) {
+      double col = 0;
+      for (int i = 0; i < A.rows; ++i) col += std::abs(A.at<double>(i, j));
+      best = std::max(best, col);
+    }
+    return best;
+  };
+  const double cond = norm1(B) * norm1(Binv);
+  if (!(cond < 1e10)) return {};
   return Binv;
 }
 
@@ -120,7 +128,7 @@ double typical_spacing(const std::vector<glm::dvec3>& d) {
 
 class KernelInterpolant final : public Interpolant {
  public:
-  // Fails (empty weights() forever) only if the system is singular, which lambda > 0 prevents.
+  // A singular or ill-conditioned system leaves only the trend: equal weights.
   KernelInterpolant(const LightGrid& grid, Directions dirs, double width, double lambda)
       : grid_(grid), dirs_(std::move(dirs)), width_(width), lambda_(lambda) {
     const int n = int(dirs_.unique.size());
@@ -152,13 +160,13 @@ class KernelInterpolant final : public Interpolant {
       return;
     }
     double phi[kMaxWeights], wt[kMaxWeights];  // on the stack: weights() is thread-safe
-    const glm::dvec3 Q = query_direction(grid_, q);
+    const glm::dvec3 Q = index_direction(grid_.domain(), q.index_point);
     const double inv = 1.0 / (2 * width_ * width_);
     int exact = -1;
     for (int j = 0; j < n; ++j) {
       const glm::dvec3 r = Q - dirs_.unique[size_t(j)];
       const double r2 = glm::dot(r, r);
-      if (r2 <= kSameDirection * kSameDirection && lambda_ <= 1e-9) exact = j;
+      if (r2 <= kSameDirection * kSameDirection && lambda_ <= 1e-9) exact = j;  // lambda ~ 0
       phi[j] = std::exp(-r2 * inv);
     }
     double sum = 0;
@@ -184,24 +192,28 @@ class KernelInterpolant final : public Interpolant {
 };
 
 // The width and lambda with the least leave-one-out error over the package's images (every
-// image read once), among widths from a half to eight times the lights' typical spacing.
+// image read once), among widths from a quarter to eight times the lights' typical spacing.
 Expected<std::unique_ptr<Interpolant>> fit_kernel(const MethodContext& c) {
   const LightGrid& grid = c.grid;
-  Directions dirs = directions(grid);
-  const int n = int(dirs.unique.size());
   if (grid.size() > kMaxWeights)
     return Error{c.package.path().string() + ": kernel blends at most " +
                  std::to_string(kMaxWeights) + " lights; this package has " +
                  std::to_string(grid.size())};
+  Directions dirs = directions(grid);
+  const int n = int(dirs.unique.size());
   const double spacing = typical_spacing(dirs.unique);
-  if (n < 3) return std::unique_ptr<Interpolant>(new KernelInterpolant(grid, dirs, spacing, 1e-10));
+  if (n < 3)
+    return std::unique_ptr<Interpolant>(
+        new KernelInterpolant(grid, std::move(dirs), spacing, 1e-10));
 
   // G = F F^T over a regular subsample of the pixels, duplicates averaged into their direction.
   const ImageSource source(c);
   const Camera& cam = source.camera();
-  const size_t pixels = size_t(cam.width) * cam.height;
-  const size_t stride = std::max<size_t>(1, pixels / kGramPixels);
-  const size_t m = (pixels + stride - 1) / stride;
+  // A square lattice of about kGramPixels pixels (a flat stride would alias with the width).
+  const int step =
+      std::max(1, int(std::ceil(std::sqrt(double(cam.width) * cam.height / kGramPixels))));
+  const size_t cols = size_t((cam.width + step - 1) / step),
+               rows = size_t((cam.height + step - 1) / step), m = cols * rows;
   std::vector<float> F(size_t(n) * m * 3, 0.0f);
   VirtualLight unit;  // intensity 1: the scale is 1 / the captured intensity and exposure
   for (int s = 0; s < grid.size(); ++s) {
@@ -210,9 +222,13 @@ Expected<std::unique_ptr<Interpolant>> fit_kernel(const MethodContext& c) {
     const glm::dvec3 k =
         source.scale(s, unit) / double(dirs.group_size[size_t(dirs.group[size_t(s)])]);
     float* row = &F[size_t(dirs.group[size_t(s)]) * m * 3];
-    for (size_t p = 0, q = 0; p < pixels; p += stride, ++q)
-      for (int ch = 0; ch < 3; ++ch)
-        row[3 * q + ch] += float(k[ch]) * half_to_float((*px)[3 * p + ch]);
+    size_t q = 0;
+    for (int y = 0; y < cam.height; y += step)
+      for (int x = 0; x < cam.width; x += step, ++q) {
+        const size_t p = size_t(y) * cam.width + x;
+        for (int ch = 0; ch < 3; ++ch)
+          row[3 * q + ch] += float(k[ch]) * half_to_float((*px)[3 * p + ch]);
+      }
   }
   cv::Mat G(n, n, CV_64F);
   tbb::parallel_for(0, n, [&](int i) {
@@ -248,7 +264,9 @@ Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
 }
 
 // The interpolant on its own (no images: the width is the typical spacing, lambda ~ 0).
+// Beyond kMaxWeights lights it is nearest's (the method itself refuses such a package).
 std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, int) {
+  if (grid.size() > kMaxWeights) return find_method("nearest")->make_interpolant(grid, 0);
   Directions dirs = directions(grid);
   const double s = typical_spacing(dirs.unique);
   return std::make_unique<KernelInterpolant>(grid, std::move(dirs), s, 1e-10);
@@ -263,7 +281,10 @@ extern constinit const MethodEntry kKernel{
         "by leave-one-out",
     // Exact at captured lights only with lambda = 0; leave-one-out picks lambda > 0 on
     // photographs (rti-icon: 0.03).
-    .traits = {.exact_at_samples = false, .continuous = true, .signed_weights = true},
+    .traits = {.exact_at_samples = false,
+               .continuous = true,
+               .signed_weights = true,
+               .reads_all_images = true},
     // Not yet in eval's default set or the viewer's keys: in scene-linear values it is less
     // accurate than delaunay on both datasets here and blends every image (README).
     .in_default_set = false,

@@ -79,8 +79,8 @@ struct Weight {
   double weight = 0.0;
 };
 
-// What a selector returns: a small list of (sample index, weight) summing to 1. Fixed
-// capacity so that the per-frame path never allocates.
+// What a selector returns: a list of (sample index, weight) summing to 1, up to kMaxWeights
+// (kernel weighs every light, signed). Fixed capacity so that the per-frame path never allocates.
 struct Weights {
   std::array<Weight, kMaxWeights> items{};
   int count = 0;

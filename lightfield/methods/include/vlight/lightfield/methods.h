@@ -31,6 +31,7 @@ struct MethodTraits {
   bool fitted = false;            // fits a per-pixel model from every image at start-up
   bool per_pixel = false;         // weights differ per pixel (FrameInfo::weights stays empty)
   bool signed_weights = false;    // weights may be negative (they still sum to 1)
+  bool reads_all_images = false;  // reads every image at start-up (as fitted methods do)
   // Bytes the method holds per image pixel beyond the package's images (fitted planes), for
   // the entry's parameter.
   int (*bytes_per_pixel)(int parameter) = nullptr;
