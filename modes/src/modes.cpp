@@ -1,19 +1,14 @@
 #include "vlight/modes/modes.h"
 
-#include <tbb/parallel_for.h>
-
 #include <algorithm>
 #include <cctype>
 #include <cmath>
-#include <limits>
 #include <nlohmann/json.hpp>
 
-#include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/pose_path.h"
-#include "vlight/lightfield/spot.h"
 #include "vlight/modes/producers.h"
 
 namespace vlight::modes {

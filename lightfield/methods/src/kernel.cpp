@@ -128,11 +128,11 @@ double typical_spacing(const std::vector<glm::dvec3>& d) {
 
 class KernelInterpolant final : public Interpolant {
  public:
-  // A singular or ill-conditioned system leaves only the trend: equal weights.
+  // At most kMaxWeights lights (fit_kernel and make_interpolant see to it). A singular or
+  // ill-conditioned system leaves only the trend: equal weights.
   KernelInterpolant(const LightGrid& grid, Directions dirs, double width, double lambda)
       : grid_(grid), dirs_(std::move(dirs)), width_(width), lambda_(lambda) {
     const int n = int(dirs_.unique.size());
-    if (n > kMaxWeights) return;  // only through make_interpolant: weights() gives nearest
     const cv::Mat Binv = augmented_inverse(dirs_.unique, width_, lambda_);
     C_.assign(size_t(n) * n, 0.0);
     b_.assign(size_t(n), 0.0);
@@ -153,12 +153,6 @@ class KernelInterpolant final : public Interpolant {
     out->clear();
     if (!q.lit) return;
     const int n = int(dirs_.unique.size());
-    if (n > kMaxWeights) {
-      int idx;
-      double dist;
-      if (grid_.knn(q.index_point, 1, &idx, &dist) == 1) out->add(idx, 1.0);
-      return;
-    }
     double phi[kMaxWeights], wt[kMaxWeights];  // on the stack: weights() is thread-safe
     const glm::dvec3 Q = index_direction(grid_.domain(), q.index_point);
     const double inv = 1.0 / (2 * width_ * width_);

@@ -2,9 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
-#include <optional>
 
-#include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/spot.h"
 

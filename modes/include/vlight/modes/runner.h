@@ -77,7 +77,8 @@ class ModeRunner {
   // One frame lit by `light` (vr: the projector posed at the light, with its own cone and
   // intrinsics). RV filmed reads the next filmed frame: false when they have ended
   // (unless ModeOptions::hold_last_frame: then the last one stands). vr with
-  // `room`: also the room lit by the frame (layers()). Allocates nothing after the first frame.
+  // `room`: also the room lit by the frame (layers()). The layers' buffers are reused from frame
+  // to frame; RV's shadow image Ml is traced anew each frame (rigid_shadow, filmed_shadow).
   Expected<bool> step(const lightfield::VirtualLight& light, ModeFrame* info, bool room = false);
 
   // RV: I; VR: the projector's frame, in its own pixels.
