@@ -21,6 +21,20 @@ int usage(const std::string& message) {
   return kExitUsage;
 }
 
+void add_space_option(CLI::App* app, std::string* space) {
+  app->add_option("--space,--fit-space", *space,
+                  "Working space of the blend or fit: linear (scene-linear) or display "
+                  "(sRGB-encoded, as RTI tools); default: the method's own (README \"Working "
+                  "space\")");
+}
+
+std::optional<lightfield::FitSpace> parse_space_option(const std::string& space) {
+  if (space.empty()) return std::nullopt;
+  auto s = lightfield::parse_fit_space(space);
+  if (!s) throw UsageError{"--space: " + s.message()};
+  return *s;
+}
+
 std::vector<double> parse_numbers(const std::string& option, const std::string& text,
                                   const char* expect) {
   std::vector<double> v;

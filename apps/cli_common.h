@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/reflectance_model.h"
 
 namespace vlight::cli {
 
@@ -67,6 +68,10 @@ struct ReportOptions {
   void add(CLI::App* app, const std::string& json_help = "Print a JSON report on stdout",
            bool with_quiet = true);
 };
+// --space (alias --fit-space): the working space of every method's blend or fit, "linear" or
+// "display"; empty = each method's own (parse_space_option gives none, or UsageError).
+void add_space_option(CLI::App* app, std::string* space);
+std::optional<lightfield::FitSpace> parse_space_option(const std::string& space);
 // CLI11's Range lets NaN through: this validator refuses NaN and infinities.
 CLI::Validator finite_number();
 // Prints a JSON document on stdout (the only thing on stdout with --json).

@@ -42,14 +42,16 @@ struct PlanCommand {
     const double travel = travel_length_m(*plan);
     if (report.json) {
       nlohmann::json j{{"plan", output},
-                       {"lights", plan->positions.size()},
+                       {"lights", plan->size()},
+                       {"domain", plan->directional() ? "directional" : "planar"},
                        {"travel_m", travel},
                        {"source", plan->source}};
       if (!draw.empty()) j["drawing"] = draw;
       print_json(j);
     } else {
-      std::printf("wrote %s: %zu lights (%s), travel %.2f m\n", output.c_str(),
-                  plan->positions.size(), plan->source.c_str(), travel);
+      std::printf("wrote %s: %zu %s (%s), travel %.2f m%s\n", output.c_str(), plan->size(),
+                  plan->directional() ? "light directions" : "lights", plan->source.c_str(), travel,
+                  plan->directional() ? " on a 1 m dome" : "");
       if (!draw.empty()) std::printf("drawing: %s\n", draw.c_str());
     }
     return kExitOk;
@@ -64,7 +66,8 @@ struct SynthCommand {
   ReportOptions report;
 
   Expected<Scene> load() const {
-    Expected<Scene> s = scene.empty() ? Expected<Scene>(sample_scene()) : load_scene(scene);
+    Expected<Scene> s =
+        scene.empty() ? Expected<Scene>(sample_scene()) : load_scene_or_embedded(scene);
     if (!s) return s;
     if (!size.empty()) {
       int w = 0, h = 0;
@@ -117,12 +120,14 @@ struct SynthCommand {
     if (Status st = synth_package(*s, *p, output, opt); !st) return fail(st.error());
     if (report.json)
       print_json({{"package", output},
-                  {"lights", p->positions.size()},
+                  {"lights", p->size()},
+                  {"domain", p->directional() ? "directional" : "planar"},
                   {"width", s->camera.width},
                   {"height", s->camera.height}});
     else
-      std::printf("wrote %s: %zu images, %dx%d\n", output.c_str(), p->positions.size(),
-                  s->camera.width, s->camera.height);
+      std::printf("wrote %s: %zu images (%s), %dx%d\n", output.c_str(), p->size(),
+                  p->directional() ? "distant lights" : "point lights", s->camera.width,
+                  s->camera.height);
     return kExitOk;
   }
 };
@@ -171,10 +176,15 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   capture->require_subcommand(1);
 
   auto plan = std::make_shared<PlanCommand>();
-  CLI::App* p =
-      capture->add_subcommand("plan", "Write a capture plan (light positions in capture order)");
-  auto* preset =
-      p->add_option("--preset", plan->preset, "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m)");
+  CLI::App* p = capture->add_subcommand(
+      "plan", "Write a capture plan (light positions or directions in capture order)");
+  auto* preset = p->add_option(
+      "--preset", plan->preset,
+      "Preset: naemura2002 (8x8 @ 0.18 m + 8x8 @ 0.09 m); dome[:ELEVxCOUNT,...] (distant lights "
+      "in rings at ELEV degrees above the object's plane, + the zenith; default dome:" +
+          std::string(kDefaultDomeSpec) +
+          ", 49 lights); dome-queries[:ELEVxCOUNT,...] (held-out directions between that dome's "
+          "rings, to render ground truth from)");
   p->add_option("--levels", plan->levels, "Multi-level grid, e.g. 8x8@0.18,8x8@0.09 (metres)")
       ->excludes(preset);
   p->add_option("--z", plan->z, "Plane Z of the lights (m)")
@@ -189,9 +199,12 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   auto synth = std::make_shared<SynthCommand>();
   CLI::App* s = capture->add_subcommand(
       "synth", "Synthetic capture (Embree): a package from a plan, or one ground-truth frame");
-  s->add_option("--scene", synth->scene, "Scene JSON (default: the embedded sample scene)");
+  s->add_option("--scene", synth->scene,
+                "Scene JSON, or an embedded scene: sample (the default), dome (for dome plans)");
   auto* plan_opt =
-      s->add_option("--plan", synth->plan, "PLAN.json: render one image per planned light");
+      s->add_option("--plan", synth->plan,
+                    "PLAN.json: render one image per planned light (a plan of directions: distant "
+                    "lights, a directional package)");
   auto* pos = s->add_option("--pos", synth->pos, "Ground truth: light position X,Y,Z (m)")
                   ->excludes(plan_opt);
   s->add_option("--dir", synth->dir, "Ground truth: light direction X,Y,Z")->needs(pos);

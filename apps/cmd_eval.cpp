@@ -16,14 +16,23 @@
 namespace vlight::cli {
 namespace fs = std::filesystem;
 
+namespace {
+// kernel and kernel:K in one space are one series on the chart (the front over K).
+std::string chart_series(const std::string& method) {
+  auto spec = lightfield::parse_method(method);
+  if (!spec || spec->entry->name != "kernel") return {};
+  return "kernel@" +
+         std::string(lightfield::to_string(spec->space.value_or(spec->traits().default_space)));
+}
+}  // namespace
+
 void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
-    std::string package, truth, truth_scene, queries, chart, report,
-        fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
+    std::string package, truth, truth_scene, queries, chart, report, space;
     std::vector<std::string> methods, sets = {"midpoints", "off_plane", "path"};
     int max_queries = 32, runs = 7;
-    double tolerance = 0.5;
-    bool automatic = false;
+    double tolerance = 0.25, budget_ms = 0;
+    bool automatic = false, save = false;
     ReportOptions out;
   };
   auto opt = std::make_shared<Options>();
@@ -56,14 +65,25 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--runs", opt->runs, "Timed frames per method (after 2 warm-up frames)")
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
-  app->add_option("--fit-space", opt->fit_space, "ptm / hsh:N fit space: linear or display")
-      ->capture_default_str();
+  add_space_option(app, &opt->space);
   app->add_option("--tolerance", opt->tolerance, "--auto: accuracy tolerance, dB")
       ->check(finite_number())
       ->check(CLI::Range(0.0, 99.0))
       ->capture_default_str();
-  app->add_flag("--auto", opt->automatic,
-                "Name the cheapest method within the tolerance of the best, and why");
+  auto* automatic = app->add_flag(
+      "--auto", opt->automatic,
+      "Name the cheapest method within the tolerance of the best, and why (without --methods: "
+      "the default set, kernel, kernel:24, delaunay@display and knn:4@display)");
+  app->add_option("--budget-ms", opt->budget_ms,
+                  "--auto: choose only among methods within this many ms per frame (at the "
+                  "package's resolution, here)")
+      ->check(finite_number())
+      ->check(CLI::Range(0.0, 1e6))
+      ->needs(automatic);
+  app->add_flag("--save", opt->save,
+                "--auto: record the choice, its parameters and figures in the package's "
+                "manifest (render, view, rv and vr then use it when --method is not given)")
+      ->needs(automatic);
   app->add_option("--chart", opt->chart, "Write the accuracy-against-speed chart (PNG)");
   app->add_option("--report", opt->report,
                   "Write the Markdown report (table, chart, stability cases)");
@@ -75,10 +95,9 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
          o.max_queries = opt->max_queries;
          o.timing_runs = opt->runs;
          o.auto_tolerance_db = opt->tolerance;
+         o.budget_ms = opt->budget_ms;
          o.progress = !opt->out.quiet;
-         auto space = lightfield::parse_fit_space(opt->fit_space);
-         if (!space) throw UsageError{"--fit-space: " + space.message()};
-         o.fit_space = *space;
+         o.space = parse_space_option(opt->space);
          o.sets.clear();
          for (const auto& s : opt->sets) {
            auto q = eval::parse_query_set(s);
@@ -94,6 +113,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
 
          auto pkg = lightfield::Package::open(opt->package);
          if (!pkg) return fail(pkg.error());
+         if (opt->automatic && opt->methods.empty()) o.methods = eval::auto_candidates(*pkg);
          if (!opt->truth.empty()) {
            o.protocol = eval::Protocol::kTruthPackage;
            o.truth_package = opt->truth;
@@ -119,7 +139,8 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
            std::vector<eval::ChartPoint> points;
            for (const auto& m : report->methods)
              if (m.error.empty())
-               points.push_back({m.method, m.ms_per_frame, m.mean.psnr_srgb8_db, m.pareto});
+               points.push_back({m.method, m.ms_per_frame, m.mean.psnr_srgb8_db, m.pareto,
+                                 chart_series(m.method)});
            eval::ChartOptions co;
            co.title = fs::path(report->package).filename().string() + ": " +
                       eval::to_string(report->protocol);
@@ -135,6 +156,15 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
                                                         eval::report_markdown(*report, chart_rel));
                !s)
              return fail(s.error());
+         }
+         if (opt->save) {
+           auto rec = eval::recommendation(*report);
+           if (!rec) return fail(rec.error());
+           if (Status s = lightfield::save_recommendation(opt->package, *rec); !s)
+             return fail(s.error());
+           if (!opt->out.quiet)
+             std::fprintf(stderr, "vlight: saved the recommendation %s in %s\n",
+                          rec->method.c_str(), (fs::path(opt->package) / "manifest.json").c_str());
          }
          if (opt->out.json) {
            std::printf("%s\n", eval::report_json(*report).c_str());

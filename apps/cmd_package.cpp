@@ -4,6 +4,7 @@
 
 #include "cli_common.h"
 #include "vlight/interop/rti_formats.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/reflectance_model.h"
 
@@ -109,6 +110,19 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
          j["capture"] = {{"plan", m.capture_plan},
                          {"device", m.capture_device},
                          {"created", m.capture_created}};
+         const auto& rec = m.recommendation;
+         if (rec)
+           j["recommendation"] = {{"method", rec->method},
+                                  {"kernel_width", rec->kernel_width},
+                                  {"kernel_lambda", rec->kernel_lambda},
+                                  {"psnr_srgb8_db", rec->psnr_srgb8_db},
+                                  {"psnr_linear_db", rec->psnr_linear_db},
+                                  {"ms_per_frame", rec->ms_per_frame},
+                                  {"protocol", rec->protocol},
+                                  {"queries", rec->queries},
+                                  {"budget_ms", rec->budget_ms},
+                                  {"reason", rec->reason},
+                                  {"created", rec->created}};
          if (opt->report.json) {
            print_json(j);
          } else {
@@ -122,6 +136,15 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
                m.domain.object_center.x, m.domain.object_center.y, m.domain.object_center.z,
                m.ambient ? m.ambient->file.c_str() : "mean of the images",
                m.capture_created.c_str(), m.capture_device.c_str(), m.capture_plan.c_str());
+           if (rec)
+             std::printf(
+                 "  method   %s (recommended: %.2f dB %s over %d queries, %.2f ms per "
+                 "frame; eval --auto --save, %s)\n",
+                 rec->method.c_str(), rec->psnr_srgb8_db, rec->protocol.c_str(), rec->queries,
+                 rec->ms_per_frame, rec->created.c_str());
+           else
+             std::printf("  method   %s (the default; none recommended)\n",
+                         std::string(kDefaultMethod).c_str());
          }
          return kExitOk;
        }});

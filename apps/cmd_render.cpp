@@ -23,10 +23,9 @@ using namespace vlight::lightfield;
 namespace {
 
 struct RenderCommand {
-  std::string package, method = std::string(kDefaultMethod),
-                       fit_space = to_string(kDefaultFitSpace);
+  std::string package, method = std::string(kDefaultMethod), space;
   FrameOutputOptions out;
-  bool method_given = false, fit_space_given = false;
+  bool method_given = false;
   PoseOptions pose;
   ReportOptions report;
   double falloff = 0.2, ambient = kDefaultAmbientT, intensity = 1.0;
@@ -73,11 +72,10 @@ struct RenderCommand {
     ropt.ambient_t = ambient;
     if (Status s = ropt.check(); !s) throw UsageError{"--" + s.message()};
     pose.check(true);
-    auto fs_space = parse_fit_space(fit_space);
-    if (!fs_space) throw UsageError{"--fit-space: " + fs_space.message()};
-    if (fit_space_given && !ropt.method.fitted())
-      throw UsageError{"--fit-space goes with a fitted method (--method ptm or hsh:N)"};
-    ropt.fit_space = *fs_space;
+    ropt.space = parse_space_option(space);
+    if (ropt.space == FitSpace::kDisplay && !ropt.method.traits().display_space)
+      throw UsageError{"--space display: " + ropt.method.name() +
+                       " blends scene-linear values only"};
     ropt.progress = !report.quiet;
     return ropt;
   }
@@ -109,13 +107,16 @@ struct RenderCommand {
     auto p = Package::open(package);
     if (!p) return p.error();
     src->package.emplace(std::move(*p));
-    auto r = Relighter::create(*src->package, ropt);
+    RelightOptions options = ropt;
+    if (!method_given)  // the package's recommendation, when it has one
+      if (Status s = apply_recommendation(*src->package, &options); !s) return s.error();
+    auto r = Relighter::create(*src->package, options);
     if (!r) return r.error();
     src->relighter.emplace(std::move(*r));
     const Manifest& m = src->package->manifest();
     src->width = m.camera.width;
     src->height = m.camera.height;
-    src->method = ropt.method.name();
+    src->method = options.method.name();
     src->object_center = m.domain.object_center;
     return src;
   }
@@ -243,10 +244,7 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--method", cmd->method, "The relighting method:\n" + methods_help())
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->method_given = true; });
-  app->add_option("--fit-space", cmd->fit_space,
-                  "ptm / hsh:N: fit scene-linear or display-referred (sRGB-encoded) values")
-      ->capture_default_str()
-      ->each([cmd](const std::string&) { cmd->fit_space_given = true; });
+  add_space_option(app, &cmd->space);
   app->add_option("--ambient", cmd->ambient,
                   "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")
       ->check(finite_number())

@@ -226,6 +226,92 @@ void BM_RenderMethod(benchmark::State& state) {
 }
 BENCHMARK(BM_RenderMethod)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
 
+// A directional package of `n` lights on the upper hemisphere (a spiral), w x h, smooth images
+// that differ per light: the light-space benchmarks' input.
+struct DomePackage {
+  std::filesystem::path dir;
+  std::unique_ptr<Package> package;
+  DomePackage(int n, int w, int h, const char* tag) {
+    dir = std::filesystem::temp_directory_path() /
+          ("vlight-bench-" + std::string(tag) + "-" + std::to_string(::getpid()));
+    Manifest m;
+    m.camera = Camera::from_fov(w, h, 20.0);
+    m.domain.kind = DomainKind::kDirectional;
+    for (int i = 0; i < n; ++i) {
+      const double z = 0.1 + 0.9 * (i + 0.5) / n, r = std::sqrt(1 - z * z), a = 2.39996 * i;
+      LightSample s;
+      s.direction = {r * std::cos(a), r * std::sin(a), -z};
+      m.lights.push_back(s);
+    }
+    auto wr = PackageWriter::begin(dir, m);
+    for (int i = 0; i < n; ++i) {
+      const glm::dvec3 d = m.lights[size_t(i)].direction;
+      Image img(w, h, 3);
+      for (int y = 0; y < h; ++y)
+        for (int x = 0; x < w; ++x) {
+          // A bumpy Lambertian surface: its normal varies over the image.
+          const glm::dvec3 nrm =
+              glm::normalize(glm::dvec3(0.4 * std::sin(0.05 * x), 0.4 * std::cos(0.043 * y), -1.0));
+          const float v = float(std::max(0.0, glm::dot(nrm, d)));
+          for (int c = 0; c < 3; ++c) img.at(x, y, c) = v * (0.5f + 0.15f * c);
+        }
+      (void)wr->add_image(i, img);
+    }
+    (void)wr->commit();
+    package = std::make_unique<Package>(std::move(*Package::open(dir)));
+  }
+  ~DomePackage() { std::filesystem::remove_all(dir); }
+};
+
+// Light-space frames at 1920x1080 from 36 lights: kernel:24 in display space (25 planes) against
+// the whole-image blends it competes with.
+void BM_RenderLightSpace(benchmark::State& state) {
+  static DomePackage dp(36, kWidth, kHeight, "dome36");
+  static const char* kMethods[] = {"kernel:24", "kernel:12", "kernel", "delaunay@display", "knn:4"};
+  const char* method = kMethods[state.range(0)];
+  RelightOptions o;
+  o.method = *parse_method(method);
+  o.ambient_t = 0.25;
+  auto r = Relighter::create(*dp.package, o);
+  if (!r) {
+    state.SkipWithError(r.message().c_str());
+    return;
+  }
+  VirtualLight l;
+  l.position = glm::dvec3(0.0, 0.0, 1.8) + glm::normalize(glm::dvec3(0.3, 0.2, -0.9));
+  l.direction = glm::dvec3(0.0, 0.0, 1.8) - l.position;
+  Image out;
+  (void)r->render(l, &out);
+  for (auto _ : state) {
+    l.position.x += 1e-6;
+    auto info = r->render(l, &out);
+    benchmark::DoNotOptimize(out.pixels.data());
+  }
+  state.SetLabel(std::string(method) + ", 1920x1080, 36 lights, t=0.25");
+}
+BENCHMARK(BM_RenderLightSpace)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+// Building kernel:K for 72 images of 402x395 (rti-icon's size): the images are loaded once
+// before timing; what is timed is the Gram matrix, the kernel's leave-one-out width search, the
+// eigenvectors and the planes.
+void BM_BuildLightSpace(benchmark::State& state) {
+  static DomePackage dp(72, 402, 395, "dome72");
+  const int k = int(state.range(0));
+  RelightOptions o;
+  o.method = *parse_method(k == 0 ? "kernel" : "kernel:" + std::to_string(k));
+  for (int i = 0; i < dp.package->size(); ++i) (void)dp.package->image(i);
+  for (auto _ : state) {
+    auto r = Relighter::create(*dp.package, o);
+    if (!r) {
+      state.SkipWithError(r.message().c_str());
+      return;
+    }
+    benchmark::DoNotOptimize(r->bytes_held());
+  }
+  state.SetLabel(o.method.name() + ", display, 72 images of 402x395");
+}
+BENCHMARK(BM_BuildLightSpace)->Arg(24)->Arg(0)->UseRealTime()->Unit(benchmark::kMillisecond);
+
 }  // namespace
 
 BENCHMARK(BM_StreamReadBound)

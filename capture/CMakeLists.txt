@@ -1,20 +1,25 @@
-# vlight_capture: capture planning, the synthetic capture (Embree) and its sample scene.
+# vlight_capture: capture planning, the synthetic capture (Embree) and its embedded scenes.
 
-# The sample scene is compiled in as a raw string literal. file(READ) runs at configure time, so
-# the JSON is a configure dependency: editing it re-runs CMake, which regenerates the header
-# (file(CONFIGURE) rewrites it only when its content changes).
-set(VLIGHT_SAMPLE_SCENE_JSON_FILE ${PROJECT_SOURCE_DIR}/samples/sample_scene.json)
-set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${VLIGHT_SAMPLE_SCENE_JSON_FILE})
-file(READ ${VLIGHT_SAMPLE_SCENE_JSON_FILE} VLIGHT_SAMPLE_SCENE_JSON)
-file(CONFIGURE
-  OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/sample_scene_json.h
-  CONTENT "// Generated from samples/sample_scene.json by capture/CMakeLists.txt. Do not edit.
+# The embedded scenes (samples/sample_scene.json, samples/dome_scene.json) are compiled in as raw
+# string literals. file(READ) runs at configure time, so the JSON is a configure dependency:
+# editing it re-runs CMake, which regenerates the header (file(CONFIGURE) rewrites it only when
+# its content changes).
+function(vlight_embed_scene name symbol)
+  set(json_file ${PROJECT_SOURCE_DIR}/samples/${name}_scene.json)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${json_file})
+  file(READ ${json_file} VLIGHT_SCENE_JSON)
+  file(CONFIGURE
+    OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/generated/${name}_scene_json.h
+    CONTENT "// Generated from samples/${name}_scene.json by capture/CMakeLists.txt. Do not edit.
 #pragma once
 namespace vlight::capture::detail {
-inline constexpr const char* kSampleSceneJson = R\"vlight_json(@VLIGHT_SAMPLE_SCENE_JSON@)vlight_json\";
+inline constexpr const char* ${symbol} = R\"vlight_json(@VLIGHT_SCENE_JSON@)vlight_json\";
 }  // namespace vlight::capture::detail
 "
-  @ONLY)
+    @ONLY)
+endfunction()
+vlight_embed_scene(sample kSampleSceneJson)
+vlight_embed_scene(dome kDomeSceneJson)
 
 vlight_add_library(capture
   SOURCES

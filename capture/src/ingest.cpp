@@ -113,12 +113,14 @@ Expected<std::vector<Source>> list_sources(const IngestOptions& o, bool* directi
   for (const auto& e : fs::directory_iterator(o.folder, ec))
     if (e.is_regular_file() && is_image_file(e.path())) files.push_back(e.path());
   std::sort(files.begin(), files.end());
-  if (files.size() != plan->positions.size())
+  if (files.size() != plan->size())
     return Error{o.folder.string() + ": " + std::to_string(files.size()) + " photographs, but " +
-                 o.plan.string() + " has " + std::to_string(plan->positions.size()) + " lights"};
+                 o.plan.string() + " has " + std::to_string(plan->size()) + " lights"};
+  *directional = plan->directional();  // a dome plan: distant lights
+  const std::vector<glm::dvec3>& coords = *directional ? plan->directions : plan->positions;
   std::vector<Source> out;
   for (size_t i = 0; i < files.size(); ++i)
-    out.push_back({files[i].filename().string(), files[i], plan->positions[i]});
+    out.push_back({files[i].filename().string(), files[i], coords[i]});
   return out;
 }
 

@@ -6,6 +6,7 @@
 #include <charconv>
 #include <cmath>
 #include <cstdint>
+#include <cstdio>
 #include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -30,6 +31,10 @@ constexpr int kPlanVersion = 1;
 constexpr int64_t kMaxPlanBytes = int64_t{64} << 20;
 constexpr int kMinDrawSize = 16;
 constexpr int kMaxDrawSize = 8192;
+constexpr double kPi = 3.14159265358979323846;
+constexpr int kMaxRingCount = 360;       // lights in one dome ring
+constexpr double kUnitTolerance = 1e-6;  // | |direction| - 1 | allowed in plan files
+constexpr int kQueryTurnSteps = 720;     // candidate azimuth offsets of a query ring, per step
 
 std::string trim(const std::string& s) {
   const auto b = s.find_first_not_of(" \t\r\n");
@@ -58,6 +63,61 @@ bool finite(const glm::dvec3& p) {
 
 // Shortest text that reads back as the same double (nlohmann's number formatting).
 std::string number_text(double v) { return json(v).dump(); }
+
+// Degrees as a preset writes them: "10" rather than "10.0".
+std::string degrees_text(double v) {
+  if (v == std::floor(v) && std::abs(v) < 1e9) return std::to_string(int64_t(v));
+  return number_text(v);
+}
+
+bool unit(const glm::dvec3& d) {
+  return finite(d) && std::abs(glm::length(d) - 1.0) <= kUnitTolerance;
+}
+
+std::string length_text(const glm::dvec3& d) {
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.9g", glm::length(d));
+  return buf;
+}
+
+// Rings valid for a dome (parse_dome_rings' limits), in any order; errors name rings[i].
+Status check_rings(const std::vector<DomeRing>& rings) {
+  if (rings.empty()) return make_error("", "rings", "no rings");
+  int64_t total = 1;  // the zenith
+  for (size_t i = 0; i < rings.size(); ++i) {
+    const std::string field = "rings[" + std::to_string(i) + "]";
+    const DomeRing& r = rings[i];
+    if (!(r.elevation_deg > 0.0 && r.elevation_deg < 90.0))
+      return make_error("", field, "elevation must be in (0, 90) degrees");
+    if (r.count < 1 || r.count > kMaxRingCount)
+      return make_error("", field, "count must be in 1.." + std::to_string(kMaxRingCount));
+    for (size_t j = 0; j < i; ++j)
+      if (rings[j].elevation_deg == r.elevation_deg)
+        return make_error("", field, "same elevation as rings[" + std::to_string(j) + "]");
+    total += r.count;
+  }
+  if (total > kMaxDomeLights)
+    return make_error("", "rings",
+                      std::to_string(total) + " lights with the zenith, more than " +
+                          std::to_string(kMaxDomeLights));
+  return {};
+}
+
+std::vector<DomeRing> sorted_rings(std::vector<DomeRing> rings) {
+  std::stable_sort(rings.begin(), rings.end(), [](const DomeRing& a, const DomeRing& b) {
+    return a.elevation_deg < b.elevation_deg;
+  });
+  return rings;
+}
+
+std::string dome_spec(const std::vector<DomeRing>& rings) {
+  std::string spec;
+  for (const DomeRing& r : rings) {
+    if (!spec.empty()) spec += ",";
+    spec += degrees_text(r.elevation_deg) + "x" + std::to_string(r.count);
+  }
+  return spec;
+}
 
 }  // namespace
 
@@ -167,6 +227,102 @@ Expected<CapturePlan> make_grid_plan(const std::vector<GridLevel>& levels, doubl
   return plan;
 }
 
+glm::dvec3 dome_direction(double elevation_deg, double azimuth_deg) {
+  if (elevation_deg == 90.0) return {0.0, 0.0, -1.0};  // exact zenith
+  const double e = elevation_deg * kPi / 180.0, a = azimuth_deg * kPi / 180.0;
+  // RTI (x right, y up, z towards the camera) -> rig (x right, y down, z away): (x, -y, -z).
+  // (+ 0.0 turns -0 into 0, which plan files then write as 0.0.)
+  return {std::cos(e) * std::cos(a) + 0.0, -std::cos(e) * std::sin(a) + 0.0, -std::sin(e) + 0.0};
+}
+
+Expected<std::vector<DomeRing>> parse_dome_rings(const std::string& text) {
+  const std::string field = "dome";
+  if (trim(text).empty())
+    return make_error(
+        "", field,
+        std::string("empty (expected ELEVATIONxCOUNT,..., e.g. \"") + kDefaultDomeSpec + "\")");
+  std::vector<DomeRing> rings;
+  std::stringstream ss(text);
+  std::string raw;
+  int index = 0;
+  int64_t total = 1;  // the zenith
+  while (std::getline(ss, raw, ',')) {
+    const std::string token = trim(raw);
+    const std::string where = "token " + std::to_string(index) + " \"" + token + "\"";
+    const auto x = token.find_first_of("xX");
+    if (x == std::string::npos)
+      return make_error("", field, where + ": expected ELEVATIONxCOUNT, e.g. 30x12");
+    DomeRing ring;
+    if (!parse_double(token.substr(0, x), &ring.elevation_deg))
+      return make_error("", field, where + ": elevation must be a number (degrees)");
+    if (!(ring.elevation_deg > 0.0 && ring.elevation_deg < 90.0))
+      return make_error("", field,
+                        where + ": elevation must be in (0, 90) degrees (the zenith is added)");
+    if (!parse_int(token.substr(x + 1), &ring.count))
+      return make_error("", field, where + ": count must be an integer");
+    if (ring.count < 1 || ring.count > kMaxRingCount)
+      return make_error("", field,
+                        where + ": count must be in 1.." + std::to_string(kMaxRingCount));
+    for (const DomeRing& r : rings)
+      if (r.elevation_deg == ring.elevation_deg)
+        return make_error("", field, where + ": a ring at this elevation is already given");
+    total += ring.count;
+    if (total > kMaxDomeLights)
+      return make_error("", field,
+                        where + ": more than " + std::to_string(kMaxDomeLights) +
+                            " lights in all (with the zenith)");
+    rings.push_back(ring);
+    ++index;
+  }
+  if (trim(text).back() == ',')
+    return make_error("", field, "token " + std::to_string(index) + " \"\": empty");
+  return sorted_rings(std::move(rings));
+}
+
+Expected<CapturePlan> make_dome_plan(const std::vector<DomeRing>& input) {
+  if (Status st = check_rings(input); !st) return st.error();
+  const std::vector<DomeRing> rings = sorted_rings(input);
+  CapturePlan plan;
+  plan.source = "dome:" + dome_spec(rings);
+  for (size_t k = 0; k < rings.size(); ++k) {
+    const double step = 360.0 / rings[k].count;
+    const double offset = (k % 2) * 0.5 * step;  // half a step from the ring below
+    for (int j = 0; j < rings[k].count; ++j)
+      plan.directions.push_back(dome_direction(rings[k].elevation_deg, offset + j * step));
+  }
+  plan.directions.push_back(dome_direction(90.0, 0.0));
+  return plan;
+}
+
+Expected<std::vector<glm::dvec3>> dome_between_rings(const std::vector<DomeRing>& input) {
+  auto plan = make_dome_plan(input);
+  if (!plan) return plan.error();
+  const std::vector<DomeRing> rings = sorted_rings(input);
+  const std::vector<glm::dvec3>& lights = plan->directions;
+  std::vector<glm::dvec3> queries;
+  for (size_t k = 0; k < rings.size(); ++k) {
+    const bool top = k + 1 == rings.size();
+    const double elevation =
+        0.5 * (rings[k].elevation_deg + (top ? 90.0 : rings[k + 1].elevation_deg));
+    const int count = top ? rings[k].count : std::min(rings[k].count, rings[k + 1].count);
+    const double step = 360.0 / count;
+    // The turn of the query ring whose nearest light is farthest (largest angle: smallest dot).
+    double best_turn = 0.0, best_dot = 2.0;
+    for (int s = 0; s < kQueryTurnSteps; ++s) {
+      const double turn = step * s / kQueryTurnSteps;
+      double worst = -2.0;
+      for (int j = 0; j < count && worst < best_dot; ++j) {
+        const glm::dvec3 q = dome_direction(elevation, turn + j * step);
+        for (const glm::dvec3& l : lights) worst = std::max(worst, glm::dot(q, l));
+      }
+      if (worst < best_dot) best_dot = worst, best_turn = turn;
+    }
+    for (int j = 0; j < count; ++j)
+      queries.push_back(dome_direction(elevation, best_turn + j * step));
+  }
+  return queries;
+}
+
 Expected<CapturePlan> preset_plan(const std::string& name) {
   if (name == "naemura2002") {
     // Paper: outer 8x8 at 0.18 m (1.26 m wide) + inner 8x8 at 0.09 m (0.63 m), Z = 0.
@@ -174,11 +330,35 @@ Expected<CapturePlan> preset_plan(const std::string& name) {
     if (plan) plan->source = "naemura2002";
     return plan;
   }
-  return make_error("", "preset", "unknown preset \"" + name + "\" (known: naemura2002)");
+  // "dome", "dome:SPEC", "dome-queries", "dome-queries:SPEC".
+  for (const std::string kind : {"dome", "dome-queries"}) {
+    if (name != kind && name.rfind(kind + ":", 0) != 0) continue;
+    const std::string spec = name == kind ? kDefaultDomeSpec : name.substr(kind.size() + 1);
+    auto rings = parse_dome_rings(spec);
+    if (!rings) return rings.error();
+    if (kind == "dome") return make_dome_plan(*rings);
+    auto queries = dome_between_rings(*rings);
+    if (!queries) return queries.error();
+    CapturePlan plan;
+    plan.directions = std::move(*queries);
+    plan.source = "dome-queries:" + dome_spec(*rings);
+    return plan;
+  }
+  return make_error("", "preset",
+                    "unknown preset \"" + name +
+                        "\" (known: naemura2002, dome[:ELEVxCOUNT,...], dome-queries[:...])");
 }
 
 double travel_length_m(const CapturePlan& plan) {
   double length = 0.0;
+  if (plan.directional()) {  // great circles on a 1 m dome
+    for (size_t i = 1; i < plan.directions.size(); ++i) {
+      const double c =
+          glm::dot(glm::normalize(plan.directions[i]), glm::normalize(plan.directions[i - 1]));
+      length += std::acos(std::clamp(c, -1.0, 1.0));
+    }
+    return length;
+  }
   for (size_t i = 1; i < plan.positions.size(); ++i) {
     length += glm::length(plan.positions[i] - plan.positions[i - 1]);
   }
@@ -206,10 +386,13 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
                           std::to_string(kMaxLights));
   }
   CapturePlan plan;
-  plan.source = file.filename().string();
-  plan.positions.reserve(lights.size());
+  if (Status st = r.string(doc, "source", "", &plan.source, false); !st) return st.error();
+  if (plan.source.empty()) plan.source = file.filename().string();
+  std::vector<glm::dvec3> coords;  // positions or directions, as lights[0] has
+  coords.reserve(lights.size());
   std::vector<int64_t> ids;
   ids.reserve(lights.size());
+  bool directional = false;
   for (size_t i = 0; i < lights.size(); ++i) {
     const json& l = lights[i];
     const std::string field = "lights[" + std::to_string(i) + "]";
@@ -217,10 +400,28 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
     int64_t id = 0;
     if (Status st = r.integer(l, "id", field, &id, true, 0, kMaxLights - 1); !st) return st.error();
     ids.push_back(id);
+    const bool has_direction = l.contains("direction"), has_position = l.contains("position");
+    if (has_direction && has_position)
+      return make_error(name, field, "has both \"position\" and \"direction\" (give one)");
+    if (i == 0) {
+      directional = has_direction;
+    } else if (directional ? has_position : has_direction) {
+      return make_error(name, field,
+                        std::string("has \"") + (has_direction ? "direction" : "position") +
+                            "\" but lights[0] has \"" + (directional ? "direction" : "position") +
+                            "\" (a plan is all positions or all directions)");
+    }
     glm::dvec3 p;
-    if (Status st = r.vec3(l, "position", field, &p, true, false, kMaxCoordinateM); !st)
-      return st.error();
-    plan.positions.push_back(p);
+    if (directional) {
+      if (Status st = r.vec3(l, "direction", field, &p, true); !st) return st.error();
+      if (!unit(p))
+        return make_error(name, field + ".direction",
+                          "not a unit vector (length " + length_text(p) + ")");
+    } else {
+      if (Status st = r.vec3(l, "position", field, &p, true, false, kMaxCoordinateM); !st)
+        return st.error();
+    }
+    coords.push_back(p);
   }
   std::vector<int64_t> sorted = ids;
   std::sort(sorted.begin(), sorted.end());
@@ -232,18 +433,20 @@ Expected<CapturePlan> read_plan_impl(const std::filesystem::path& file) {
     return make_error(name, "lights[" + std::to_string(again) + "].id",
                       "duplicate id " + std::to_string(*dup));
   }
-  // Two photographs under one light position would make a package that cannot be read.
+  // Two photographs under one light would make a package that cannot be read.
   {
     std::map<std::array<int64_t, 3>, size_t> seen;
-    for (size_t i = 0; i < plan.positions.size(); ++i) {
+    for (size_t i = 0; i < coords.size(); ++i) {
       std::array<int64_t, 3> key;
-      for (int k = 0; k < 3; ++k) key[k] = std::llround(plan.positions[i][k] * 1e7);
+      for (int k = 0; k < 3; ++k) key[k] = std::llround(coords[i][k] * 1e7);
       auto [it, inserted] = seen.emplace(key, i);
       if (!inserted)
-        return make_error(name, "lights[" + std::to_string(i) + "].position",
-                          "duplicates lights[" + std::to_string(it->second) + "]");
+        return make_error(
+            name, "lights[" + std::to_string(i) + "]." + (directional ? "direction" : "position"),
+            "duplicates lights[" + std::to_string(it->second) + "]");
     }
   }
+  (directional ? plan.directions : plan.positions) = std::move(coords);
   return plan;
 }
 
@@ -261,21 +464,29 @@ Expected<CapturePlan> read_plan(const std::filesystem::path& file) {
 
 Status write_plan(const std::filesystem::path& file, const CapturePlan& plan) {
   const std::string name = file.string();
-  if (plan.positions.empty()) return make_error(name, "lights", "empty plan");
-  if (plan.positions.size() > size_t(kMaxLights)) {
+  if (!plan.positions.empty() && !plan.directions.empty())
+    return make_error(name, "lights", "the plan has both positions and directions");
+  const bool directional = plan.directional();
+  const std::vector<glm::dvec3>& coords = directional ? plan.directions : plan.positions;
+  const char* key = directional ? "direction" : "position";
+  if (coords.empty()) return make_error(name, "lights", "empty plan");
+  if (coords.size() > size_t(kMaxLights)) {
     return make_error(name, "lights", "more than " + std::to_string(kMaxLights) + " lights");
   }
   std::string out;
   out += "{\"format\": \"" + std::string(kPlanFormat) +
-         "\", \"version\": " + std::to_string(kPlanVersion) + ",\n \"lights\": [\n";
-  for (size_t i = 0; i < plan.positions.size(); ++i) {
-    const glm::dvec3& p = plan.positions[i];
-    if (!finite(p)) {
-      return make_error(name, "lights[" + std::to_string(i) + "].position", "not a finite number");
-    }
-    out += "  {\"id\": " + std::to_string(i) + ", \"position\": [" + number_text(p.x) + ", " +
+         "\", \"version\": " + std::to_string(kPlanVersion) + ",\n";
+  if (!plan.source.empty()) out += " \"source\": " + json(plan.source).dump() + ",\n";
+  out += " \"lights\": [\n";
+  for (size_t i = 0; i < coords.size(); ++i) {
+    const glm::dvec3& p = coords[i];
+    const std::string field = "lights[" + std::to_string(i) + "]." + key;
+    if (!finite(p)) return make_error(name, field, "not a finite number");
+    if (directional && !unit(p))
+      return make_error(name, field, "not a unit vector (length " + length_text(p) + ")");
+    out += "  {\"id\": " + std::to_string(i) + ", \"" + key + "\": [" + number_text(p.x) + ", " +
            number_text(p.y) + ", " + number_text(p.z) + "]}";
-    out += i + 1 < plan.positions.size() ? ",\n" : "\n";
+    out += i + 1 < coords.size() ? ",\n" : "\n";
   }
   out += " ]}\n";
   return lightfield::write_file_atomic(file, out);
@@ -298,14 +509,19 @@ Status draw_plan_impl(const std::filesystem::path& png, const CapturePlan& plan,
                       "must be in " + std::to_string(kMinDrawSize) + ".." +
                           std::to_string(kMaxDrawSize) + " pixels");
   }
-  if (plan.positions.empty()) return make_error(name, "", "empty plan");
+  // Planar: the positions seen from the camera (rig +X right, +Y down as image axes).
+  // Directional: the dome seen from the camera, each direction's x, y (the unit disc).
+  const bool directional = plan.directional();
+  const std::vector<glm::dvec3>& coords = directional ? plan.directions : plan.positions;
+  if (coords.empty()) return make_error(name, "", "empty plan");
   glm::dvec2 lo(1e300), hi(-1e300);
-  for (const glm::dvec3& p : plan.positions) {
-    if (!finite(p)) return make_error(name, "", "plan has a non-finite position");
+  for (const glm::dvec3& p : coords) {
+    if (!finite(p)) return make_error(name, "", "plan has a non-finite light");
     lo = glm::min(lo, glm::dvec2(p));
     hi = glm::max(hi, glm::dvec2(p));
   }
-  // Seen from the camera: rig +X right, +Y down, as image axes. Equal scale on both axes.
+  if (directional) lo = glm::dvec2(-1.0), hi = glm::dvec2(1.0);
+  // Equal scale on both axes.
   const glm::dvec2 mid = 0.5 * (lo + hi);
   double span = std::max(hi.x - lo.x, hi.y - lo.y);
   if (!(span > 1e-12)) span = 1.0;
@@ -322,29 +538,37 @@ Status draw_plan_impl(const std::filesystem::path& png, const CapturePlan& plan,
 
   cv::Mat image(size_px, size_px, CV_8UC3, cv::Scalar(255, 255, 255));  // channels are R, G, B
   const int thick = std::max(1, size_px / 400);
-  // Rig origin (the camera) as a faint cross.
+  // Directional: the horizon and the 30 and 60 degree elevations as faint circles.
+  if (directional) {
+    for (const double elevation_deg : {0.0, 30.0, 60.0}) {
+      const double r = std::cos(elevation_deg * kPi / 180.0) * scale;
+      cv::circle(image, fixed(to_px(glm::dvec3(0.0))), int(std::lround(r * (1 << kShift))),
+                 cv::Scalar(225, 225, 225), thick, cv::LINE_AA, kShift);
+    }
+  }
+  // Rig origin (the camera; directional: the zenith) as a faint cross.
   const cv::Point2d o = to_px(glm::dvec3(0.0));
   const double arm = 0.02 * size_px;
   cv::line(image, fixed(o - cv::Point2d(arm, 0)), fixed(o + cv::Point2d(arm, 0)),
            cv::Scalar(225, 225, 225), thick, cv::LINE_AA, kShift);
   cv::line(image, fixed(o - cv::Point2d(0, arm)), fixed(o + cv::Point2d(0, arm)),
            cv::Scalar(225, 225, 225), thick, cv::LINE_AA, kShift);
-  for (size_t i = 1; i < plan.positions.size(); ++i) {
-    cv::line(image, fixed(to_px(plan.positions[i - 1])), fixed(to_px(plan.positions[i])),
-             cv::Scalar(200, 200, 200), thick, cv::LINE_AA, kShift);
+  for (size_t i = 1; i < coords.size(); ++i) {
+    cv::line(image, fixed(to_px(coords[i - 1])), fixed(to_px(coords[i])), cv::Scalar(200, 200, 200),
+             thick, cv::LINE_AA, kShift);
   }
   // Points coloured by capture order, blue (first) to red (last).
   const double radius = std::max(2.0, 0.006 * size_px);
-  const size_t n = plan.positions.size();
+  const size_t n = coords.size();
   for (size_t i = 0; i < n; ++i) {
     const double t = n > 1 ? double(i) / double(n - 1) : 0.0;
     const cv::Scalar colour(255.0 * t, 60.0, 255.0 * (1.0 - t));
-    cv::circle(image, fixed(to_px(plan.positions[i])), int(radius * (1 << kShift)), colour,
-               cv::FILLED, cv::LINE_AA, kShift);
+    cv::circle(image, fixed(to_px(coords[i])), int(radius * (1 << kShift)), colour, cv::FILLED,
+               cv::LINE_AA, kShift);
   }
   // The first light: a black ring.
-  cv::circle(image, fixed(to_px(plan.positions[0])), int(2.2 * radius * (1 << kShift)),
-             cv::Scalar(0, 0, 0), std::max(1, thick + 1), cv::LINE_AA, kShift);
+  cv::circle(image, fixed(to_px(coords[0])), int(2.2 * radius * (1 << kShift)), cv::Scalar(0, 0, 0),
+             std::max(1, thick + 1), cv::LINE_AA, kShift);
 
   std::vector<uint8_t> data(image.data, image.data + size_t(size_px) * size_px * 3);
   return lightfield::write_png8(png, size_px, size_px, 3, data);

@@ -1,4 +1,4 @@
-// The "vlight.scene" v1 parser and the embedded sample scene.
+// The "vlight.scene" v1 parser and the embedded scenes (sample, dome).
 //
 // Schema (every object may also hold a "comment" string):
 //   format "vlight.scene", version 1, description (string, optional)
@@ -21,6 +21,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "dome_scene_json.h"
 #include "sample_scene_json.h"
 #include "vlight/lightfield/detail/json_reader.h"
 #include "vlight/lightfield/file_io.h"
@@ -38,7 +39,6 @@ constexpr int kMaxSamplesPerPixel = 256;
 constexpr size_t kMaxShapes = 100000;
 constexpr size_t kMaxMaterials = 10000;
 constexpr double kMaxShininess = 1e5;
-constexpr const char* kEmbeddedName = "sample_scene.json (embedded)";
 
 #define VLIGHT_TRY(expr)                       \
   do {                                         \
@@ -202,9 +202,10 @@ Status parse_shape(const Reader& r, const json& s, const std::string& f,
   return {};
 }
 
+// `embedded`: the embedded scene's name, used when `source` is empty.
 Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesystem::path& source,
-                                 double* fov_y_deg) {
-  const Reader r(source.empty() ? std::string(kEmbeddedName) : source.string());
+                                 const std::string& embedded, double* fov_y_deg) {
+  const Reader r(source.empty() ? embedded + "_scene.json (embedded)" : source.string());
   auto parsed = r.parse(json_text);
   if (!parsed) return parsed.error();
   const json& doc = *parsed;
@@ -226,6 +227,7 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
 
     Scene scene;
     scene.source = source;
+    scene.embedded = embedded;
     const json* cam = nullptr;
     VLIGHT_TRY(r.object(doc, "camera", "", &cam));
     VLIGHT_TRY(parse_camera(r, *cam, fov_y_deg, &scene.camera));
@@ -280,11 +282,31 @@ Expected<Scene> parse_scene_impl(const std::string& json_text, const std::filesy
   }
 }
 
+// An embedded scene, resized to width x height (same field of view) when both are > 0.
+Scene embedded_scene(const char* json_text, const std::string& name, int width, int height) {
+  double fov = 0.0;
+  auto parsed = parse_scene_impl(json_text, {}, name, &fov);
+  assert(parsed.ok() && "the embedded scenes (samples/*_scene.json) must parse");
+  Scene scene = std::move(parsed).value();
+  if (width > 0 && height > 0) {
+    assert(width <= kMaxImageDimension && height <= kMaxImageDimension);
+    const glm::dmat4 rig_to_camera = scene.camera.rig_to_camera;
+    scene.camera = lightfield::Camera::from_fov(std::clamp(width, 1, kMaxImageDimension),
+                                                std::clamp(height, 1, kMaxImageDimension), fov);
+    scene.camera.rig_to_camera = rig_to_camera;
+  }
+  return scene;
+}
+
 }  // namespace
+
+std::string scene_file_name(const Scene& scene) {
+  return scene.source.empty() ? scene.embedded + "_scene.json (embedded)" : scene.source.string();
+}
 
 Expected<Scene> parse_scene(const std::string& json_text, const std::filesystem::path& source) {
   double fov = 0.0;
-  return parse_scene_impl(json_text, source, &fov);
+  return parse_scene_impl(json_text, source, "sample", &fov);
 }
 
 Expected<Scene> load_scene(const std::filesystem::path& file) {
@@ -293,24 +315,26 @@ Expected<Scene> load_scene(const std::filesystem::path& file) {
   return parse_scene(*text, file);
 }
 
-Scene sample_scene() {
-  double fov = 0.0;
-  auto scene = parse_scene_impl(detail::kSampleSceneJson, {}, &fov);
-  assert(scene.ok() && "samples/sample_scene.json must parse");
-  return std::move(scene).value();
-}
+Scene sample_scene() { return embedded_scene(detail::kSampleSceneJson, "sample", 0, 0); }
 
 Scene sample_scene(int width, int height) {
-  assert(width >= 1 && height >= 1 && width <= kMaxImageDimension && height <= kMaxImageDimension);
-  double fov = 0.0;
-  auto parsed = parse_scene_impl(detail::kSampleSceneJson, {}, &fov);
-  assert(parsed.ok() && "samples/sample_scene.json must parse");
-  Scene scene = std::move(parsed).value();
-  const glm::dmat4 rig_to_camera = scene.camera.rig_to_camera;
-  scene.camera = lightfield::Camera::from_fov(std::clamp(width, 1, kMaxImageDimension),
-                                              std::clamp(height, 1, kMaxImageDimension), fov);
-  scene.camera.rig_to_camera = rig_to_camera;
-  return scene;
+  assert(width >= 1 && height >= 1);
+  return embedded_scene(detail::kSampleSceneJson, "sample", width, height);
+}
+
+Scene dome_scene() { return embedded_scene(detail::kDomeSceneJson, "dome", 0, 0); }
+
+Scene dome_scene(int width, int height) {
+  assert(width >= 1 && height >= 1);
+  return embedded_scene(detail::kDomeSceneJson, "dome", width, height);
+}
+
+Expected<Scene> load_scene_or_embedded(const std::string& name_or_file) {
+  if (name_or_file == "sample") return sample_scene();
+  if (name_or_file == "dome") return dome_scene();
+  if (name_or_file.empty())
+    return make_error("", "scene", "empty (give \"sample\", \"dome\" or a scene file)");
+  return load_scene(name_or_file);
 }
 
 }  // namespace vlight::capture

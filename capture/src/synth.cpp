@@ -66,6 +66,11 @@ RTCRayHit primary_ray(const glm::dvec3& o, const glm::dvec3& d) {
   return rh;
 }
 
+// The manifest's provenance of a scene: its file, or "embedded NAME".
+std::string scene_label(const Scene& scene) {
+  return scene.source.empty() ? "embedded " + scene.embedded : scene.source.string();
+}
+
 std::string utc_now_iso8601() {
   const std::time_t now = std::time(nullptr);
   std::tm tm{};
@@ -192,8 +197,7 @@ struct SynthRenderer::Impl {
   Status add_shape(const Scene& sc, size_t index) {
     const Shape& s = sc.shapes[index];
     const std::string field = "shapes[" + std::to_string(index) + "]";
-    const std::string file =
-        sc.source.empty() ? "sample_scene.json (embedded)" : sc.source.string();
+    const std::string file = scene_file_name(sc);
     if (s.material < 0 || size_t(s.material) >= sc.materials.size()) {
       return make_error(file, field + ".material", "index out of range");
     }
@@ -381,6 +385,97 @@ struct SynthRenderer::Impl {
     view[i] = glm::vec3(v);
   }
 
+  // Rows [y0, y1) of the image lit by one light into `image` (the whole image's base pointer).
+  // A point light at `light` (inverse-square falloff, `spot` or omnidirectional), or with
+  // `distant` a light at infinity in the unit direction `light` (no falloff: irradiance at
+  // normal incidence 1, shadow rays unbounded). `scale`: RGB intensity x the scene's. Serial.
+  void shade_rows(bool distant, const glm::dvec3& light, const lightfield::SpotProfile* spot,
+                  const glm::dvec3& scale, bool shadows, int y0, int y1, float* image) const {
+    shadows = shadows && scene != nullptr;  // the planes-only path casts no shadows
+    const int w = camera.width;
+    const double inv_spp = 1.0 / spp;
+    RTCIntersectContext ctx;
+    rtcInitIntersectContext(&ctx);
+    uint64_t local_rays = 0;
+    for (int y = y0; y < y1; ++y) {
+      float* out = image + size_t(y) * w * 3;
+      for (int x = 0; x < w; ++x) {
+        glm::dvec3 sum(0.0);
+        const size_t base = (size_t(y) * w + x) * spp;
+        for (size_t i = base; i < base + size_t(spp); ++i) {
+          const int mi = material[i];
+          if (mi < 0) continue;
+          const glm::dvec3 p(position[i]);
+          const glm::dvec3 n(normal[i]);
+          glm::dvec3 l = light;  // unit, towards the light
+          double r2 = 1.0;       // distant: irradiance as at 1 m
+          if (!distant) {
+            const glm::dvec3 to_light = light - p;
+            r2 = glm::dot(to_light, to_light);
+            if (!(r2 > kMinDistanceSq)) continue;
+            l = to_light / std::sqrt(r2);
+          }
+          const double ndl = glm::dot(n, l);
+          if (!(ndl > 0.0)) continue;
+          double k = 1.0;
+          if (spot) {
+            k = spot->value_from_cos(glm::dot(spot->axis, -l));
+            if (!(k > 0.0)) continue;
+            k = std::min(k, 1.0);
+          }
+          if (shadows) {
+            // Shadow ray from just off the surface to just short of the light (or unbounded).
+            const glm::dvec3 o(origin[i]);
+            glm::dvec3 dir = l;
+            float tfar = std::numeric_limits<float>::infinity();
+            if (!distant) {
+              const glm::dvec3 to_light_o = light - o;
+              const double dist_o = glm::length(to_light_o);
+              if (dist_o > 2.0 * kShadowEpsM) {
+                dir = to_light_o / dist_o;
+                tfar = float(dist_o - kShadowEpsM);
+              } else {
+                tfar = -1.0f;  // the light touches the surface: no occluder between
+              }
+            }
+            if (tfar > 0.0f) {
+              RTCRay ray{};
+              ray.org_x = float(o.x);
+              ray.org_y = float(o.y);
+              ray.org_z = float(o.z);
+              ray.dir_x = float(dir.x);
+              ray.dir_y = float(dir.y);
+              ray.dir_z = float(dir.z);
+              ray.tnear = 0.0f;
+              ray.tfar = tfar;
+              ray.mask = 0xFFFFFFFFu;
+              rtcOccluded1(scene, &ctx, &ray);
+              ++local_rays;
+              if (ray.tfar < 0.0f) continue;  // occluded: Embree sets tfar to -inf
+            }
+          }
+          const Material& mat = materials[size_t(mi)];
+          glm::dvec3 brdf = mat.albedo / kPi;
+          if (mat.specular != glm::dvec3(0.0)) {
+            const glm::dvec3 hv = l + glm::dvec3(view[i]);
+            const double hl = glm::length(hv);
+            if (hl > 1e-12) {
+              const double ndh = std::max(0.0, glm::dot(n, hv / hl));
+              brdf += mat.specular *
+                      ((mat.shininess + 8.0) / (8.0 * kPi) * std::pow(ndh, mat.shininess));
+            }
+          }
+          sum += brdf * (k * ndl / r2);
+        }
+        for (int c = 0; c < 3; ++c) {
+          const double v = sum[c] * scale[c] * inv_spp;
+          out[3 * x + c] = std::isfinite(v) ? float(std::clamp(v, 0.0, kMaxRadiance)) : 0.0f;
+        }
+      }
+    }
+    rays.fetch_add(local_rays, std::memory_order_relaxed);
+  }
+
   void build_gbuffer() {
     const int w = camera.width, h = camera.height;
     const int side = std::max(1, int(std::lround(std::sqrt(double(spp)))));
@@ -433,8 +528,7 @@ Expected<SynthRenderer> SynthRenderer::create(const Scene& scene) {
 }
 
 Expected<SynthRenderer> SynthRenderer::create(const Scene& scene, Geometry geometry) {
-  const std::string file =
-      scene.source.empty() ? "sample_scene.json (embedded)" : scene.source.string();
+  const std::string file = scene_file_name(scene);
   if (scene.camera.width < 1 || scene.camera.height < 1 ||
       scene.camera.width > kMaxImageDimension || scene.camera.height > kMaxImageDimension ||
       int64_t{scene.camera.width} * scene.camera.height > kMaxImagePixels) {
@@ -538,85 +632,32 @@ void SynthRenderer::render(const lightfield::VirtualLight& light, bool shadows,
 void SynthRenderer::render_rows(const lightfield::VirtualLight& light, bool shadows, int y0, int y1,
                                 float* image) const {
   const Impl& m = *impl_;
-  shadows = shadows && m.scene != nullptr;  // the planes-only path casts no shadows
-  const int w = m.camera.width, spp = m.spp;
   glm::dvec3 scale = m.light_intensity * light.intensity;
   for (int c = 0; c < 3; ++c) scale[c] = std::isfinite(scale[c]) ? std::max(0.0, scale[c]) : 0.0;
   if (!finite(light.position) || scale == glm::dvec3(0.0)) {  // lights nothing
-    std::fill(image + size_t(y0) * w * 3, image + size_t(y1) * w * 3, 0.0f);
+    std::fill(image + size_t(y0) * m.camera.width * 3, image + size_t(y1) * m.camera.width * 3,
+              0.0f);
     return;
   }
-  const glm::dvec3 lp = light.position;
   const lightfield::SpotProfile spot = lightfield::SpotProfile::from(light);
-  const double inv_spp = 1.0 / spp;
-  {
-    RTCIntersectContext ctx;
-    rtcInitIntersectContext(&ctx);
-    uint64_t local_rays = 0;
-    for (int y = y0; y < y1; ++y) {
-      float* out = image + size_t(y) * w * 3;
-      for (int x = 0; x < w; ++x) {
-        glm::dvec3 sum(0.0);
-        const size_t base = (size_t(y) * w + x) * spp;
-        for (size_t i = base; i < base + size_t(spp); ++i) {
-          const int mi = m.material[i];
-          if (mi < 0) continue;
-          const glm::dvec3 p(m.position[i]);
-          const glm::dvec3 n(m.normal[i]);
-          const glm::dvec3 to_light = lp - p;
-          const double r2 = glm::dot(to_light, to_light);
-          if (!(r2 > kMinDistanceSq)) continue;
-          const double r = std::sqrt(r2);
-          const glm::dvec3 l = to_light / r;
-          const double ndl = glm::dot(n, l);
-          if (!(ndl > 0.0)) continue;
-          double k = 1.0;
-          if (!spot.omni) {
-            k = spot.value_from_cos(glm::dot(spot.axis, -l));
-            if (!(k > 0.0)) continue;
-            k = std::min(k, 1.0);
-          }
-          // Shadow ray from just off the surface to just short of the light.
-          const glm::dvec3 o(m.origin[i]);
-          const glm::dvec3 to_light_o = lp - o;
-          const double dist_o = glm::length(to_light_o);
-          if (shadows && dist_o > 2.0 * kShadowEpsM) {
-            const glm::dvec3 dir = to_light_o / dist_o;
-            RTCRay ray{};
-            ray.org_x = float(o.x);
-            ray.org_y = float(o.y);
-            ray.org_z = float(o.z);
-            ray.dir_x = float(dir.x);
-            ray.dir_y = float(dir.y);
-            ray.dir_z = float(dir.z);
-            ray.tnear = 0.0f;
-            ray.tfar = float(dist_o - kShadowEpsM);
-            ray.mask = 0xFFFFFFFFu;
-            rtcOccluded1(m.scene, &ctx, &ray);
-            ++local_rays;
-            if (ray.tfar < 0.0f) continue;  // occluded: Embree sets tfar to -inf
-          }
-          const Material& mat = m.materials[size_t(mi)];
-          glm::dvec3 brdf = mat.albedo / kPi;
-          if (mat.specular != glm::dvec3(0.0)) {
-            const glm::dvec3 hv = l + glm::dvec3(m.view[i]);
-            const double hl = glm::length(hv);
-            if (hl > 1e-12) {
-              const double ndh = std::max(0.0, glm::dot(n, hv / hl));
-              brdf += mat.specular *
-                      ((mat.shininess + 8.0) / (8.0 * kPi) * std::pow(ndh, mat.shininess));
-            }
-          }
-          sum += brdf * (k * ndl / r2);
-        }
-        for (int c = 0; c < 3; ++c) {
-          const double v = sum[c] * scale[c] * inv_spp;
-          out[3 * x + c] = std::isfinite(v) ? float(std::clamp(v, 0.0, kMaxRadiance)) : 0.0f;
-        }
-      }
-    }
-    m.rays.fetch_add(local_rays, std::memory_order_relaxed);
-  }
+  m.shade_rows(false, light.position, spot.omni ? nullptr : &spot, scale, shadows, y0, y1, image);
+}
+
+lightfield::Image SynthRenderer::render_distant(const glm::dvec3& direction_rig,
+                                                const glm::dvec3& intensity_rgb) const {
+  const Impl& m = *impl_;
+  const int w = m.camera.width, h = m.camera.height;
+  lightfield::Image image(w, h, 3, 0.0f);
+  glm::dvec3 scale = m.light_intensity * intensity_rgb;
+  for (int c = 0; c < 3; ++c) scale[c] = std::isfinite(scale[c]) ? std::max(0.0, scale[c]) : 0.0;
+  const double len = glm::length(direction_rig);
+  if (!finite(direction_rig) || !(len > 0.0) || !std::isfinite(len) || scale == glm::dvec3(0.0))
+    return image;  // lights nothing
+  const glm::dvec3 d = direction_rig / len;
+  tbb::parallel_for(tbb::blocked_range<int>(0, h), [&](const tbb::blocked_range<int>& rows) {
+    m.shade_rows(true, d, nullptr, scale, true, rows.begin(), rows.end(), image.pixels.data());
+  });
+  return image;
 }
 
 lightfield::Image SynthRenderer::render_ambient(double level) const {
@@ -711,42 +752,59 @@ Status synth_package(const Scene& scene, const CapturePlan& plan,
                      const std::filesystem::path& destination, const SynthOptions& options) {
   const std::string dest = destination.string();
   try {
-    if (plan.positions.empty()) return make_error(dest, "", "the capture plan has no lights");
-    if (plan.positions.size() > size_t(kMaxLights)) {
+    if (!plan.positions.empty() && !plan.directions.empty())
+      return make_error(dest, "", "the capture plan has both positions and directions");
+    const bool directional = plan.directional();
+    const std::vector<glm::dvec3>& coords = directional ? plan.directions : plan.positions;
+    if (coords.empty()) return make_error(dest, "", "the capture plan has no lights");
+    if (coords.size() > size_t(kMaxLights)) {
       return make_error(dest, "",
                         "the capture plan has more than " + std::to_string(kMaxLights) + " lights");
     }
-    for (size_t i = 0; i < plan.positions.size(); ++i) {
-      if (!finite(plan.positions[i])) {
-        return make_error(dest, "", "plan position " + std::to_string(i) + " is not finite");
+    for (size_t i = 0; i < coords.size(); ++i) {
+      const double len = glm::length(coords[i]);
+      if (!finite(coords[i]) || (directional && !(len > 0.0 && std::isfinite(len)))) {
+        return make_error(dest, "",
+                          std::string("plan ") + (directional ? "direction " : "position ") +
+                              std::to_string(i) + " is not finite" +
+                              (directional ? " or is zero" : ""));
       }
     }
     auto renderer = SynthRenderer::create(scene);
     if (!renderer) return renderer.error();
 
-    const int n = int(plan.positions.size());
+    const int n = int(coords.size());
     lightfield::Manifest manifest;
     manifest.domain = lightfield::LightDomain{};
-    manifest.domain.kind = lightfield::DomainKind::kPlanar;
     manifest.domain.object_center = scene.object_center;
-    // The light plane Z = const through the plan's lights (a plan made with --z stands there).
-    double mean_z = 0.0;
-    for (const auto& p : plan.positions) mean_z += p.z / double(n);
-    manifest.domain.origin = {0.0, 0.0, mean_z};
+    if (directional) {
+      manifest.domain.kind = lightfield::DomainKind::kDirectional;
+    } else {
+      manifest.domain.kind = lightfield::DomainKind::kPlanar;
+      // The light plane Z = const through the plan's lights (a plan made with --z stands there).
+      double mean_z = 0.0;
+      for (const auto& p : plan.positions) mean_z += p.z / double(n);
+      manifest.domain.origin = {0.0, 0.0, mean_z};
+    }
     manifest.camera = scene.camera;
     manifest.capture_plan = plan.source;
     manifest.capture_device = "vlight capture synth";
     manifest.capture_created = utc_now_iso8601();
-    manifest.provenance["scene"] =
-        scene.source.empty() ? std::string("embedded sample") : scene.source.string();
+    manifest.provenance["scene"] = scene_label(scene);
     manifest.provenance["renderer"] =
-        "Embree " RTC_VERSION_STRING " direct light, hard shadows, Lambert + Blinn-Phong";
+        std::string("Embree " RTC_VERSION_STRING
+                    " direct light, hard shadows, Lambert + "
+                    "Blinn-Phong") +
+        (directional ? ", distant lights (irradiance of light_intensity at 1 m)" : "");
     manifest.provenance["samples_per_pixel"] = std::to_string(scene.samples_per_pixel);
     manifest.lights.resize(size_t(n));
     for (int i = 0; i < n; ++i) {
       lightfield::LightSample& s = manifest.lights[size_t(i)];
       s.id = i;
-      s.position = plan.positions[size_t(i)];
+      if (directional)
+        s.direction = glm::normalize(coords[size_t(i)]);
+      else
+        s.position = coords[size_t(i)];
       s.intensity = glm::dvec3(1.0);
     }
     auto writer = lightfield::PackageWriter::begin(destination, std::move(manifest));
@@ -756,12 +814,17 @@ Status synth_package(const Scene& scene, const CapturePlan& plan,
     std::vector<double> sum(size_t(cam.width) * cam.height * 3, 0.0);
     Progress progress("synth " + destination.filename().string(), n, options.progress);
     for (int i = 0; i < n; ++i) {
-      lightfield::VirtualLight light;
-      light.position = plan.positions[size_t(i)];
-      const glm::dvec3 aim = scene.object_center - light.position;
-      light.direction = glm::length(aim) > 0.0 ? glm::normalize(aim) : glm::dvec3(0, 0, 1);
-      light.intensity = glm::dvec3(1.0);
-      const lightfield::Image image = renderer->render(light);
+      lightfield::Image image;
+      if (directional) {
+        image = renderer->render_distant(coords[size_t(i)], glm::dvec3(1.0));
+      } else {
+        lightfield::VirtualLight light;
+        light.position = coords[size_t(i)];
+        const glm::dvec3 aim = scene.object_center - light.position;
+        light.direction = glm::length(aim) > 0.0 ? glm::normalize(aim) : glm::dvec3(0, 0, 1);
+        light.intensity = glm::dvec3(1.0);
+        image = renderer->render(light);
+      }
       Status st = writer->add_image(i, image);
       if (!st) return st;
       for (size_t k = 0; k < sum.size(); ++k) sum[k] += image.pixels[k];

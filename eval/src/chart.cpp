@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <map>
 #include <mutex>
 #include <numbers>
 #include <system_error>
@@ -249,6 +250,26 @@ void draw(const std::vector<ChartPoint>& points, const ChartOptions& options, co
     plwidth(2.0);
     plline(PLINT(xs.size()), xs.data(), ys.data());
     plwidth(1.0);
+  }
+
+  // Each series (kernel:K over K), in ms order, as a dashed line.
+  std::map<std::string, std::vector<int>> series;
+  for (int i = 0; i < int(points.size()); ++i)
+    if (!points[size_t(i)].series.empty()) series[points[size_t(i)].series].push_back(i);
+  for (auto& [name, members] : series) {
+    if (members.size() < 2) continue;
+    std::stable_sort(members.begin(), members.end(), [&](int a, int b) {
+      return points[size_t(a)].ms_per_frame < points[size_t(b)].ms_per_frame;
+    });
+    std::vector<PLFLT> xs, ys;
+    for (int i : members) {
+      xs.push_back(std::log10(points[size_t(i)].ms_per_frame));
+      ys.push_back(points[size_t(i)].accuracy_db);
+    }
+    plcol0(kColGrid);
+    pllsty(2);  // dashed
+    plline(PLINT(xs.size()), xs.data(), ys.data());
+    pllsty(1);
   }
 
   // Labels before markers, so that no label covers a marker's centre.

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <nlohmann/json.hpp>
 #include <random>
 #include <set>
@@ -59,6 +60,7 @@ Status EvalOptions::check() const {
   if (timing_runs < 1 || timing_runs > 1000) return Error{"timing_runs: must be in 1..1000"};
   if (!(auto_tolerance_db >= 0 && auto_tolerance_db < 100))
     return Error{"auto_tolerance_db: must be in [0, 100)"};
+  if (!(budget_ms >= 0 && budget_ms < 1e9)) return Error{"budget_ms: must be in [0, 1e9)"};
   if (protocol == Protocol::kTruthScene && !truth_scene) return Error{"truth_scene: none given"};
   if (protocol == Protocol::kTruthPackage && truth_package.empty())
     return Error{"truth_package: none given"};
@@ -198,7 +200,7 @@ Expected<Relighter> make_relighter(const Package& pkg, const std::string& method
                                    const EvalOptions& o, std::vector<int> lights = {}) {
   RelightOptions ro;
   ro.method = *parse_method(method);
-  ro.fit_space = o.fit_space;
+  ro.space = o.space;
   ro.lights = std::move(lights);
   return Relighter::create(pkg, ro);
 }
@@ -384,7 +386,11 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       return Error{pkg.path().string() + ": leave-one-out needs at least two lights"};
     std::vector<int> idx;
     for (int i = 0; i < pkg.size(); ++i) idx.push_back(i);
-    for (int i : evenly(idx, o.max_queries))
+    for (int i : o.held_out)
+      if (i < 0 || i >= pkg.size())
+        return Error{pkg.path().string() + ": held-out light " + std::to_string(i) +
+                     ": no such light"};
+    for (int i : o.held_out.empty() ? evenly(idx, o.max_queries) : o.held_out)
       report.queries.push_back({light_of(m, i), "leave_one_out", i});
   }
   if (report.queries.empty()) return Error{"no queries"};
@@ -394,11 +400,15 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   std::vector<std::optional<Relighter>> relighters(nm);
   for (int k = 0; k < nm; ++k) {
     report.methods[k].method = parse_method(o.methods[k])->name();
+    const auto t0 = Clock::now();
     auto r = make_relighter(pkg, o.methods[k], o);
-    if (r)
+    report.methods[k].start_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (r) {
+      report.methods[k].tuning = r->tuning();
       relighters[k].emplace(std::move(*r));
-    else
+    } else {
       report.methods[k].error = r.message();
+    }
   }
   Progress progress("eval", int64_t(nq) * nm, o.progress);
   std::vector<double> sum8(nm, 0), sumlin(nm, 0), sumssim(nm, 0);
@@ -518,11 +528,20 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
     }
   for (int i : pareto_front(points)) report.methods[point_method[i]].pareto = true;
   int best = -1, pick = -1;
+  report.budget_ms = o.budget_ms;
+  std::vector<int> affordable;
   for (int k : point_method)
+    if (o.budget_ms <= 0 || report.methods[k].ms_per_frame <= o.budget_ms) affordable.push_back(k);
+  for (int k : affordable)
     if (best < 0 || report.methods[k].mean.psnr_srgb8_db > report.methods[best].mean.psnr_srgb8_db)
       best = k;
-  if (best >= 0) {
-    for (int k : point_method)
+  if (best < 0 && !point_method.empty()) {
+    char buf[128];
+    std::snprintf(buf, sizeof(buf), "no method renders a frame within the budget of %g ms",
+                  o.budget_ms);
+    report.auto_reason = buf;
+  } else if (best >= 0) {
+    for (int k : affordable)
       if (report.methods[k].mean.psnr_srgb8_db >=
               report.methods[best].mean.psnr_srgb8_db - o.auto_tolerance_db &&
           (pick < 0 || report.methods[k].ms_per_frame < report.methods[pick].ms_per_frame))
@@ -543,9 +562,50 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
                     b.method.c_str(), b.mean.psnr_srgb8_db, b.ms_per_frame);
     report.auto_method = p.method;
     report.auto_reason = buf;
+    if (o.budget_ms > 0) {
+      std::snprintf(buf, sizeof(buf), " (among the methods within %g ms per frame)", o.budget_ms);
+      report.auto_reason += buf;
+    }
   }
   report.seconds = std::chrono::duration<double>(Clock::now() - start).count();
   return report;
+}
+
+std::vector<std::string> auto_candidates(const Package& package) {
+  std::vector<std::string> names = default_method_names(package.manifest().domain.kind);
+  const std::vector<std::string> more = {"kernel", "kernel:24", "delaunay@display",
+                                         "knn:4@display"};
+  for (const std::string& n : more) {
+    if (n == "kernel:24" && package.size() <= 25) continue;
+    if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
+  }
+  return names;
+}
+
+Expected<Recommendation> recommendation(const Report& report) {
+  if (report.auto_method.empty())
+    return Error{report.package + ": no method to recommend" +
+                 (report.auto_reason.empty() ? std::string() : ": " + report.auto_reason)};
+  for (const MethodResult& m : report.methods) {
+    if (m.method != report.auto_method) continue;
+    Recommendation r;
+    r.method = m.method;
+    r.kernel_width = m.tuning.kernel_width;
+    r.kernel_lambda = m.tuning.kernel_lambda;
+    r.psnr_srgb8_db = m.mean.psnr_srgb8_db;
+    r.psnr_linear_db = m.mean.psnr_linear_db;
+    r.ms_per_frame = m.ms_per_frame;
+    r.protocol = to_string(report.protocol);
+    r.queries = int(report.queries.size());
+    r.budget_ms = report.budget_ms;
+    r.reason = report.auto_reason;
+    const std::time_t now = std::time(nullptr);
+    char buf[32];
+    std::strftime(buf, sizeof(buf), "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&now));
+    r.created = buf;
+    return r;
+  }
+  return Error{"internal: the auto choice is not among the report's methods"};
 }
 
 namespace {
@@ -593,6 +653,9 @@ std::string report_json(const Report& r) {
       e["pareto"] = m.pareto;
     }
     e["ms_per_frame"] = m.ms_per_frame;
+    e["start_seconds"] = m.start_seconds;
+    if (m.tuning.kernel_width > 0)
+      e["kernel"] = {{"width", m.tuning.kernel_width}, {"lambda", m.tuning.kernel_lambda}};
     e["bytes_held"] = m.bytes_held;
     nlohmann::json cases = nlohmann::json::array();
     for (const CaseResult& c : m.cases) {

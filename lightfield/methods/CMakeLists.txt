@@ -7,6 +7,7 @@ vlight_add_library(lightfield_methods
     src/frame_producer.cpp
     src/hsh.cpp
     src/kernel.cpp
+    src/light_space.cpp
     src/knn.cpp
     src/nearest.cpp
     src/nearfield.cpp

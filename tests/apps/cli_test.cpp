@@ -95,6 +95,8 @@ TEST_F(Cli, UsageErrorsExitTwoWithOneLine) {
       "render PKG -o OUT",                              // neither --pos nor --path
       "capture plan -o x.json",                         // neither preset nor levels
       "capture plan --preset nosuch -o x.json",         // unknown preset
+      "capture plan --preset dome:95x8 -o x.json",      // a dome ring above the zenith
+      "capture plan --preset dome:9x8,9x4 -o x.json",   // two rings at one elevation
       "capture plan --levels 8y8@0.1 -o x.json",        // malformed levels
       "capture synth -o x.vlight",                      // neither plan nor pos
       "capture synth --pos 0,0,1 --size 0x5 -o x.exr",  // bad size
@@ -133,6 +135,32 @@ TEST_F(Cli, CapturePlanPresetAndDrawing) {
   auto h = lightfield::read_image_header(path("n.png"));
   ASSERT_TRUE(h.ok()) << h.message();
   EXPECT_EQ(h->format, "png");
+}
+
+TEST_F(Cli, CaptureDomePlanAndSynthMakeADirectionalPackage) {
+  CliRun r = vlight("capture plan --preset dome --json -o " + path("dome.json").string() +
+                    " --draw " + path("dome.png").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["lights"], 49);
+  EXPECT_EQ(j["domain"], "directional");
+  json plan = json::parse(slurp(path("dome.json")));
+  EXPECT_EQ(plan["source"], "dome:10x18,30x12,50x10,70x8");
+  EXPECT_EQ(plan["lights"][48]["direction"], json::parse("[0.0, 0.0, -1.0]"));  // the zenith
+  EXPECT_FALSE(plan["lights"][0].contains("position"));
+  CliRun s =
+      vlight("capture synth --plan " + path("dome.json").string() +
+             " --scene dome --size 24x24 --spp 1 -q --json -o " + path("dome.vlight").string());
+  ASSERT_EQ(s.status, 0) << s.err;
+  json sj = json::parse(s.out);
+  EXPECT_EQ(sj["lights"], 49);
+  EXPECT_EQ(sj["domain"], "directional");
+  CliRun i = vlight("info --json " + path("dome.vlight").string());
+  ASSERT_EQ(i.status, 0) << i.err;
+  EXPECT_EQ(json::parse(i.out)["domain"], "directional");
+  CliRun q = vlight("capture plan --preset dome-queries --json -o " + path("q.json").string());
+  ASSERT_EQ(q.status, 0) << q.err;
+  EXPECT_EQ(json::parse(q.out)["lights"], 38);
 }
 
 TEST_F(Cli, CheckAndInfoOnAGoodPackage) {
@@ -567,7 +595,7 @@ TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
   EXPECT_EQ(
       vlight("render " + path("m.rti").string() + " --pos 0,0,-1 --dir 0,0,1 -o x.png").status, 2);
   EXPECT_EQ(
-      vlight("render " + P + " --pos 0,0,0 --method knn:4 --fit-space linear -o x.png").status, 2);
+      vlight("render " + P + " --pos 0,0,0 --method nearfield --space display -o x.png").status, 2);
   EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --ptm-format rgb").status,
             2);
   EXPECT_EQ(vlight("export " + P + " --lp " + path("y.lp").string() + " --method ptm").status, 2);
@@ -625,6 +653,52 @@ TEST_F(Cli, EvalWritesJsonChartReportAndPicksAMethod) {
   r = vlight("eval " + P + " --truth " + path("absent.vlight").string() + " -q");
   EXPECT_EQ(r.status, 1);
   EXPECT_EQ(count_lines(r.err), 1) << r.err;
+}
+
+// eval --auto --save: the package remembers its best method, render and info use it.
+TEST_F(Cli, EvalAutoSaveRecordsTheMethodThatRenderThenUses) {
+  const fs::path copy = path("rec.vlight");
+  fs::remove_all(copy);
+  fs::copy(pkg(), copy, fs::copy_options::recursive);
+  const std::string P = copy.string();
+  CliRun r = vlight("eval " + P + " --methods nearest,knn:4@display,kernel --max-queries 9 " +
+                    "--runs 1 --auto --save -q --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json report = json::parse(r.out);
+  const std::string chosen = report["auto"]["method"];
+  r = vlight("info " + P + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const json info = json::parse(r.out);
+  ASSERT_TRUE(info.contains("recommendation")) << r.out;
+  EXPECT_EQ(info["recommendation"]["method"], chosen);
+  EXPECT_EQ(info["recommendation"]["protocol"], "leave_one_out");
+  EXPECT_EQ(info["recommendation"]["queries"], 9);
+  EXPECT_GT(info["recommendation"]["psnr_srgb8_db"].get<double>(), 0.0);
+  EXPECT_EQ(vlight("check " + P).status, 0);  // the package is still whole
+  // render without --method uses it; with --method, the method given.
+  r = vlight("render " + P + " --pos 0.05,0,0 -q --json -o " + path("rec.png").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["method"], chosen);
+  r = vlight("render " + P + " --pos 0.05,0,0 --method nearest -q --json -o " +
+             path("rec.png").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["method"], "nearest");
+  // A budget no method meets saves nothing and says why, in one line.
+  r = vlight("eval " + P + " --methods nearest --max-queries 2 --runs 1 --auto --save " +
+             "--budget-ms 0.000001 -q");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_EQ(count_lines(r.err), 1) << r.err;
+  EXPECT_NE(r.err.find("budget"), std::string::npos) << r.err;
+  EXPECT_EQ(vlight("eval " + P + " --save").status, 2);  // --save needs --auto
+  // A recommendation this build does not know is an error naming the field.
+  std::string manifest = slurp(copy / "manifest.json");
+  const size_t at = manifest.find("\"method\": \"" + chosen + "\"");
+  ASSERT_NE(at, std::string::npos);
+  manifest.replace(at, 12 + chosen.size(), "\"method\": \"nosuch:3\"");
+  { std::ofstream(copy / "manifest.json", std::ios::trunc) << manifest; }
+  r = vlight("render " + P + " --pos 0.05,0,0 -q -o " + path("rec.png").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("recommendation.method"), std::string::npos) << r.err;
 }
 
 TEST_F(Cli, GroundTruthFrame) {

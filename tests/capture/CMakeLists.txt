@@ -1,7 +1,7 @@
-# Capture module tests: planning, scene parsing and the synthetic renderer (unit), and
-# synthesis into a package checked by lightfield (integration).
+# Capture module tests: planning (grids, domes), scene parsing and the synthetic renderer (point
+# and distant lights) (unit), and synthesis into a package checked by lightfield (integration).
 vlight_add_test(capture_tests
-  SOURCES ingest_test.cpp plan_test.cpp scene_test.cpp synth_test.cpp
+  SOURCES dome_test.cpp ingest_test.cpp plan_test.cpp scene_test.cpp synth_test.cpp
   LIBS vlight::capture nlohmann_json::nlohmann_json
   LABELS unit)
 vlight_add_test(capture_integration_tests
@@ -14,5 +14,5 @@ vlight_add_test(relight_accuracy_tests
   LABELS integration)
 vlight_add_test(rti_icon_tests
   SOURCES rti_icon_test.cpp
-  LIBS vlight::capture
+  LIBS vlight::capture vlight::eval
   LABELS integration)

@@ -9,6 +9,7 @@
 #include "image_metrics.h"
 #include "test_support.h"
 #include "vlight/capture/ingest.h"
+#include "vlight/eval/evaluate.h"
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/interpolants.h"
 #include "vlight/lightfield/package.h"
@@ -21,7 +22,7 @@ using namespace vlight::lightfield;
 namespace fs = std::filesystem;
 
 // Asserted mean leave-one-out PSNR (8-bit sRGB); measured values are printed and in the README.
-// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB, kernel 29.25 dB; fitted in
+// Measured: nearest 26.59 dB, knn:4 29.49 dB, delaunay 32.07 dB, kernel 32.34 dB; fitted in
 // display / linear values: ptm 23.44 / 19.19, hsh:2 23.46 / 18.78, hsh:3 25.57 / 19.08 dB.
 constexpr double kMinKnnDb = 28.5;
 constexpr double kMinDelaunayDb = 31.0;
@@ -143,13 +144,55 @@ TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
   EXPECT_GT(mean["knn:4"], kMinKnnDb);
   EXPECT_GT(mean["delaunay"], kMinDelaunayDb);
   EXPECT_GT(mean["delaunay"], mean["nearest"] + 4.0);
-  // Measured 29.25 dB, 2.82 under delaunay: the bound is 3 dB (a fixed width lost 7).
+  // Measured 32.34 dB in its default display space (29.25 in linear values), 0.27 over
+  // delaunay: the bound is 3 dB under it (a fixed width lost 7).
   EXPECT_GT(mean["kernel"], mean["delaunay"] - 3.0);
+  EXPECT_GT(mean["kernel"], mean["delaunay"] - 0.3);
   EXPECT_GT(mean["hsh:3 display"], kMinHsh3DisplayDb);
   for (const char* name : {"ptm", "hsh:2", "hsh:3"})
     EXPECT_GT(mean[std::string(name) + " display"],
               mean[std::string(name) + " linear"] + kMinDisplayOverLinearDb)
         << name;
+}
+
+// eval --auto's choice, made by leave-one-out on a third of the photographs (lights 0, 3, 6,
+// ...), checked on another third it never saw (lights 1, 4, 7, ...): within 0.3 dB of the best
+// method there.
+TEST(RtiIcon, AutoChoiceHoldsOnPhotographsItWasNotMadeOn) {
+  const fs::path data = fs::path(VLIGHT_SHARED_DIR) / "datasets/rti-icon";
+  if (!fs::exists(data / "dirs.lp")) GTEST_SKIP() << data << " is absent";
+  TempDir dir;
+  capture::IngestOptions io;
+  io.folder = data;
+  io.lp = data / "dirs.lp";
+  io.progress = false;
+  ASSERT_TRUE(capture::ingest(io, dir / "icon.vlight").ok());
+  auto pkg = Package::open(dir / "icon.vlight");
+  ASSERT_TRUE(pkg.ok());
+  eval::EvalOptions o;
+  o.methods = eval::auto_candidates(*pkg);
+  o.timing_runs = 3;
+  o.progress = false;
+  for (int i = 0; i < pkg->size(); i += 3) o.held_out.push_back(i);
+  auto choose = eval::evaluate(*pkg, o);
+  ASSERT_TRUE(choose.ok()) << choose.message();
+  ASSERT_FALSE(choose->auto_method.empty());
+  o.held_out.clear();
+  for (int i = 1; i < pkg->size(); i += 3) o.held_out.push_back(i);
+  auto check = eval::evaluate(*pkg, o);
+  ASSERT_TRUE(check.ok()) << check.message();
+  double best = -1e300, chosen = -1e300;
+  std::string best_name;
+  for (const auto& m : check->methods) {
+    if (!m.error.empty()) continue;
+    std::printf("rti-icon held-out third: %-18s %.2f dB\n", m.method.c_str(), m.mean.psnr_srgb8_db);
+    if (m.mean.psnr_srgb8_db > best) best = m.mean.psnr_srgb8_db, best_name = m.method;
+    if (m.method == choose->auto_method) chosen = m.mean.psnr_srgb8_db;
+  }
+  std::printf("rti-icon: auto chose %s (%s); on the other third %.2f dB, best %s %.2f dB\n",
+              choose->auto_method.c_str(), choose->auto_reason.c_str(), chosen, best_name.c_str(),
+              best);
+  EXPECT_GT(chosen, best - 0.3);
 }
 
 }  // namespace

@@ -65,6 +65,52 @@ TEST(SynthPackage, WritesAPackageThatChecksClean) {
   }
 }
 
+TEST(SynthPackage, DirectionalPlanMakesADirectionalPackageOfDistantLights) {
+  test::TempDir dir;
+  const Scene scene = dome_scene(40, 40);
+  auto plan = preset_plan("dome:20x4,60x3");
+  ASSERT_TRUE(plan.ok()) << plan.message();
+  const auto dest = dir / "dome.vlight";
+  SynthOptions options;
+  options.progress = false;
+  Status st = synth_package(scene, *plan, dest, options);
+  ASSERT_TRUE(st.ok()) << st.message();
+  for (const auto& p : lightfield::check_package(dest)) ADD_FAILURE() << p.to_string();
+
+  auto pkg = lightfield::Package::open(dest);
+  ASSERT_TRUE(pkg.ok()) << pkg.message();
+  const auto& m = pkg->manifest();
+  ASSERT_EQ(pkg->size(), 8);
+  EXPECT_EQ(m.domain.kind, lightfield::DomainKind::kDirectional);
+  EXPECT_EQ(m.domain.object_center, scene.object_center);
+  EXPECT_EQ(m.capture_plan, "dome:20x4,60x3");
+  EXPECT_EQ(m.provenance.at("scene"), "embedded dome");
+  auto renderer = SynthRenderer::create(scene);
+  ASSERT_TRUE(renderer.ok());
+  for (int i = 0; i < 8; ++i) {
+    const glm::dvec3& d = plan->directions[size_t(i)];
+    EXPECT_NEAR(glm::length(m.lights[size_t(i)].direction - d), 0.0, 1e-12) << i;
+    if (i != 1 && i != 7) continue;  // a low ring light and the zenith
+    // Image i is the renderer's distant light from direction i, to half precision.
+    const auto expected = renderer->render_distant(d, glm::dvec3(1.0));
+    auto stored = pkg->image(i);
+    ASSERT_TRUE(stored.ok()) << stored.message();
+    const auto got = lightfield::to_float(**stored);
+    ASSERT_EQ(got.size(), expected.size());
+    for (size_t k = 0; k < got.size(); ++k)
+      ASSERT_NEAR(got.pixels[k], expected.pixels[k], 1e-3 * expected.pixels[k] + 1e-4) << k;
+  }
+
+  CapturePlan both = *plan;
+  both.positions = {{0, 0, 0}};
+  st = synth_package(scene, both, dir / "both.vlight", options);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.message().find("both positions and directions"), std::string::npos);
+  CapturePlan zero;
+  zero.directions = {{0, 0, 0}};
+  EXPECT_FALSE(synth_package(scene, zero, dir / "zero.vlight", options).ok());
+}
+
 TEST(SynthPackage, FailureLeavesNothingAtTheDestination) {
   test::TempDir dir;
   const auto dest = dir / "broken.vlight";

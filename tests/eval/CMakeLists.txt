@@ -4,6 +4,6 @@ vlight_add_test(eval_tests
   LIBS vlight::eval OpenImageIO::OpenImageIO
   LABELS unit)
 vlight_add_test(eval_integration_tests
-  SOURCES evaluate_test.cpp
+  SOURCES dome_benchmark_test.cpp evaluate_test.cpp
   LIBS vlight::eval
   LABELS integration)

@@ -5,6 +5,7 @@ vlight_add_test(lightfield_tests
     frame_driver_test.cpp
     interpolants_test.cpp
     light_grid_test.cpp
+    light_space_test.cpp
     nearfield_test.cpp
     package_test.cpp
     pose_path_test.cpp
@@ -15,6 +16,6 @@ vlight_add_test(lightfield_tests
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels
-  COMMAND lightfield_tests --gtest_filter=Blend*:FrameDriver*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*:DisplayTransform.Rgba8*)
+  COMMAND lightfield_tests --gtest_filter=Blend*:FrameDriver*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*:LightSpace*:DisplayTransform.Rgba8*)
 set_tests_properties(lightfield_portable_kernels PROPERTIES
   ENVIRONMENT VLIGHT_PORTABLE_KERNELS=1 LABELS unit TIMEOUT 300)

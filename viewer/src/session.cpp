@@ -58,8 +58,13 @@ Status ViewerOptions::check() const {
   return {};
 }
 
+// The default set, and the package's recommendation (eval --auto --save) when it has one.
 std::vector<std::string> default_methods(const lf::Manifest& manifest) {
-  return lf::default_method_names(manifest.domain.kind);
+  std::vector<std::string> names = lf::default_method_names(manifest.domain.kind);
+  if (manifest.recommendation && lf::parse_method(manifest.recommendation->method) &&
+      std::find(names.begin(), names.end(), manifest.recommendation->method) == names.end())
+    names.push_back(manifest.recommendation->method);
+  return names;
 }
 
 lf::Image layers_mosaic(const lf::FrameLayers& L) {
@@ -195,6 +200,11 @@ struct ViewerSession::Impl {
     if (!spec) return spec.error();
     lf::RelightOptions ro;
     ro.method = *spec;
+    const auto& rec = package->manifest().recommendation;
+    if (rec && rec->method == name) {  // with the width and lambda it was measured with
+      ro.kernel_width = rec->kernel_width;
+      ro.kernel_lambda = rec->kernel_lambda;
+    }
     ro.stand_ins = options.background_loading;  // t is set per frame
     auto r = lf::Relighter::create(*package, ro);
     if (!r) return r.error();
@@ -390,8 +400,12 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
   im.controller->set_viewport(im.camera.width, im.camera.height);
   im.controller->set_defaults(options.cone_deg, options.ambient_t);
   im.controller->key(Key::kReset);
-  if (options.methods.empty()) {  // start at the default method, as `vlight render` does
-    const auto it = std::find(methods.begin(), methods.end(), std::string(lf::kDefaultMethod));
+  if (options.methods.empty()) {  // start where `vlight render` does: recommended or default
+    std::string first(lf::kDefaultMethod);
+    if (im.package && im.package->manifest().recommendation &&
+        lf::parse_method(im.package->manifest().recommendation->method))
+      first = im.package->manifest().recommendation->method;
+    const auto it = std::find(methods.begin(), methods.end(), first);
     if (it != methods.end()) im.controller->set_method(int(it - methods.begin()));
   }
   if (options.layers) im.controller->key(Key::kLayers);

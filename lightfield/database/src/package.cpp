@@ -306,6 +306,41 @@ class ManifestParser {
         string(*c, "created", "capture.created", &m->capture_created, false);
       }
     }
+    if (const json* r = member(j, "recommendation", "recommendation", false)) {
+      if (!r->is_object()) {
+        problem("recommendation", "not an object");
+      } else {
+        Recommendation rec;
+        if (string(*r, "method", "recommendation.method", &rec.method, true) && rec.method.empty())
+          problem("recommendation.method", "empty");
+        string(*r, "reason", "recommendation.reason", &rec.reason, false);
+        string(*r, "created", "recommendation.created", &rec.created, false);
+        string(*r, "protocol", "recommendation.protocol", &rec.protocol, false);
+        if (const json* k = member(*r, "parameters", "recommendation.parameters", false)) {
+          if (number(*k, "kernel_width", "recommendation.parameters.kernel_width",
+                     &rec.kernel_width, false) &&
+              rec.kernel_width < 0)
+            problem("recommendation.parameters.kernel_width", "must be >= 0");
+          if (number(*k, "kernel_lambda", "recommendation.parameters.kernel_lambda",
+                     &rec.kernel_lambda, false) &&
+              rec.kernel_lambda < 0)
+            problem("recommendation.parameters.kernel_lambda", "must be >= 0");
+        }
+        if (const json* f = member(*r, "figures", "recommendation.figures", false)) {
+          number(*f, "psnr_srgb8_db", "recommendation.figures.psnr_srgb8_db", &rec.psnr_srgb8_db,
+                 false);
+          number(*f, "psnr_linear_db", "recommendation.figures.psnr_linear_db", &rec.psnr_linear_db,
+                 false);
+          number(*f, "ms_per_frame", "recommendation.figures.ms_per_frame", &rec.ms_per_frame,
+                 false);
+          number(*f, "budget_ms", "recommendation.figures.budget_ms", &rec.budget_ms, false);
+          double q = 0;
+          if (number(*f, "queries", "recommendation.figures.queries", &q, false))
+            rec.queries = int(q);
+        }
+        m->recommendation = rec;
+      }
+    }
     if (const json* p = member(j, "provenance", "provenance", false)) {
       if (p->is_object()) {
         for (auto it = p->begin(); it != p->end(); ++it)
@@ -450,7 +485,32 @@ std::string manifest_to_json(const Manifest& m) {
   json p = json::object();
   for (const auto& [k, v] : m.provenance) p[k] = v;
   j["provenance"] = p;
+  if (const auto& r = m.recommendation) {
+    j["recommendation"] = {
+        {"method", r->method},
+        {"parameters", {{"kernel_width", r->kernel_width}, {"kernel_lambda", r->kernel_lambda}}},
+        {"figures",
+         {{"psnr_srgb8_db", r->psnr_srgb8_db},
+          {"psnr_linear_db", r->psnr_linear_db},
+          {"ms_per_frame", r->ms_per_frame},
+          {"budget_ms", r->budget_ms},
+          {"queries", r->queries}}},
+        {"protocol", r->protocol},
+        {"reason", r->reason},
+        {"created", r->created}};
+  }
   return j.dump(2) + "\n";
+}
+
+Status save_recommendation(const fs::path& package, const Recommendation& recommendation) {
+  const fs::path file = package / "manifest.json";
+  auto text = read_text_file(file, kMaxManifestBytes);
+  if (!text) return text.error();
+  Manifest m;
+  const auto problems = parse_manifest(*text, file.string(), &m);
+  if (!problems.empty()) return Error{problems.front().to_string()};
+  m.recommendation = recommendation;
+  return write_file_atomic(file, manifest_to_json(m));
 }
 
 namespace {

@@ -46,7 +46,7 @@ Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
                                                       const ModelSpec& spec) {
   FitOptions fo;
   fo.spec = spec;
-  fo.space = c.fit_space;
+  fo.space = c.space;
   fo.progress = c.progress;
   auto in = fit_input(c.package);
   if (!in) return in.error();

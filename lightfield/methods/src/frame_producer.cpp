@@ -70,6 +70,7 @@ class WeightedImages final : public FrameProducer {
   void fill_rows(int y0, int y1, float* S) const override {
     blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, S);
   }
+  MethodTuning tuning() const override { return interpolant_->tuning(); }
   bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const override {
     blend_span(inputs_, count_, size_t(y0) * elements_per_row_, size_t(y1) * elements_per_row_, I,
                &eq1);
@@ -89,6 +90,8 @@ class WeightedImages final : public FrameProducer {
 Expected<std::unique_ptr<FrameProducer>> weighted_images(const MethodContext& c,
                                                          std::unique_ptr<Interpolant> interpolant) {
   if (!interpolant) return Error{"internal: a weighted method without an interpolant"};
+  if (c.space == FitSpace::kDisplay)
+    return light_space_images(c, std::move(interpolant), FitSpace::kDisplay, 0);
   return std::unique_ptr<FrameProducer>(new WeightedImages(c, std::move(interpolant)));
 }
 

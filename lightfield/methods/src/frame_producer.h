@@ -41,7 +41,9 @@ class ImageSource {
   bool stand_ins_;
 };
 
-// A weighted sum of whole captured images (S = sum_i w_i I_i), the weights from `interpolant`.
+// A weighted sum of whole captured images (S = sum_i w_i I_i), the weights from `interpolant`;
+// in display-referred values (light_space_images, every image read at start-up) when c.space
+// says so.
 Expected<std::unique_ptr<FrameProducer>> weighted_images(const MethodContext& c,
                                                          std::unique_ptr<Interpolant> interpolant);
 
@@ -50,6 +52,36 @@ template <InterpolantFactory make>
 Expected<std::unique_ptr<FrameProducer>> make_weighted(const MethodContext& c) {
   return weighted_images(c, make(c.grid, c.parameter));
 }
+
+// A weighted method's images in a working space (light_space.cpp): every grid sample's image
+// normalised to unit light as a plane (coefficients empty), or compressed over the light axis
+// to the mean and K principal planes (coefficients: (K + 1) x lights, row-major; image i is
+// sum_p coefficients[p][i] * planes[p]).
+struct LightSpaceModel {
+  FitSpace space = FitSpace::kLinear;
+  int width = 0, height = 0, lights = 0;
+  std::vector<HalfImage> planes;
+  std::vector<float> coefficients;
+  double build_seconds = 0;
+  size_t bytes() const;
+};
+
+// Pixels of the Gram matrices (a regular lattice; every pixel of an image up to 512 x 512).
+inline constexpr int kGramLatticePixels = 1 << 18;
+
+// G = F F^T (grid samples x samples, row-major) of the samples' working-space images on the
+// lattice: the kernel's leave-one-out and the compression's principal planes.
+Expected<std::vector<double>> working_gram(const MethodContext& c, FitSpace space);
+// The model with `planes` principal planes (0, or at least lights - 1: every image a plane);
+// `gram` is working_gram's, computed here when null.
+Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace space, int planes,
+                                            const std::vector<double>* gram = nullptr);
+// The weighted method of `interpolant`, blended in `space` over light_space_model's planes:
+// S = intensity * decode(sum_p beta_p P_p) (display) or intensity * sum_p beta_p P_p (linear),
+// beta = coefficients * w. Reads every image at start-up.
+Expected<std::unique_ptr<FrameProducer>> light_space_images(
+    const MethodContext& c, std::unique_ptr<Interpolant> interpolant, FitSpace space, int planes,
+    const std::vector<double>* gram = nullptr);
 
 // A fitted per-pixel model (reflectance_model.h) of every light in use, fitted here.
 Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,

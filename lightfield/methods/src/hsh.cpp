@@ -26,6 +26,7 @@ extern constinit const MethodEntry kHsh{
                .continuous = true,
                .fitted = true,
                .per_pixel = true,
+               .default_space = FitSpace::kDisplay,  // measured better (README)
                .bytes_per_pixel = bytes_per_pixel},
     .make = make,
 };

@@ -24,7 +24,6 @@ namespace vlight::lightfield::methods {
 namespace {
 
 constexpr double kSameDirection = 1e-9;  // chord distance: duplicates of one light
-constexpr int kGramPixels = 16384;       // pixels of the Gram matrix (a regular subsample)
 
 // The lights' unit directions, duplicates merged: unique[k] is a direction, group[i] the
 // unique direction of sample i, first[k] the lowest-numbered sample at direction k (which takes
@@ -146,8 +145,7 @@ class KernelInterpolant final : public Interpolant {
     }
   }
   std::string name() const override { return "kernel"; }
-  double width() const { return width_; }
-  double lambda() const { return lambda_; }
+  MethodTuning tuning() const override { return {width_, lambda_}; }
 
   void weights(const LightQuery& q, Weights* out) const override {
     out->clear();
@@ -185,58 +183,33 @@ class KernelInterpolant final : public Interpolant {
   std::vector<double> C_, b_;
 };
 
-// The width and lambda with the least leave-one-out error over the package's images (every
-// image read once), among widths from a quarter to eight times the lights' typical spacing.
-Expected<std::unique_ptr<Interpolant>> fit_kernel(const MethodContext& c) {
-  const LightGrid& grid = c.grid;
-  if (grid.size() > kMaxWeights)
-    return Error{c.package.path().string() + ": kernel blends at most " +
-                 std::to_string(kMaxWeights) + " lights; this package has " +
-                 std::to_string(grid.size())};
-  Directions dirs = directions(grid);
+// The Gram matrix of the unique directions from the samples' (duplicates averaged).
+cv::Mat unique_gram(const std::vector<double>& samples, const Directions& dirs) {
+  const int n = int(dirs.unique.size()), N = int(dirs.group.size());
+  cv::Mat G(n, n, CV_64F, cv::Scalar(0));
+  for (int i = 0; i < N; ++i)
+    for (int j = 0; j < N; ++j) {
+      const int a = dirs.group[size_t(i)], b = dirs.group[size_t(j)];
+      G.at<double>(a, b) += samples[size_t(i) * N + j] /
+                            (double(dirs.group_size[size_t(a)]) * dirs.group_size[size_t(b)]);
+    }
+  return G;
+}
+
+// The width and lambda: given (c.kernel_width > 0), or those with the least leave-one-out error
+// over the package's images in the working space (`gram`, working_gram's), among widths from a
+// quarter to eight times the lights' typical spacing.
+std::unique_ptr<KernelInterpolant> fit_kernel(const MethodContext& c,
+                                              const std::vector<double>* gram) {
+  Directions dirs = directions(c.grid);
   const int n = int(dirs.unique.size());
   const double spacing = typical_spacing(dirs.unique);
-  if (n < 3)
-    return std::unique_ptr<Interpolant>(
-        new KernelInterpolant(grid, std::move(dirs), spacing, 1e-10));
-
-  // G = F F^T over a regular subsample of the pixels, duplicates averaged into their direction.
-  const ImageSource source(c);
-  const Camera& cam = source.camera();
-  // A square lattice of about kGramPixels pixels (a flat stride would alias with the width).
-  const int step =
-      std::max(1, int(std::ceil(std::sqrt(double(cam.width) * cam.height / kGramPixels))));
-  const size_t cols = size_t((cam.width + step - 1) / step),
-               rows = size_t((cam.height + step - 1) / step), m = cols * rows;
-  std::vector<float> F(size_t(n) * m * 3, 0.0f);
-  VirtualLight unit;  // intensity 1: the scale is 1 / the captured intensity and exposure
-  for (int s = 0; s < grid.size(); ++s) {
-    auto px = source.pixels(s);
-    if (!px) return px.error();
-    const glm::dvec3 k =
-        source.scale(s, unit) / double(dirs.group_size[size_t(dirs.group[size_t(s)])]);
-    float* row = &F[size_t(dirs.group[size_t(s)]) * m * 3];
-    size_t q = 0;
-    for (int y = 0; y < cam.height; y += step)
-      for (int x = 0; x < cam.width; x += step, ++q) {
-        const size_t p = size_t(y) * cam.width + x;
-        for (int ch = 0; ch < 3; ++ch)
-          row[3 * q + ch] += float(k[ch]) * half_to_float((*px)[3 * p + ch]);
-      }
-  }
-  cv::Mat G(n, n, CV_64F);
-  tbb::parallel_for(0, n, [&](int i) {
-    for (int j = 0; j <= i; ++j) {
-      double sum = 0;
-      const float* a = &F[size_t(i) * m * 3];
-      const float* b = &F[size_t(j) * m * 3];
-      for (size_t e = 0; e < m * 3; ++e) sum += double(a[e]) * b[e];
-      G.at<double>(i, j) = sum;
-    }
-  });
-  for (int i = 0; i < n; ++i)
-    for (int j = i + 1; j < n; ++j) G.at<double>(i, j) = G.at<double>(j, i);
-
+  if (c.kernel_width > 0)
+    return std::make_unique<KernelInterpolant>(c.grid, std::move(dirs), c.kernel_width,
+                                               std::max(c.kernel_lambda, 0.0));
+  if (n < 3 || !gram)
+    return std::make_unique<KernelInterpolant>(c.grid, std::move(dirs), spacing, 1e-10);
+  const cv::Mat G = unique_gram(*gram, dirs);
   double best_e = HUGE_VAL, best_s = spacing, best_l = 1e-6;
   constexpr int kWidths = 24;
   for (int k = 0; k < kWidths; ++k) {
@@ -248,13 +221,27 @@ Expected<std::unique_ptr<Interpolant>> fit_kernel(const MethodContext& c) {
       if (e < best_e) best_e = e, best_s = s, best_l = lambda;
     }
   }
-  return std::unique_ptr<Interpolant>(new KernelInterpolant(grid, std::move(dirs), best_s, best_l));
+  return std::make_unique<KernelInterpolant>(c.grid, std::move(dirs), best_s, best_l);
 }
 
+// kernel (every image) or kernel:K (K principal light-space planes), in the context's space.
 Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
-  auto interpolant = fit_kernel(c);
-  if (!interpolant) return interpolant.error();
-  return weighted_images(c, std::move(*interpolant));
+  if (c.grid.size() > kMaxWeights)
+    return Error{c.package.path().string() + ": kernel blends at most " +
+                 std::to_string(kMaxWeights) + " lights; this package has " +
+                 std::to_string(c.grid.size())};
+  std::vector<double> gram;
+  const bool compressed = c.parameter > 0 && c.parameter < c.grid.size() - 1;
+  if (c.kernel_width <= 0 || compressed) {
+    auto g = working_gram(c, c.space);
+    if (!g) return g.error();
+    gram = std::move(*g);
+  }
+  auto interpolant = fit_kernel(c, gram.empty() ? nullptr : &gram);
+  if (c.space == FitSpace::kLinear && !compressed)
+    return weighted_images(c, std::move(interpolant));
+  return light_space_images(c, std::move(interpolant), c.space, c.parameter,
+                            gram.empty() ? nullptr : &gram);
 }
 
 // The interpolant on its own (no images: the width is the typical spacing, lambda ~ 0).
@@ -270,17 +257,22 @@ std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, int) {
 
 extern constinit const MethodEntry kKernel{
     .name = "kernel",
+    .parameter = "K",
+    .default_parameter = 0,  // every image; K = the principal light-space planes kept
+    .min_parameter = 1,
+    .max_parameter = kMaxWeights - 1,
     .description =
-        "exact Gaussian-kernel interpolation over every light (signed weights), its width chosen "
-        "by leave-one-out",
+        "exact Gaussian-kernel interpolation over every light (signed weights), width by "
+        "leave-one-out; kernel:K blends K principal light-space planes",
     // Exact at captured lights only with lambda = 0; leave-one-out picks lambda > 0 on
     // photographs (rti-icon: 0.03).
     .traits = {.exact_at_samples = false,
                .continuous = true,
                .signed_weights = true,
-               .reads_all_images = true},
-    // Not yet in eval's default set or the viewer's keys: in scene-linear values it is less
-    // accurate than delaunay on both datasets here and blends every image (README).
+               .reads_all_images = true,
+               .default_space = FitSpace::kDisplay,
+               .bytes_per_pixel = nullptr},
+    // Not yet in eval's default set or the viewer's keys (README).
     .in_default_set = false,
     .make = make,
     .make_interpolant = make_interpolant,

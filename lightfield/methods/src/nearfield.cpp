@@ -98,7 +98,8 @@ extern constinit const MethodEntry kNearfield{
     .traits = {.exact_at_samples = true,
                .continuous = true,
                .directional = false,
-               .per_pixel = true},
+               .per_pixel = true,
+               .display_space = false},  // its per-pixel blend is scene-linear only
     .make = make,
 };
 

@@ -201,6 +201,13 @@ __attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count
 
 }  // namespace
 
+void srgb_decode_span(float* p, size_t count, const float scale[3]) {
+#if VLIGHT_X86_SIMD
+  if (detail::have_avx2_fma_f16c()) return decode_span_avx2(p, count, scale);
+#endif
+  decode_span_portable(p, count, scale);
+}
+
 void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
                                 int row_begin, int row_end, float* out) const {
   double b[kMaxModelTerms];
@@ -219,10 +226,7 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
   const size_t count = end - begin;
   if (display) {
     const float s[3] = {float(intensity.x), float(intensity.y), float(intensity.z)};
-#if VLIGHT_X86_SIMD
-    if (detail::have_avx2_fma_f16c()) return decode_span_avx2(p, count, s);
-#endif
-    decode_span_portable(p, count, s);
+    srgb_decode_span(p, count, s);
   } else {
     for (size_t j = 0; j < count; ++j) p[j] = p[j] > 0.0f ? p[j] : 0.0f;  // also NaN -> 0
   }

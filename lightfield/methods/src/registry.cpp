@@ -31,11 +31,35 @@ MethodSpec::MethodSpec()
     : entry(find_method(kDefaultMethod)), parameter(entry->default_parameter) {}
 
 std::string MethodSpec::name() const {
-  if (entry->parameter.empty()) return std::string(entry->name);
-  return std::string(entry->name) + ":" + std::to_string(parameter);
+  std::string n(entry->name);
+  // An entry whose default parameter is 0 (kernel: every image) is named without it.
+  if (!entry->parameter.empty() && !(parameter == 0 && entry->default_parameter == 0))
+    n += ":" + std::to_string(parameter);
+  if (space) n += std::string("@") + to_string(*space);
+  return n;
 }
 
-Expected<MethodSpec> parse_method(const std::string& text) {
+static Expected<MethodSpec> parse_method_name(const std::string& text);
+
+Expected<MethodSpec> parse_method(const std::string& full) {
+  const size_t at = full.find('@');
+  std::optional<FitSpace> space;
+  if (at != std::string::npos) {
+    auto s = parse_fit_space(full.substr(at + 1));
+    if (!s) return Error{"method '" + full + "': " + s.message()};
+    space = *s;
+  }
+  const std::string text = full.substr(0, at);
+  auto m = parse_method_name(text);
+  if (!m) return Error{m.message()};
+  m->space = space;
+  if (space == FitSpace::kDisplay && !m->traits().display_space)
+    return Error{"method '" + full + "': " + std::string(m->entry->name) +
+                 " blends scene-linear values only"};
+  return m;
+}
+
+static Expected<MethodSpec> parse_method_name(const std::string& text) {
   const size_t colon = text.find(':');
   const std::string base = text.substr(0, colon);
   const MethodEntry* e = find_method(base);

@@ -13,9 +13,14 @@ Status RelightOptions::check() const {
   if (!method.entry) return Error{"method: none"};
   const MethodEntry& e = *method.entry;
   if (!e.parameter.empty() &&
-      (method.parameter < e.min_parameter || method.parameter > e.max_parameter))
+      (method.parameter < e.min_parameter || method.parameter > e.max_parameter) &&
+      !(method.parameter == 0 && e.default_parameter == 0))
     return Error{"method: " + std::string(e.parameter) + " must be in " +
                  std::to_string(e.min_parameter) + ".." + std::to_string(e.max_parameter)};
+  if (!(kernel_width >= 0 && std::isfinite(kernel_width)))
+    return Error{"kernel width: must be a finite number >= 0"};
+  if (!(kernel_lambda >= 0 && std::isfinite(kernel_lambda)))
+    return Error{"kernel lambda: must be a finite number >= 0"};
   return {};
 }
 
@@ -71,6 +76,7 @@ class VvFrame final : public FrameProducer {
   }
   size_t bytes_held() const override { return method_->bytes_held(); }
   const FittedModel* model() const override { return method_->model(); }
+  MethodTuning tuning() const override { return method_->tuning(); }
 
  private:
   const Package& package_;
@@ -100,6 +106,19 @@ Relighter::Relighter(Relighter&&) noexcept = default;
 Relighter& Relighter::operator=(Relighter&&) noexcept = default;
 Relighter::~Relighter() = default;
 
+Status apply_recommendation(const Package& package, RelightOptions* options) {
+  const auto& rec = package.manifest().recommendation;
+  if (!rec) return {};
+  auto spec = parse_method(rec->method);
+  if (!spec)
+    return Error{(package.path() / "manifest.json").string() +
+                 ": recommendation.method: " + spec.message()};
+  options->method = *spec;
+  options->kernel_width = rec->kernel_width;
+  options->kernel_lambda = rec->kernel_lambda;
+  return {};
+}
+
 Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
   if (Status s = options.check(); !s) return s.error();
   const Manifest& manifest = package.manifest();
@@ -109,6 +128,11 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
                  (options.method.traits().planar ? "planar package (lights at positions)"
                                                  : "directional package (light directions)") +
                  "; this one is " + to_string(manifest.domain.kind)};
+  const FitSpace space =
+      options.space.value_or(options.method.space.value_or(options.method.traits().default_space));
+  if (space == FitSpace::kDisplay && !options.method.traits().display_space)
+    return Error{package.path().string() + ": " + options.method.name() +
+                 " blends scene-linear values only (use --space linear)"};
   std::vector<int> to_package = options.lights;
   if (to_package.empty())
     for (int i = 0; i < int(all.size()); ++i) to_package.push_back(i);
@@ -128,7 +152,9 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
                               .grid = impl->grid,
                               .to_package = impl->to_package,
                               .parameter = options.method.parameter,
-                              .fit_space = options.fit_space,
+                              .space = space,
+                              .kernel_width = options.kernel_width,
+                              .kernel_lambda = options.kernel_lambda,
                               .progress = options.progress,
                               .nearfield_depth = options.nearfield_depth,
                               .stand_ins = options.stand_ins};
@@ -145,6 +171,7 @@ void Relighter::set_ambient_t(double t) {
   impl_->options.ambient_t = std::isfinite(t) ? std::clamp(t, 0.0, 1.0) : 0.0;
 }
 const FittedModel* Relighter::model() const { return impl_->frame->model(); }
+MethodTuning Relighter::tuning() const { return impl_->frame->tuning(); }
 int Relighter::package_index(int grid_index) const { return impl_->to_package[grid_index]; }
 
 size_t Relighter::bytes_held() const {

@@ -21,8 +21,9 @@ namespace vlight::capture {
 
 struct IngestOptions {
   std::filesystem::path folder;  // the photographs
-  // Exactly one of: a vlight plan (photographs in file-name order), an RTI .lp (directional),
-  // a CSV of `file,x,y,z` rows (planar, metres, rig frame).
+  // Exactly one of: a vlight plan (photographs in file-name order; a plan of directions makes a
+  // directional package), an RTI .lp (directional), a CSV of `file,x,y,z` rows (planar, metres,
+  // rig frame).
   std::filesystem::path plan, lp, csv;
   std::string colorspace = "srgb";         // of the photographs: srgb, linear, or an OCIO space
   std::filesystem::path ocio_config;       // for other spaces; empty = $OCIO

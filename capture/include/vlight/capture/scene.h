@@ -1,7 +1,8 @@
 // Scenes for the synthetic capture: a pinhole camera, built-in primitives and OBJ meshes with
 // Lambert + glossy (normalised Blinn-Phong) materials. JSON format "vlight.scene" version 1;
 // samples/sample_scene.json is the embedded default (an object with self-shadowing and a
-// glossy part, on a floor in front of a back wall).
+// glossy part, on a floor in front of a back wall), samples/dome_scene.json the embedded dome
+// benchmark (relief on a base plate facing the camera, for directional captures).
 #pragma once
 
 #include <filesystem>
@@ -50,8 +51,13 @@ struct Scene {
   double ambient_level = 0.05;
   std::vector<Material> materials;
   std::vector<Shape> shapes;
-  std::filesystem::path source;  // where it was loaded from (empty for the embedded sample)
+  std::filesystem::path source;  // where it was loaded from (empty for an embedded scene)
+  // With an empty source: which embedded scene ("sample", "dome"; scenes built in code too).
+  std::string embedded = "sample";
 };
+
+// How messages name the scene: its file, or "NAME_scene.json (embedded)".
+std::string scene_file_name(const Scene& scene);
 
 // Rotation for Euler angles in degrees: about X first, then Y, then Z (R = Rz * Ry * Rx), as
 // boxes and meshes are turned.
@@ -63,5 +69,13 @@ Expected<Scene> parse_scene(const std::string& json_text, const std::filesystem:
 Scene sample_scene();
 // The sample scene resized to width x height (same field of view).
 Scene sample_scene(int width, int height);
+// The embedded dome scene (samples/dome_scene.json): a 0.3 m base plate facing the camera with
+// boxes, a pillar, bumps and a glossy sphere on it that cast shadows at low elevations.
+Scene dome_scene();
+// The dome scene resized to width x height (same field of view).
+Scene dome_scene(int width, int height);
+// A command line's scene: "sample" or "dome" (the embedded scenes), else a scene file (a file
+// named like them: give a path, ./dome).
+Expected<Scene> load_scene_or_embedded(const std::string& name_or_file);
 
 }  // namespace vlight::capture

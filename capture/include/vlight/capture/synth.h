@@ -1,10 +1,11 @@
 // The synthetic capture (Embree 3): renders a scene lit by one point light per planned position
-// into a dataset package, and renders ground truth for any virtual light (position, direction,
-// cone; no cone = omnidirectional point light) for accuracy measurements.
+// (or one distant light per planned direction) into a dataset package, and renders ground truth
+// for any virtual light (position, direction, cone; no cone = omnidirectional point light) or
+// distant light for accuracy measurements.
 //
-// Light transport: direct light only, inverse-square falloff, hard shadows (one occlusion
-// ray), Lambert + normalised Blinn-Phong lobe. Primary hits are cached in a G-buffer since the
-// camera never moves; each light then costs one shadow ray per camera sample.
+// Light transport: direct light only, inverse-square falloff (none for distant lights), hard
+// shadows (one occlusion ray), Lambert + normalised Blinn-Phong lobe. Primary hits are cached in a
+// G-buffer since the camera never moves; each light then costs one shadow ray per camera sample.
 #pragma once
 
 #include <filesystem>
@@ -44,6 +45,13 @@ class SynthRenderer {
   lightfield::Image render(const lightfield::VirtualLight& light, bool shadows) const;
   // The same into `out`, reusing its buffer (the per-frame path of the modes).
   void render(const lightfield::VirtualLight& light, bool shadows, lightfield::Image* out) const;
+  // Scene-linear RGB of the scene lit by a distant light from the unit `direction_rig` (rig
+  // frame, object -> light; normalised here) whose irradiance at normal incidence is what the
+  // scene's light_intensity x `intensity_rgb` gives at 1 m: no falloff across the object, shadow
+  // rays unbounded. A directional package's image i is this for its light i's direction and
+  // intensity 1, up to half-float rounding. A zero or non-finite direction gives black.
+  lightfield::Image render_distant(const glm::dvec3& direction_rig,
+                                   const glm::dvec3& intensity_rgb) const;
   // Rows [y0, y1) of the same into `image` (the whole image's base pointer, interleaved RGB of
   // the camera's size): serial, thread-safe, allocates nothing (a producer's rows).
   void render_rows(const lightfield::VirtualLight& light, bool shadows, int y0, int y1,
@@ -76,8 +84,10 @@ struct SynthOptions {
   std::function<void(int, int)> on_image;
 };
 
-// Renders one image per planned light into a package at `destination` (atomic write; planar
-// domain Z = 0, the scene's camera, ambient.exr = mean of the captured images).
+// Renders one image per planned light into a package at `destination` (atomic write; the
+// scene's camera, ambient.exr = mean of the captured images). A plan of positions gives a planar
+// package (the light plane Z = the lights' mean Z), a plan of directions a directional one
+// (object_center = the scene's, each image SynthRenderer::render_distant of its direction).
 Status synth_package(const Scene& scene, const CapturePlan& plan,
                      const std::filesystem::path& destination, const SynthOptions& options = {});
 

@@ -17,6 +17,9 @@ struct ChartPoint {
   double ms_per_frame;  // finite and > 0
   double accuracy_db;   // finite
   bool pareto = false;  // on the Pareto front: joined by the front line (see pareto_front)
+  // Points of one non-empty series (one method over its parameter: kernel:6 ... kernel:N)
+  // are joined by a dashed line in ms order: that method's own accuracy-speed front.
+  std::string series;
 };
 
 struct ChartOptions {

@@ -51,9 +51,16 @@ struct EvalOptions {
   std::vector<QuerySet> sets = {QuerySet::kMidpoints, QuerySet::kOffPlane, QuerySet::kPath};
   std::vector<lightfield::VirtualLight> custom_queries;  // kTruthScene: replaces `sets`
   int max_queries = 32;  // per set (leave-one-out: lights, evenly spaced)
+  // Leave-one-out: the lights held out, by package index (instead of max_queries evenly
+  // spaced): a choice made on some lights can be checked on others.
+  std::vector<int> held_out;
   int timing_runs = 7;   // timed frames per method, after 2 warm-up frames
-  double auto_tolerance_db = 0.5;
-  lightfield::FitSpace fit_space = lightfield::kDefaultFitSpace;
+  double auto_tolerance_db = 0.25;
+  // The auto choice only among methods at most this many ms per frame (at the package's
+  // resolution, on this machine); 0 = no budget.
+  double budget_ms = 0;
+  // Every method's working space; none = each method's own (a name's @space, else its default).
+  std::optional<lightfield::FitSpace> space;
   bool progress = true;
   Status check() const;
 };
@@ -75,9 +82,11 @@ struct MethodResult {
   std::map<std::string, Quality> per_set;
   double worst_psnr_srgb8_db = 0;
   int worst_query = -1;
-  double ms_per_frame = 0;    // median of timing_runs frames after warm-up
-  uint64_t bytes_held = 0;    // the method's own buffers plus the images it loaded
-  std::optional<double> pop;  // path: largest excess frame-to-frame change (0..255)
+  double ms_per_frame = 0;          // median of timing_runs frames after warm-up
+  double start_seconds = 0;         // building the method on the whole package (fits, Gram, planes)
+  lightfield::MethodTuning tuning;  // what it chose on the whole package (kernel's width)
+  uint64_t bytes_held = 0;          // the method's own buffers plus the images it loaded
+  std::optional<double> pop;        // path: largest excess frame-to-frame change (0..255)
   std::vector<CaseResult> cases;
   bool pareto = false;
 };
@@ -89,11 +98,22 @@ struct Report {
   Protocol protocol = Protocol::kLeaveOneOut;
   std::vector<Query> queries;
   std::vector<MethodResult> methods;
-  std::string auto_method;  // the cheapest within auto_tolerance_db of the best mean
+  // The cheapest within auto_tolerance_db of the best mean, among those within the budget.
+  std::string auto_method;
   std::string auto_reason;
-  double auto_tolerance_db = 0.5;
+  double auto_tolerance_db = 0.25;
+  double budget_ms = 0;
   double seconds = 0;  // the whole evaluation
 };
+
+// The candidates of `vlight eval --auto` without --methods: the default set that the
+// package's domain supports, and kernel, kernel:24 (when the package has more than 25 lights),
+// delaunay@display and knn:4@display.
+std::vector<std::string> auto_candidates(const lightfield::Package& package);
+
+// The auto choice as a package recommendation (manifest.h's Recommendation); fails when the
+// report has no auto choice.
+Expected<lightfield::Recommendation> recommendation(const Report& report);
 
 Expected<Report> evaluate(const lightfield::Package& package, const EvalOptions& options);
 

@@ -26,6 +26,21 @@ struct FileEntry {
   std::string sha256;
 };
 
+// What `vlight eval PKG --auto --save` measured best for the package (README "A package
+// remembers its best method"): render, view, rv and vr use it when no --method is given.
+// The method name is checked by whoever uses it (the registry is not this layer's).
+struct Recommendation {
+  std::string method;  // a stable method name, e.g. "kernel:24@display"
+  // kernel's width and lambda as leave-one-out chose them (0 = not a kernel method).
+  double kernel_width = 0, kernel_lambda = 0;
+  double psnr_srgb8_db = 0, psnr_linear_db = 0, ms_per_frame = 0;  // as measured
+  std::string protocol;  // "leave_one_out", "truth_scene", "truth_package"
+  int queries = 0;
+  double budget_ms = 0;  // the time budget it was chosen within, 0 = none
+  std::string reason;    // eval's one-line explanation
+  std::string created;   // ISO 8601 UTC
+};
+
 struct Manifest {
   int version = kDatasetVersion;
   std::string units = "m";
@@ -45,6 +60,7 @@ struct Manifest {
   std::string capture_device;   // e.g. "vlight capture synth"
   std::string capture_created;  // ISO 8601 UTC
   std::map<std::string, std::string> provenance;
+  std::optional<Recommendation> recommendation;
 };
 
 // One problem found by check_package: the file it concerns (relative to the package, or the
@@ -62,6 +78,11 @@ struct Problem {
 std::vector<Problem> parse_manifest(const std::string& json_text, const std::string& file,
                                     Manifest* manifest);
 std::string manifest_to_json(const Manifest& manifest);
+
+// Rewrites `package`'s manifest.json (atomically) with `recommendation` in it, everything
+// else unchanged; the package's files are not touched.
+Status save_recommendation(const std::filesystem::path& package,
+                           const Recommendation& recommendation);
 
 // Full verification: the manifest, every file's presence, byte size, SHA-256, readability,
 // dimensions and channel counts. Empty result = the package is good.

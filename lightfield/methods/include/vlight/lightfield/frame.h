@@ -13,6 +13,7 @@
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/light_grid.h"
+#include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/types.h"
 
 namespace vlight::lightfield {
@@ -85,6 +86,7 @@ class FrameProducer {
   // Bytes held beyond the package's images (model planes, lattices, per-frame buffers).
   virtual size_t bytes_held() const { return 0; }
   virtual const FittedModel* model() const { return nullptr; }  // fitted methods only
+  virtual MethodTuning tuning() const { return {}; }            // what it chose at start-up
 };
 
 // The one driver of every frame of a package or a mode (render, rv, vr, view, eval, their

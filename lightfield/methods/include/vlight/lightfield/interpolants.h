@@ -19,6 +19,7 @@ class Interpolant {
   // Weights for a query (LightGrid::query). Sums to 1, exact (one sample, weight 1) at a
   // sample for methods whose traits say so. Empty when !query.lit. No allocation.
   virtual void weights(const LightQuery& query, Weights* out) const = 0;
+  virtual MethodTuning tuning() const { return {}; }
 };
 
 // The grid must outlive the interpolant. Null for methods that do not weight whole images

@@ -6,6 +6,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <span>
 #include <string>
 #include <string_view>
@@ -32,6 +33,10 @@ struct MethodTraits {
   bool per_pixel = false;         // weights differ per pixel (FrameInfo::weights stays empty)
   bool signed_weights = false;    // weights may be negative (they still sum to 1)
   bool reads_all_images = false;  // reads every image at start-up (as fitted methods do)
+  // The working space of its blend or fit when none is asked for (the one measured better,
+  // README "Working space"), and whether it can blend display-referred values at all.
+  FitSpace default_space = FitSpace::kLinear;
+  bool display_space = true;
   // Bytes the method holds per image pixel beyond the package's images (fitted planes), for
   // the entry's parameter.
   int (*bytes_per_pixel)(int parameter) = nullptr;
@@ -43,10 +48,18 @@ struct MethodContext {
   const LightGrid& grid;               // the lights in use (a subset with options.lights)
   const std::vector<int>& to_package;  // grid sample -> package light
   int parameter = 0;                   // the entry's parameter (K, the HSH order), else 0
-  FitSpace fit_space = kDefaultFitSpace;
+  FitSpace space = FitSpace::kLinear;  // the working space of the blend or fit
+  // kernel: the width (> 0) and lambda (>= 0) to use; 0 = chosen by leave-one-out.
+  double kernel_width = 0, kernel_lambda = 0;
   bool progress = false;        // progress of a fit on stderr
   bool nearfield_depth = true;  // use the package's depth map when it has one
   bool stand_ins = false;       // never read an image in a frame (RelightOptions)
+};
+
+// What a method chose for the package at start-up that a recommendation keeps (so a later
+// start-up need not choose again): kernel's width and lambda; 0 = nothing chosen.
+struct MethodTuning {
+  double kernel_width = 0, kernel_lambda = 0;
 };
 
 using MethodFactory = Expected<std::unique_ptr<FrameProducer>> (*)(const MethodContext&);
@@ -73,8 +86,10 @@ const MethodEntry* find_method(std::string_view name);  // by entry name; null =
 struct MethodSpec {
   const MethodEntry* entry = nullptr;  // null = the default method
   int parameter = 0;
-  MethodSpec();              // the default method
-  std::string name() const;  // the stable name: "nearest", "knn:4", "delaunay", "hsh:3"
+  std::optional<FitSpace> space;  // "@display" / "@linear" in the name; none = the default
+  MethodSpec();                   // the default method
+  // The stable name: "nearest", "knn:4", "delaunay", "hsh:3", "kernel:24@linear".
+  std::string name() const;
   const MethodTraits& traits() const { return entry->traits; }
   bool fitted() const { return entry->traits.fitted; }
   bool supports(DomainKind domain) const {
@@ -83,7 +98,8 @@ struct MethodSpec {
 };
 
 // Parses a stable name: "NAME" (the entry's default parameter) or "NAME:P" for an entry with a
-// parameter, P an integer in its range.
+// parameter, P an integer in its range, either followed by "@linear" or "@display" for a
+// working space other than the method's default.
 Expected<MethodSpec> parse_method(const std::string& text);
 
 // The one default of every command (render, view, rv, vr, eval): delaunay, measured the most

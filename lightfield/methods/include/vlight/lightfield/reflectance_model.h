@@ -52,6 +52,10 @@ glm::dvec3 rti_to_rig_direction(const glm::dvec3& rti);
 // The sRGB curve, extended: linear -> display (x < 0 -> 0) and display -> linear.
 float srgb_encode(float linear);
 float srgb_decode(float display);
+// p[j] = scale[j % 3] * srgb_decode(p[j]) for j in [0, count), p at a red value, NaN -> 0: the
+// per-frame decode of every display-space blend (a 4096-segment table, error < 1e-6; AVX2
+// where the CPU has it). Allocates nothing.
+void srgb_decode_span(float* p, size_t count, const float scale[3]);
 
 struct FittedModel {
   ModelSpec spec;

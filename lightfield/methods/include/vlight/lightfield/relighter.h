@@ -4,6 +4,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <vector>
 
 #include "vlight/lightfield/expected.h"
@@ -20,9 +21,14 @@ struct RelightOptions {
   // t of Eq. 1, in [0, 1]. 0 here (the method's S alone, as evaluation compares it); the
   // commands default to kDefaultAmbientT.
   double ambient_t = 0.0;
-  FitSpace fit_space = kDefaultFitSpace;  // fitted methods (ptm, hsh:N) only
-  bool progress = false;                  // progress of a model fit on stderr
-  bool nearfield_depth = true;            // nearfield: the package's depth map when it has one
+  // The working space of the blend or fit; none = the method's default (MethodTraits). A
+  // display-space blend reads every image at create().
+  std::optional<FitSpace> space;
+  // kernel: a width (> 0) and lambda (>= 0) instead of the leave-one-out choice (a package's
+  // recommendation keeps them).
+  double kernel_width = 0, kernel_lambda = 0;
+  bool progress = false;        // progress of a model fit on stderr
+  bool nearfield_depth = true;  // nearfield: the package's depth map when it has one
   // The package's lights to use, by index (repeats allowed: duplicate lights); empty = all.
   // Evaluation protocols use it for leave-one-out, sparse regions and degenerate databases.
   std::vector<int> lights;
@@ -32,6 +38,12 @@ struct RelightOptions {
   bool stand_ins = false;
   Status check() const;  // first invalid field
 };
+
+// The package's recommendation (Manifest::recommendation, from `vlight eval --auto --save`) as
+// `options`' method, working space and kernel width: what render and view use when no
+// --method is given. No change when the package has none; an error naming the manifest's field
+// when its method is not one of this build's.
+Status apply_recommendation(const Package& package, RelightOptions* options);
 
 // Holds the light grid, the method's producer and every per-frame buffer: render() allocates
 // nothing after the first frame at a given size. The package must outlive the relighter.
@@ -49,6 +61,7 @@ class Relighter {
   // Eq. 1's t for the frames that follow (the viewer's ambient keys); clamped to [0, 1].
   void set_ambient_t(double t);
   const FittedModel* model() const;  // fitted methods only, else null
+  MethodTuning tuning() const;       // what the method chose at start-up (kernel's width)
   // The package index of the grid's sample `grid_index` (they differ with options.lights).
   int package_index(int grid_index) const;
   // Bytes this relighter holds beyond the package: model planes, per-frame buffers.
