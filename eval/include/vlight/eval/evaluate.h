@@ -54,7 +54,7 @@ struct EvalOptions {
   // Leave-one-out: the lights held out, by package index (instead of max_queries evenly
   // spaced): a choice made on some lights can be checked on others.
   std::vector<int> held_out;
-  int timing_runs = 7;   // timed frames per method, after 2 warm-up frames
+  int timing_runs = 7;  // timed frames per method, after 2 warm-up frames
   double auto_tolerance_db = 0.25;
   // The auto choice only among methods at most this many ms per frame (at the package's
   // resolution, on this machine); 0 = no budget.
