@@ -82,7 +82,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       ->needs(automatic);
   app->add_flag("--save", opt->save,
                 "--auto: record the choice, its parameters and figures in the package's "
-                "manifest (render, view, rv and vr then use it when --method is not given)")
+                "manifest (render and view then use it when --method is not given)")
       ->needs(automatic);
   app->add_option("--chart", opt->chart, "Write the accuracy-against-speed chart (PNG)");
   app->add_option("--report", opt->report,

@@ -399,7 +399,10 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   report.methods.resize(nm);
   std::vector<std::optional<Relighter>> relighters(nm);
   for (int k = 0; k < nm; ++k) {
-    report.methods[k].method = parse_method(o.methods[k])->name();
+    // Named as measured: a global space (--space) is part of each method's name.
+    MethodSpec spec = *parse_method(o.methods[k]);
+    if (o.space) spec.space = o.space;
+    report.methods[k].method = spec.name();
     const auto t0 = Clock::now();
     auto r = make_relighter(pkg, o.methods[k], o);
     report.methods[k].start_seconds = std::chrono::duration<double>(Clock::now() - t0).count();

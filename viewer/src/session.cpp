@@ -226,7 +226,10 @@ struct ViewerSession::Impl {
     }
     if (!relighters.count(want) && !pending.valid() && !method_errors.count(want)) {
       auto spec = lf::parse_method(want);
-      if (spec && (spec->fitted() || spec->traits().reads_all_images)) {
+      // A display-space blend reads every image too (light_space.cpp).
+      const bool display =
+          spec && spec->space.value_or(spec->traits().default_space) == lf::FitSpace::kDisplay;
+      if (spec && (spec->fitted() || spec->traits().reads_all_images || display)) {
         preparing = want;
         // Reads only the package and the options, both fixed while the session lives.
         pending = std::async(std::launch::async, [this, want]() -> Expected<lf::Relighter> {

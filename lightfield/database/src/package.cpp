@@ -335,8 +335,12 @@ class ManifestParser {
                  false);
           number(*f, "budget_ms", "recommendation.figures.budget_ms", &rec.budget_ms, false);
           double q = 0;
-          if (number(*f, "queries", "recommendation.figures.queries", &q, false))
-            rec.queries = int(q);
+          if (number(*f, "queries", "recommendation.figures.queries", &q, false)) {
+            if (q >= 0 && q <= 1e9 && q == std::floor(q))
+              rec.queries = int(q);
+            else
+              problem("recommendation.figures.queries", "must be an integer in 0..1e9");
+          }
         }
         m->recommendation = rec;
       }

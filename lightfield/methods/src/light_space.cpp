@@ -91,6 +91,12 @@ void read_pixels(const SampleReader& r, size_t first_pixel, size_t count, size_t
   }
 }
 
+// A plane value as half float, clamped to its finite range (a dim capture's normalised HDR
+// pixel can pass 65504): the blend assumes finite inputs.
+uint16_t to_plane(float v) {
+  return float_to_half(std::isfinite(v) ? std::clamp(v, -65504.0f, 65504.0f) : 0.0f);
+}
+
 float dot(const float* a, const float* b, size_t n) {
   float acc[8] = {0, 0, 0, 0, 0, 0, 0, 0};
   size_t e = 0;
@@ -220,7 +226,8 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
     h.pixels.resize(row * size_t(r->height));
     return h;
   };
-  // Every image a plane (no compression), or planes <= 0 with fewer than two lights.
+  // Every image a plane: no compression asked for (planes <= 0), or none possible (planes >=
+  // lights - 1, or fewer than two lights).
   if (planes <= 0 || planes >= n - 1 || n < 2) {
     model.planes.resize(size_t(n));
     tbb::parallel_for(0, n, [&](int i) {
@@ -229,7 +236,7 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
       for (int y = 0; y < r->height; ++y) {
         read_pixels(r->samples[size_t(i)], size_t(y) * r->width, size_t(r->width), 1, buf.data());
         uint16_t* out = &model.planes[size_t(i)].pixels[size_t(y) * row];
-        for (size_t e = 0; e < row; ++e) out[e] = float_to_half(buf[e]);
+        for (size_t e = 0; e < row; ++e) out[e] = to_plane(buf[e]);
       }
     });
     model.build_seconds =
@@ -284,7 +291,7 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
       for (size_t e = 0; e < row; ++e) f[e] -= mean[e];
     }
     const size_t at = size_t(y) * row;
-    for (size_t e = 0; e < row; ++e) model.planes[0].pixels[at + e] = float_to_half(mean[e]);
+    for (size_t e = 0; e < row; ++e) model.planes[0].pixels[at + e] = to_plane(mean[e]);
     // P_p = sum_i V_pi (F_i - mu), accumulated in the mean's place (no longer needed).
     for (int p = 0; p < k; ++p) {
       std::fill(mean, mean + row, 0.0f);
@@ -294,7 +301,7 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
         for (size_t e = 0; e < row; ++e) mean[e] += v * f[e];
       }
       for (size_t e = 0; e < row; ++e)
-        model.planes[size_t(p + 1)].pixels[at + e] = float_to_half(mean[e]);
+        model.planes[size_t(p + 1)].pixels[at + e] = to_plane(mean[e]);
     }
   });
   model.build_seconds =

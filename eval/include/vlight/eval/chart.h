@@ -19,7 +19,7 @@ struct ChartPoint {
   bool pareto = false;  // on the Pareto front: joined by the front line (see pareto_front)
   // Points of one non-empty series (one method over its parameter: kernel:6 ... kernel:N)
   // are joined by a dashed line in ms order: that method's own accuracy-speed front.
-  std::string series;
+  std::string series = {};
 };
 
 struct ChartOptions {

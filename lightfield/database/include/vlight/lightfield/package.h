@@ -27,7 +27,7 @@ struct FileEntry {
 };
 
 // What `vlight eval PKG --auto --save` measured best for the package (README "A package
-// remembers its best method"): render, view, rv and vr use it when no --method is given.
+// remembers its best method"): render and view use it when no --method is given.
 // The method name is checked by whoever uses it (the registry is not this layer's).
 struct Recommendation {
   std::string method;  // a stable method name, e.g. "kernel:24@display"
