@@ -267,7 +267,8 @@ struct DomePackage {
 // the whole-image blends it competes with.
 void BM_RenderLightSpace(benchmark::State& state) {
   static DomePackage dp(36, kWidth, kHeight, "dome36");
-  static const char* kMethods[] = {"kernel:24", "kernel:12", "kernel", "delaunay@display", "knn:4"};
+  static const char* kMethods[] = {"kernel:24",        "kernel:12", "kernel",
+                                   "delaunay@display", "knn:4",     "kernel:24@linear"};
   const char* method = kMethods[state.range(0)];
   RelightOptions o;
   o.method = *parse_method(method);
@@ -289,7 +290,7 @@ void BM_RenderLightSpace(benchmark::State& state) {
   }
   state.SetLabel(std::string(method) + ", 1920x1080, 36 lights, t=0.25");
 }
-BENCHMARK(BM_RenderLightSpace)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderLightSpace)->DenseRange(0, 5)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // Building kernel:K for 72 images of 402x395 (rti-icon's size): the images are loaded once
 // before timing; what is timed is the Gram matrix, the kernel's leave-one-out width search, the

@@ -108,3 +108,69 @@ TEST(Blend, CompositeSpanIsEquationOne) {
 
 }  // namespace
 }  // namespace vlight::test
+
+namespace vlight::test {
+namespace {
+
+using namespace vlight::lightfield;
+
+// The 8-bit light-space blend against a scalar reference: every plane count, odd span sizes,
+// the identity and a decode epilogue (a table of x^2, exact x^2 at and above 1), with and
+// without Eq. 1.
+TEST(BlendU8, MatchesReferenceWithEpilogueAndEquationOne) {
+  auto r = rng();
+  std::uniform_int_distribution<int> code(0, 255);
+  std::uniform_real_distribution<float> u(-0.004f, 0.006f);
+  constexpr int kSegments = 64;
+  std::vector<float> table(kSegments + 2);
+  for (int i = 0; i <= kSegments + 1; ++i) table[i] = float(i) / kSegments * float(i) / kSegments;
+  for (int count : {0, 1, 3, 25}) {
+    for (size_t pixels : {size_t(1), size_t(17), size_t(64), size_t(101)}) {
+      const size_t n = pixels * 3;
+      std::vector<std::vector<uint8_t>> planes(static_cast<size_t>(count), std::vector<uint8_t>(n));
+      std::vector<BlendInput8> in(static_cast<size_t>(count));
+      for (int i = 0; i < count; ++i) {
+        for (auto& c : planes[size_t(i)]) c = uint8_t(code(r));
+        in[size_t(i)].codes = planes[size_t(i)].data();
+        for (float& w : in[size_t(i)].weight) w = u(r);
+      }
+      const float bias[3] = {0.1f, 0.3f, -0.05f};
+      std::vector<float> M(pixels), K(pixels);
+      std::vector<uint16_t> A(n);
+      for (size_t p = 0; p < pixels; ++p) M[p] = 0.5f + 0.5f * float(p % 2), K[p] = 0.75f;
+      for (size_t j = 0; j < n; ++j) A[j] = float_to_half(0.2f + 0.01f * float(j % 7));
+      for (bool decode : {false, true})
+        for (bool composite : {false, true}) {
+          BlendEpilogue ep;
+          ep.scale[0] = 1.0f, ep.scale[1] = 2.0f, ep.scale[2] = 0.5f;
+          if (decode) {
+            ep.table = table.data();
+            ep.segments = kSegments;
+            ep.exact = [](float x) { return x * x; };
+          }
+          const Eq1Layers eq1{M.data(), K.data(), A.data(), 0.25f};
+          std::vector<float> got(n, -7.0f);
+          blend_span_u8(in.data(), count, bias, ep, 0, n, got.data(), composite ? &eq1 : nullptr);
+          for (size_t j = 0; j < n; ++j) {
+            float s = bias[j % 3];
+            for (int i = 0; i < count; ++i)
+              s += in[size_t(i)].weight[j % 3] * float(planes[size_t(i)][j]);
+            s = s > 0 ? s : 0;
+            if (decode) {
+              const float p = std::min(s, 1.0f) * kSegments;
+              const int k = std::min(int(p), kSegments - 1);
+              s = s >= 1.0f ? s * s : table[size_t(k)] + (p - float(k)) * (table[k + 1] - table[k]);
+            }
+            s *= ep.scale[j % 3];
+            if (composite) s = 0.75f * M[j / 3] * K[j / 3] * s + 0.25f * half_to_float(A[j]);
+            ASSERT_NEAR(got[j], s, 1e-4f * (1.0f + std::abs(s)))
+                << "count " << count << " pixels " << pixels << " decode " << decode
+                << " composite " << composite << " j " << j;
+          }
+        }
+    }
+  }
+}
+
+}  // namespace
+}  // namespace vlight::test

@@ -105,8 +105,9 @@ TEST(LightSpace, CompressionIsExactForImagesOfLowRank) {
   Relighter full = relighter(*p, "kernel@linear", {}, 0.3),
             two = relighter(*p, "kernel:2@linear", {}, 0.3),
             one = relighter(*p, "kernel:1@linear", {}, 0.3);
-  // The mean and two planes of 16x12 RGB half floats, and 3 x 9 coefficients.
-  EXPECT_GE(two.bytes_held(), size_t(3 * kW * kH * 3 * 2 + 3 * 9 * 4));
+  // The mean and two planes of 16x12 RGB 8-bit codes, and 3 x 9 coefficients.
+  EXPECT_GE(two.bytes_held(), size_t(3 * kW * kH * 3 + 3 * 9 * 4));
+  EXPECT_LT(two.bytes_held(), size_t(3 * kW * kH * 3 * 2));
   double err2 = 0, err1 = 0;
   for (auto [x, y] : {std::pair{0.07, 0.03}, {-0.13, 0.11}, {0.18, -0.17}}) {
     Image f, c2, c1;
@@ -116,7 +117,7 @@ TEST(LightSpace, CompressionIsExactForImagesOfLowRank) {
     err2 = std::max(err2, max_abs_diff(f, c2));
     err1 = std::max(err1, max_abs_diff(f, c1));
   }
-  EXPECT_LT(err2, 4e-3);  // the half-float planes' rounding
+  EXPECT_LT(err2, 4e-3);  // the 8-bit codes' rounding
   EXPECT_GT(err1, 0.01);  // one plane too few: a real truncation
 }
 

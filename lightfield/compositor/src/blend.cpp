@@ -86,6 +86,134 @@ __attribute__((target("avx2,f16c,fma"))) void blend_avx2(const BlendInput* in, i
 }
 #endif
 
+float apply_epilogue(const BlendEpilogue& e, float v, int c) {
+  v = v > 0.0f ? v : 0.0f;  // NaN -> 0 too
+  if (e.table) {
+    if (v >= 1.0f) {
+      v = e.exact(v);
+    } else {
+      const float p = v * float(e.segments);
+      const int i = std::min(int(p), e.segments - 1);
+      v = e.table[i] + (p - float(i)) * (e.table[i + 1] - e.table[i]);
+    }
+  }
+  return e.scale[c] * v;
+}
+
+void blend_u8_portable(const BlendInput8* in, int count, const float bias[3],
+                       const BlendEpilogue& ep, size_t begin, size_t end, float* out,
+                       const Eq1Layers* eq1, size_t first = 0) {
+  for (size_t j = begin; j < end; j += 3) {
+    float a0 = bias[0], a1 = bias[1], a2 = bias[2];
+    for (int i = 0; i < count; ++i) {
+      const uint8_t* q = in[i].codes + j;
+      a0 += in[i].weight[0] * float(q[0]);
+      a1 += in[i].weight[1] * float(q[1]);
+      a2 += in[i].weight[2] * float(q[2]);
+    }
+    out[j] = apply_epilogue(ep, a0, 0);
+    out[j + 1] = apply_epilogue(ep, a1, 1);
+    out[j + 2] = apply_epilogue(ep, a2, 2);
+  }
+  if (eq1) {
+    const size_t n = (end - begin) / 3;
+    const float* M = eq1->M ? eq1->M + first : nullptr;
+    const float* K = eq1->K ? eq1->K + first : nullptr;
+    const uint16_t* A = eq1->A ? eq1->A + 3 * first : nullptr;
+    detail::composite_portable(out + begin, M, K, A, eq1->t, 0, n, out + begin);
+  }
+}
+
+#if VLIGHT_X86_SIMD
+#define VLIGHT_AVX2 __attribute__((target("avx2,f16c,fma")))
+
+// x[(8 v + l) % 3] in lane l: an RGB triple in vector v of a 24-value block.
+VLIGHT_AVX2 inline __m256 rgb_pattern(const float* x, int v) {
+  alignas(32) float lanes[8];
+  for (int l = 0; l < 8; ++l) lanes[l] = x[(8 * v + l) % 3];
+  return _mm256_load_ps(lanes);
+}
+
+VLIGHT_AVX2 inline __m256 load_codes(const uint8_t* q) {
+  return _mm256_cvtepi32_ps(
+      _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q))));
+}
+
+// The epilogue on 8 values: clamp at 0, the table decode (exact at and above 1), the scale.
+VLIGHT_AVX2 inline __m256 finish_u8(__m256 a, __m256 scale, const BlendEpilogue& ep) {
+  __m256 x = _mm256_max_ps(a, _mm256_setzero_ps());  // NaN -> 0
+  if (ep.table) {
+    const __m256 one = _mm256_set1_ps(1.0f);
+    const __m256 over = _mm256_cmp_ps(x, one, _CMP_GE_OQ);
+    const __m256 t = _mm256_mul_ps(_mm256_min_ps(x, one), _mm256_set1_ps(float(ep.segments)));
+    const __m256i i = _mm256_min_epi32(_mm256_cvttps_epi32(t), _mm256_set1_epi32(ep.segments - 1));
+    const __m256 f = _mm256_sub_ps(t, _mm256_cvtepi32_ps(i));
+    const __m256 v0 = _mm256_i32gather_ps(ep.table, i, 4);
+    const __m256 v1 = _mm256_i32gather_ps(ep.table + 1, i, 4);
+    __m256 d = _mm256_fmadd_ps(f, _mm256_sub_ps(v1, v0), v0);
+    if (int m = _mm256_movemask_ps(over)) {
+      alignas(32) float raw[8], dec[8];
+      _mm256_store_ps(raw, x);
+      _mm256_store_ps(dec, d);
+      for (int l = 0; l < 8; ++l)
+        if (m & (1 << l)) dec[l] = ep.exact(raw[l]);
+      d = _mm256_load_ps(dec);
+    }
+    x = d;
+  }
+  return _mm256_mul_ps(x, scale);
+}
+
+// As blend_avx2: 8 pixels (24 values) in three vectors, the channel pattern rotated; the codes
+// widened 8 at a time; the epilogue's decode by table gathers, then Eq. 1 in the same pass.
+VLIGHT_AVX2 void blend_u8_avx2(const BlendInput8* in, int count, const float bias[3],
+                               const BlendEpilogue& ep, size_t begin, size_t end, float* out,
+                               const Eq1Layers* eq1) {
+  __m256 w[kMaxBlendInputs][3];
+  for (int i = 0; i < count; ++i)
+    for (int v = 0; v < 3; ++v) w[i][v] = rgb_pattern(in[i].weight, v);
+  const __m256 b0 = rgb_pattern(bias, 0), b1 = rgb_pattern(bias, 1), b2 = rgb_pattern(bias, 2);
+  const __m256 s0 = rgb_pattern(ep.scale, 0), s1 = rgb_pattern(ep.scale, 1),
+               s2 = rgb_pattern(ep.scale, 2);
+  const detail::Eq1Avx2 e(eq1 ? eq1->t : 0.0f);
+  // Tiles of kTile values: each plane's codes stream through the tile contiguously (1.5 KB),
+  // the sums stay in L1; 25 planes read 48 bytes at a time would defeat the prefetchers.
+  constexpr size_t kTile = 48 * 128;
+  alignas(32) float acc[kTile];
+  const __m256 bias_v[3] = {b0, b1, b2}, scale_v[3] = {s0, s1, s2};
+  size_t j = begin;
+  for (; j + 48 <= end;) {
+    const size_t n = std::min(kTile, (end - j) / 48 * 48);
+    for (size_t k = 0; k < n; k += 24)
+      for (int v = 0; v < 3; ++v) _mm256_store_ps(acc + k + 8 * v, bias_v[v]);
+    for (int i = 0; i < count; ++i) {
+      const uint8_t* q = in[i].codes + j;
+      for (size_t k = 0; k < n; k += 24)
+        for (int v = 0; v < 3; ++v) {
+          float* a = acc + k + 8 * v;
+          _mm256_store_ps(a,
+                          _mm256_fmadd_ps(w[i][v], load_codes(q + k + 8 * v), _mm256_load_ps(a)));
+        }
+    }
+    for (size_t k = 0; k < n; k += 24) {
+      const __m256 v0 = finish_u8(_mm256_load_ps(acc + k), scale_v[0], ep);
+      const __m256 v1 = finish_u8(_mm256_load_ps(acc + k + 8), scale_v[1], ep);
+      const __m256 v2 = finish_u8(_mm256_load_ps(acc + k + 16), scale_v[2], ep);
+      if (eq1) {
+        e.store8<true>(v0, v1, v2, eq1->M, eq1->K, eq1->A, (j + k - begin) / 3, out + j + k);
+      } else {
+        _mm256_storeu_ps(out + j + k, v0);
+        _mm256_storeu_ps(out + j + k + 8, v1);
+        _mm256_storeu_ps(out + j + k + 16, v2);
+      }
+    }
+    j += n;
+  }
+  if (j < end) blend_u8_portable(in, count, bias, ep, j, end, out, eq1, (j - begin) / 3);
+}
+#undef VLIGHT_AVX2
+#endif
+
 [[maybe_unused]] bool have_avx2() { return detail::have_avx2_fma_f16c(); }
 
 }  // namespace
@@ -99,6 +227,16 @@ void blend_span(const BlendInput* inputs, int count, size_t begin, size_t end, f
   if (have_avx2()) return blend_avx2(inputs, std::max(count, 0), begin, end, out, eq1);
 #endif
   blend_portable(inputs, std::max(count, 0), begin, end, out, eq1);
+}
+
+void blend_span_u8(const BlendInput8* inputs, int count, const float bias[3],
+                   const BlendEpilogue& epilogue, size_t begin, size_t end, float* out,
+                   const Eq1Layers* eq1) {
+  count = std::clamp(count, 0, kMaxBlendInputs);
+#if VLIGHT_X86_SIMD
+  if (have_avx2()) return blend_u8_avx2(inputs, count, bias, epilogue, begin, end, out, eq1);
+#endif
+  blend_u8_portable(inputs, count, bias, epilogue, begin, end, out, eq1);
 }
 
 void blend(const BlendInput* inputs, int count, size_t elements, float* out) {

@@ -3,6 +3,7 @@
 // method. Used only by the files in this folder.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <vector>
 
@@ -56,12 +57,17 @@ Expected<std::unique_ptr<FrameProducer>> make_weighted(const MethodContext& c) {
 // A weighted method's images in a working space (light_space.cpp): every grid sample's image
 // normalised to unit light as a plane (coefficients empty), or compressed over the light axis
 // to the mean and K principal planes (coefficients: (K + 1) x lights, row-major; image i is
-// sum_p coefficients[p][i] * planes[p]).
+// sum_p coefficients[p][i] * plane p), stored as 8-bit codes.
 struct LightSpaceModel {
   FitSpace space = FitSpace::kLinear;
   int width = 0, height = 0, lights = 0;
-  std::vector<HalfImage> planes;
+  std::vector<HalfImage> planes;  // every image a plane (half floats); empty when compressed
   std::vector<float> coefficients;
+  // Compressed: the planes as 8-bit codes, value = offset[c] + scale[c] * code per channel (as
+  // RTI formats store their coefficients): half the bytes a frame reads.
+  std::vector<std::vector<uint8_t>> codes;
+  std::vector<std::array<float, 3>> code_scale, code_offset;
+  int plane_count() const { return int(codes.empty() ? planes.size() : codes.size()); }
   double build_seconds = 0;
   size_t bytes() const;
 };

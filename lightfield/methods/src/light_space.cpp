@@ -128,18 +128,33 @@ class LightSpaceFrame final : public FrameProducer {
     };
     if (model_.coefficients.empty()) {  // every image a plane
       for (const Weight& w : info->weights) add(model_.planes[size_t(w.sample)], w.weight);
-    } else {
-      const int planes = int(model_.planes.size());
+    } else {  // 8-bit codes: the scales into the weights, the offsets into the bias
+      double bias[3] = {0, 0, 0};
+      const int planes = model_.plane_count();
       for (int p = 0; p < planes; ++p) {
         double beta = 0;
         const float* a = &model_.coefficients[size_t(p) * model_.lights];
         for (const Weight& w : info->weights) beta += w.weight * a[w.sample];
-        add(model_.planes[size_t(p)], beta);
+        if (beta == 0.0 || !std::isfinite(beta)) continue;
+        BlendInput8& in = codes_[count_++];
+        in.codes = model_.codes[size_t(p)].data();
+        for (int ch = 0; ch < 3; ++ch) {
+          const double k = display ? 1.0 : light.intensity[ch];
+          const float v = float(beta * k * model_.code_scale[size_t(p)][size_t(ch)]);
+          in.weight[ch] = std::isfinite(v) ? v : 0.0f;
+          bias[ch] += beta * k * model_.code_offset[size_t(p)][size_t(ch)];
+        }
       }
+      for (int ch = 0; ch < 3; ++ch) bias_[ch] = std::isfinite(bias[ch]) ? float(bias[ch]) : 0.0f;
     }
     for (int ch = 0; ch < 3; ++ch) {
       const float v = float(light.intensity[ch]);
       intensity_[ch] = std::isfinite(v) ? v : 0.0f;
+      epilogue_.scale[ch] = display ? intensity_[ch] : 1.0f;
+    }
+    if (display) {
+      epilogue_.table = srgb_decode_table(&epilogue_.segments);
+      epilogue_.exact = srgb_decode;
     }
     return {};
   }
@@ -147,12 +162,21 @@ class LightSpaceFrame final : public FrameProducer {
   void fill_rows(int y0, int y1, float* S) const override {
     const size_t row = size_t(model_.width) * 3;
     const size_t begin = size_t(y0) * row, end = size_t(y1) * row;
+    if (!model_.codes.empty())
+      return blend_span_u8(codes_, count_, bias_, epilogue_, begin, end, S);
+    // Every image a plane: blend, then decode the rows while they are in cache (measured
+    // faster than a decode fused into a pass over many images).
     blend_span(inputs_, count_, begin, end, S);
-    if (model_.space == FitSpace::kDisplay) {
-      srgb_decode_span(S + begin, end - begin, intensity_);
-    } else if (!model_.coefficients.empty()) {  // a truncated expansion may dip below 0
-      for (size_t j = begin; j < end; ++j) S[j] = S[j] > 0.0f ? S[j] : 0.0f;
-    }
+    if (model_.space == FitSpace::kDisplay) srgb_decode_span(S + begin, end - begin, intensity_);
+  }
+
+  // Compressed models: the decode and Eq. 1 fused into the blend's pass.
+  bool fill_rows_composited(int y0, int y1, const Eq1Layers& eq1, float* I) const override {
+    const size_t row = size_t(model_.width) * 3;
+    const size_t begin = size_t(y0) * row, end = size_t(y1) * row;
+    if (model_.codes.empty()) return false;  // the driver composites fill_rows' S
+    blend_span_u8(codes_, count_, bias_, epilogue_, begin, end, I, &eq1);
+    return true;
   }
 
   size_t bytes_held() const override { return model_.bytes(); }
@@ -162,6 +186,9 @@ class LightSpaceFrame final : public FrameProducer {
   std::unique_ptr<Interpolant> interpolant_;
   LightSpaceModel model_;
   BlendInput inputs_[kMaxBlendInputs];
+  BlendInput8 codes_[kMaxBlendInputs];
+  float bias_[3] = {0, 0, 0};
+  BlendEpilogue epilogue_;
   int count_ = 0;
   float intensity_[3] = {1, 1, 1};
 };
@@ -169,8 +196,9 @@ class LightSpaceFrame final : public FrameProducer {
 }  // namespace
 
 size_t LightSpaceModel::bytes() const {
-  size_t b = coefficients.size() * sizeof(float);
+  size_t b = coefficients.size() * sizeof(float) + code_scale.size() * 6 * sizeof(float);
   for (const HalfImage& p : planes) b += p.bytes();
+  for (const auto& c : codes) b += c.size();
   return b;
 }
 
@@ -304,6 +332,34 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
         model.planes[size_t(p + 1)].pixels[at + e] = to_plane(mean[e]);
     }
   });
+  // The planes as 8-bit codes, per plane and channel over its range.
+  const int count = int(model.planes.size());
+  model.codes.resize(size_t(count));
+  model.code_scale.resize(size_t(count));
+  model.code_offset.resize(size_t(count));
+  tbb::parallel_for(0, count, [&](int p) {
+    const std::vector<uint16_t>& h = model.planes[size_t(p)].pixels;
+    const std::vector<float>& lin = linear_table();
+    float lo[3] = {HUGE_VALF, HUGE_VALF, HUGE_VALF}, hi[3] = {-HUGE_VALF, -HUGE_VALF, -HUGE_VALF};
+    for (size_t e = 0; e < h.size(); ++e) {
+      const float v = lin[h[e]];
+      lo[e % 3] = std::min(lo[e % 3], v), hi[e % 3] = std::max(hi[e % 3], v);
+    }
+    float inv[3];
+    for (int c = 0; c < 3; ++c) {
+      if (!(hi[c] >= lo[c])) lo[c] = hi[c] = 0.0f;
+      const float scale = (hi[c] - lo[c]) / 255.0f;
+      model.code_scale[size_t(p)][size_t(c)] = scale;
+      model.code_offset[size_t(p)][size_t(c)] = lo[c];
+      inv[c] = scale > 0 ? 1.0f / scale : 0.0f;
+    }
+    std::vector<uint8_t>& q = model.codes[size_t(p)];
+    q.resize(h.size());
+    for (size_t e = 0; e < h.size(); ++e)
+      q[e] = uint8_t(std::clamp(std::lround((lin[h[e]] - lo[e % 3]) * inv[e % 3]), 0L, 255L));
+    model.planes[size_t(p)] = HalfImage();
+  });
+  model.planes.clear();
   model.build_seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return model;

@@ -201,6 +201,11 @@ __attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count
 
 }  // namespace
 
+const float* srgb_decode_table(int* segments) {
+  *segments = DecodeTable::kSegments;
+  return decode_table().v.data();
+}
+
 void srgb_decode_span(float* p, size_t count, const float scale[3]) {
 #if VLIGHT_X86_SIMD
   if (detail::have_avx2_fma_f16c()) return decode_span_avx2(p, count, scale);

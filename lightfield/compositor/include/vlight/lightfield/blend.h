@@ -27,6 +27,28 @@ struct BlendInput {
 void blend_span(const BlendInput* inputs, int count, size_t begin, size_t end, float* out,
                 const Eq1Layers* eq1 = nullptr);
 
+// Light-space planes of 8-bit codes (light_space.cpp's compressed models): a plane's value is
+// offset + scale * code, per channel, the scale folded into the weight and the offsets into one
+// bias per channel.
+struct BlendInput8 {
+  const uint8_t* codes = nullptr;  // interleaved RGB, same layout for every input
+  float weight[kBlendChannels] = {0, 0, 0};
+};
+// What follows the sum, per value: v = scale[j % 3] * f(max(sum, 0)), f the display decode from
+// a table of `segments` + 2 entries of srgb_decode at i / segments (linear interpolation; values
+// at or above 1 through `exact`), or the identity when `table` is null.
+struct BlendEpilogue {
+  const float* table = nullptr;
+  int segments = 0;
+  float (*exact)(float) = nullptr;
+  float scale[kBlendChannels] = {1, 1, 1};
+};
+// out[j] = epilogue(bias[j % 3] + sum_i inputs[i].weight[j % 3] * inputs[i].codes[j]) for j in
+// [begin, end) (multiples of 3), then Eq. 1 with `eq1` as blend_span. Allocates nothing.
+void blend_span_u8(const BlendInput8* inputs, int count, const float bias[kBlendChannels],
+                   const BlendEpilogue& epilogue, size_t begin, size_t end, float* out,
+                   const Eq1Layers* eq1 = nullptr);
+
 // The whole image of `elements` values (width * height * 3), in parallel (oneTBB).
 void blend(const BlendInput* inputs, int count, size_t elements, float* out);
 

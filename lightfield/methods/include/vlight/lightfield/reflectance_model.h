@@ -56,6 +56,8 @@ float srgb_decode(float display);
 // per-frame decode of every display-space blend (a 4096-segment table, error < 1e-6; AVX2
 // where the CPU has it). Allocates nothing.
 void srgb_decode_span(float* p, size_t count, const float scale[3]);
+// That table: `*segments` + 2 values of srgb_decode at i / segments (blend.h's BlendEpilogue).
+const float* srgb_decode_table(int* segments);
 
 struct FittedModel {
   ModelSpec spec;
