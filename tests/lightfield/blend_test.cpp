@@ -125,7 +125,8 @@ TEST(BlendU8, MatchesReferenceWithEpilogueAndEquationOne) {
   std::vector<float> table(kSegments + 2);
   for (int i = 0; i <= kSegments + 1; ++i) table[i] = float(i) / kSegments * float(i) / kSegments;
   for (int count : {0, 1, 3, 25}) {
-    for (size_t pixels : {size_t(1), size_t(17), size_t(64), size_t(101)}) {
+    // 2100 pixels: more than one tile of the AVX2 path.
+    for (size_t pixels : {size_t(1), size_t(17), size_t(64), size_t(101), size_t(2100)}) {
       const size_t n = pixels * 3;
       std::vector<std::vector<uint8_t>> planes(static_cast<size_t>(count), std::vector<uint8_t>(n));
       std::vector<BlendInput8> in(static_cast<size_t>(count));
@@ -150,7 +151,13 @@ TEST(BlendU8, MatchesReferenceWithEpilogueAndEquationOne) {
           }
           const Eq1Layers eq1{M.data(), K.data(), A.data(), 0.25f};
           std::vector<float> got(n, -7.0f);
-          blend_span_u8(in.data(), count, bias, ep, 0, n, got.data(), composite ? &eq1 : nullptr);
+          // From pixel 0, and from pixel 27 with the Eq. 1 layers at that pixel (a band).
+          const size_t from = pixels > 40 ? 27 : 0;
+          blend_span_u8(in.data(), count, bias, ep, 0, 3 * from, got.data(),
+                        composite ? &eq1 : nullptr);
+          const Eq1Layers band{M.data() + from, K.data() + from, A.data() + 3 * from, 0.25f};
+          blend_span_u8(in.data(), count, bias, ep, 3 * from, n, got.data(),
+                        composite ? &band : nullptr);
           for (size_t j = 0; j < n; ++j) {
             float s = bias[j % 3];
             for (int i = 0; i < count; ++i)

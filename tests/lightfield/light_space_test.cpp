@@ -105,9 +105,12 @@ TEST(LightSpace, CompressionIsExactForImagesOfLowRank) {
   Relighter full = relighter(*p, "kernel@linear", {}, 0.3),
             two = relighter(*p, "kernel:2@linear", {}, 0.3),
             one = relighter(*p, "kernel:1@linear", {}, 0.3);
-  // The mean and two planes of 16x12 RGB 8-bit codes, and 3 x 9 coefficients.
-  EXPECT_GE(two.bytes_held(), size_t(3 * kW * kH * 3 + 3 * 9 * 4));
-  EXPECT_LT(two.bytes_held(), size_t(3 * kW * kH * 3 * 2));
+  // The mean and two planes of 16x12 RGB: half floats in linear space, 8-bit codes in display
+  // space; 3 x 9 coefficients.
+  EXPECT_GE(two.bytes_held(), size_t(3 * kW * kH * 3 * 2 + 3 * 9 * 4));
+  Relighter two_display = relighter(*p, "kernel:2@display", {}, 0.3);
+  EXPECT_GE(two_display.bytes_held(), size_t(3 * kW * kH * 3 + 3 * 9 * 4));
+  EXPECT_LT(two_display.bytes_held(), size_t(3 * kW * kH * 3 * 2));
   double err2 = 0, err1 = 0;
   for (auto [x, y] : {std::pair{0.07, 0.03}, {-0.13, 0.11}, {0.18, -0.17}}) {
     Image f, c2, c1;
@@ -117,7 +120,7 @@ TEST(LightSpace, CompressionIsExactForImagesOfLowRank) {
     err2 = std::max(err2, max_abs_diff(f, c2));
     err1 = std::max(err1, max_abs_diff(f, c1));
   }
-  EXPECT_LT(err2, 4e-3);  // the 8-bit codes' rounding
+  EXPECT_LT(err2, 4e-3);  // the half-float planes' rounding
   EXPECT_GT(err1, 0.01);  // one plane too few: a real truncation
 }
 

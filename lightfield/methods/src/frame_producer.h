@@ -61,10 +61,11 @@ Expected<std::unique_ptr<FrameProducer>> make_weighted(const MethodContext& c) {
 struct LightSpaceModel {
   FitSpace space = FitSpace::kLinear;
   int width = 0, height = 0, lights = 0;
-  std::vector<HalfImage> planes;  // every image a plane (half floats); empty when compressed
+  std::vector<HalfImage> planes;  // half-float planes; empty when stored as codes
   std::vector<float> coefficients;
-  // Compressed: the planes as 8-bit codes, value = offset[c] + scale[c] * code per channel (as
-  // RTI formats store their coefficients): half the bytes a frame reads.
+  // Compressed in display space: the planes as 8-bit codes, value = offset[c] + scale[c] * code
+  // per channel (as RTI formats store their coefficients): half the bytes a frame reads. Linear
+  // planes stay in `planes` (half floats: HDR ranges would defeat 8 bits).
   std::vector<std::vector<uint8_t>> codes;
   std::vector<std::array<float, 3>> code_scale, code_offset;
   int plane_count() const { return int(codes.empty() ? planes.size() : codes.size()); }

@@ -128,6 +128,14 @@ class LightSpaceFrame final : public FrameProducer {
     };
     if (model_.coefficients.empty()) {  // every image a plane
       for (const Weight& w : info->weights) add(model_.planes[size_t(w.sample)], w.weight);
+    } else if (model_.codes.empty()) {  // half-float principal planes (linear)
+      const int planes = model_.plane_count();
+      for (int p = 0; p < planes; ++p) {
+        double beta = 0;
+        const float* a = &model_.coefficients[size_t(p) * model_.lights];
+        for (const Weight& w : info->weights) beta += w.weight * a[w.sample];
+        add(model_.planes[size_t(p)], beta);
+      }
     } else {  // 8-bit codes: the scales into the weights, the offsets into the bias
       double bias[3] = {0, 0, 0};
       const int planes = model_.plane_count();
@@ -164,10 +172,14 @@ class LightSpaceFrame final : public FrameProducer {
     const size_t begin = size_t(y0) * row, end = size_t(y1) * row;
     if (!model_.codes.empty())
       return blend_span_u8(codes_, count_, bias_, epilogue_, begin, end, S);
-    // Every image a plane: blend, then decode the rows while they are in cache (measured
-    // faster than a decode fused into a pass over many images).
+    // Half-float planes: blend, then decode the rows while they are in cache (measured faster
+    // than a decode fused into a pass over many images).
     blend_span(inputs_, count_, begin, end, S);
-    if (model_.space == FitSpace::kDisplay) srgb_decode_span(S + begin, end - begin, intensity_);
+    if (model_.space == FitSpace::kDisplay) {
+      srgb_decode_span(S + begin, end - begin, intensity_);
+    } else if (!model_.coefficients.empty()) {  // a truncated expansion may dip below 0
+      for (size_t j = begin; j < end; ++j) S[j] = S[j] > 0.0f ? S[j] : 0.0f;
+    }
   }
 
   // Compressed models: the decode and Eq. 1 fused into the blend's pass.
@@ -332,7 +344,13 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
         model.planes[size_t(p + 1)].pixels[at + e] = to_plane(mean[e]);
     }
   });
-  // The planes as 8-bit codes, per plane and channel over its range.
+  // Display-space planes as 8-bit codes, per plane and channel over its range (display values
+  // stay within a few units); scene-linear planes stay half floats, whose range HDR needs.
+  if (space != FitSpace::kDisplay) {
+    model.build_seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+    return model;
+  }
   const int count = int(model.planes.size());
   model.codes.resize(size_t(count));
   model.code_scale.resize(size_t(count));
