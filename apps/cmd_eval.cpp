@@ -1,6 +1,7 @@
 // vlight eval PKG [--methods LIST] [--truth PKG | --truth-scene SCENE|sample [--queries CSV]]
 //                 [--sets LIST] [--json] [--chart CHART.png] [--report REPORT.md] [--auto]
 // Default protocol: leave-one-out on the package.
+#include <algorithm>
 #include <cstdio>
 #include <filesystem>
 #include <sstream>
@@ -171,14 +172,17 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
            return kExitOk;
          }
          // The table on stdout.
-         std::printf("%-10s %9s %9s %7s %9s %10s\n", "method", "sRGB8 dB", "linear dB", "SSIM",
+         // The method column as wide as its longest name ("kernel:24@display").
+         int w = 10;
+         for (const auto& m : report->methods) w = std::max(w, int(m.method.size()));
+         std::printf("%-*s %9s %9s %7s %9s %10s\n", w, "method", "sRGB8 dB", "linear dB", "SSIM",
                      "worst dB", "ms/frame");
          for (const auto& m : report->methods) {
            if (!m.error.empty()) {
-             std::printf("%-10s not available: %s\n", m.method.c_str(), m.error.c_str());
+             std::printf("%-*s not available: %s\n", w, m.method.c_str(), m.error.c_str());
              continue;
            }
-           std::printf("%-10s %9.2f %9.2f %7.4f %9.2f %10.4f%s\n", m.method.c_str(),
+           std::printf("%-*s %9.2f %9.2f %7.4f %9.2f %10.4f%s\n", w, m.method.c_str(),
                        m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim,
                        m.worst_psnr_srgb8_db, m.ms_per_frame, m.pareto ? "  pareto" : "");
          }
