@@ -189,6 +189,22 @@ TEST_F(SessionTest, MethodsAreBuiltOnDemand) {
   EXPECT_NE(s->report().method_error.find("hsh:4"), std::string::npos) << s->report().method_error;
 }
 
+// A package's recommendation (eval --auto --save): the viewer starts on it when no --methods
+// are given, built in the background (a display-space blend reads every image).
+TEST_F(SessionTest, StartsOnThePackagesRecommendedMethod) {
+  Recommendation rec;
+  rec.method = "knn:2@display";
+  ASSERT_TRUE(save_recommendation(options_.package, rec).ok());
+  options_.methods.clear();
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  ASSERT_TRUE(s->step().ok());
+  s->wait_ready();
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_EQ(s->report().method, "knn:2@display");
+  EXPECT_TRUE(s->report().method_error.empty()) << s->report().method_error;
+}
+
 TEST_F(SessionTest, LayersViewIsFivePanelsWide) {
   options_.layers = true;
   auto s = open(options_);
