@@ -266,9 +266,11 @@ void draw(const std::vector<ChartPoint>& points, const ChartOptions& options, co
       xs.push_back(std::log10(points[size_t(i)].ms_per_frame));
       ys.push_back(points[size_t(i)].accuracy_db);
     }
-    plcol0(kColGrid);
-    pllsty(2);  // dashed
+    plcol0(kColFront);
+    pllsty(2);  // dashed, thinner than the front
+    plwidth(1.5);
     plline(PLINT(xs.size()), xs.data(), ys.data());
+    plwidth(1.0);
     pllsty(1);
   }
 
