@@ -108,8 +108,14 @@ struct RenderCommand {
     if (!p) return p.error();
     src->package.emplace(std::move(*p));
     RelightOptions options = ropt;
-    if (!method_given)  // the package's recommendation, when it has one
+    if (!method_given) {  // the package's recommendation, when it has one
       if (Status s = apply_recommendation(*src->package, &options); !s) return s.error();
+      // In another space than it was measured in, kernel's width is chosen again.
+      const MethodSpec& m = options.method;
+      if (options.space && *options.space != m.space.value_or(m.traits().default_space))
+        options.kernel_width = options.kernel_lambda = 0;
+    }
+    if (options.space) options.method.space = options.space;  // named as rendered
     auto r = Relighter::create(*src->package, options);
     if (!r) return r.error();
     src->relighter.emplace(std::move(*r));
