@@ -71,7 +71,7 @@ TEST(DomeBenchmark, TallReliefWithHardShadows) {
   EXPECT_GT(f["delaunay@display"], f["delaunay"] + 0.4);
 }
 
-// Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 30.97,
+// Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 30.95,
 // kernel@linear 30.75. kernel is +2.7 dB over delaunay; 24 planes lose 2.8 dB of it here (the
 // glossy highlights are not of low rank over 49 lights).
 TEST(DomeBenchmark, ShallowReliefWithGloss) {
