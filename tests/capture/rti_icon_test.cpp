@@ -29,15 +29,20 @@ constexpr double kMinDelaunayDb = 31.0;
 constexpr double kMinHsh3DisplayDb = 25.0;
 constexpr double kMinDisplayOverLinearDb = 3.5;  // why display-referred fits are the default
 
-TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
-  const fs::path data = fs::path(VLIGHT_SHARED_DIR) / "datasets/rti-icon";
-  if (!fs::exists(data / "dirs.lp")) GTEST_SKIP() << data << " is absent";
-  TempDir dir;
+// The capture's photographs and dirs.lp into a package at `dest`.
+auto ingest_icon(const fs::path& data, const fs::path& dest) {
   capture::IngestOptions o;
   o.folder = data;
   o.lp = data / "dirs.lp";
   o.progress = false;
-  auto r = capture::ingest(o, dir / "icon.vlight");
+  return capture::ingest(o, dest);
+}
+
+TEST(RtiIcon, IngestCheckAndLeaveOneOut) {
+  const fs::path data = fs::path(VLIGHT_SHARED_DIR) / "datasets/rti-icon";
+  if (!fs::exists(data / "dirs.lp")) GTEST_SKIP() << data << " is absent";
+  TempDir dir;
+  auto r = ingest_icon(data, dir / "icon.vlight");
   ASSERT_TRUE(r.ok()) << r.message();
   EXPECT_EQ(r->images, 72);
   EXPECT_TRUE(r->warnings.empty());
@@ -162,11 +167,7 @@ TEST(RtiIcon, AutoChoiceHoldsOnPhotographsItWasNotMadeOn) {
   const fs::path data = fs::path(VLIGHT_SHARED_DIR) / "datasets/rti-icon";
   if (!fs::exists(data / "dirs.lp")) GTEST_SKIP() << data << " is absent";
   TempDir dir;
-  capture::IngestOptions io;
-  io.folder = data;
-  io.lp = data / "dirs.lp";
-  io.progress = false;
-  ASSERT_TRUE(capture::ingest(io, dir / "icon.vlight").ok());
+  ASSERT_TRUE(ingest_icon(data, dir / "icon.vlight").ok());
   auto pkg = Package::open(dir / "icon.vlight");
   ASSERT_TRUE(pkg.ok());
   eval::EvalOptions o;

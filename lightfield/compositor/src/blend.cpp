@@ -13,6 +13,15 @@
 namespace vlight::lightfield {
 namespace {
 
+// Eq. 1 in place on out[begin, end), `eq1`'s layers at pixel -first of the span (the portable
+// paths and the vector paths' remainders).
+void composite_tail(const Eq1Layers& eq1, size_t begin, size_t end, size_t first, float* out) {
+  const float* M = eq1.M ? eq1.M + first : nullptr;
+  const float* K = eq1.K ? eq1.K + first : nullptr;
+  const uint16_t* A = eq1.A ? eq1.A + 3 * first : nullptr;
+  detail::composite_portable(out + begin, M, K, A, eq1.t, 0, (end - begin) / 3, out + begin);
+}
+
 // `eq1`'s pointers are at pixel -first of this span (the span starts `first` pixels into the
 // one they were given for).
 void blend_portable(const BlendInput* in, int count, size_t begin, size_t end, float* out,
@@ -28,13 +37,7 @@ void blend_portable(const BlendInput* in, int count, size_t begin, size_t end, f
       out[j + 2] += w2 * t[p[j + 2]];
     }
   }
-  if (eq1) {
-    const size_t n = (end - begin) / 3;
-    const float* M = eq1->M ? eq1->M + first : nullptr;
-    const float* K = eq1->K ? eq1->K + first : nullptr;
-    const uint16_t* A = eq1->A ? eq1->A + 3 * first : nullptr;
-    detail::composite_portable(out + begin, M, K, A, eq1->t, 0, n, out + begin);
-  }
+  if (eq1) composite_tail(*eq1, begin, end, first, out);
 }
 
 #if VLIGHT_X86_SIMD
@@ -115,13 +118,7 @@ void blend_u8_portable(const BlendInput8* in, int count, const float bias[3],
     out[j + 1] = apply_epilogue(ep, a1, 1);
     out[j + 2] = apply_epilogue(ep, a2, 2);
   }
-  if (eq1) {
-    const size_t n = (end - begin) / 3;
-    const float* M = eq1->M ? eq1->M + first : nullptr;
-    const float* K = eq1->K ? eq1->K + first : nullptr;
-    const uint16_t* A = eq1->A ? eq1->A + 3 * first : nullptr;
-    detail::composite_portable(out + begin, M, K, A, eq1->t, 0, n, out + begin);
-  }
+  if (eq1) composite_tail(*eq1, begin, end, first, out);
 }
 
 #if VLIGHT_X86_SIMD

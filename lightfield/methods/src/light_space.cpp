@@ -136,7 +136,7 @@ class LightSpaceFrame final : public FrameProducer {
         for (const Weight& w : info->weights) beta += w.weight * a[w.sample];
         add(model_.planes[size_t(p)], beta);
       }
-    } else {  // 8-bit codes: the scales into the weights, the offsets into the bias
+    } else {  // 8-bit codes (display only): the scales into the weights, the offsets the bias
       double bias[3] = {0, 0, 0};
       const int planes = model_.plane_count();
       for (int p = 0; p < planes; ++p) {
@@ -147,18 +147,17 @@ class LightSpaceFrame final : public FrameProducer {
         BlendInput8& in = codes_[count_++];
         in.codes = model_.codes[size_t(p)].data();
         for (int ch = 0; ch < 3; ++ch) {
-          const double k = display ? 1.0 : light.intensity[ch];
-          const float v = float(beta * k * model_.code_scale[size_t(p)][size_t(ch)]);
+          const float v = float(beta * model_.code_scale[size_t(p)][size_t(ch)]);
           in.weight[ch] = std::isfinite(v) ? v : 0.0f;
-          bias[ch] += beta * k * model_.code_offset[size_t(p)][size_t(ch)];
+          bias[ch] += beta * model_.code_offset[size_t(p)][size_t(ch)];
         }
       }
       for (int ch = 0; ch < 3; ++ch) bias_[ch] = std::isfinite(bias[ch]) ? float(bias[ch]) : 0.0f;
     }
+    // Display: the light's intensity after the decode (linear: already in the weights).
     for (int ch = 0; ch < 3; ++ch) {
       const float v = float(light.intensity[ch]);
-      intensity_[ch] = std::isfinite(v) ? v : 0.0f;
-      epilogue_.scale[ch] = display ? intensity_[ch] : 1.0f;
+      epilogue_.scale[ch] = !display ? 1.0f : std::isfinite(v) ? v : 0.0f;
     }
     if (display) {
       epilogue_.table = srgb_decode_table(&epilogue_.segments);
@@ -176,7 +175,7 @@ class LightSpaceFrame final : public FrameProducer {
     // than a decode fused into a pass over many images).
     blend_span(inputs_, count_, begin, end, S);
     if (model_.space == FitSpace::kDisplay) {
-      srgb_decode_span(S + begin, end - begin, intensity_);
+      srgb_decode_span(S + begin, end - begin, epilogue_.scale);
     } else if (!model_.coefficients.empty()) {  // a truncated expansion may dip below 0
       for (size_t j = begin; j < end; ++j) S[j] = S[j] > 0.0f ? S[j] : 0.0f;
     }
@@ -202,7 +201,6 @@ class LightSpaceFrame final : public FrameProducer {
   float bias_[3] = {0, 0, 0};
   BlendEpilogue epilogue_;
   int count_ = 0;
-  float intensity_[3] = {1, 1, 1};
 };
 
 }  // namespace
