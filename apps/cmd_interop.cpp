@@ -1,6 +1,7 @@
 // vlight export PKG|MODEL [--lp OUT.lp] [--ptm OUT.ptm] [--hsh OUT.rti] [--model OUT.exr]
 // vlight import FOLDER [--lp DIRS.lp] -o PKG   (an RTI capture: photographs + .lp)
 // vlight import FILE.ptm|FILE.rti -o MODEL.exr (an RTI model as vlight's model file)
+#include <chrono>
 #include <cstdio>
 #include <filesystem>
 #include <optional>
@@ -11,6 +12,7 @@
 #include "vlight/interop/rti_formats.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/reflectance_model.h"
+#include "vlight/lightfield/relighter.h"
 
 namespace vlight::cli {
 namespace fs = std::filesystem;
@@ -41,12 +43,10 @@ Status export_lp(const lightfield::Package& pkg, const std::string& lp, size_t* 
 
 void add_export(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
-    std::string input, lp, ptm, hsh, model,
-        ptm_format = "lrgb", method,
-        fit_space = lightfield::to_string(lightfield::kDefaultFitSpace);
+    std::string input, lp, ptm, hsh, model, ptm_format = "lrgb", method, space;
     int order = 3;
     ReportOptions report;
-    bool order_given = false, fit_space_given = false;
+    bool order_given = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -72,11 +72,14 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
       ->each([opt](const std::string&) { opt->order_given = true; });
   auto* model =
       app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method");
-  app->add_option("--method", opt->method, "Model for --model: ptm or hsh:N")->needs(model);
-  app->add_option("--fit-space", opt->fit_space, "Fit space for --model: linear or display")
-      ->capture_default_str()
-      ->needs(model)
-      ->each([opt](const std::string&) { opt->fit_space_given = true; });
+  app->add_option("--method", opt->method,
+                  "Model for --model: ptm, hsh:N or kernel:K (K light-space planes; optionally "
+                  "@display or @linear)")
+      ->needs(model);
+  app->add_option("--space,--fit-space", opt->space,
+                  "Working space for --model: linear or display (default: the method's own, "
+                  "README \"Working space\")")
+      ->needs(model);
   opt->report.add(app);
   out->push_back(
       {app, [opt]() {
@@ -90,23 +93,33 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
          }
          const interop::PtmFormat ptm_format =
              opt->ptm_format == "rgb" ? interop::PtmFormat::kRgb : interop::PtmFormat::kLrgb;
-         auto space = parse_fit_space(opt->fit_space);
-         if (!space) throw UsageError{"--fit-space: " + space.message()};
-         std::optional<ModelSpec> model_spec;
+         const std::optional<FitSpace> space = parse_space_option(opt->space);
+         std::optional<ModelSpec> model_spec;     // converting a model file: what it must be
+         std::optional<MethodSpec> model_method;  // from a package: the method to build
          if (!opt->model.empty()) {
            std::error_code ec;
-           if (opt->method.empty() && !fs::is_regular_file(opt->input, ec))
-             throw UsageError{"--model needs --method ptm or hsh:N"};
-           if (!opt->method.empty()) {
+           const bool from_file = fs::is_regular_file(opt->input, ec);
+           if (opt->method.empty() && !from_file)
+             throw UsageError{"--model needs --method ptm, hsh:N or kernel:K"};
+           if (!opt->method.empty() && from_file) {
              auto ms = parse_model_spec(opt->method);
              if (!ms) throw UsageError{"--method: " + ms.message()};
              model_spec = *ms;
+           } else if (!opt->method.empty()) {
+             auto ms = parse_method(opt->method);
+             if (!ms) throw UsageError{"--method: " + ms.message()};
+             if (!ms->entry->make_model)
+               throw UsageError{"--method: " + ms->name() +
+                                " has no model file (ptm, hsh:N and kernel:K have)"};
+             model_method = *ms;
            }
+           if (from_file && space) throw UsageError{"--space: a model file keeps its own space"};
            const std::string ext = fs::path(opt->model).extension().string();
            if (ext != ".exr" && ext != ".EXR")
              throw UsageError{"--model: '" + opt->model + "' must end in .exr"};
          }
          nlohmann::json report = {{"input", opt->input}};
+         std::string model_line;  // what was built, for the "wrote" line
 
          std::error_code ec;
          if (fs::is_regular_file(opt->input, ec)) {
@@ -165,11 +178,32 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
              report["hsh"] = opt->hsh;
            }
            if (!opt->model.empty()) {
-             auto m = fit(*model_spec, *space);
+             RelightOptions ro;
+             ro.method = *model_method;
+             ro.space = space;
+             ro.progress = !opt->report.quiet;
+             const auto t0 = std::chrono::steady_clock::now();
+             auto m = build_model(*pkg, ro);
              if (!m) return fail(m.error());
+             const double seconds =
+                 std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
              if (Status s = write_model_exr(opt->model, *m); !s) return fail(s.error());
              report["model"] = opt->model;
-             report["fit_space"] = to_string(*space);
+             report["method"] = m->spec.name();
+             report["fit_space"] = to_string(m->space);
+             report["build_seconds"] = seconds;
+             report["bytes"] = m->bytes();
+             report["terms"] = m->spec.terms();
+             if (m->spec.basis == ModelSpec::Basis::kKernel) {
+               report["kernel_width"] = m->kernel.width;
+               report["kernel_lambda"] = m->kernel.lambda;
+             }
+             char line[200];
+             std::snprintf(line, sizeof(line),
+                           "%s, %s, %d planes of %dx%d, %.1f MB, built in %.2f s",
+                           m->spec.name().c_str(), to_string(m->space), m->spec.terms(), m->width,
+                           m->height, double(m->bytes()) / 1e6, seconds);
+             model_line = line;
            }
          }
          if (opt->report.json) {
@@ -177,7 +211,10 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
          } else {
            for (const char* key : {"lp", "ptm", "hsh", "model"})
              if (report.contains(key))
-               std::printf("wrote %s\n", report[key].get<std::string>().c_str());
+               std::printf("wrote %s%s\n", report[key].get<std::string>().c_str(),
+                           key == std::string("model") && !model_line.empty()
+                               ? (" (" + model_line + ")").c_str()
+                               : "");
          }
          return kExitOk;
        }});

@@ -68,15 +68,27 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
            nlohmann::json j = {
                {"model", opt->package},        {"method", model->spec.name()},
                {"terms", model->spec.terms()}, {"width", model->width},
-               {"height", model->height},      {"fit_space", to_string(model->space)}};
-           if (opt->report.json)
+               {"height", model->height},      {"fit_space", to_string(model->space)},
+               {"bytes", model->bytes()}};
+           const bool kernel = model->spec.basis == ModelSpec::Basis::kKernel;
+           if (kernel) {
+             j["kernel_lights"] = model->kernel.directions.size();
+             j["kernel_width"] = model->kernel.width;
+             j["kernel_lambda"] = model->kernel.lambda;
+           }
+           if (opt->report.json) {
              print_json(j);
-           else
-             std::printf(
-                 "%s\n  model    %s (%d terms per channel)\n  size     %dx%d\n  fitted   %s "
-                 "values\n",
-                 opt->package.c_str(), model->spec.name().c_str(), model->spec.terms(),
-                 model->width, model->height, to_string(model->space));
+             return kExitOk;
+           }
+           std::printf(
+               "%s\n  model    %s (%d terms per channel)\n  size     %dx%d, %.1f MB\n  fitted   "
+               "%s values\n",
+               opt->package.c_str(), model->spec.name().c_str(), model->spec.terms(), model->width,
+               model->height, double(model->bytes()) / 1e6, to_string(model->space));
+           if (kernel)
+             std::printf("  kernel   %zu light directions, width %.4g, lambda %.3g\n",
+                         model->kernel.directions.size(), model->kernel.width,
+                         model->kernel.lambda);
            return kExitOk;
          }
          auto pkg = Package::open(opt->package);

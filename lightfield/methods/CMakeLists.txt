@@ -22,6 +22,7 @@ vlight_add_library(lightfield_methods
     vlight::lightfield_database
     vlight::lightfield_compositor
   PRIVATE_LIBS
+    nlohmann_json::nlohmann_json
     OpenImageIO::OpenImageIO
     ${OpenCV_LIBS}
     TBB::tbb)

@@ -554,6 +554,27 @@ TEST_F(Cli, FittedModelsRenderExportImportAndRenderAgain) {
       0);
   EXPECT_EQ(slurp(path("rgb.ptm")).rfind("PTM_1.2\nPTM_FORMAT_RGB\n", 0), 0u);
   EXPECT_EQ(vlight("export " + P + " --model " + path("n.exr").string()).status, 2);  // no --method
+  // kernel:K as a model file: its build time and bytes reported, described by info, rendered on
+  // its own; a blend has no model file.
+  r = vlight("export " + P + " -q --model " + path("k.exr").string() + " --method kernel:3 --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  json kj = json::parse(r.out);
+  EXPECT_EQ(kj["method"], "kernel:3");
+  EXPECT_EQ(kj["fit_space"], "display");
+  EXPECT_EQ(kj["terms"], 4);
+  EXPECT_GT(kj["build_seconds"].get<double>(), 0.0);
+  EXPECT_EQ(kj["bytes"], 4 * 48 * 36 * 3 * 2);
+  r = vlight("info " + path("k.exr").string() + " --json");
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(json::parse(r.out)["kernel_lights"], 9);
+  r = vlight("render " + path("k.exr").string() + " --pos 0.1,-0.2,-1 -q -o " +
+             path("k.png").string());
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(
+      vlight("export " + P + " --model " + path("d.exr").string() + " --method delaunay").status,
+      2);
+  EXPECT_EQ(vlight("export " + path("k.exr").string() + " --hsh " + path("k.rti").string()).status,
+            1);                                // an RTI file holds HSH only
   EXPECT_EQ(vlight("export " + P).status, 2);  // nothing to export
   r = vlight("import " + path("m.ptm").string() + " --json -o " + path("imported.exr").string());
   ASSERT_EQ(r.status, 0) << r.err;

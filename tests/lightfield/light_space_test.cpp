@@ -168,6 +168,84 @@ TEST(LightSpace, FailureCasesStayFinite) {
     }
 }
 
+// kernel:K as a model file (vlight export --model): written, read back and evaluated on its own
+// (render MODEL.exr), it gives the package's frame at the same light.
+TEST(KernelModel, TheModelFileRendersThePackagesFrame) {
+  TempDir dir;
+  write_package(dir / "p.vlight", [](int i) { return test_image(kW, kH, i); });
+  auto p = Package::open(dir / "p.vlight");
+  ASSERT_TRUE(p.ok());
+  const glm::dvec3 centre = p->manifest().domain.object_center;
+  // Tolerance: half-float planes in both (linear); 8-bit planes in the package's display frame
+  // against the file's half floats (display).
+  for (auto [method, tolerance] : {std::pair{"kernel:3@linear", 2e-3},
+                                   {"kernel@linear", 2e-3},
+                                   {"kernel:3@display", 2e-2},
+                                   {"kernel:8", 2e-2}}) {
+    RelightOptions o;
+    o.method = *parse_method(method);
+    auto model = build_model(*p, o);
+    ASSERT_TRUE(model.ok()) << method << ": " << model.message();
+    EXPECT_EQ(model->spec.basis, ModelSpec::Basis::kKernel);
+    EXPECT_EQ(model->space, o.method.space.value_or(FitSpace::kDisplay)) << method;
+    ASSERT_TRUE(write_model_exr(dir / "k.exr", *model).ok());
+    auto back = read_model_exr(dir / "k.exr");
+    ASSERT_TRUE(back.ok()) << back.message();
+    EXPECT_EQ(back->spec.name(), model->spec.name());
+    EXPECT_EQ(back->kernel.directions.size(), model->kernel.directions.size());
+    EXPECT_EQ(back->kernel.width, model->kernel.width);  // JSON keeps every digit
+    Relighter r = relighter(*p, method);
+    EXPECT_EQ(r.tuning().kernel_width, back->kernel.width) << method;
+    double worst = 0;
+    for (auto [x, y] : {std::pair{0.07, 0.03}, {-0.13, 0.11}, {0.2, 0.0}}) {
+      const VirtualLight l = at(x, y);
+      Image want, got;
+      ASSERT_TRUE(r.render(l, &want).ok());
+      back->evaluate(rig_to_rti_direction(l.position - centre), glm::dvec3(1.0), &got);
+      worst = std::max(worst, max_abs_diff(want, got));
+    }
+    EXPECT_LT(worst, tolerance) << method;
+  }
+  // Not a per-pixel model: no file.
+  RelightOptions o;
+  o.method = *parse_method("delaunay");
+  EXPECT_FALSE(build_model(*p, o).ok());
+}
+
+TEST(KernelModel, ADamagedBasisIsRefusedNamingTheField) {
+  TempDir dir;
+  write_package(dir / "p.vlight", [](int i) { return test_image(kW, kH, i); });
+  auto p = Package::open(dir / "p.vlight");
+  ASSERT_TRUE(p.ok());
+  RelightOptions o;
+  o.method = *parse_method("kernel:2");
+  auto model = build_model(*p, o);
+  ASSERT_TRUE(model.ok()) << model.message();
+  FittedModel bad = *model;
+  bad.kernel.directions[3] *= 2.0;
+  ASSERT_TRUE(write_model_exr(dir / "bad.exr", bad).ok());
+  auto r = read_model_exr(dir / "bad.exr");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("bad.exr: vlight:kernel: directions[3]"), std::string::npos)
+      << r.message();
+  bad = *model;
+  bad.kernel.projection.pop_back();
+  EXPECT_FALSE(write_model_exr(dir / "short.exr", bad).ok());
+  bad = *model;
+  bad.kernel.width = -1;
+  ASSERT_TRUE(write_model_exr(dir / "width.exr", bad).ok());
+  r = read_model_exr(dir / "width.exr");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("vlight:kernel: width"), std::string::npos) << r.message();
+  EXPECT_FALSE(parse_model_spec("kernel:0").ok());
+  EXPECT_FALSE(parse_model_spec("kernel:256").ok());
+  EXPECT_EQ(parse_model_spec("kernel:24")->terms(), 25);
+  // A kernel spec is not a least-squares fit.
+  FitOptions fo;
+  fo.spec = *parse_model_spec("kernel:4");
+  EXPECT_FALSE(fit_model(*p, fo).ok());
+}
+
 TEST(LightSpace, NearfieldRefusesTheDisplaySpace) {
   EXPECT_FALSE(parse_method("nearfield@display").ok());
   EXPECT_TRUE(parse_method("nearfield@linear").ok());

@@ -3,11 +3,13 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <cstring>
 
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/detail/eq1.h"
+#include "vlight/lightfield/detail/srgb_avx2.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {
@@ -60,11 +62,16 @@ __attribute__((target("avx2,f16c,fma"))) void blend_avx2(const BlendInput* in, i
   if (eq1)
     for (int i = 0; i < count; ++i)
       for (int v = 0; v < 3; ++v) w[i][v] = _mm256_mul_ps(w[i][v], _mm256_set1_ps(1.0f - eq1->t));
+  // Each input's next lines asked for 256 bytes ahead: many inputs are many short streams
+  // (kernel over 36 images: 16 ms instead of 24-29 ms at 1920x1080, 2 cores).
+  constexpr size_t pf = 256;
   size_t j = begin;
   for (; j + 48 <= end; j += 48) {
     __m256 a0 = _mm256_setzero_ps(), a1 = a0, a2 = a0, a3 = a0, a4 = a0, a5 = a0;
     for (int i = 0; i < count; ++i) {
       const __m128i* p = reinterpret_cast<const __m128i*>(in[i].pixels + j);
+      _mm_prefetch(reinterpret_cast<const char*>(p) + pf, _MM_HINT_T0);
+      _mm_prefetch(reinterpret_cast<const char*>(p) + pf + 64, _MM_HINT_T0);
       a0 = _mm256_fmadd_ps(w[i][0], _mm256_cvtph_ps(_mm_loadu_si128(p + 0)), a0);
       a1 = _mm256_fmadd_ps(w[i][1], _mm256_cvtph_ps(_mm_loadu_si128(p + 1)), a1);
       a2 = _mm256_fmadd_ps(w[i][2], _mm256_cvtph_ps(_mm_loadu_si128(p + 2)), a2);
@@ -142,12 +149,18 @@ VLIGHT_AVX2 inline __m256 finish_u8(__m256 a, __m256 scale, const BlendEpilogue&
   if (ep.table) {
     const __m256 one = _mm256_set1_ps(1.0f);
     const __m256 over = _mm256_cmp_ps(x, one, _CMP_GE_OQ);
-    const __m256 t = _mm256_mul_ps(_mm256_min_ps(x, one), _mm256_set1_ps(float(ep.segments)));
-    const __m256i i = _mm256_min_epi32(_mm256_cvttps_epi32(t), _mm256_set1_epi32(ep.segments - 1));
-    const __m256 f = _mm256_sub_ps(t, _mm256_cvtepi32_ps(i));
-    const __m256 v0 = _mm256_i32gather_ps(ep.table, i, 4);
-    const __m256 v1 = _mm256_i32gather_ps(ep.table + 1, i, 4);
-    __m256 d = _mm256_fmadd_ps(f, _mm256_sub_ps(v1, v0), v0);
+    __m256 d;
+    if (ep.srgb) {
+      d = detail::srgb_decode_unit_avx2(_mm256_min_ps(x, _mm256_set1_ps(0.99999994f)));
+    } else {
+      const __m256 t = _mm256_mul_ps(_mm256_min_ps(x, one), _mm256_set1_ps(float(ep.segments)));
+      const __m256i i =
+          _mm256_min_epi32(_mm256_cvttps_epi32(t), _mm256_set1_epi32(ep.segments - 1));
+      const __m256 f = _mm256_sub_ps(t, _mm256_cvtepi32_ps(i));
+      const __m256 v0 = _mm256_i32gather_ps(ep.table, i, 4);
+      const __m256 v1 = _mm256_i32gather_ps(ep.table + 1, i, 4);
+      d = _mm256_fmadd_ps(f, _mm256_sub_ps(v1, v0), v0);
+    }
     if (int m = _mm256_movemask_ps(over)) {
       alignas(32) float raw[8], dec[8];
       _mm256_store_ps(raw, x);
@@ -161,47 +174,109 @@ VLIGHT_AVX2 inline __m256 finish_u8(__m256 a, __m256 scale, const BlendEpilogue&
   return _mm256_mul_ps(x, scale);
 }
 
-// As blend_avx2: 8 pixels (24 values) in three vectors, the channel pattern rotated; the codes
-// widened 8 at a time; the epilogue's decode by table gathers, then Eq. 1 in the same pass.
+// The fixed-point weights of blend_u8_avx2: q_ic = round(w_ic f_c), f_c as large as keeps every
+// |q_ic| <= 32767 and every sum of 255 |q_ic| within int32; *inv = 1 / f_c.
+struct FixedWeights {
+  // Per pair of planes (a, b) and vector v of a 24-value block, 16 int16 weights: lane 2l is
+  // plane a's, lane 2l + 1 plane b's, for value 8 v + l's channel (an odd count's last pair:
+  // b = a with weight 0).
+  alignas(32) int16_t q[(kMaxBlendInputs + 1) / 2][3][16];
+  float inv[3] = {1, 1, 1};
+};
+
+void fixed_weights(const BlendInput8* in, int count, FixedWeights* out) {
+  double f[3];
+  for (int c = 0; c < 3; ++c) {
+    double max_w = 0, sum_w = 0;
+    for (int i = 0; i < count; ++i) {
+      const double w = std::abs(double(in[i].weight[c]));
+      if (!std::isfinite(w)) continue;
+      max_w = std::max(max_w, w);
+      sum_w += w;
+    }
+    f[c] = max_w > 0 ? std::min(32767.0 / max_w, 2.1e9 / (255.0 * sum_w)) : 1.0;
+    out->inv[c] = float(1.0 / f[c]);
+  }
+  auto quantise = [&](int i, int c) -> int16_t {
+    const double w = i < count ? double(in[i].weight[c]) * f[c] : 0.0;
+    return std::isfinite(w) ? int16_t(std::clamp(std::lround(w), -32767L, 32767L)) : int16_t(0);
+  };
+  for (int p = 0; p < (count + 1) / 2; ++p)
+    for (int v = 0; v < 3; ++v)
+      for (int l = 0; l < 8; ++l) {
+        const int c = (8 * v + l) % 3;
+        out->q[p][v][2 * l] = quantise(2 * p, c);
+        out->q[p][v][2 * l + 1] = quantise(2 * p + 1, c);
+      }
+}
+
+// Two planes' 8 codes each, interleaved and widened to 16 int16 (a0 b0 a1 b1 ...), times their
+// weights and summed in pairs: 8 int32 sums (vpmaddwd).
+VLIGHT_AVX2 inline __m256i madd_pair(const uint8_t* a, const uint8_t* b, const int16_t* w) {
+  const __m128i x = _mm_unpacklo_epi8(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(a)),
+                                      _mm_loadl_epi64(reinterpret_cast<const __m128i*>(b)));
+  return _mm256_madd_epi16(_mm256_cvtepu8_epi16(x),
+                           _mm256_load_si256(reinterpret_cast<const __m256i*>(w)));
+}
+
+// 8 pixels (24 values) in three vectors, the channel pattern rotated; the codes in fixed point,
+// two planes per vpmaddwd, four pairs per pass over a tile of int32 sums in L1; then the sums
+// back to float, the epilogue's decode by table gathers, and Eq. 1 in the same pass.
 VLIGHT_AVX2 void blend_u8_avx2(const BlendInput8* in, int count, const float bias[3],
                                const BlendEpilogue& ep, size_t begin, size_t end, float* out,
                                const Eq1Layers* eq1) {
-  __m256 w[kMaxBlendInputs][3];
-  for (int i = 0; i < count; ++i)
-    for (int v = 0; v < 3; ++v) w[i][v] = rgb_pattern(in[i].weight, v);
-  const __m256 b0 = rgb_pattern(bias, 0), b1 = rgb_pattern(bias, 1), b2 = rgb_pattern(bias, 2);
-  const __m256 s0 = rgb_pattern(ep.scale, 0), s1 = rgb_pattern(ep.scale, 1),
-               s2 = rgb_pattern(ep.scale, 2);
+  FixedWeights fw;
+  fixed_weights(in, count, &fw);
+  const int pairs = (count + 1) / 2;
+  const __m256 bias_v[3] = {rgb_pattern(bias, 0), rgb_pattern(bias, 1), rgb_pattern(bias, 2)};
+  const __m256 inv_v[3] = {rgb_pattern(fw.inv, 0), rgb_pattern(fw.inv, 1), rgb_pattern(fw.inv, 2)};
+  const __m256 scale_v[3] = {rgb_pattern(ep.scale, 0), rgb_pattern(ep.scale, 1),
+                             rgb_pattern(ep.scale, 2)};
   const detail::Eq1Avx2 e(eq1 ? eq1->t : 0.0f);
   // Tiles of kTile values: each plane's codes stream through the tile contiguously (1.5 KB),
-  // the sums stay in L1; 25 planes read 48 bytes at a time would defeat the prefetchers.
+  // the sums stay in L1; 25 planes read 24 bytes at a time would defeat the prefetchers.
   constexpr size_t kTile = 48 * 128;
-  alignas(32) float acc[kTile];
-  const __m256 bias_v[3] = {b0, b1, b2}, scale_v[3] = {s0, s1, s2};
+  alignas(32) int32_t acc[kTile];
+  // Up to 32 planes per pass over the tile (kernel:24's 25 in one), each prefetched 256 bytes
+  // ahead: measured 9.2 ms against 11.7 ms with 8 planes per pass and no prefetch, and 15 ms
+  // for the float sums this replaced (BM_RenderLightSpace, 2 cores).
+  constexpr int kPairsPerPass = 16;
+  constexpr size_t kPrefetch = 256;
   size_t j = begin;
   for (; j + 48 <= end;) {
     const size_t n = std::min(kTile, (end - j) / 48 * 48);
-    for (size_t k = 0; k < n; k += 24)
-      for (int v = 0; v < 3; ++v) _mm256_store_ps(acc + k + 8 * v, bias_v[v]);
-    for (int i = 0; i < count; ++i) {
-      const uint8_t* q = in[i].codes + j;
+    std::fill(acc, acc + n, 0);
+    for (int p0 = 0; p0 < pairs; p0 += kPairsPerPass) {
+      const int p1 = std::min(pairs, p0 + kPairsPerPass);
       for (size_t k = 0; k < n; k += 24)
         for (int v = 0; v < 3; ++v) {
-          float* a = acc + k + 8 * v;
-          _mm256_store_ps(a,
-                          _mm256_fmadd_ps(w[i][v], load_codes(q + k + 8 * v), _mm256_load_ps(a)));
+          int32_t* a = acc + k + 8 * v;
+          __m256i sum = _mm256_load_si256(reinterpret_cast<const __m256i*>(a));
+          for (int p = p0; p < p1; ++p) {
+            const uint8_t* qa = in[2 * p].codes + j + k + 8 * v;
+            const uint8_t* qb = 2 * p + 1 < count ? in[2 * p + 1].codes + j + k + 8 * v : qa;
+            if (v == 0) {  // many short streams: ask for each plane's next lines ahead
+              _mm_prefetch(reinterpret_cast<const char*>(qa) + kPrefetch, _MM_HINT_T0);
+              _mm_prefetch(reinterpret_cast<const char*>(qb) + kPrefetch, _MM_HINT_T0);
+            }
+            sum = _mm256_add_epi32(sum, madd_pair(qa, qb, fw.q[p][v]));
+          }
+          _mm256_store_si256(reinterpret_cast<__m256i*>(a), sum);
         }
     }
     for (size_t k = 0; k < n; k += 24) {
-      const __m256 v0 = finish_u8(_mm256_load_ps(acc + k), scale_v[0], ep);
-      const __m256 v1 = finish_u8(_mm256_load_ps(acc + k + 8), scale_v[1], ep);
-      const __m256 v2 = finish_u8(_mm256_load_ps(acc + k + 16), scale_v[2], ep);
+      __m256 v[3];
+      for (int c = 0; c < 3; ++c) {
+        const __m256 x = _mm256_cvtepi32_ps(
+            _mm256_load_si256(reinterpret_cast<const __m256i*>(acc + k + 8 * c)));
+        v[c] = finish_u8(_mm256_fmadd_ps(x, inv_v[c], bias_v[c]), scale_v[c], ep);
+      }
       if (eq1) {
-        e.store8<true>(v0, v1, v2, eq1->M, eq1->K, eq1->A, (j + k - begin) / 3, out + j + k);
+        e.store8<true>(v[0], v[1], v[2], eq1->M, eq1->K, eq1->A, (j + k - begin) / 3, out + j + k);
       } else {
-        _mm256_storeu_ps(out + j + k, v0);
-        _mm256_storeu_ps(out + j + k + 8, v1);
-        _mm256_storeu_ps(out + j + k + 16, v2);
+        _mm256_storeu_ps(out + j + k, v[0]);
+        _mm256_storeu_ps(out + j + k + 8, v[1]);
+        _mm256_storeu_ps(out + j + k + 16, v[2]);
       }
     }
     j += n;

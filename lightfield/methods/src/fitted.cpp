@@ -18,11 +18,7 @@ class Fitted final : public FrameProducer {
   void fill_rows(int y0, int y1, float* S) const override {
     model_.evaluate_rows(direction_, intensity_, y0, y1, S);
   }
-  size_t bytes_held() const override {
-    size_t b = 0;
-    for (const HalfImage& p : model_.planes) b += p.bytes();
-    return b;
-  }
+  size_t bytes_held() const override { return model_.bytes(); }
   const FittedModel* model() const override { return &model_; }
 
  private:
@@ -42,8 +38,7 @@ class Fitted final : public FrameProducer {
 
 }  // namespace
 
-Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
-                                                      const ModelSpec& spec) {
+Expected<FittedModel> fit_lights_in_use(const MethodContext& c, const ModelSpec& spec) {
   FitOptions fo;
   fo.spec = spec;
   fo.space = c.space;
@@ -59,6 +54,13 @@ Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
   auto model = fit_model(subset, fo);
   if (!model) return Error{c.package.path().string() + ": " + model.message()};
   model->source = c.package.path().string();
+  return model;
+}
+
+Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
+                                                      const ModelSpec& spec) {
+  auto model = fit_lights_in_use(c, spec);
+  if (!model) return model.error();
   return std::unique_ptr<FrameProducer>(new Fitted(std::move(*model), c.grid.domain()));
 }
 

@@ -80,9 +80,11 @@ inline constexpr int kGramLatticePixels = 1 << 18;
 // lattice: the kernel's leave-one-out and the compression's principal planes.
 Expected<std::vector<double>> working_gram(const MethodContext& c, FitSpace space);
 // The model with `planes` principal planes (0, or at least lights - 1: every image a plane);
-// `gram` is working_gram's, computed here when null.
+// `gram` is working_gram's, computed here when null. `codes` false keeps display-space planes
+// as half floats too (a model file's).
 Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace space, int planes,
-                                            const std::vector<double>* gram = nullptr);
+                                            const std::vector<double>* gram = nullptr,
+                                            bool codes = true);
 // The weighted method of `interpolant`, blended in `space` over light_space_model's planes:
 // S = intensity * decode(sum_p beta_p P_p) (display) or intensity * sum_p beta_p P_p (linear),
 // beta = coefficients * w. Reads every image at start-up.
@@ -90,7 +92,9 @@ Expected<std::unique_ptr<FrameProducer>> light_space_images(
     const MethodContext& c, std::unique_ptr<Interpolant> interpolant, FitSpace space, int planes,
     const std::vector<double>* gram = nullptr);
 
-// A fitted per-pixel model (reflectance_model.h) of every light in use, fitted here.
+// A fitted per-pixel model (reflectance_model.h) of every light in use: the model, and its
+// producer (fitted here).
+Expected<FittedModel> fit_lights_in_use(const MethodContext& c, const ModelSpec& spec);
 Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
                                                       const ModelSpec& spec);
 

@@ -3,12 +3,16 @@
 namespace vlight::lightfield::methods {
 namespace {
 
-Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
-  ModelSpec spec;
-  spec.basis = ModelSpec::Basis::kHsh;
-  spec.order = c.parameter;
-  return fitted_model(c, spec);
+ModelSpec spec(const MethodContext& c) {
+  ModelSpec s;
+  s.basis = ModelSpec::Basis::kHsh;
+  s.order = c.parameter;
+  return s;
 }
+Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
+  return fitted_model(c, spec(c));
+}
+Expected<FittedModel> make_model(const MethodContext& c) { return fit_lights_in_use(c, spec(c)); }
 
 int bytes_per_pixel(int order) { return order * order * 3 * 2; }  // N^2 RGB half-float planes
 
@@ -29,6 +33,7 @@ extern constinit const MethodEntry kHsh{
                .default_space = FitSpace::kDisplay,  // measured better (README)
                .bytes_per_pixel = bytes_per_pixel},
     .make = make,
+    .make_model = make_model,
 };
 
 }  // namespace vlight::lightfield::methods

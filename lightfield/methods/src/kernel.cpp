@@ -146,6 +146,10 @@ class KernelInterpolant final : public Interpolant {
   }
   std::string name() const override { return "kernel"; }
   MethodTuning tuning() const override { return {width_, lambda_}; }
+  // w_g(Q) = sum_j C[g][j] phi_j(Q) + b[g] over the unique directions g (no exact-hit snap).
+  const Directions& directions() const { return dirs_; }
+  const std::vector<double>& C() const { return C_; }
+  const std::vector<double>& b() const { return b_; }
 
   void weights(const LightQuery& q, Weights* out) const override {
     out->clear();
@@ -244,6 +248,56 @@ Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
                             gram.empty() ? nullptr : &gram);
 }
 
+// kernel:K as a model file: the light-space planes (half floats) with the basis
+// beta_p(l) = sum_g A[p][first g] w_g(l), the interpolant's weights w composed with the
+// compression's coefficients A (without compression, one plane per unique direction).
+Expected<FittedModel> make_model(const MethodContext& c) {
+  if (c.grid.size() > kMaxWeights)
+    return Error{c.package.path().string() + ": kernel blends at most " +
+                 std::to_string(kMaxWeights) + " lights; this package has " +
+                 std::to_string(c.grid.size())};
+  auto g = working_gram(c, c.space);
+  if (!g) return g.error();
+  const std::vector<double> gram = std::move(*g);
+  auto kernel = fit_kernel(c, &gram);
+  const bool compressed = c.parameter > 0 && c.parameter < c.grid.size() - 1;
+  auto ls = light_space_model(c, c.space, compressed ? c.parameter : 0, &gram, /*codes=*/false);
+  if (!ls) return ls.error();
+  const Directions& dirs = kernel->directions();
+  const int n = int(dirs.unique.size());
+  FittedModel m;
+  m.spec.basis = ModelSpec::Basis::kKernel;
+  m.space = c.space;
+  m.width = ls->width;
+  m.height = ls->height;
+  m.source = c.package.path().string();
+  m.kernel.width = kernel->tuning().kernel_width;
+  m.kernel.lambda = kernel->tuning().kernel_lambda;
+  for (const glm::dvec3& d : dirs.unique) m.kernel.directions.push_back(rig_to_rti_direction(d));
+  const std::vector<double>&C = kernel->C(), &b = kernel->b();
+  if (ls->coefficients.empty()) {  // every unique direction's image a plane
+    for (int k = 0; k < n; ++k) m.planes.push_back(std::move(ls->planes[size_t(dirs.first[k])]));
+    m.kernel.projection = C;
+    m.kernel.offset = b;
+  } else {
+    const int planes = ls->plane_count();
+    m.planes = std::move(ls->planes);
+    m.kernel.projection.assign(size_t(planes) * n, 0.0);
+    m.kernel.offset.assign(size_t(planes), 0.0);
+    for (int p = 0; p < planes; ++p)
+      for (int k = 0; k < n; ++k) {
+        const double a = ls->coefficients[size_t(p) * ls->lights + dirs.first[size_t(k)]];
+        for (int j = 0; j < n; ++j)
+          m.kernel.projection[size_t(p) * n + j] += a * C[size_t(k) * n + j];
+        m.kernel.offset[size_t(p)] += a * b[size_t(k)];
+      }
+  }
+  m.spec.order = int(m.planes.size()) - 1;
+  if (m.spec.order < 1)
+    return Error{c.package.path().string() + ": a kernel model needs two or more light directions"};
+  return m;
+}
+
 // The interpolant on its own (no images: the width is the typical spacing, lambda ~ 0).
 // Beyond kMaxWeights lights it is nearest's (the method itself refuses such a package).
 std::unique_ptr<Interpolant> make_interpolant(const LightGrid& grid, int) {
@@ -276,6 +330,7 @@ extern constinit const MethodEntry kKernel{
     .in_default_set = false,
     .make = make,
     .make_interpolant = make_interpolant,
+    .make_model = make_model,
 };
 
 }  // namespace vlight::lightfield::methods

@@ -162,6 +162,7 @@ class LightSpaceFrame final : public FrameProducer {
     if (display) {
       epilogue_.table = srgb_decode_table(&epilogue_.segments);
       epilogue_.exact = srgb_decode;
+      epilogue_.srgb = true;
     }
     return {};
   }
@@ -247,7 +248,7 @@ Expected<std::vector<double>> working_gram(const MethodContext& c, FitSpace spac
 }
 
 Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace space, int planes,
-                                            const std::vector<double>* gram) {
+                                            const std::vector<double>* gram, bool codes) {
   const auto start = std::chrono::steady_clock::now();
   auto r = readers(c, space);
   if (!r) return r.error();
@@ -344,7 +345,7 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
   });
   // Display-space planes as 8-bit codes, per plane and channel over its range (display values
   // stay within a few units); scene-linear planes stay half floats, whose range HDR needs.
-  if (space != FitSpace::kDisplay) {
+  if (space != FitSpace::kDisplay || !codes) {
     model.build_seconds =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
     return model;

@@ -3,11 +3,15 @@
 namespace vlight::lightfield::methods {
 namespace {
 
-Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
-  ModelSpec spec;
-  spec.basis = ModelSpec::Basis::kPtm;
-  return fitted_model(c, spec);
+ModelSpec spec(const MethodContext&) {
+  ModelSpec s;
+  s.basis = ModelSpec::Basis::kPtm;
+  return s;
 }
+Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
+  return fitted_model(c, spec(c));
+}
+Expected<FittedModel> make_model(const MethodContext& c) { return fit_lights_in_use(c, spec(c)); }
 
 int bytes_per_pixel(int) { return 6 * 3 * 2; }  // six RGB half-float coefficient planes
 
@@ -25,6 +29,7 @@ extern constinit const MethodEntry kPtm{
                .default_space = FitSpace::kDisplay,  // measured better (README)
                .bytes_per_pixel = bytes_per_pixel},
     .make = make,
+    .make_model = make_model,
 };
 
 }  // namespace vlight::lightfield::methods

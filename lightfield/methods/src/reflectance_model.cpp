@@ -9,11 +9,13 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <system_error>
 
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/detail/cpu_features.h"
+#include "vlight/lightfield/detail/srgb_avx2.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
@@ -22,10 +24,14 @@
 namespace vlight::lightfield {
 namespace fs = std::filesystem;
 
-int ModelSpec::terms() const { return basis == Basis::kPtm ? 6 : order * order; }
+int ModelSpec::terms() const {
+  return basis == Basis::kPtm ? 6 : basis == Basis::kKernel ? order + 1 : order * order;
+}
 
 std::string ModelSpec::name() const {
-  return basis == Basis::kPtm ? "ptm" : "hsh:" + std::to_string(order);
+  return basis == Basis::kPtm      ? "ptm"
+         : basis == Basis::kKernel ? "kernel:" + std::to_string(order)
+                                   : "hsh:" + std::to_string(order);
 }
 
 Expected<ModelSpec> parse_model_spec(const std::string& text) {
@@ -43,7 +49,17 @@ Expected<ModelSpec> parse_model_spec(const std::string& text) {
     }
     return Error{"method '" + text + "': the HSH order N must be 2, 3 or 4"};
   }
-  return Error{"method '" + text + "': not a fitted model (use ptm or hsh:N)"};
+  if (text.rfind("kernel:", 0) == 0) {
+    const std::string k = text.substr(7);
+    char* end = nullptr;
+    const long v = std::strtol(k.c_str(), &end, 10);
+    if (k.empty() || *end != '\0' || k[0] == '+' || k[0] == '-' || v < 1 || v >= kMaxModelPlanes)
+      return Error{"method '" + text + "': K must be 1 to " + std::to_string(kMaxModelPlanes - 1)};
+    s.basis = ModelSpec::Basis::kKernel;
+    s.order = int(v);
+    return s;
+  }
+  return Error{"method '" + text + "': not a model (use ptm, hsh:N or kernel:K)"};
 }
 
 const char* to_string(FitSpace space) { return space == FitSpace::kLinear ? "linear" : "display"; }
@@ -58,6 +74,7 @@ glm::dvec3 rig_to_rti_direction(const glm::dvec3& rig) { return {rig.x, -rig.y, 
 glm::dvec3 rti_to_rig_direction(const glm::dvec3& rti) { return {rti.x, -rti.y, -rti.z}; }
 
 void basis_values(const ModelSpec& spec, const glm::dvec3& direction_rti, double* out) {
+  if (spec.basis == ModelSpec::Basis::kKernel) return;  // FittedModel::basis_values
   glm::dvec3 l = direction_rti;
   const double len = glm::length(l);
   l = len > 0 && std::isfinite(len) ? l / len : glm::dvec3(0, 0, 1);
@@ -158,31 +175,23 @@ void decode_span_portable(float* p, size_t count, const float s[3]) {
 }
 
 #if VLIGHT_X86_SIMD
-// The same, eight values at a time: table lookups by gather, interpolated with one FMA; values
-// at or above 1 (rare: brighter than white) go through the exact curve.
+// The same, eight values at a time: the curve without a table (detail/srgb_avx2.h); values at
+// or above 1 (rare: brighter than white) go through the exact curve.
 __attribute__((target("avx2,fma"))) void decode_span_avx2(float* p, size_t count,
                                                           const float s[3]) {
-  const DecodeTable& decode = decode_table();
-  const float* table = decode.v.data();
   // Interleaved RGB: a block of 24 values is three vectors with the channel pattern rotated.
   const __m256 scale[3] = {_mm256_setr_ps(s[0], s[1], s[2], s[0], s[1], s[2], s[0], s[1]),
                            _mm256_setr_ps(s[2], s[0], s[1], s[2], s[0], s[1], s[2], s[0]),
                            _mm256_setr_ps(s[1], s[2], s[0], s[1], s[2], s[0], s[1], s[2])};
-  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f),
-               segments = _mm256_set1_ps(float(DecodeTable::kSegments));
+  const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
   size_t j = 0;
   for (; j + 24 <= count; j += 24) {
     for (int k = 0; k < 3; ++k) {
       float* q = p + j + 8 * k;
       const __m256 x = _mm256_max_ps(_mm256_loadu_ps(q), zero);  // NaN -> 0
       const __m256 over = _mm256_cmp_ps(x, one, _CMP_GE_OQ);
-      const __m256 t = _mm256_mul_ps(_mm256_min_ps(x, one), segments);
-      __m256i i = _mm256_cvttps_epi32(t);
-      i = _mm256_min_epi32(i, _mm256_set1_epi32(DecodeTable::kSegments - 1));
-      const __m256 f = _mm256_sub_ps(t, _mm256_cvtepi32_ps(i));
-      const __m256 v0 = _mm256_i32gather_ps(table, i, 4);
-      const __m256 v1 = _mm256_i32gather_ps(table + 1, i, 4);
-      const __m256 v = _mm256_mul_ps(_mm256_fmadd_ps(f, _mm256_sub_ps(v1, v0), v0), scale[k]);
+      const __m256 v = _mm256_mul_ps(
+          detail::srgb_decode_unit_avx2(_mm256_min_ps(x, _mm256_set1_ps(0.99999994f))), scale[k]);
       _mm256_storeu_ps(q, v);
       if (int m = _mm256_movemask_ps(over)) {
         alignas(32) float raw[8];
@@ -215,11 +224,11 @@ void srgb_decode_span(float* p, size_t count, const float scale[3]) {
 
 void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
                                 int row_begin, int row_end, float* out) const {
-  double b[kMaxModelTerms];
-  basis_values(spec, direction_rti, b);
+  double b[kMaxModelPlanes];
+  basis_values(direction_rti, b);
   const bool display = space == FitSpace::kDisplay;
-  BlendInput inputs[kMaxModelTerms];
-  const int n = int(planes.size());
+  BlendInput inputs[kMaxModelPlanes];
+  const int n = std::min(int(planes.size()), spec.terms());
   for (int m = 0; m < n; ++m) {
     inputs[m].pixels = planes[m].pixels.data();
     for (int c = 0; c < 3; ++c) inputs[m].weight[c] = float(display ? b[m] : b[m] * intensity[c]);
@@ -237,6 +246,33 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
   }
 }
 
+void FittedModel::basis_values(const glm::dvec3& direction_rti, double* out) const {
+  if (spec.basis != ModelSpec::Basis::kKernel)
+    return lightfield::basis_values(spec, direction_rti, out);
+  // read_model_exr and the kernel method see to the sizes: t, n <= kMaxModelPlanes.
+  const int t = spec.terms(), n = int(kernel.directions.size());
+  const double len = glm::length(direction_rti);
+  const glm::dvec3 l = len > 0 && std::isfinite(len) ? direction_rti / len : glm::dvec3(0, 0, 1);
+  double phi[kMaxModelPlanes];
+  const double inv = 1.0 / (2 * kernel.width * kernel.width);
+  for (int j = 0; j < n; ++j) {
+    const glm::dvec3 r = l - kernel.directions[size_t(j)];
+    phi[j] = std::exp(-glm::dot(r, r) * inv);
+  }
+  for (int m = 0; m < t; ++m) {
+    const double* row = &kernel.projection[size_t(m) * n];
+    double v = kernel.offset[size_t(m)];
+    for (int j = 0; j < n; ++j) v += row[j] * phi[j];
+    out[m] = std::isfinite(v) ? v : 0.0;
+  }
+}
+
+size_t FittedModel::bytes() const {
+  size_t b = 0;
+  for (const HalfImage& p : planes) b += p.bytes();
+  return b;
+}
+
 void FittedModel::evaluate(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
                            Image* out) const {
   if (out->width != width || out->height != height || out->channels != 3)
@@ -247,6 +283,10 @@ void FittedModel::evaluate(const glm::dvec3& direction_rti, const glm::dvec3& in
 }
 
 Status FitOptions::check() const {
+  if (spec.basis == ModelSpec::Basis::kKernel)
+    return Error{"method: " + spec.name() +
+                 " is built by the kernel method (a model file from vlight export --model), not "
+                 "fitted by least squares"};
   if (spec.basis == ModelSpec::Basis::kHsh && (spec.order < 2 || spec.order > 4))
     return Error{"method: the HSH order must be 2, 3 or 4"};
   return {};
@@ -484,6 +524,73 @@ std::string channel_name(int term, int c) {
   std::snprintf(buf, sizeof(buf), "c%02d.%c", term, "RGB"[c]);
   return buf;
 }
+
+std::string kernel_json(const KernelBasis& k, int terms) {
+  nlohmann::json j = {{"width", k.width}, {"lambda", k.lambda}};
+  nlohmann::json dirs = nlohmann::json::array(), proj = nlohmann::json::array();
+  for (const glm::dvec3& d : k.directions) dirs.push_back({d.x, d.y, d.z});
+  const size_t n = k.directions.size();
+  for (int m = 0; m < terms; ++m)
+    proj.push_back(std::vector<double>(k.projection.begin() + ptrdiff_t(m * n),
+                                       k.projection.begin() + ptrdiff_t((m + 1) * n)));
+  j["directions"] = dirs;
+  j["projection"] = proj;
+  j["offset"] = k.offset;
+  return j.dump();
+}
+
+// vlight:kernel of a model with `terms` terms; errors name the field.
+Expected<KernelBasis> parse_kernel_json(const std::string& text, int terms) {
+  const nlohmann::json j = nlohmann::json::parse(text, nullptr, false);
+  if (j.is_discarded() || !j.is_object()) return Error{"not a JSON object"};
+  auto number = [&](const nlohmann::json& v, double* out) {
+    if (!v.is_number()) return false;
+    *out = v.get<double>();
+    return std::isfinite(*out);
+  };
+  KernelBasis k;
+  if (!j.contains("width") || !number(j["width"], &k.width) || !(k.width > 0))
+    return Error{"width: a positive number is needed"};
+  if (!j.contains("lambda") || !number(j["lambda"], &k.lambda) || k.lambda < 0)
+    return Error{"lambda: a number >= 0 is needed"};
+  if (!j.contains("directions") || !j["directions"].is_array() || j["directions"].empty() ||
+      j["directions"].size() > size_t(kMaxModelPlanes))
+    return Error{"directions: 1 to " + std::to_string(kMaxModelPlanes) + " directions are needed"};
+  for (size_t i = 0; i < j["directions"].size(); ++i) {
+    const nlohmann::json& d = j["directions"][i];
+    glm::dvec3 v;
+    if (!d.is_array() || d.size() != 3 || !number(d[0], &v.x) || !number(d[1], &v.y) ||
+        !number(d[2], &v.z) || !(std::abs(glm::length(v) - 1.0) < 1e-6))
+      return Error{"directions[" + std::to_string(i) + "]: a unit vector [x, y, z] is needed"};
+    k.directions.push_back(v);
+  }
+  const size_t n = k.directions.size();
+  if (!j.contains("projection") || !j["projection"].is_array() ||
+      j["projection"].size() != size_t(terms))
+    return Error{"projection: " + std::to_string(terms) + " rows are needed"};
+  for (int m = 0; m < terms; ++m) {
+    const nlohmann::json& row = j["projection"][size_t(m)];
+    if (!row.is_array() || row.size() != n)
+      return Error{"projection[" + std::to_string(m) + "]: " + std::to_string(n) +
+                   " numbers are needed"};
+    for (size_t i = 0; i < n; ++i) {
+      double v = 0;
+      if (!number(row[i], &v))
+        return Error{"projection[" + std::to_string(m) + "][" + std::to_string(i) +
+                     "]: not a finite number"};
+      k.projection.push_back(v);
+    }
+  }
+  if (!j.contains("offset") || !j["offset"].is_array() || j["offset"].size() != size_t(terms))
+    return Error{"offset: " + std::to_string(terms) + " numbers are needed"};
+  for (int m = 0; m < terms; ++m) {
+    double v = 0;
+    if (!number(j["offset"][size_t(m)], &v))
+      return Error{"offset[" + std::to_string(m) + "]: not a finite number"};
+    k.offset.push_back(v);
+  }
+  return k;
+}
 }  // namespace
 
 Status write_model_exr(const fs::path& file, const FittedModel& model) {
@@ -499,6 +606,13 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
   spec.attribute("vlight:model", model.spec.name());
   spec.attribute("vlight:fit_space", to_string(model.space));
   spec.attribute("vlight:direction_frame", "rti: x right, y up, z towards the camera");
+  if (model.spec.basis == ModelSpec::Basis::kKernel) {
+    const size_t n = model.kernel.directions.size();
+    if (n == 0 || model.kernel.projection.size() != size_t(t) * n ||
+        model.kernel.offset.size() != size_t(t))
+      return Error{file.string() + ": the kernel model has no basis"};
+    spec.attribute("vlight:kernel", kernel_json(model.kernel, t));
+  }
   std::vector<uint16_t> data(size_t(model.width) * model.height * 3 * t);
   const size_t pixels = size_t(model.width) * model.height;
   tbb::parallel_for(size_t(0), pixels, size_t(4096), [&](size_t p0) {
@@ -570,6 +684,11 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
       if (spec.channelnames[size_t(m) * 3 + c] != channel_name(m, c))
         return Error{f + ": channel " + std::to_string(m * 3 + c) + ": expected " +
                      channel_name(m, c) + ", found " + spec.channelnames[size_t(m) * 3 + c]};
+  if (model.spec.basis == ModelSpec::Basis::kKernel) {
+    auto k = parse_kernel_json(spec.get_string_attribute("vlight:kernel"), t);
+    if (!k) return Error{f + ": vlight:kernel: " + k.message()};
+    model.kernel = std::move(*k);
+  }
   model.width = spec.width;
   model.height = spec.height;
   const size_t pixels = size_t(model.width) * model.height;

@@ -119,7 +119,16 @@ Status apply_recommendation(const Package& package, RelightOptions* options) {
   return {};
 }
 
-Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
+namespace {
+
+// What every method is built from: the lights in use as a grid, and the working space.
+struct MethodSetup {
+  LightGrid grid;
+  std::vector<int> to_package;  // grid sample -> package light
+  FitSpace space = FitSpace::kLinear;
+};
+
+Expected<MethodSetup> method_setup(const Package& package, const RelightOptions& options) {
   if (Status s = options.check(); !s) return s.error();
   const Manifest& manifest = package.manifest();
   const auto& all = manifest.lights;
@@ -144,20 +153,45 @@ Expected<Relighter> Relighter::create(const Package& package, const RelightOptio
   }
   auto grid = LightGrid::build(manifest.domain, samples);
   if (!grid) return Error{package.path().string() + ": " + grid.message()};
-  auto impl = std::make_unique<Impl>(std::move(*grid));
-  impl->to_package = std::move(to_package);
+  return MethodSetup{std::move(*grid), std::move(to_package), space};
+}
+
+MethodContext method_context(const Package& package, const LightGrid& grid,
+                             const std::vector<int>& to_package, FitSpace space,
+                             const RelightOptions& options) {
+  return MethodContext{.package = package,
+                       .grid = grid,
+                       .to_package = to_package,
+                       .parameter = options.method.parameter,
+                       .space = space,
+                       .kernel_width = options.kernel_width,
+                       .kernel_lambda = options.kernel_lambda,
+                       .progress = options.progress,
+                       .nearfield_depth = options.nearfield_depth,
+                       .stand_ins = options.stand_ins};
+}
+
+}  // namespace
+
+Expected<FittedModel> build_model(const Package& package, const RelightOptions& options) {
+  if (!options.method.entry->make_model)
+    return Error{options.method.name() +
+                 " is not a per-pixel model: only ptm, hsh:N and kernel[:K] have a model file"};
+  auto setup = method_setup(package, options);
+  if (!setup) return setup.error();
+  return options.method.entry->make_model(
+      method_context(package, setup->grid, setup->to_package, setup->space, options));
+}
+
+Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
+  auto setup = method_setup(package, options);
+  if (!setup) return setup.error();
+  auto impl = std::make_unique<Impl>(std::move(setup->grid));
+  impl->to_package = std::move(setup->to_package);
   impl->package = &package;
   impl->options = options;
-  const MethodContext context{.package = package,
-                              .grid = impl->grid,
-                              .to_package = impl->to_package,
-                              .parameter = options.method.parameter,
-                              .space = space,
-                              .kernel_width = options.kernel_width,
-                              .kernel_lambda = options.kernel_lambda,
-                              .progress = options.progress,
-                              .nearfield_depth = options.nearfield_depth,
-                              .stand_ins = options.stand_ins};
+  const MethodContext context =
+      method_context(package, impl->grid, impl->to_package, setup->space, options);
   auto producer = options.method.entry->make(context);
   if (!producer) return producer.error();
   impl->frame =

@@ -66,6 +66,9 @@ using MethodFactory = Expected<std::unique_ptr<FrameProducer>> (*)(const MethodC
 // Weighted methods (one set of weights for the whole image): their interpolant on its own, for
 // the light-grid benchmarks, nearfield's lattice and the weight tests. Null for the others.
 using InterpolantFactory = std::unique_ptr<Interpolant> (*)(const LightGrid&, int parameter);
+// Methods that are a per-pixel model of the light direction (the fits; kernel, its planes and
+// basis): the model a model file keeps (vlight export --model). Null for the others.
+using ModelFactory = Expected<FittedModel> (*)(const MethodContext&);
 
 struct MethodEntry {
   std::string_view name{};       // "knn"; the stable name is name or name:parameter
@@ -76,6 +79,7 @@ struct MethodEntry {
   bool in_default_set = true;  // eval's default methods and the viewer's method keys
   MethodFactory make = nullptr;
   InterpolantFactory make_interpolant = nullptr;
+  ModelFactory make_model = nullptr;
 };
 
 // Every method, in the order help texts and default lists show them.

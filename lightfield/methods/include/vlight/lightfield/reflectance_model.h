@@ -18,21 +18,25 @@
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
+#include "vlight/lightfield/limits.h"
 
 namespace vlight::lightfield {
 
 class Package;
 
 struct ModelSpec {
-  enum class Basis { kPtm, kHsh };
+  // kKernel: the kernel method's light-space planes (kernel.cpp), built by the method, not by
+  // fit_model; its basis functions are FittedModel::kernel's.
+  enum class Basis { kPtm, kHsh, kKernel };
   Basis basis = Basis::kHsh;
-  int order = 3;             // HSH only: 2..4 (4, 9 or 16 terms)
-  int terms() const;         // 6 for PTM
-  std::string name() const;  // "ptm", "hsh:2", "hsh:3", "hsh:4"
+  int order = 3;             // HSH: 2..4 (4, 9 or 16 terms); kernel: K (the mean and K planes)
+  int terms() const;         // 6 for PTM, N^2 for HSH, K + 1 for kernel
+  std::string name() const;  // "ptm", "hsh:2", "hsh:3", "hsh:4", "kernel:24"
 };
-inline constexpr int kMaxModelTerms = 16;
+inline constexpr int kMaxModelTerms = 16;            // PTM and HSH
+inline constexpr int kMaxModelPlanes = kMaxWeights;  // any model (kernel:K: K + 1 <= 256)
 
-// Parses "ptm", "hsh" (= hsh:3), "hsh:N".
+// Parses "ptm", "hsh" (= hsh:3), "hsh:N", "kernel:K" (1 <= K < kMaxModelPlanes).
 Expected<ModelSpec> parse_model_spec(const std::string& text);
 
 // What the fit approximates: scene-linear values, or display-referred sRGB-encoded values
@@ -43,7 +47,8 @@ Expected<FitSpace> parse_fit_space(const std::string& text);
 // Measured on rti-icon leave-one-out (README): display fits are better for every basis.
 inline constexpr FitSpace kDefaultFitSpace = FitSpace::kDisplay;
 
-// HSH's polar angle is limited as in RTIViewer (theta <= pi/2 - 0.04): grazing lights.
+// HSH's polar angle is limited as in RTIViewer (theta <= pi/2 - 0.04): grazing lights. PTM and
+// HSH only (a kernel model's basis is its own: FittedModel::basis_values).
 void basis_values(const ModelSpec& spec, const glm::dvec3& direction_rti, double* out);
 
 glm::dvec3 rig_to_rti_direction(const glm::dvec3& rig);
@@ -59,6 +64,16 @@ void srgb_decode_span(float* p, size_t count, const float scale[3]);
 // That table: `*segments` + 2 values of srgb_decode at i / segments (blend.h's BlendEpilogue).
 const float* srgb_decode_table(int* segments);
 
+// A kernel model's basis functions: the kernel interpolant's weights (kernel.cpp) composed with
+// the light-space compression, beta_m(l) = sum_j projection[m][j] phi_j(l) + offset[m], with
+// phi_j(l) = exp(-|l - directions[j]|^2 / (2 width^2)) over the unique captured directions.
+struct KernelBasis {
+  std::vector<glm::dvec3> directions;  // unit, RTI convention
+  double width = 0, lambda = 0;    // lambda: the ridge the weights were solved with (provenance)
+  std::vector<double> projection;  // terms x directions, row-major
+  std::vector<double> offset;      // terms
+};
+
 struct FittedModel {
   ModelSpec spec;
   FitSpace space = kDefaultFitSpace;
@@ -70,6 +85,11 @@ struct FittedModel {
   std::vector<glm::dvec3> fit_directions;
   std::vector<double> normal_inverse;
   std::string source;  // where it came from, for messages and provenance
+  KernelBasis kernel;  // spec.basis == kKernel only
+
+  // The basis values (spec.terms() of them) for a light from `direction_rti`.
+  void basis_values(const glm::dvec3& direction_rti, double* out) const;
+  size_t bytes() const;  // the planes
 
   // Evaluates the model for a light from `direction_rti`, times `intensity` (linear RGB), into
   // scene-linear RGB (resized on first use): blend, then decode from the fit space, clamped at 0.
@@ -110,7 +130,9 @@ Expected<FittedModel> fit_model(const Package& package, const FitOptions& option
 Expected<Image> predict_left_out(const FittedModel& model, const Package& package, int index);
 
 // vlight's own lossless model file: one OpenEXR with channels c00.R, c00.G, c00.B, c01.R, ...
-// (half) and string attributes vlight:model (the spec's name) and vlight:fit_space.
+// (half) and string attributes vlight:model (the spec's name) and vlight:fit_space; a kernel
+// model also vlight:kernel, its KernelBasis as JSON ({"width", "lambda", "directions": [[x, y,
+// z], ...], "projection": [[...] per term], "offset": [...]}).
 Status write_model_exr(const std::filesystem::path& file, const FittedModel& model);
 Expected<FittedModel> read_model_exr(const std::filesystem::path& file);
 bool is_model_exr(const std::filesystem::path& file);

@@ -45,6 +45,11 @@ struct RelightOptions {
 // when its method is not one of this build's.
 Status apply_recommendation(const Package& package, RelightOptions* options);
 
+// The method of `options` built on `package` as a model file keeps it (reflectance_model.h:
+// the fits ptm and hsh:N; kernel and kernel:K, their planes and basis). An error naming the
+// method for the others (MethodEntry::make_model).
+Expected<FittedModel> build_model(const Package& package, const RelightOptions& options);
+
 // Holds the light grid, the method's producer and every per-frame buffer: render() allocates
 // nothing after the first frame at a given size. The package must outlive the relighter.
 class Relighter {
