@@ -4,6 +4,8 @@
 #include <cstdio>
 #include <iostream>
 
+#include "vlight/lightfield/package.h"
+
 namespace vlight::cli {
 
 int fail(const std::string& message) {
@@ -26,6 +28,15 @@ void add_space_option(CLI::App* app, std::string* space) {
                   "Working space of the blend or fit: linear (scene-linear) or display "
                   "(sRGB-encoded, as RTI tools); default: the method's own (README \"Working "
                   "space\")");
+}
+
+CLI::Validator outside_packages() {
+  return CLI::Validator(
+      [](std::string& path) -> std::string {
+        const Status s = lightfield::check_outside_packages(path);
+        return s ? std::string() : s.message();
+      },
+      "PATH", "outside_packages");
 }
 
 std::optional<lightfield::FitSpace> parse_space_option(const std::string& space) {
@@ -96,7 +107,7 @@ std::optional<glm::dvec3> PoseOptions::direction() const {
 }
 
 void FrameOutputOptions::add(CLI::App* app, const std::string& output_help) {
-  app->add_option("-o,--output", output, output_help)->required();
+  app->add_option("-o,--output", output, output_help)->required()->check(outside_packages());
   format_opt = app->add_option("--format", format,
                                "Frame format when the frames go to a directory: png or exr")
                    ->capture_default_str()

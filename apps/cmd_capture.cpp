@@ -191,8 +191,8 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(finite_number())
       ->check(CLI::Range(-kMaxCoordinateM, kMaxCoordinateM))
       ->capture_default_str();
-  p->add_option("-o,--output", plan->output, "PLAN.json")->required();
-  p->add_option("--draw", plan->draw, "Also draw the plan to this PNG");
+  p->add_option("-o,--output", plan->output, "PLAN.json")->required()->check(outside_packages());
+  p->add_option("--draw", plan->draw, "Also draw the plan to this PNG")->check(outside_packages());
   plan->report.add(p, "Print a JSON report on stdout", false);
   out->push_back({p, [plan]() { return plan->run(); }});
 
@@ -221,6 +221,7 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
   s->add_option("--spp", synth->spp, "Override samples per pixel (1, 4, 9, ...)")
       ->check(CLI::Range(1, 64));
   s->add_option("-o,--output", synth->output, "PKG.vlight (with --plan) or OUT.exr (with --pos)")
+      ->check(outside_packages())
       ->required();
   synth->report.add(s);
   out->push_back({s, [synth]() { return synth->run(); }});
@@ -247,7 +248,7 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(0, kMaxImageDimension));
   g->add_flag("--skip-bad", ing->options.skip_bad,
               "Leave out bad photographs (reported) instead of stopping");
-  g->add_option("-o,--output", ing->output, "PKG.vlight")->required();
+  g->add_option("-o,--output", ing->output, "PKG.vlight")->required()->check(outside_packages());
   ing->report.add(g);
   out->push_back({g, [ing]() { return ing->run(); }});
 }

@@ -85,9 +85,11 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
                 "--auto: record the choice, its parameters and figures in the package's "
                 "manifest (render and view then use it when --method is not given)")
       ->needs(automatic);
-  app->add_option("--chart", opt->chart, "Write the accuracy-against-speed chart (PNG)");
+  app->add_option("--chart", opt->chart, "Write the accuracy-against-speed chart (PNG)")
+      ->check(outside_packages());
   app->add_option("--report", opt->report,
-                  "Write the Markdown report (table, chart, stability cases)");
+                  "Write the Markdown report (table, chart, stability cases)")
+      ->check(outside_packages());
   opt->out.add(app, "Print the report (every number) as JSON on stdout, instead of the table");
   out->push_back(
       {app, [opt]() {

@@ -56,22 +56,26 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
                   "Package directory (NAME.vlight), or a model file to convert")
       ->required();
   app->add_option("--lp", opt->lp,
-                  "Write the lights as an RTI .lp file (directions, RTI convention)");
+                  "Write the lights as an RTI .lp file (directions, RTI convention)")
+      ->check(outside_packages());
   auto* ptm =
-      app->add_option("--ptm", opt->ptm, "Fit a PTM (display-referred) and write it as PTM_1.2");
+      app->add_option("--ptm", opt->ptm, "Fit a PTM (display-referred) and write it as PTM_1.2")
+          ->check(outside_packages());
   app->add_option("--ptm-format", opt->ptm_format, "lrgb (one polynomial, per-pixel colour) or rgb")
       ->capture_default_str()
       ->check(CLI::IsMember({"lrgb", "rgb"}))
       ->needs(ptm);
   auto* hsh = app->add_option("--hsh", opt->hsh,
-                              "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti");
+                              "Fit hemispherical harmonics (display-referred), write #HSH1.2 .rti")
+                  ->check(outside_packages());
   app->add_option("--order", opt->order, "HSH order N for --hsh: 2, 3 or 4 (N*N terms)")
       ->check(CLI::Range(2, 4))
       ->capture_default_str()
       ->needs(hsh)
       ->each([opt](const std::string&) { opt->order_given = true; });
   auto* model =
-      app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method");
+      app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method")
+          ->check(outside_packages());
   app->add_option("--method", opt->method,
                   "Model for --model: ptm, hsh:N or kernel:K (K light-space planes; optionally "
                   "@display or @linear)")
@@ -235,6 +239,7 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--lp", opt->lp,
                   "The capture's .lp file (default: FOLDER/*.lp when there is one)");
   app->add_option("-o,--output", opt->output, "PKG.vlight (a capture) or MODEL.exr (a model)")
+      ->check(outside_packages())
       ->required();
   opt->report.add(app);
   out->push_back(

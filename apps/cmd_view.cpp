@@ -160,11 +160,13 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
                   "Listen for /vlight/light tracker poses on this UDP port (0: any)")
       ->check(CLI::Range(0, 65535));
   app->add_option("--osc-bind", cmd->o.osc_bind, "Address to listen on")->capture_default_str();
-  app->add_option("--record", cmd->o.record, "Write the poses shown to this CSV at the end");
+  app->add_option("--record", cmd->o.record, "Write the poses shown to this CSV at the end")
+      ->check(outside_packages());
   app->add_option("--frames", cmd->o.frames, "Render N frames, then exit (scripted runs)")
       ->check(CLI::Range(1, 100000000));
   auto* screenshot = app->add_option("--screenshot", cmd->o.screenshot,
-                                     "With --frames: write the last frame as PNG");
+                                     "With --frames: write the last frame as PNG")
+                         ->check(outside_packages());
   app->add_flag("--screenshot-overlay", cmd->o.screenshot_overlay,
                 "The screenshot shows the whole window, overlay included")
       ->needs(screenshot);

@@ -1,7 +1,10 @@
 #include "vlight/interop/layers_exr.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
+#include <cmath>
 #include <vector>
 
 #include "vlight/lightfield/file_io.h"
@@ -31,25 +34,24 @@ Status write_layers_exr(const std::filesystem::path& file, const lightfield::Fra
       for (int k = 0; k < l.image->channels; ++k)
         data[p * nch + c++] = l.image->pixels[p * l.image->channels + k];
   }
+  // Within the half range, never inf or NaN (lightfield::write_exr's rule).
+  for (float& v : data) v = std::isnan(v) ? 0.0f : std::clamp(v, -65504.0f, 65504.0f);
   OIIO::ImageSpec spec(w, h, nch, OIIO::TypeDesc::HALF);
   spec.channelnames = names;
   spec.attribute("compression", "zip");
   spec.attribute("DateTime", "");
-  const auto tmp = lightfield::temporary_sibling(file);
+  // Encoded in memory, written with every write checked (lightfield::write_bytes_atomic).
+  std::vector<unsigned char> encoded;
+  OIIO::Filesystem::IOVecOutput memory(encoded);
   auto out = OIIO::ImageOutput::create("openexr");
-  if (!out || !out->open(tmp.string(), spec))
+  if (!out || !out->set_ioproxy(&memory) || !out->open(file.string(), spec))
     return make_error(file.string(), "",
-                      "cannot be written: " + (out ? out->geterror() : OIIO::geterror()));
+                      "cannot be encoded: " + (out ? out->geterror() : OIIO::geterror()));
   bool ok = out->write_image(OIIO::TypeDesc::FLOAT, data.data());
   ok = out->close() && ok;
-  std::error_code ec;
-  if (!ok) {
-    std::filesystem::remove(tmp, ec);
-    return make_error(file.string(), "", "cannot be written: " + out->geterror());
-  }
-  std::filesystem::rename(tmp, file, ec);
-  if (ec) return make_error(file.string(), "", "cannot be renamed into place: " + ec.message());
-  return {};
+  if (!ok || encoded.empty())
+    return make_error(file.string(), "", "cannot be encoded: " + out->geterror());
+  return lightfield::write_bytes_atomic(file, encoded.data(), encoded.size());
 }
 
 }  // namespace vlight::interop

@@ -71,6 +71,9 @@ Expected<LpFile> parse_lp(const std::string& text, const std::string& name,
         return Error{where + ": " + "xyz"[k] + std::string(": not a finite number ('") + f[1 + k] +
                      "')"};
     const double len = glm::length(d);
+    if (!std::isfinite(len))  // 1e200: the squares overflow, d / len would be (0, 0, 0)
+      return Error{where + ": light direction overflows when normalised (its length is beyond " +
+                   "the range of a double)"};
     if (!(len > 1e-9)) return Error{where + ": zero-length light direction"};
     if (std::abs(len - 1.0) > 1e-3) {
       char buf[64];

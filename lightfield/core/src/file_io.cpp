@@ -51,23 +51,29 @@ Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t 
 }
 
 Status write_file_atomic(const std::filesystem::path& file, const std::string& content) {
+  return write_bytes_atomic(file, content.data(), content.size(), true);
+}
+
+Status write_bytes_atomic(const std::filesystem::path& file, const void* data, size_t size,
+                          bool sync) {
+  const char* bytes = static_cast<const char*>(data);
   const std::string name = file.string();
   const std::filesystem::path tmp = temporary_sibling(file);
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return make_error(name, "", std::string("cannot create: ") + std::strerror(errno));
   size_t done = 0;
-  while (done < content.size()) {
-    const ssize_t n = ::write(fd, content.data() + done, content.size() - done);
+  while (done < size) {
+    const ssize_t n = ::write(fd, bytes + done, size - done);
     if (n < 0 && errno == EINTR) continue;
     if (n <= 0) {
-      const std::string why = std::strerror(errno);
+      const std::string why = std::strerror(n < 0 ? errno : ENOSPC);
       ::close(fd);
       ::unlink(tmp.c_str());
       return make_error(name, "", "write failed: " + why);
     }
     done += size_t(n);
   }
-  const bool synced = ::fsync(fd) == 0;
+  const bool synced = !sync || ::fsync(fd) == 0;
   const int sync_errno = errno;
   const bool closed = ::close(fd) == 0;
   if (!synced || !closed) {

@@ -1,12 +1,15 @@
 #include "vlight/lightfield/image.h"
 
 #include <Imath/half.h>
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imagebuf.h>
 #include <OpenImageIO/imagebufalgo.h>
 #include <OpenImageIO/imageio.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <limits>
 #include <string>
 
 #include "vlight/lightfield/detail/cpu_features.h"
@@ -118,37 +121,35 @@ Expected<HalfImage> read_half_image(const fs::path& file, int64_t max_pixels) {
 
 namespace {
 
-// Writes through OIIO into a temporary sibling, then renames into place.
+// Encodes through OIIO into memory, then writes the bytes with every write checked
+// (write_bytes_atomic): OIIO's writers do not all report a failed write (a full disk left a
+// 0-byte PNG in place of a good one), so the file system is only touched by our own calls.
 Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
                   OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data, bool sync) {
   if (w <= 0 || h <= 0 || c <= 0) return make_error(file.string(), "", "empty image");
-  fs::path tmp = temporary_sibling(file);
   auto out = OIIO::ImageOutput::create(format);
   if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
+  std::vector<unsigned char> encoded;
+  OIIO::Filesystem::IOVecOutput memory(encoded);
+  if (!out->supports("ioproxy") || !out->set_ioproxy(&memory))
+    return make_error(file.string(), "",
+                      std::string("the ") + format + " writer cannot encode to memory");
   OIIO::ImageSpec spec(w, h, c, file_type);
   if (std::strcmp(format, "openexr") == 0) spec.attribute("compression", "zip");
   // No time stamp in the file: identical pixels give identical bytes (and checksums), so a
   // resumed ingest or a re-run capture reproduces its package exactly.
   spec.attribute("DateTime", "");
-  if (!out->open(tmp.string(), spec)) {
+  if (!out->open(file.string(), spec)) {
     std::string e = out->geterror();
-    return make_error(file.string(), "", "cannot be written: " + e.substr(0, e.find('\n')));
+    return make_error(file.string(), "", "cannot be encoded: " + e.substr(0, e.find('\n')));
   }
   bool ok = out->write_image(data_type, data);
   ok = out->close() && ok;
-  if (!ok) {
-    std::error_code ec;
-    fs::remove(tmp, ec);
-    return make_error(file.string(), "", "cannot be written: " + out->geterror());
+  if (!ok || encoded.empty()) {
+    std::string e = out->geterror();
+    return make_error(file.string(), "", "cannot be encoded: " + e.substr(0, e.find('\n')));
   }
-  if (sync) fsync_path(tmp);
-  std::error_code ec;
-  fs::rename(tmp, file, ec);
-  if (ec) {
-    fs::remove(tmp, ec);
-    return make_error(file.string(), "", "cannot be renamed into place: " + ec.message());
-  }
-  return {};
+  return write_bytes_atomic(file, encoded.data(), encoded.size(), sync);
 }
 
 }  // namespace
@@ -156,9 +157,21 @@ Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
 Status write_exr(const fs::path& file, const Image& image, ExrPixelType type, bool sync) {
   if (image.pixels.size() != size_t(image.width) * image.height * image.channels)
     return make_error(file.string(), "", "image buffer does not match its size");
+  // Never an infinity or NaN in a file: half floats end at 65504 (render --intensity 1e6 would
+  // overflow them), so values beyond the pixel type's range are clamped to it; NaN (none should
+  // reach here) is written as 0.
+  const float limit = type == ExrPixelType::kHalf ? 65504.0f : std::numeric_limits<float>::max();
+  const float* data = image.pixels.data();
+  std::vector<float> clamped;
+  auto outside = [&](float v) { return !(std::abs(v) <= limit); };
+  if (std::any_of(image.pixels.begin(), image.pixels.end(), outside)) {
+    clamped = image.pixels;
+    for (float& v : clamped) v = std::isnan(v) ? 0.0f : std::clamp(v, -limit, limit);
+    data = clamped.data();
+  }
   return write_oiio(file, "openexr", image.width, image.height, image.channels,
                     type == ExrPixelType::kHalf ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT,
-                    OIIO::TypeDesc::FLOAT, image.pixels.data(), sync);
+                    OIIO::TypeDesc::FLOAT, data, sync);
 }
 
 Status write_png8(const fs::path& file, int width, int height, int channels,

@@ -585,6 +585,19 @@ bool is_vlight_package(const fs::path& dir) {
 
 }  // namespace
 
+Status check_outside_packages(const fs::path& output) {
+  std::error_code ec;
+  fs::path p = fs::weakly_canonical(fs::absolute(output, ec), ec);
+  if (ec || p.empty()) return {};  // unresolvable: the write itself will say why
+  for (fs::path dir = p.parent_path(); !dir.empty(); dir = dir.parent_path()) {
+    if (is_vlight_package(dir))
+      return Error{output.string() + ": is inside the package " + dir.string() +
+                   " (a package's files are written only by its writers; write elsewhere)"};
+    if (dir == dir.root_path()) break;
+  }
+  return {};
+}
+
 std::vector<Problem> check_package(const fs::path& package) {
   std::vector<Problem> problems;
   std::error_code ec;

@@ -1,5 +1,6 @@
 #include "vlight/lightfield/reflectance_model.h"
 
+#include <OpenImageIO/filesystem.h>
 #include <OpenImageIO/imageio.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -621,18 +622,18 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
       for (int m = 0; m < t; ++m)
         for (int c = 0; c < 3; ++c) data[(p * t + m) * 3 + c] = model.planes[m].pixels[p * 3 + c];
   });
-  const fs::path tmp = temporary_sibling(file);
+  // Encoded in memory, written with every write checked (write_bytes_atomic).
+  std::vector<unsigned char> encoded;
+  OIIO::Filesystem::IOVecOutput memory(encoded);
   auto out = OIIO::ImageOutput::create("openexr");
-  if (!out) return Error{file.string() + ": no OpenEXR writer"};
-  bool ok = out->open(tmp.string(), spec) && out->write_image(OIIO::TypeDesc::HALF, data.data());
+  if (!out || !out->set_ioproxy(&memory)) return Error{file.string() + ": no OpenEXR writer"};
+  bool ok = out->open(file.string(), spec) && out->write_image(OIIO::TypeDesc::HALF, data.data());
   ok = out->close() && ok;
-  std::error_code ec;
-  if (!ok) {
-    fs::remove(tmp, ec);
+  if (!ok || encoded.empty()) {
     std::string e = out->geterror();
-    return Error{file.string() + ": cannot be written: " + e.substr(0, e.find('\n'))};
+    return Error{file.string() + ": cannot be encoded: " + e.substr(0, e.find('\n'))};
   }
-  return replace_with_temporary(tmp, file);
+  return write_bytes_atomic(file, encoded.data(), encoded.size());
 }
 
 bool is_model_exr(const fs::path& file) {

@@ -14,8 +14,15 @@ namespace vlight::lightfield {
 // name the file.
 Expected<std::string> read_text_file(const std::filesystem::path& file, int64_t max_bytes);
 
-// Writes `content` to a temporary sibling, fsyncs it and renames it over `file`.
+// Writes `content` to a temporary sibling, fsyncs it and renames it over `file`. Every write,
+// the fsync and the close are checked: on failure (ENOSPC: "No space left on device", EFBIG
+// past a file-size limit) the error names `file` and the OS's reason, `file` is untouched and
+// the temporary is removed.
 Status write_file_atomic(const std::filesystem::path& file, const std::string& content);
+// The same for `size` bytes at `data`; without `sync` no fsync (frames of a sequence: a full
+// disk still fails at write(), which reserves the blocks).
+Status write_bytes_atomic(const std::filesystem::path& file, const void* data, size_t size,
+                          bool sync = true);
 
 // "dir/.name.tmp-PID-N.ext": a unique sibling of `file`, keeping its extension (so that
 // writers choosing a format by extension still work).

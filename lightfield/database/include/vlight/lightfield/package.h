@@ -84,6 +84,11 @@ std::string manifest_to_json(const Manifest& manifest);
 Status save_recommendation(const std::filesystem::path& package,
                            const Recommendation& recommendation);
 
+// Refuses an output path inside an existing package (its resolved path, symlinks followed): a
+// package's files are written by its writers only (ingest, synth, import). The package
+// directory itself as the path is not refused (its writer replaces it whole).
+Status check_outside_packages(const std::filesystem::path& output);
+
 // Full verification: the manifest, every file's presence, byte size, SHA-256, readability,
 // dimensions and channel counts. Empty result = the package is good.
 std::vector<Problem> check_package(const std::filesystem::path& package);

@@ -1,0 +1,179 @@
+// Reliability (issue 17): each case runs `vlight` as a user would and asserts the exit code, the
+// one-line message naming the file, and that nothing good was lost (the previous output intact,
+// no temporary left, the package still passing check).
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <fstream>
+#include <string>
+
+#include "test_support.h"
+#include "vlight/interop/lp.h"
+
+namespace vlight::test {
+namespace {
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int status = -1;
+  std::string out, err;
+};
+
+std::string slurp(const fs::path& p) {
+  std::ifstream in(p, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+// `vlight ARGS` through sh; `prefix` runs before exec (a file-size limit).
+CliRun vlight(const std::string& args, const std::string& prefix = "") {
+  static int n = 0;
+  const fs::path dir = fs::temp_directory_path();
+  const std::string tag = std::to_string(::getpid()) + "-" + std::to_string(n++);
+  const fs::path out = dir / ("vlight-rel-" + tag + ".out"),
+                 err = dir / ("vlight-rel-" + tag + ".err");
+  const std::string cmd = "sh -c '" + prefix + " exec " + VLIGHT_BINARY + " " + args + "' >" +
+                          out.string() + " 2>" + err.string() + " </dev/null";
+  const int raw = std::system(cmd.c_str());
+  CliRun r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  r.out = slurp(out);
+  r.err = slurp(err);
+  fs::remove(out);
+  fs::remove(err);
+  return r;
+}
+
+// A full disk, as far as the child can tell: every write past 512 bytes fails with EFBIG (the
+// signal that would kill it is ignored, as a disk-full write returns ENOSPC instead of killing).
+const char* kFull = "trap \"\" XFSZ; ulimit -f 1;";
+
+// Temporaries left in `dir` (".NAME.tmp-PID-N.EXT").
+int temporaries(const fs::path& dir) {
+  int n = 0;
+  for (const auto& e : fs::directory_iterator(dir))
+    if (e.path().filename().string().find(".tmp-") != std::string::npos) ++n;
+  return n;
+}
+
+bool all_finite_exr(const fs::path& file, int* channels = nullptr) {
+  auto in = OIIO::ImageInput::open(file.string());
+  if (!in) return false;
+  const OIIO::ImageSpec spec = in->spec();
+  std::vector<float> px(size_t(spec.width) * spec.height * spec.nchannels);
+  const bool ok = in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data());
+  in->close();
+  if (channels) *channels = spec.nchannels;
+  if (!ok) return false;
+  for (float v : px)
+    if (!std::isfinite(v)) return false;
+  return true;
+}
+
+class Reliability : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dir_ = new TempDir();
+    CliRun plan = vlight("capture plan --levels 3x3@0.2 -o " + (*dir_ / "plan.json").string());
+    ASSERT_EQ(plan.status, 0) << plan.err;
+    CliRun synth = vlight("capture synth --plan " + (*dir_ / "plan.json").string() +
+                          " --size 48x36 -q -o " + (*dir_ / "s.vlight").string());
+    ASSERT_EQ(synth.status, 0) << synth.err;
+  }
+  static void TearDownTestSuite() { delete dir_; }
+  static std::string pkg() { return (*dir_ / "s.vlight").string(); }
+  static fs::path path(const std::string& s) { return *dir_ / s; }
+  static TempDir* dir_;
+};
+TempDir* Reliability::dir_ = nullptr;
+
+// Defect 1: on a full disk a single-file output said "wrote", exited 0 and left a 0-byte or cut
+// file in place of the good one.
+TEST_F(Reliability, FullDiskKeepsTheGoodOutputAndSaysWhy) {
+  fs::create_directories(path("full"));
+  struct Case {
+    std::string args, output;
+  } cases[] = {
+      {"render " + pkg() + " --pos 0.05,0,0 -q -o OUT", "full/f.png"},
+      {"render " + pkg() + " --pos 0.05,0,0 -q -o OUT", "full/f.exr"},
+      {"render " + pkg() + " --pos 0.05,0,0 --layers -q -o OUT", "full/layers.exr"},
+      {"capture synth --pos 0,0,0.5 --dir 0,0,1 --size 96x72 -q -o OUT", "full/t.exr"},
+      {"capture plan --levels 5x5@0.2 -o OUT", "full/p.json"},
+      // A plan small enough to be written under the limit, its drawing not.
+      {"capture plan --levels 1x1@0.2 -o " + path("p1.json").string() + " --draw OUT",
+       "full/draw.png"},
+      {"export " + pkg() + " -q --model OUT --method hsh:2", "full/m.exr"},
+      {"export " + pkg() + " -q --ptm OUT", "full/m.ptm"},
+  };
+  int tried = 0;
+  for (const Case& c : cases) {
+    const fs::path out = path(c.output);
+    std::string args = c.args;
+    args.replace(args.find("OUT"), 3, out.string());
+    CliRun good = vlight(args);
+    ASSERT_EQ(good.status, 0) << args << ": " << good.err;
+    const std::string before = slurp(out);
+    ASSERT_GT(before.size(), 1024u) << args;  // larger than the limit below
+    CliRun full = vlight(args, kFull);
+    ++tried;
+    EXPECT_EQ(full.status, 1) << args << ": " << full.err;
+    EXPECT_NE(full.err.find(out.string()), std::string::npos) << full.err;
+    EXPECT_NE(full.err.find("File too large"), std::string::npos) << full.err;
+    EXPECT_EQ(std::count(full.err.begin(), full.err.end(), '\n'), 1) << full.err;
+    EXPECT_EQ(full.out.find("wrote"), std::string::npos) << full.out;
+    EXPECT_EQ(slurp(out), before) << args << ": the good output was replaced";
+    EXPECT_EQ(temporaries(path("full")), 0) << args;
+  }
+  EXPECT_EQ(tried, 8);
+}
+
+// Defect 5: outputs could overwrite files inside a package.
+TEST_F(Reliability, NoOutputLandsInsideAPackage) {
+  fs::create_directories(path("links"));
+  std::error_code ec;
+  fs::create_directory_symlink(fs::path(pkg()) / "images", path("links/images"), ec);
+  const std::string P = pkg();
+  for (const std::string& args : {
+           "render " + P + " --pos 0,0,0 -q -o " + P + "/images/0000.exr",
+           "render " + P + " --pos 0,0,0 -q -o " + path("links/images/0001.exr").string(),
+           "capture synth --pos 0,0,0.5 --dir 0,0,1 --size 48x36 -q -o " + P + "/images/0001.exr",
+           "export " + P + " --lp " + P + "/manifest.json",
+           "export " + P + " --model " + P + "/m.exr --method ptm",
+           "capture plan --levels 3x3@0.2 -o " + P + "/plan.json",
+       }) {
+    CliRun r = vlight(args);
+    EXPECT_EQ(r.status, 2) << args << ": " << r.err;
+    EXPECT_NE(r.err.find("is inside the package"), std::string::npos) << args << ": " << r.err;
+  }
+  CliRun check = vlight("check " + P);
+  EXPECT_EQ(check.status, 0) << check.err << check.out;
+  // Beside the package is fine.
+  EXPECT_EQ(vlight("render " + P + " --pos 0,0,0 -q -o " + path("beside.png").string()).status, 0);
+}
+
+// Defect 6: --intensity up to its limit wrote +inf half floats.
+TEST_F(Reliability, EveryExrValueIsFinite) {
+  for (const std::string& flags : {"", " --layers"}) {
+    const fs::path out = path("bright" + std::to_string(flags.size()) + ".exr");
+    CliRun r = vlight("render " + pkg() + " --pos 0.05,0,0 --intensity 1e6 -q" + flags + " -o " +
+                      out.string());
+    ASSERT_EQ(r.status, 0) << r.err;
+    int channels = 0;
+    EXPECT_TRUE(all_finite_exr(out, &channels)) << out;
+    EXPECT_EQ(channels, flags.empty() ? 3 : 11);
+  }
+}
+
+// Defect 3: an .lp row that overflows on normalisation became (0, -0, -0) and a package its own
+// reader refused.
+TEST(ReliabilityLp, ADirectionThatOverflowsIsAnErrorNamingTheLine) {
+  auto lp = interop::parse_lp("2\nimage00.jpg 0 0 1\nimage01.jpg 1e200 0 0\n", "x.lp", {});
+  ASSERT_FALSE(lp.ok());
+  EXPECT_NE(lp.message().find("x.lp:3: light direction overflows"), std::string::npos)
+      << lp.message();
+  EXPECT_TRUE(interop::parse_lp("1\nimage00.jpg 1e150 0 0\n", "y.lp", {}).ok());  // normalised
+}
+
+}  // namespace
+}  // namespace vlight::test
