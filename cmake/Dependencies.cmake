@@ -19,6 +19,7 @@ find_package(nlohmann_json CONFIG REQUIRED)
 find_package(CLI11 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # SHA-256 of package files (libcrypto)
+find_package(JPEG REQUIRED)  # libjpeg-turbo: a JPEG's data checked whole before OIIO decodes it
 # PLplot (C API) draws the eval module's accuracy-against-speed chart; PNGs come from the pngcairo
 # device (plplot-driver-cairo), loaded at run time.
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)

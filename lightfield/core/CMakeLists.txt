@@ -3,6 +3,7 @@ vlight_add_library(lightfield_core
     src/camera.cpp
     src/file_io.cpp
     src/image.cpp
+    src/jpeg_check.cpp
     src/json_reader.cpp
     src/pose_path.cpp
     src/progress.cpp
@@ -11,4 +12,5 @@ vlight_add_library(lightfield_core
     nlohmann_json::nlohmann_json  # detail/json_reader.h only; header-only
   PRIVATE_LIBS
     OpenImageIO::OpenImageIO
-    Imath::Imath)
+    Imath::Imath
+    JPEG::JPEG)

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <functional>
 #include <string>
 
 #include "test_support.h"
@@ -163,6 +164,70 @@ TEST_F(Reliability, EveryExrValueIsFinite) {
     EXPECT_TRUE(all_finite_exr(out, &channels)) << out;
     EXPECT_EQ(channels, flags.empty() ? 3 : 11);
   }
+}
+
+// A 320x240 JPEG of noise (large entropy-coded data), quality 90.
+void write_noise_jpeg(const fs::path& file, unsigned seed) {
+  std::vector<uint8_t> px(320 * 240 * 3);
+  for (size_t i = 0; i < px.size(); ++i) px[i] = uint8_t((i * 2654435761u + seed * 97u) >> 13);
+  auto out = OIIO::ImageOutput::create("jpeg");
+  ASSERT_TRUE(out);
+  OIIO::ImageSpec spec(320, 240, 3, OIIO::TypeDesc::UINT8);
+  spec.attribute("Compression", "jpeg:90");
+  ASSERT_TRUE(out->open(file.string(), spec));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::UINT8, px.data()));
+  ASSERT_TRUE(out->close());
+}
+
+// Defect 2: a photograph truncated to 50 % or 90 %, or with 2 KB scrambled in the middle,
+// imported with exit 0 and its lost part grey.
+TEST_F(Reliability, DamagedJpegsAreRefusedByName) {
+  struct Damage {
+    const char* name;
+    std::function<void(std::string*)> apply;
+  } damages[] = {
+      {"half", [](std::string* d) { d->resize(d->size() / 2); }},
+      {"ninety", [](std::string* d) { d->resize(d->size() * 9 / 10); }},
+      {"scrambled",
+       [](std::string* d) {
+         for (size_t i = d->size() / 2, k = 0; k < 2048; ++i, ++k)
+           (*d)[i] = char((k * 131 + 7) & 0xff);
+       }},
+  };
+  int tried = 0;
+  for (const Damage& damage : damages) {
+    const fs::path photos = path(std::string("photos-") + damage.name);
+    fs::create_directories(photos);
+    for (int i = 0; i < 3; ++i)
+      write_noise_jpeg(photos / ("image0" + std::to_string(i) + ".jpg"), i);
+    std::ofstream(photos / "dirs.lp") << "3\nimage00.jpg 0 0 1\nimage01.jpg 0.6 0 0.8\n"
+                                         "image02.jpg 0 0.6 0.8\n";
+    std::string data = slurp(photos / "image01.jpg");
+    damage.apply(&data);
+    std::ofstream(photos / "image01.jpg", std::ios::binary | std::ios::trunc) << data;
+    const fs::path out = path(std::string("damaged-") + damage.name + ".vlight");
+    const std::string lp = " --lp " + (photos / "dirs.lp").string();
+    CliRun r = vlight("import " + photos.string() + " -q -o " + out.string());
+    ++tried;
+    EXPECT_EQ(r.status, 1) << damage.name << ": " << r.err;
+    EXPECT_NE(r.err.find("image01.jpg: damaged JPEG data"), std::string::npos)
+        << damage.name << ": " << r.err;
+    EXPECT_FALSE(fs::exists(out)) << damage.name;
+    CliRun skip =
+        vlight("capture ingest " + photos.string() + lp + " --skip-bad -q -o " + out.string());
+    EXPECT_EQ(skip.status, 0) << damage.name << ": " << skip.err;
+    EXPECT_NE(skip.err.find("image01.jpg"), std::string::npos) << skip.err;  // reported
+    EXPECT_EQ(vlight("check " + out.string()).status, 0) << damage.name;
+  }
+  EXPECT_EQ(tried, 3);
+  // The undamaged photographs pass.
+  const fs::path good = path("photos-good");
+  fs::create_directories(good);
+  for (int i = 0; i < 3; ++i) write_noise_jpeg(good / ("image0" + std::to_string(i) + ".jpg"), i);
+  std::ofstream(good / "dirs.lp") << "3\nimage00.jpg 0 0 1\nimage01.jpg 0.6 0 0.8\n"
+                                     "image02.jpg 0 0.6 0.8\n";
+  CliRun ok = vlight("import " + good.string() + " -q -o " + path("good.vlight").string());
+  EXPECT_EQ(ok.status, 0) << ok.err;
 }
 
 // Defect 3: an .lp row that overflows on normalisation became (0, -0, -0) and a package its own

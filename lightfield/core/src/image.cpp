@@ -12,6 +12,7 @@
 #include <limits>
 #include <string>
 
+#include "jpeg_check.h"
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/file_io.h"
 
@@ -108,6 +109,9 @@ static Expected<Out> read_as(const fs::path& file, int64_t max_pixels, OIIO::Typ
   bool ok = (*in)->read_image(0, 0, 0, header.channels, type, out.pixels.data());
   if (!ok) return make_error(file.string(), "", "cannot be decoded: " + oiio_error(*in));
   (*in)->close();
+  // OIIO's JPEG reader decodes a truncated or scrambled file without a word (jpeg_check.h).
+  if (header.format == "jpeg")
+    if (Status s = check_jpeg_data(file); !s) return s.error();
   return out;
 }
 
