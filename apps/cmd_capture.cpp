@@ -63,6 +63,9 @@ struct SynthCommand {
   std::optional<double> cone_deg;
   double falloff = 0.2;
   int spp = 0;
+  // Pixels of one rendered image (a synthesis holds several float buffers of its size): 32 M by
+  // default (8192 x 4096), --max-pixels raises it up to the image limit.
+  int64_t max_pixels = int64_t{1} << 25;
   ReportOptions report;
 
   Expected<Scene> load() const {
@@ -75,6 +78,10 @@ struct SynthCommand {
       if (std::sscanf(size.c_str(), "%d%c%d", &w, &x, &h) != 3 || x != 'x' || w < 1 || h < 1 ||
           w > kMaxImageDimension || h > kMaxImageDimension)
         throw UsageError{"--size: expected WIDTHxHEIGHT, got '" + size + "'"};
+      if (int64_t(w) * h > max_pixels)
+        throw UsageError{"--size: " + size + " is " + std::to_string(int64_t(w) * h) +
+                         " pixels, more than the limit of " + std::to_string(max_pixels) +
+                         " (--max-pixels raises it)"};
       // Same field of view, new size.
       double fov_y = 2.0 * std::atan(0.5 * s->camera.height / s->camera.fy) * 180.0 / M_PI;
       glm::dmat4 extr = s->camera.rig_to_camera;
@@ -218,6 +225,9 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(0.0, 1.0))
       ->capture_default_str();
   s->add_option("--size", synth->size, "Override the scene's image size, WIDTHxHEIGHT");
+  s->add_option("--max-pixels", synth->max_pixels,
+                "Largest image synthesised, in pixels (default 33554432 = 8192x4096)")
+      ->check(CLI::Range(int64_t{1}, kMaxImagePixels));
   s->add_option("--spp", synth->spp, "Override samples per pixel (1, 4, 9, ...)")
       ->check(CLI::Range(1, 64));
   s->add_option("-o,--output", synth->output, "PKG.vlight (with --plan) or OUT.exr (with --pos)")

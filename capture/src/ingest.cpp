@@ -287,6 +287,9 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   fs::path dest = fs::absolute(destination);
   if (dest.filename().empty()) dest = dest.parent_path();
   const fs::path work = dest.parent_path() / ("." + dest.filename().string() + ".ingest");
+  // One writer at a time for this destination (its staging folder included).
+  auto dest_lock = lightfield::DestinationLock::acquire(dest);
+  if (!dest_lock) return dest_lock.error();
   std::error_code ec;
   fs::create_directories(work, ec);
   if (ec) return make_error(work.string(), "", "cannot be created: " + ec.message());
@@ -318,16 +321,26 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     const fs::path exr = work / (std::string(name) + ".exr"),
                    key_file = work / (std::string(name) + ".key");
     const std::string key = source_key(s.path, signature);
+    // The key file: the source's key, then the staged EXR's SHA-256, so that a staged file
+    // truncated, replaced or swapped since is converted again rather than reused.
     auto old_key = lightfield::read_text_file(key_file, 1 << 16);
-    std::error_code e;
-    if (old_key && *old_key == key && fs::exists(exr, e)) {
+    bool reuse = false;
+    if (old_key && old_key->rfind(key + "\n", 0) == 0) {
+      auto staged = lightfield::sha256_file(exr);
+      reuse = staged && old_key->substr(key.size() + 1) == *staged;
+    }
+    if (reuse) {
       converted[i] = exr;
       ++reused;
     } else {
       auto img = convert(s.path, headers[i], ambient_full ? &*ambient_full : nullptr);
       Status st = img ? lightfield::write_exr(exr, *img, lightfield::ExrPixelType::kHalf, true)
                       : Status(img.error());
-      if (st) st = lightfield::write_file_atomic(key_file, key);
+      if (st) {
+        auto staged = lightfield::sha256_file(exr);
+        st = staged ? lightfield::write_file_atomic(key_file, key + "\n" + *staged)
+                    : Status(staged.error());
+      }
       if (!st) {
         std::lock_guard<std::mutex> lock(mutex);
         std::string m = st.message();

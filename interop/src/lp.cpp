@@ -37,6 +37,17 @@ bool to_double(const std::string& s, double* v) {
 
 }  // namespace
 
+namespace {
+// A line of outside input for a message: quoted, control bytes as '?', at most 60 characters.
+std::string quoted_excerpt(const std::string& line) {
+  std::string out = "'";
+  for (size_t i = 0; i < line.size() && i < 60; ++i)
+    out += (static_cast<unsigned char>(line[i]) < 0x20 || line[i] == 0x7f) ? '?' : line[i];
+  out += line.size() > 60 ? "'... (" + std::to_string(line.size()) + " bytes)" : "'";
+  return out;
+}
+}  // namespace
+
 Expected<LpFile> parse_lp(const std::string& text, const std::string& name,
                           const fs::path& check_files_in) {
   LpFile lp;
@@ -54,8 +65,8 @@ Expected<LpFile> parse_lp(const std::string& text, const std::string& name,
       char* end = nullptr;
       declared = std::strtol(f[0].c_str(), &end, 10);
       if (f.size() != 1 || *end != '\0' || declared < 0)
-        return Error{where + ": expected the number of lights on the first line, got '" + line +
-                     "'"};
+        return Error{where + ": expected the number of lights on the first line, got " +
+                     quoted_excerpt(line)};
       if (declared > kMaxLpLights)
         return Error{where + ": " + std::to_string(declared) + " lights exceed the limit of " +
                      std::to_string(kMaxLpLights)};
@@ -65,6 +76,14 @@ Expected<LpFile> parse_lp(const std::string& text, const std::string& name,
     if (f.size() != 4)
       return Error{where + ": expected 'FILE lx ly lz', got " + std::to_string(f.size()) +
                    " fields"};
+    // RTIBuilder-style rows name Windows paths (C:\capture\image00.jpg): the file is taken
+    // from the .lp's folder by its last component, as RTI tools do.
+    if (const size_t slash = f[0].find_last_of('\\'); slash != std::string::npos) {
+      const std::string base = f[0].substr(slash + 1);
+      lp.warnings.push_back(where + ": Windows path '" + f[0].substr(0, 200) + "': using '" + base +
+                            "'");
+      f[0] = base;
+    }
     glm::dvec3 d;
     for (int k = 0; k < 3; ++k)
       if (!to_double(f[1 + k], &d[k]))

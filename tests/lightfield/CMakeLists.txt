@@ -12,7 +12,7 @@ vlight_add_test(lightfield_tests
     reflectance_model_test.cpp
     relighter_test.cpp
     spot_test.cpp
-  LIBS vlight::lightfield
+  LIBS vlight::lightfield OpenImageIO::OpenImageIO
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels

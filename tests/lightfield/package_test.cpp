@@ -1,5 +1,6 @@
 #include "vlight/lightfield/package.h"
 
+#include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -331,8 +332,16 @@ TEST_F(PackageTest, NonFinitePixelsAreReportedAndNeverReachTheBlend) {
   auto w = PackageWriter::begin(dir_ / "nan.vlight", test_manifest({{0, 0, 0}}, 16, 12));
   ASSERT_TRUE(w.ok());
   EXPECT_FALSE(w->add_image(0, bad).ok());
-  // ...and a package made by someone else is reported and sanitised on load.
-  ASSERT_TRUE(write_exr(pkg_ / "images/0008.exr", bad).ok());
+  // ...and a package made by someone else (vlight's write_exr writes NaN as 0) is reported and
+  // sanitised on load.
+  {
+    auto out = OIIO::ImageOutput::create("openexr");
+    ASSERT_TRUE(out);
+    ASSERT_TRUE(out->open((pkg_ / "images/0008.exr").string(),
+                          OIIO::ImageSpec(16, 12, 3, OIIO::TypeDesc::HALF)));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, bad.pixels.data()));
+    ASSERT_TRUE(out->close());
+  }
   auto j = read_json(pkg_ / "manifest.json");
   j["lights"][8]["bytes"] = fs::file_size(pkg_ / "images/0008.exr");
   j["lights"][8]["sha256"] = *sha256_file(pkg_ / "images/0008.exr");

@@ -3,7 +3,9 @@
 // no temporary left, the package still passing check).
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
+#include <signal.h>
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <cmath>
 #include <fstream>
@@ -230,6 +232,95 @@ TEST_F(Reliability, DamagedJpegsAreRefusedByName) {
   EXPECT_EQ(ok.status, 0) << ok.err;
 }
 
+// Defect 4: two writers of one package mixed their images. Now the second fails at once,
+// naming the first's PID, and the first's package is whole.
+TEST_F(Reliability, ASecondWriterFailsAtOnce) {
+  const fs::path plan = path("big-plan.json"), dest = path("busy.vlight"),
+                 lock = path(".busy.vlight.lock"), pid_file = path("busy.pid");
+  ASSERT_EQ(vlight("capture plan --levels 15x15@0.3 -o " + plan.string()).status, 0);
+  const std::string first = std::string("sh -c '") + VLIGHT_BINARY + " capture synth --plan " +
+                            plan.string() + " --size 320x240 -q -o " + dest.string() +
+                            " & echo $! > " + pid_file.string() + "; wait' >/dev/null 2>&1 &";
+  ASSERT_EQ(std::system(first.c_str()), 0);
+  bool locked = false;
+  for (int i = 0; i < 400 && !locked; ++i) {
+    locked = fs::exists(lock);
+    if (!locked) ::usleep(25000);
+  }
+  ASSERT_TRUE(locked) << "the first writer never took its lock";
+  CliRun second =
+      vlight("capture synth --plan " + plan.string() + " --size 320x240 -q -o " + dest.string());
+  EXPECT_EQ(second.status, 1) << second.err;
+  EXPECT_NE(second.err.find("busy.vlight is being written by process "), std::string::npos)
+      << second.err;
+  // The first finishes; its package is whole.
+  const long pid = std::strtol(slurp(pid_file).c_str(), nullptr, 10);
+  ASSERT_GT(pid, 0);
+  for (int i = 0; i < 2400 && ::kill(pid_t(pid), 0) == 0; ++i) ::usleep(25000);
+  EXPECT_EQ(vlight("check " + dest.string()).status, 0);
+  EXPECT_FALSE(fs::exists(lock));  // released
+}
+
+// Defect 7: resume reused staged files as they were. A staged file truncated, or swapped with
+// another, is now converted again: the resumed package equals one made from scratch.
+TEST_F(Reliability, ResumeVerifiesItsStagedFiles) {
+  const fs::path photos = path("photos-resume");
+  fs::create_directories(photos);
+  for (int i = 0; i < 3; ++i) write_noise_jpeg(photos / ("image0" + std::to_string(i) + ".jpg"), i);
+  std::ofstream(photos / "dirs.lp") << "3\nimage00.jpg 0 0 1\nimage01.jpg 0.6 0 0.8\n"
+                                       "image02.jpg 0 0.6 0.8\n";
+  ASSERT_EQ(vlight("import " + photos.string() + " -q -o " + path("fresh.vlight").string()).status,
+            0);
+  // A late failure (image01 damaged) leaves the other two staged.
+  const std::string good01 = slurp(photos / "image01.jpg");
+  std::ofstream(photos / "image01.jpg", std::ios::binary | std::ios::trunc)
+      << good01.substr(0, good01.size() / 2);
+  const fs::path dest = path("resumed.vlight"), work = path(".resumed.vlight.ingest");
+  ASSERT_EQ(vlight("import " + photos.string() + " -q -o " + dest.string()).status, 1);
+  ASSERT_TRUE(fs::exists(work / "00000.exr"));
+  ASSERT_TRUE(fs::exists(work / "00002.exr"));
+  // Tampered: 00000 truncated, 00002 replaced by 00000's bytes.
+  const std::string a = slurp(work / "00000.exr");
+  std::ofstream(work / "00002.exr", std::ios::binary | std::ios::trunc) << a;
+  std::ofstream(work / "00000.exr", std::ios::binary | std::ios::trunc)
+      << a.substr(0, a.size() / 2);
+  std::ofstream(photos / "image01.jpg", std::ios::binary | std::ios::trunc) << good01;
+  CliRun r = vlight("import " + photos.string() + " -q -o " + dest.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_EQ(vlight("check " + dest.string()).status, 0);
+  for (int i = 0; i < 3; ++i) {
+    const std::string f = "images/000" + std::to_string(i) + ".exr";
+    EXPECT_EQ(slurp(dest / f), slurp(path("fresh.vlight") / f)) << f;
+  }
+}
+
+// A killed writer's temporary package is removed by the next writer of the same destination;
+// one of a live process is left alone.
+TEST_F(Reliability, DeadWritersTemporariesAreCleaned) {
+  const fs::path dead = path(".clean.tmp-4194301-0.vlight"),
+                 live = path(".clean.tmp-" + std::to_string(::getpid()) + "-7.vlight");
+  fs::create_directories(dead / "images");
+  fs::create_directories(live);
+  ASSERT_EQ(vlight("capture synth --plan " + path("plan.json").string() + " --size 16x12 -q -o " +
+                   path("clean.vlight").string())
+                .status,
+            0);
+  EXPECT_FALSE(fs::exists(dead));
+  EXPECT_TRUE(fs::exists(live));
+}
+
+// check followed a symlink inside a package and hashed what it pointed to.
+TEST_F(Reliability, CheckRefusesLinksOutOfThePackage) {
+  const fs::path copy = path("linked.vlight");
+  fs::copy(pkg(), copy, fs::copy_options::recursive);
+  fs::copy_file(copy / "images/0000.exr", path("outside.exr"));
+  fs::remove(copy / "images/0000.exr");
+  fs::create_symlink(path("outside.exr"), copy / "images/0000.exr");
+  CliRun r = vlight("check " + copy.string());
+  EXPECT_EQ(r.status, 1) << r.out << r.err;
+  EXPECT_NE((r.out + r.err).find("outside the package"), std::string::npos) << r.out << r.err;
+}
+
 // Defect 3: an .lp row that overflows on normalisation became (0, -0, -0) and a package its own
 // reader refused.
 TEST(ReliabilityLp, ADirectionThatOverflowsIsAnErrorNamingTheLine) {
@@ -238,6 +329,37 @@ TEST(ReliabilityLp, ADirectionThatOverflowsIsAnErrorNamingTheLine) {
   EXPECT_NE(lp.message().find("x.lp:3: light direction overflows"), std::string::npos)
       << lp.message();
   EXPECT_TRUE(interop::parse_lp("1\nimage00.jpg 1e150 0 0\n", "y.lp", {}).ok());  // normalised
+}
+
+// RTIBuilder's rows with Windows paths: the last component, with a warning.
+TEST(ReliabilityLp, WindowsPathsTakeTheirLastComponent) {
+  auto lp = interop::parse_lp("1\nC:\\capture\\image00.jpg 0 0 1\n", "w.lp", {});
+  ASSERT_TRUE(lp.ok()) << lp.message();
+  EXPECT_EQ(lp->entries[0].file, "image00.jpg");
+  ASSERT_EQ(lp->warnings.size(), 1u);
+  EXPECT_NE(lp->warnings[0].find("w.lp:2: Windows path"), std::string::npos) << lp->warnings[0];
+}
+
+// A garbage .lp's first line is quoted, its control bytes replaced and its length cut.
+TEST(ReliabilityLp, AGarbageFirstLineIsQuotedAndCut) {
+  std::string garbage(100000, 'x');
+  garbage[3] = '\x1b';
+  auto lp = interop::parse_lp(garbage + "\n", "g.lp", {});
+  ASSERT_FALSE(lp.ok());
+  EXPECT_LT(lp.message().size(), 200u) << lp.message();
+  EXPECT_EQ(lp.message().find('\x1b'), std::string::npos);
+  EXPECT_NE(lp.message().find("(100000 bytes)"), std::string::npos) << lp.message();
+}
+
+// --size 65536x2048 ran for tens of GB: synth's image size has a stated, overridable limit.
+TEST_F(Reliability, SynthRefusesAnImageBeyondItsLimit) {
+  CliRun r = vlight("capture synth --pos 0,0,0.5 --dir 0,0,1 --size 65536x2048 -q -o " +
+                    path("huge.exr").string());
+  EXPECT_EQ(r.status, 2) << r.err;
+  EXPECT_NE(r.err.find("more than the limit of 33554432 (--max-pixels raises it)"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(path("huge.exr")));
 }
 
 }  // namespace

@@ -1,12 +1,17 @@
 #include "vlight/lightfield/file_io.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <atomic>
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
+#include <map>
+#include <mutex>
 #include <system_error>
 
 namespace vlight::lightfield {
@@ -18,6 +23,99 @@ std::filesystem::path temporary_sibling(const std::filesystem::path& file) {
   name.append(file.stem().string()).append(".tmp-").append(std::to_string(::getpid()));
   name.append("-").append(std::to_string(counter++)).append(file.extension().string());
   return file.parent_path() / name;
+}
+
+namespace {
+
+// The locks this process holds: lock file -> (fd, holders).
+struct HeldLocks {
+  std::mutex mutex;
+  std::map<std::string, std::pair<int, int>> held;
+};
+HeldLocks& held_locks() {
+  static HeldLocks h;
+  return h;
+}
+
+}  // namespace
+
+Expected<DestinationLock> DestinationLock::acquire(const std::filesystem::path& destination) {
+  std::error_code ec;
+  std::filesystem::path abs = std::filesystem::absolute(destination, ec);
+  if (abs.filename().empty()) abs = abs.parent_path();
+  const std::filesystem::path file = abs.parent_path() / ("." + abs.filename().string() + ".lock");
+  HeldLocks& h = held_locks();
+  std::lock_guard<std::mutex> guard(h.mutex);
+  // key_ is set only on success: a lock destroyed here on failure must not release anything
+  // (nor take h.mutex again).
+  DestinationLock lock;
+  const std::string key = file.string();
+  if (auto it = h.held.find(key); it != h.held.end()) {
+    ++it->second.second;
+    lock.key_ = key;
+    return lock;
+  }
+  std::filesystem::create_directories(abs.parent_path(), ec);
+  // Open, lock, and check that the file locked is still the one at the path (a releasing writer
+  // unlinks it): otherwise try again.
+  for (int attempt = 0; attempt < 100; ++attempt) {
+    const int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    if (fd < 0)
+      return make_error(destination.string(), "",
+                        std::string("cannot create its lock file: ") + std::strerror(errno));
+    if (::flock(fd, LOCK_EX | LOCK_NB) != 0) {
+      const int why = errno;
+      char buf[32] = {0};
+      const ssize_t n = ::pread(fd, buf, sizeof(buf) - 1, 0);
+      ::close(fd);
+      if (why != EWOULDBLOCK)
+        return make_error(destination.string(), "",
+                          std::string("cannot be locked: ") + std::strerror(why));
+      const long pid = n > 0 ? std::strtol(buf, nullptr, 10) : 0;
+      return Error{destination.string() + " is being written by " +
+                   (pid > 0 ? "process " + std::to_string(pid) : std::string("another process")) +
+                   " (its lock: " + file.string() + ")"};
+    }
+    struct stat a {
+    }, b{};
+    if (::fstat(fd, &a) != 0 || ::stat(file.c_str(), &b) != 0 || a.st_ino != b.st_ino ||
+        a.st_dev != b.st_dev) {
+      ::close(fd);  // unlinked by its previous holder meanwhile
+      continue;
+    }
+    const std::string pid = std::to_string(::getpid()) + "\n";
+    if (::ftruncate(fd, 0) != 0 || ::pwrite(fd, pid.data(), pid.size(), 0) != ssize_t(pid.size())) {
+      // The lock holds without the PID; a second writer then names "another process".
+    }
+    h.held[key] = {fd, 1};
+    lock.key_ = key;
+    return lock;
+  }
+  return make_error(destination.string(), "", "cannot be locked (its lock file keeps changing)");
+}
+
+DestinationLock::DestinationLock(DestinationLock&& o) noexcept : key_(std::move(o.key_)) {
+  o.key_.clear();
+}
+
+DestinationLock& DestinationLock::operator=(DestinationLock&& o) noexcept {
+  if (this != &o) {
+    DestinationLock old(std::move(*this));
+    key_ = std::move(o.key_);
+    o.key_.clear();
+  }
+  return *this;
+}
+
+DestinationLock::~DestinationLock() {
+  if (key_.empty()) return;
+  HeldLocks& h = held_locks();
+  std::lock_guard<std::mutex> guard(h.mutex);
+  auto it = h.held.find(key_);
+  if (it == h.held.end() || --it->second.second > 0) return;
+  ::unlink(key_.c_str());  // while holding it: the next writer's open finds a new file
+  ::close(it->second.first);
+  h.held.erase(it);
 }
 
 bool fsync_path(const std::filesystem::path& path) {

@@ -2,15 +2,18 @@
 
 #include <fcntl.h>  // AT_FDCWD, renameat2
 #include <openssl/evp.h>
+#include <signal.h>
 #include <stdio.h>
 #include <tbb/parallel_for.h>
 #include <unistd.h>
 
 #include <algorithm>
+#include <cerrno>
 #include <cmath>
 #include <cstdio>
 #include <mutex>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <unordered_map>
 
 #include "vlight/lightfield/detail/json_reader.h"
@@ -507,6 +510,8 @@ std::string manifest_to_json(const Manifest& m) {
 }
 
 Status save_recommendation(const fs::path& package, const Recommendation& recommendation) {
+  auto lock = DestinationLock::acquire(package);  // no writer replaces the package meanwhile
+  if (!lock) return lock.error();
   const fs::path file = package / "manifest.json";
   auto text = read_text_file(file, kMaxManifestBytes);
   if (!text) return text.error();
@@ -528,6 +533,17 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
   if (!fs::is_regular_file(path, ec)) {
     out->push_back({rel, field + ".file", "missing file"});
     return;
+  }
+  // A symlink (or a path through one) that resolves outside the package is refused unread: a
+  // check must not hash whatever the link points to elsewhere on the machine.
+  {
+    const fs::path real = fs::weakly_canonical(path, ec), base = fs::weakly_canonical(root, ec);
+    const auto rel_real = real.lexically_relative(base);
+    if (ec || rel_real.empty() || *rel_real.begin() == "..") {
+      out->push_back({rel, field + ".file",
+                      "is a link to a file outside the package (" + real.string() + "); not read"});
+      return;
+    }
   }
   uint64_t size = fs::file_size(path, ec);
   if (size != bytes) {
@@ -640,6 +656,7 @@ std::vector<Problem> check_package(const fs::path& package) {
 
 struct PackageWriter::Impl {
   fs::path destination;
+  std::optional<DestinationLock> lock;  // held from begin() until the writer is gone
   fs::path tmp;
   Manifest manifest;
   std::vector<bool> written;
@@ -682,6 +699,32 @@ PackageWriter::PackageWriter(PackageWriter&&) noexcept = default;
 PackageWriter& PackageWriter::operator=(PackageWriter&&) noexcept = default;
 PackageWriter::~PackageWriter() = default;
 
+namespace {
+
+// A killed writer's temporary packages ("dir/.NAME.tmp-PID-N.vlight", temporary_sibling's)
+// whose process is gone: removed by the next writer of the same destination, under its lock.
+void remove_dead_temporaries(const fs::path& destination) {
+  const std::string prefix = "." + destination.stem().string() + ".tmp-",
+                    suffix = destination.extension().string();
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(destination.parent_path(), ec)) {
+    const std::string name = e.path().filename().string();
+    if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
+        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
+      continue;
+    const std::string middle =
+        name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());  // PID-N
+    char* end = nullptr;
+    const long pid = std::strtol(middle.c_str(), &end, 10);
+    if (pid <= 0 || *end != '-' || pid == long(::getpid())) continue;
+    if (::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to judge
+    std::error_code rm;
+    fs::remove_all(e.path(), rm);
+  }
+}
+
+}  // namespace
+
 Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manifest manifest) {
   const std::string dest = destination.string();
   if (manifest.lights.empty()) return make_error(dest, "lights", "no lights to write");
@@ -703,7 +746,11 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
     return make_error(dest, "", "exists and is not a vlight package; refusing to replace it");
   fs::create_directories(abs.parent_path(), ec);
   if (ec) return make_error(abs.parent_path().string(), "", "cannot be created: " + ec.message());
+  auto lock = DestinationLock::acquire(destination);
+  if (!lock) return lock.error();
+  remove_dead_temporaries(abs);
   auto impl = std::make_unique<Impl>();
+  impl->lock = std::move(*lock);
   impl->destination = abs;
   impl->tmp = temporary_sibling(abs);
   fs::create_directories(impl->tmp / "images", ec);

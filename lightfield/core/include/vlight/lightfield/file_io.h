@@ -33,6 +33,23 @@ std::filesystem::path temporary_sibling(const std::filesystem::path& file);
 Status replace_with_temporary(const std::filesystem::path& tmp, const std::filesystem::path& file,
                               bool sync = true);
 
+// An exclusive lock on writing `destination` (a package, or anything written in several steps):
+// flock on "dir/.NAME.lock" beside it, held until the object is destroyed, with the holder's
+// PID in the file. A second writer, in another process, fails at once: "DEST is being written
+// by process N". Within one process the lock is shared (ingest holds it while its package
+// writer takes it again). The lock file is removed on release.
+class DestinationLock {
+ public:
+  static Expected<DestinationLock> acquire(const std::filesystem::path& destination);
+  DestinationLock(DestinationLock&&) noexcept;
+  DestinationLock& operator=(DestinationLock&&) noexcept;
+  ~DestinationLock();
+
+ private:
+  DestinationLock() = default;
+  std::string key_;  // the lock file's path; empty once moved from
+};
+
 // fsync a file or directory; false on failure.
 bool fsync_path(const std::filesystem::path& path);
 
