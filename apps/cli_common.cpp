@@ -30,10 +30,10 @@ void add_space_option(CLI::App* app, std::string* space) {
                   "space\")");
 }
 
-CLI::Validator outside_packages() {
+CLI::Validator outside_packages(bool not_a_package) {
   return CLI::Validator(
-      [](std::string& path) -> std::string {
-        const Status s = lightfield::check_outside_packages(path);
+      [not_a_package](std::string& path) -> std::string {
+        const Status s = lightfield::check_outside_packages(path, not_a_package);
         return s ? std::string() : s.message();
       },
       "PATH", "outside_packages");
@@ -107,7 +107,9 @@ std::optional<glm::dvec3> PoseOptions::direction() const {
 }
 
 void FrameOutputOptions::add(CLI::App* app, const std::string& output_help) {
-  app->add_option("-o,--output", output, output_help)->required()->check(outside_packages());
+  app->add_option("-o,--output", output, output_help)
+      ->required()
+      ->check(outside_packages(/*not_a_package=*/true));
   format_opt = app->add_option("--format", format,
                                "Frame format when the frames go to a directory: png or exr")
                    ->capture_default_str()

@@ -74,8 +74,9 @@ void add_space_option(CLI::App* app, std::string* space);
 std::optional<lightfield::FitSpace> parse_space_option(const std::string& space);
 // CLI11's Range lets NaN through: this validator refuses NaN and infinities.
 CLI::Validator finite_number();
-// An output path: refused inside an existing package (lightfield::check_outside_packages).
-CLI::Validator outside_packages();
+// An output path: refused inside an existing package (lightfield::check_outside_packages), and
+// with `not_a_package`, also when it is one.
+CLI::Validator outside_packages(bool not_a_package = false);
 // Prints a JSON document on stdout (the only thing on stdout with --json).
 void print_json(const nlohmann::json& j);
 nlohmann::json to_json(const glm::dvec3& v);

@@ -418,10 +418,12 @@ void add_vr(CLI::App& root, std::vector<Subcommand>* out) {
                "FRAME.png / FRAME.exr, the projector's frame in its own pixels (a directory "
                "with several poses)");
   // The room's options need --simulate.
-  auto* simulate = app->add_option(
-      "--simulate", cmd->simulate,
-      "Also write VIEW.png / VIEW.exr: the room lit by the frame, seen from the room's "
-      "camera (a directory with several poses)");
+  auto* simulate =
+      app->add_option(
+             "--simulate", cmd->simulate,
+             "Also write VIEW.png / VIEW.exr: the room lit by the frame, seen from the room's "
+             "camera (a directory with several poses)")
+          ->check(outside_packages(/*not_a_package=*/true));
   app->add_option("--room", cmd->room,
                   "The room (vlight.scene JSON; default: the embedded sample scene)")
       ->needs(simulate);

@@ -170,7 +170,7 @@ TEST(BlendU8, MatchesReferenceWithEpilogueAndEquationOne) {
             }
             s *= ep.scale[j % 3];
             if (composite) s = 0.75f * M[j / 3] * K[j / 3] * s + 0.25f * half_to_float(A[j]);
-            // The AVX2 path's fixed point (blend.h): 255 sum|w| / (2 f) before the epilogue,
+            // The AVX2 path's fixed point (blend.h): 255 count / (2 f) before the epilogue,
             // times the decode's slope (<= 2 here) and the scale (<= 2).
             double max_w = 0, sum_w = 0;
             for (int i = 0; i < count; ++i) {
@@ -178,7 +178,7 @@ TEST(BlendU8, MatchesReferenceWithEpilogueAndEquationOne) {
               sum_w += std::abs(in[size_t(i)].weight[j % 3]);
             }
             const double f = max_w > 0 ? std::min(32767.0 / max_w, 2.1e9 / (255.0 * sum_w)) : 1;
-            const double fixed = 255.0 * sum_w / (2 * f) * 4.0;
+            const double fixed = 255.0 * count / (2 * f) * 4.0;
             ASSERT_NEAR(got[j], s, 1e-4f * (1.0f + std::abs(s)) + fixed)
                 << "count " << count << " pixels " << pixels << " decode " << decode
                 << " composite " << composite << " j " << j;

@@ -2,8 +2,10 @@
 // one-line message naming the file, and that nothing good was lost (the previous output intact,
 // no temporary left, the package still passing check).
 #include <OpenImageIO/imageio.h>
+#include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
+#include <sys/file.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -149,6 +151,10 @@ TEST_F(Reliability, NoOutputLandsInsideAPackage) {
     EXPECT_EQ(r.status, 2) << args << ": " << r.err;
     EXPECT_NE(r.err.find("is inside the package"), std::string::npos) << args << ": " << r.err;
   }
+  // A frame output naming the package directory itself (frames would be committed into it).
+  CliRun frames = vlight("render " + P + " --pos 0,0,0 -q -o " + P);
+  EXPECT_EQ(frames.status, 2) << frames.err;
+  EXPECT_NE(frames.err.find("is a package"), std::string::npos) << frames.err;
   CliRun check = vlight("check " + P);
   EXPECT_EQ(check.status, 0) << check.err << check.out;
   // Beside the package is fine.
@@ -232,33 +238,41 @@ TEST_F(Reliability, DamagedJpegsAreRefusedByName) {
   EXPECT_EQ(ok.status, 0) << ok.err;
 }
 
-// Defect 4: two writers of one package mixed their images. Now the second fails at once,
-// naming the first's PID, and the first's package is whole.
+// Defect 4: two writers of one package mixed their images. Now a second writer fails at once,
+// naming the first's PID, and writes once the first is gone. The first writer here is the test
+// itself, holding the lock as vlight's writers do (flock on .NAME.lock with its PID): no race
+// between two syntheses.
 TEST_F(Reliability, ASecondWriterFailsAtOnce) {
-  const fs::path plan = path("big-plan.json"), dest = path("busy.vlight"),
-                 lock = path(".busy.vlight.lock"), pid_file = path("busy.pid");
-  ASSERT_EQ(vlight("capture plan --levels 15x15@0.3 -o " + plan.string()).status, 0);
-  const std::string first = std::string("sh -c '") + VLIGHT_BINARY + " capture synth --plan " +
-                            plan.string() + " --size 320x240 -q -o " + dest.string() +
-                            " & echo $! > " + pid_file.string() + "; wait' >/dev/null 2>&1 &";
-  ASSERT_EQ(std::system(first.c_str()), 0);
-  bool locked = false;
-  for (int i = 0; i < 400 && !locked; ++i) {
-    locked = fs::exists(lock);
-    if (!locked) ::usleep(25000);
+  const fs::path dest = path("busy.vlight"), lock = path(".busy.vlight.lock");
+  const std::string synth =
+      "capture synth --plan " + path("plan.json").string() + " --size 16x12 -q -o " + dest.string();
+  ASSERT_EQ(vlight(synth).status, 0);  // a package to protect
+  const std::string before = slurp(dest / "manifest.json");
+  const int fd = ::open(lock.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+  ASSERT_GE(fd, 0);
+  ASSERT_EQ(::flock(fd, LOCK_EX | LOCK_NB), 0);
+  const std::string pid = std::to_string(::getpid());
+  ASSERT_EQ(::write(fd, pid.data(), pid.size()), ssize_t(pid.size()));
+  const fs::path photos = path("photos-busy");
+  fs::create_directories(photos);
+  for (int i = 0; i < 3; ++i) write_noise_jpeg(photos / ("image0" + std::to_string(i) + ".jpg"), i);
+  std::ofstream(photos / "dirs.lp") << "3\nimage00.jpg 0 0 1\nimage01.jpg 0.6 0 0.8\n"
+                                       "image02.jpg 0 0.6 0.8\n";
+  for (const std::string& args :
+       {synth, "import " + photos.string() + " -q -o " + dest.string(),
+        "eval " + dest.string() +
+            " --methods nearest,knn:4 --max-queries 2 --runs 1 --auto --save -q"}) {
+    CliRun second = vlight(args);
+    EXPECT_EQ(second.status, 1) << args << ": " << second.err;
+    EXPECT_NE(second.err.find("busy.vlight is being written by process " + pid), std::string::npos)
+        << args << ": " << second.err;
   }
-  ASSERT_TRUE(locked) << "the first writer never took its lock";
-  CliRun second =
-      vlight("capture synth --plan " + plan.string() + " --size 320x240 -q -o " + dest.string());
-  EXPECT_EQ(second.status, 1) << second.err;
-  EXPECT_NE(second.err.find("busy.vlight is being written by process "), std::string::npos)
-      << second.err;
-  // The first finishes; its package is whole.
-  const long pid = std::strtol(slurp(pid_file).c_str(), nullptr, 10);
-  ASSERT_GT(pid, 0);
-  for (int i = 0; i < 2400 && ::kill(pid_t(pid), 0) == 0; ++i) ::usleep(25000);
+  EXPECT_EQ(slurp(dest / "manifest.json"), before);
+  ::close(fd);  // released
+  fs::remove(lock);
+  EXPECT_EQ(vlight(synth).status, 0);
   EXPECT_EQ(vlight("check " + dest.string()).status, 0);
-  EXPECT_FALSE(fs::exists(lock));  // released
+  EXPECT_FALSE(fs::exists(lock));  // vlight's writer removed its lock
 }
 
 // Defect 7: resume reused staged files as they were. A staged file truncated, or swapped with
@@ -297,7 +311,12 @@ TEST_F(Reliability, ResumeVerifiesItsStagedFiles) {
 // A killed writer's temporary package is removed by the next writer of the same destination;
 // one of a live process is left alone.
 TEST_F(Reliability, DeadWritersTemporariesAreCleaned) {
-  const fs::path dead = path(".clean.tmp-4194301-0.vlight"),
+  // A PID that is certainly gone: a child's, reaped.
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  ASSERT_GT(child, 0);
+  ASSERT_EQ(::waitpid(child, nullptr, 0), child);
+  const fs::path dead = path(".clean.tmp-" + std::to_string(child) + "-0.vlight"),
                  live = path(".clean.tmp-" + std::to_string(::getpid()) + "-7.vlight");
   fs::create_directories(dead / "images");
   fs::create_directories(live);

@@ -220,8 +220,9 @@ VLIGHT_AVX2 inline __m256i madd_pair(const uint8_t* a, const uint8_t* b, const i
 }
 
 // 8 pixels (24 values) in three vectors, the channel pattern rotated; the codes in fixed point,
-// two planes per vpmaddwd, four pairs per pass over a tile of int32 sums in L1; then the sums
-// back to float, the epilogue's decode by table gathers, and Eq. 1 in the same pass.
+// two planes per vpmaddwd, up to 16 pairs per pass over a tile of int32 sums in L1; then the
+// sums back to float, the epilogue's decode (the sRGB polynomial, or the table by gathers), and
+// Eq. 1 in the same pass.
 VLIGHT_AVX2 void blend_u8_avx2(const BlendInput8* in, int count, const float bias[3],
                                const BlendEpilogue& ep, size_t begin, size_t end, float* out,
                                const Eq1Layers* eq1) {

@@ -41,8 +41,13 @@ HeldLocks& held_locks() {
 
 Expected<DestinationLock> DestinationLock::acquire(const std::filesystem::path& destination) {
   std::error_code ec;
+  // One spelling per destination: resolved (symlinks followed), normalised, no trailing "/" or
+  // "/." (so "pkg.vlight/." and a link to it lock the same file).
   std::filesystem::path abs = std::filesystem::absolute(destination, ec);
-  if (abs.filename().empty()) abs = abs.parent_path();
+  abs = std::filesystem::weakly_canonical(abs, ec).lexically_normal();
+  while (!abs.empty() && (abs.filename().empty() || abs.filename() == ".") &&
+         abs != abs.root_path())
+    abs = abs.parent_path();
   const std::filesystem::path file = abs.parent_path() / ("." + abs.filename().string() + ".lock");
   HeldLocks& h = held_locks();
   std::lock_guard<std::mutex> guard(h.mutex);
@@ -59,7 +64,10 @@ Expected<DestinationLock> DestinationLock::acquire(const std::filesystem::path& 
   // Open, lock, and check that the file locked is still the one at the path (a releasing writer
   // unlinks it): otherwise try again.
   for (int attempt = 0; attempt < 100; ++attempt) {
-    const int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0644);
+    // Read-only when it is another user's (flock works on any descriptor; the PID is then not
+    // written); 0666 less the umask.
+    int fd = ::open(file.c_str(), O_RDWR | O_CREAT | O_CLOEXEC, 0666);
+    if (fd < 0 && errno == EACCES) fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
     if (fd < 0)
       return make_error(destination.string(), "",
                         std::string("cannot create its lock file: ") + std::strerror(errno));

@@ -131,10 +131,12 @@ namespace {
 Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
                   OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data, bool sync) {
   if (w <= 0 || h <= 0 || c <= 0) return make_error(file.string(), "", "empty image");
-  auto out = OIIO::ImageOutput::create(format);
-  if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
+  // The buffer and its proxy outlive the writer (declared first): its destructor may still close
+  // through the proxy.
   std::vector<unsigned char> encoded;
   OIIO::Filesystem::IOVecOutput memory(encoded);
+  auto out = OIIO::ImageOutput::create(format);
+  if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
   if (!out->supports("ioproxy") || !out->set_ioproxy(&memory))
     return make_error(file.string(), "",
                       std::string("the ") + format + " writer cannot encode to memory");

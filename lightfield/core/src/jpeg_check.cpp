@@ -4,7 +4,6 @@
 #include <cstdio>
 #include <memory>
 #include <string>
-#include <vector>
 
 // clang-format off: jpeglib.h needs stdio's FILE declared first.
 #include <jerror.h>
@@ -33,7 +32,8 @@ void on_message(j_common_ptr cinfo, int level) {
   if (level != -1) return;  // trace messages
   const int code = cinfo->err->msg_code;
   if (code == JWRN_JPEG_EOF || code == JWRN_HIT_MARKER || code == JWRN_EXTRANEOUS_DATA ||
-      code == JWRN_MUST_RESYNC || code == JWRN_NOT_SEQUENTIAL || code == JWRN_BOGUS_PROGRESSION)
+      code == JWRN_MUST_RESYNC || code == JWRN_NOT_SEQUENTIAL || code == JWRN_BOGUS_PROGRESSION ||
+      code == JWRN_HUFF_BAD_CODE)
     on_error(cinfo);
 }
 
@@ -47,7 +47,6 @@ Status check_jpeg_data(const std::filesystem::path& file) {
   cinfo.err = jpeg_std_error(&err.base);
   err.base.error_exit = on_error;
   err.base.emit_message = on_message;
-  std::vector<JSAMPLE> row;
   if (setjmp(err.jump)) {
     jpeg_destroy_decompress(&cinfo);
     return make_error(file.string(), "", "damaged JPEG data: " + err.message);
@@ -60,8 +59,10 @@ Status check_jpeg_data(const std::filesystem::path& file) {
   cinfo.dct_method = JDCT_IFAST;
   cinfo.do_fancy_upsampling = FALSE;
   jpeg_start_decompress(&cinfo);
-  row.resize(size_t(cinfo.output_width) * cinfo.output_components);
-  JSAMPROW rows[1] = {row.data()};
+  // The row from libjpeg's own pool (freed by jpeg_destroy): no C++ object is changed between
+  // setjmp and a longjmp.
+  JSAMPARRAY rows = (*cinfo.mem->alloc_sarray)(reinterpret_cast<j_common_ptr>(&cinfo), JPOOL_IMAGE,
+                                               cinfo.output_width * cinfo.output_components, 1);
   while (cinfo.output_scanline < cinfo.output_height) jpeg_read_scanlines(&cinfo, rows, 1);
   jpeg_finish_decompress(&cinfo);
   jpeg_destroy_decompress(&cinfo);

@@ -537,9 +537,16 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
   // A symlink (or a path through one) that resolves outside the package is refused unread: a
   // check must not hash whatever the link points to elsewhere on the machine.
   {
-    const fs::path real = fs::weakly_canonical(path, ec), base = fs::weakly_canonical(root, ec);
+    std::error_code ec_real, ec_base;
+    const fs::path real = fs::weakly_canonical(path, ec_real),
+                   base = fs::weakly_canonical(root, ec_base);
+    if (ec_real || ec_base) {
+      out->push_back(
+          {rel, field + ".file", "cannot be resolved: " + (ec_real ? ec_real : ec_base).message()});
+      return;
+    }
     const auto rel_real = real.lexically_relative(base);
-    if (ec || rel_real.empty() || *rel_real.begin() == "..") {
+    if (rel_real.empty() || *rel_real.begin() == "..") {
       out->push_back({rel, field + ".file",
                       "is a link to a file outside the package (" + real.string() + "); not read"});
       return;
@@ -601,10 +608,13 @@ bool is_vlight_package(const fs::path& dir) {
 
 }  // namespace
 
-Status check_outside_packages(const fs::path& output) {
+Status check_outside_packages(const fs::path& output, bool refuse_package_itself) {
   std::error_code ec;
   fs::path p = fs::weakly_canonical(fs::absolute(output, ec), ec);
   if (ec || p.empty()) return {};  // unresolvable: the write itself will say why
+  if (refuse_package_itself && is_vlight_package(p))
+    return Error{output.string() + ": is a package (frames are written to a file or a directory " +
+                 "of their own)"};
   for (fs::path dir = p.parent_path(); !dir.empty(); dir = dir.parent_path()) {
     if (is_vlight_package(dir))
       return Error{output.string() + ": is inside the package " + dir.string() +

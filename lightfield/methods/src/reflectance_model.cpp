@@ -75,7 +75,10 @@ glm::dvec3 rig_to_rti_direction(const glm::dvec3& rig) { return {rig.x, -rig.y, 
 glm::dvec3 rti_to_rig_direction(const glm::dvec3& rti) { return {rti.x, -rti.y, -rti.z}; }
 
 void basis_values(const ModelSpec& spec, const glm::dvec3& direction_rti, double* out) {
-  if (spec.basis == ModelSpec::Basis::kKernel) return;  // FittedModel::basis_values
+  if (spec.basis == ModelSpec::Basis::kKernel) {  // its basis is FittedModel::basis_values'
+    std::fill(out, out + spec.terms(), 0.0);
+    return;
+  }
   glm::dvec3 l = direction_rti;
   const double len = glm::length(l);
   l = len > 0 && std::isfinite(len) ? l / len : glm::dvec3(0, 0, 1);

@@ -50,8 +50,8 @@ struct BlendEpilogue {
 // [begin, end) (multiples of 3), then Eq. 1 with `eq1` as blend_span. Allocates nothing. The
 // AVX2 path sums in fixed point (two planes per vpmaddwd): the weights of channel c rounded to
 // 1 / f_c, f_c = min(32767 / max_i |w_ic|, 2.1e9 / (255 sum_i |w_ic|)), so the sum before the
-// epilogue is off by at most 255 sum_i |w_ic| / (2 f_c) (25 planes of like weights: 2e-4 of
-// the largest term).
+// epilogue is off by at most 255 count / (2 f_c) (25 planes of like weights: 3.8e-4 of the
+// largest term).
 void blend_span_u8(const BlendInput8* inputs, int count, const float bias[kBlendChannels],
                    const BlendEpilogue& epilogue, size_t begin, size_t end, float* out,
                    const Eq1Layers* eq1 = nullptr);

@@ -86,8 +86,10 @@ Status save_recommendation(const std::filesystem::path& package,
 
 // Refuses an output path inside an existing package (its resolved path, symlinks followed): a
 // package's files are written by its writers only (ingest, synth, import). The package
-// directory itself as the path is not refused (its writer replaces it whole).
-Status check_outside_packages(const std::filesystem::path& output);
+// directory itself as the path is not refused (its writer replaces it whole) unless
+// `refuse_package_itself` (outputs that are not packages: frames, a frame directory).
+Status check_outside_packages(const std::filesystem::path& output,
+                              bool refuse_package_itself = false);
 
 // Full verification: the manifest, every file's presence, byte size, SHA-256, readability,
 // dimensions and channel counts. Empty result = the package is good.
