@@ -10,7 +10,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "test_support.h"
+#include "cli_support.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/package.h"
 
@@ -19,55 +19,10 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-struct CliRun {
-  int status = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
-// Runs `vlight ARGS` (a shell command line), capturing stdout and stderr separately.
-CliRun vlight(const std::string& args, const std::string& env = "") {
-  static int n = 0;
-  const fs::path dir = fs::temp_directory_path();
-  const fs::path out =
-      dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n) + ".out");
-  const fs::path err =
-      dir / ("vlight-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++) + ".err");
-  std::string cmd = env + " " + VLIGHT_BINARY + " " + args + " >" + out.string() + " 2>" +
-                    err.string() + " </dev/null";
-  int raw = std::system(cmd.c_str());
-  CliRun r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  r.out = slurp(out);
-  r.err = slurp(err);
-  fs::remove(out);
-  fs::remove(err);
-  return r;
-}
-
 int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }
 
 // One synthesised package shared by the tests (small: 3x3 lights, 48x36 pixels).
-class Cli : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new TempDir();
-    CliRun plan = vlight("capture plan --levels 3x3@0.2 -o " + (*dir_ / "plan.json").string());
-    ASSERT_EQ(plan.status, 0) << plan.err;
-    CliRun synth = vlight("capture synth --plan " + (*dir_ / "plan.json").string() +
-                          " --size 48x36 -q -o " + (*dir_ / "s.vlight").string());
-    ASSERT_EQ(synth.status, 0) << synth.err;
-  }
-  static void TearDownTestSuite() { delete dir_; }
-  static std::string pkg() { return (*dir_ / "s.vlight").string(); }
-  static fs::path path(const std::string& s) { return *dir_ / s; }
-  static TempDir* dir_;
-};
-TempDir* Cli::dir_ = nullptr;
+class Cli : public SmallPackageSuite {};
 
 TEST_F(Cli, HelpEverywhere) {
   for (const char* sub : {"", "capture", "capture plan", "capture synth", "capture ingest", "check",

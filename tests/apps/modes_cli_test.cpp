@@ -12,7 +12,7 @@
 #include <string>
 #include <vector>
 
-#include "test_support.h"
+#include "cli_support.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::test {
@@ -20,38 +20,9 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-struct CliRun {
-  int status = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
 void spit(const fs::path& p, const std::string& text) {
   std::ofstream out(p, std::ios::binary);
   out << text;
-}
-
-// Runs `vlight ARGS` (a shell command line), capturing stdout and stderr separately.
-CliRun vlight(const std::string& args) {
-  static int n = 0;
-  const fs::path dir = fs::temp_directory_path();
-  const std::string stem =
-      "vlight-modes-cli-" + std::to_string(::getpid()) + "-" + std::to_string(n++);
-  const fs::path out = dir / (stem + ".out"), err = dir / (stem + ".err");
-  const std::string cmd = std::string(VLIGHT_BINARY) + " " + args + " >" + out.string() + " 2>" +
-                          err.string() + " </dev/null";
-  const int raw = std::system(cmd.c_str());
-  CliRun r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  r.out = slurp(out);
-  r.err = slurp(err);
-  fs::remove(out);
-  fs::remove(err);
-  return r;
 }
 
 int count_lines(const std::string& s) { return int(std::count(s.begin(), s.end(), '\n')); }

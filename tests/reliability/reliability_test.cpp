@@ -14,41 +14,12 @@
 #include <functional>
 #include <string>
 
-#include "test_support.h"
+#include "cli_support.h"
 #include "vlight/interop/lp.h"
 
 namespace vlight::test {
 namespace {
 namespace fs = std::filesystem;
-
-struct CliRun {
-  int status = -1;
-  std::string out, err;
-};
-
-std::string slurp(const fs::path& p) {
-  std::ifstream in(p, std::ios::binary);
-  return std::string(std::istreambuf_iterator<char>(in), {});
-}
-
-// `vlight ARGS` through sh; `prefix` runs before exec (a file-size limit).
-CliRun vlight(const std::string& args, const std::string& prefix = "") {
-  static int n = 0;
-  const fs::path dir = fs::temp_directory_path();
-  const std::string tag = std::to_string(::getpid()) + "-" + std::to_string(n++);
-  const fs::path out = dir / ("vlight-rel-" + tag + ".out"),
-                 err = dir / ("vlight-rel-" + tag + ".err");
-  const std::string cmd = "sh -c '" + prefix + " exec " + VLIGHT_BINARY + " " + args + "' >" +
-                          out.string() + " 2>" + err.string() + " </dev/null";
-  const int raw = std::system(cmd.c_str());
-  CliRun r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  r.out = slurp(out);
-  r.err = slurp(err);
-  fs::remove(out);
-  fs::remove(err);
-  return r;
-}
 
 // A full disk, as far as the child can tell: every write past 512 bytes fails with EFBIG (the
 // signal that would kill it is ignored, as a disk-full write returns ENOSPC instead of killing).
@@ -76,22 +47,7 @@ bool all_finite_exr(const fs::path& file, int* channels = nullptr) {
   return true;
 }
 
-class Reliability : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dir_ = new TempDir();
-    CliRun plan = vlight("capture plan --levels 3x3@0.2 -o " + (*dir_ / "plan.json").string());
-    ASSERT_EQ(plan.status, 0) << plan.err;
-    CliRun synth = vlight("capture synth --plan " + (*dir_ / "plan.json").string() +
-                          " --size 48x36 -q -o " + (*dir_ / "s.vlight").string());
-    ASSERT_EQ(synth.status, 0) << synth.err;
-  }
-  static void TearDownTestSuite() { delete dir_; }
-  static std::string pkg() { return (*dir_ / "s.vlight").string(); }
-  static fs::path path(const std::string& s) { return *dir_ / s; }
-  static TempDir* dir_;
-};
-TempDir* Reliability::dir_ = nullptr;
+class Reliability : public SmallPackageSuite {};
 
 // Defect 1: on a full disk a single-file output said "wrote", exited 0 and left a 0-byte or cut
 // file in place of the good one.
@@ -163,7 +119,7 @@ TEST_F(Reliability, NoOutputLandsInsideAPackage) {
 
 // Defect 6: --intensity up to its limit wrote +inf half floats.
 TEST_F(Reliability, EveryExrValueIsFinite) {
-  for (const std::string& flags : {"", " --layers"}) {
+  for (const std::string flags : {"", " --layers"}) {
     const fs::path out = path("bright" + std::to_string(flags.size()) + ".exr");
     CliRun r = vlight("render " + pkg() + " --pos 0.05,0,0 --intensity 1e6 -q" + flags + " -o " +
                       out.string());

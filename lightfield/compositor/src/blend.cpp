@@ -138,12 +138,8 @@ VLIGHT_AVX2 inline __m256 rgb_pattern(const float* x, int v) {
   return _mm256_load_ps(lanes);
 }
 
-VLIGHT_AVX2 inline __m256 load_codes(const uint8_t* q) {
-  return _mm256_cvtepi32_ps(
-      _mm256_cvtepu8_epi32(_mm_loadl_epi64(reinterpret_cast<const __m128i*>(q))));
-}
-
-// The epilogue on 8 values: clamp at 0, the table decode (exact at and above 1), the scale.
+// The epilogue on 8 values: clamp at 0, the decode (the sRGB polynomial, or the table; exact at
+// and above 1), the scale.
 VLIGHT_AVX2 inline __m256 finish_u8(__m256 a, __m256 scale, const BlendEpilogue& ep) {
   __m256 x = _mm256_max_ps(a, _mm256_setzero_ps());  // NaN -> 0
   if (ep.table) {

@@ -228,12 +228,17 @@ std::unique_ptr<KernelInterpolant> fit_kernel(const MethodContext& c,
   return std::make_unique<KernelInterpolant>(c.grid, std::move(dirs), best_s, best_l);
 }
 
+// kernel weighs every light at once: at most kMaxWeights of them.
+Status within_weight_limit(const MethodContext& c) {
+  if (c.grid.size() <= kMaxWeights) return {};
+  return Error{c.package.path().string() + ": kernel blends at most " +
+               std::to_string(kMaxWeights) + " lights; this package has " +
+               std::to_string(c.grid.size())};
+}
+
 // kernel (every image) or kernel:K (K principal light-space planes), in the context's space.
 Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
-  if (c.grid.size() > kMaxWeights)
-    return Error{c.package.path().string() + ": kernel blends at most " +
-                 std::to_string(kMaxWeights) + " lights; this package has " +
-                 std::to_string(c.grid.size())};
+  if (Status s = within_weight_limit(c); !s) return s.error();
   std::vector<double> gram;
   const bool compressed = c.parameter > 0 && c.parameter < c.grid.size() - 1;
   if (c.kernel_width <= 0 || compressed) {
@@ -252,10 +257,7 @@ Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
 // beta_p(l) = sum_g A[p][first g] w_g(l), the interpolant's weights w composed with the
 // compression's coefficients A (without compression, one plane per unique direction).
 Expected<FittedModel> make_model(const MethodContext& c) {
-  if (c.grid.size() > kMaxWeights)
-    return Error{c.package.path().string() + ": kernel blends at most " +
-                 std::to_string(kMaxWeights) + " lights; this package has " +
-                 std::to_string(c.grid.size())};
+  if (Status s = within_weight_limit(c); !s) return s.error();
   auto g = working_gram(c, c.space);
   if (!g) return g.error();
   const std::vector<double> gram = std::move(*g);
