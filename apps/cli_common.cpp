@@ -1,6 +1,7 @@
 #include "cli_common.h"
 
 #include <cmath>
+#include <csignal>
 #include <cstdio>
 #include <iostream>
 
@@ -139,5 +140,24 @@ CLI::Validator finite_number() {
 }
 
 nlohmann::json to_json(const glm::dvec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
+
+namespace {
+volatile std::sig_atomic_t g_interrupted = 0;
+extern "C" void on_interrupt(int sig) {
+  g_interrupted = 1;
+  std::signal(sig, SIG_DFL);  // a second Ctrl-C ends the process at once
+}
+}  // namespace
+
+InterruptGuard::InterruptGuard() {
+  g_interrupted = 0;
+  std::signal(SIGINT, on_interrupt);
+  std::signal(SIGTERM, on_interrupt);
+}
+InterruptGuard::~InterruptGuard() {
+  std::signal(SIGINT, SIG_DFL);
+  std::signal(SIGTERM, SIG_DFL);
+}
+bool interrupted() { return g_interrupted != 0; }
 
 }  // namespace vlight::cli

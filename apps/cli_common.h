@@ -15,8 +15,9 @@
 namespace vlight::cli {
 
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailed = 1;  // bad data or failed work
-inline constexpr int kExitUsage = 2;   // bad command line
+inline constexpr int kExitFailed = 1;         // bad data or failed work
+inline constexpr int kExitUsage = 2;          // bad command line
+inline constexpr int kExitInterrupted = 130;  // Ctrl-C (128 + SIGINT), as the shell reports it
 
 // Thrown by option parsers for a bad command-line value; main turns it into exit 2.
 struct UsageError {
@@ -27,6 +28,18 @@ struct UsageError {
 int fail(const std::string& message);
 int fail(const Error& error);
 int usage(const std::string& message);  // same, returns kExitUsage
+
+// While one lives, Ctrl-C (SIGINT) and SIGTERM set interrupted() instead of ending the process,
+// so that long work can stop at a point it can resume from; the first signal restores the
+// default action, so a second one ends the process at once.
+class InterruptGuard {
+ public:
+  InterruptGuard();
+  ~InterruptGuard();
+  InterruptGuard(const InterruptGuard&) = delete;
+  InterruptGuard& operator=(const InterruptGuard&) = delete;
+};
+bool interrupted();
 
 // "A,B,..." -> finite numbers (the command line's one comma parser), or UsageError naming the
 // option and `expect`.

@@ -88,6 +88,13 @@ struct SynthCommand {
       s->camera = lightfield::Camera::from_fov(w, h, fov_y);
       s->camera.rig_to_camera = extr;
     }
+    // A scene file's own size is held to the same limit (a data error: it names the file).
+    if (const int64_t px = int64_t(s->camera.width) * s->camera.height; px > max_pixels)
+      return Error{(scene.empty() ? std::string("the sample scene") : scene) +
+                   ": camera: " + std::to_string(s->camera.width) + "x" +
+                   std::to_string(s->camera.height) + " is " + std::to_string(px) +
+                   " pixels, more than the limit of " + std::to_string(max_pixels) +
+                   " (--max-pixels raises it; --size renders it smaller)"};
     if (spp > 0) s->samples_per_pixel = spp;
     return s;
   }
@@ -158,7 +165,13 @@ struct IngestCommand {
       if (s.message().rfind(options.folder.string(), 0) == 0) return fail(s.error());
       throw UsageError{"--" + s.message()};
     }
+    InterruptGuard guard;  // Ctrl-C stops after the photograph in hand: resumable
+    options.on_image = [](int, int) { return !interrupted(); };
     auto done = ingest(options, output);
+    if (!done && interrupted()) {
+      std::fprintf(stderr, "vlight: %s\n", done.message().c_str());
+      return kExitInterrupted;
+    }
     if (!done) return fail(done.error());
     for (const auto& w : done->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
     for (const auto& s : done->skipped) std::fprintf(stderr, "vlight: skipped: %s\n", s.c_str());

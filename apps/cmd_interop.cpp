@@ -129,8 +129,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
          if (fs::is_regular_file(opt->input, ec)) {
            // A model file: convert it.
            if (!opt->lp.empty()) throw UsageError{"--lp: a model file has no lights"};
-           auto m = interop::is_rti_model_file(opt->input) ? interop::read_rti_model(opt->input)
-                                                           : read_model_exr(opt->input);
+           auto m = interop::read_any_model(opt->input);
            if (!m) return fail(m.error());
            if (model_spec && model_spec->name() != m->spec.name())
              return fail(opt->input + ": is a " + m->spec.name() + " model, not " +
@@ -280,7 +279,13 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
              }
            if (o.lp.empty()) return fail(opt->folder + ": no .lp file (name one with --lp)");
          }
+         InterruptGuard guard;  // Ctrl-C stops after the photograph in hand: resumable
+         o.on_image = [](int, int) { return !interrupted(); };
          auto r = capture::ingest(o, opt->output);
+         if (!r && interrupted()) {
+           std::fprintf(stderr, "vlight: %s\n", r.message().c_str());
+           return kExitInterrupted;
+         }
          if (!r) return fail(r.error());
          for (const auto& w : r->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
          if (opt->report.json)

@@ -61,9 +61,7 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
       {app, [opt]() {
          std::error_code ec;
          if (std::filesystem::is_regular_file(opt->package, ec)) {
-           auto model = interop::is_rti_model_file(opt->package)
-                            ? interop::read_rti_model(opt->package)
-                            : read_model_exr(opt->package);
+           auto model = interop::read_any_model(opt->package);
            if (!model) return fail(model.error());
            nlohmann::json j = {
                {"model", opt->package},        {"method", model->spec.name()},

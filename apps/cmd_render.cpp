@@ -95,8 +95,7 @@ struct RenderCommand {
       if (layers) throw UsageError{"--layers: a model file has no layers (render a package)"};
       if (!pose.dir.empty())
         throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
-      auto m = interop::is_rti_model_file(package) ? interop::read_rti_model(package)
-                                                   : read_model_exr(package);
+      auto m = interop::read_any_model(package);
       if (!m) return m.error();
       src->model.emplace(std::move(*m));
       src->width = src->model->width;

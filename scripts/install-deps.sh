@@ -19,6 +19,7 @@ packages=(
   libimgui-dev libepoxy-dev
   xvfb xauth libgl1-mesa-dri libglx-mesa0
   clang libclang-rt-14-dev clang-format-14
+  e2fsprogs mount
 )
 
 missing=()

@@ -290,7 +290,10 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   // One writer at a time for this destination (its staging folder included).
   auto dest_lock = lightfield::DestinationLock::acquire(dest);
   if (!dest_lock) return dest_lock.error();
+  // Refused now rather than after every photograph is converted.
+  if (Status s = lightfield::check_package_destination(destination); !s) return s.error();
   std::error_code ec;
+  const bool work_existed = fs::exists(work, ec);
   fs::create_directories(work, ec);
   if (ec) return make_error(work.string(), "", "cannot be created: " + ec.message());
   std::string created;
@@ -358,10 +361,30 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     }
   });
   progress.finish();
-  if (interrupted) return Error{"ingest interrupted; run it again to resume from " + work.string()};
+  // A failure from here on keeps the staging folder when it holds converted photographs (the
+  // same command, rerun, reuses them; the message says where they are); one that holds none
+  // (nothing converted, and no earlier run's) is removed.
+  auto failed = [&](const std::string& message) -> Error {
+    const int staged = done.load();
+    if (staged == 0 && !work_existed) {
+      std::error_code rm;
+      fs::remove_all(work, rm);
+      return Error{message};
+    }
+    if (staged == 0)
+      return Error{message + " (an earlier run's converted photographs are kept in " +
+                   work.string() + "; remove it to start over)"};
+    return Error{message + " (" + std::to_string(staged) + " converted photograph" +
+                 (staged == 1 ? "" : "s") + " kept in " + work.string() +
+                 " for a rerun; remove it to start over)"};
+  };
+  if (interrupted)
+    return Error{dest.string() + ": interrupted after " + std::to_string(done.load()) + " of " +
+                 std::to_string(n) + " photographs; the same command resumes from " +
+                 work.string()};
   if (auto [count, m] = bad_summary(bad); count > 0 && !o.skip_bad)
-    return Error{o.folder.string() + ": " + std::to_string(count) + " bad photograph" +
-                 (count > 1 ? "s" : "") + " (--skip-bad leaves them out): " + m};
+    return failed(o.folder.string() + ": " + std::to_string(count) + " bad photograph" +
+                  (count > 1 ? "s" : "") + " (--skip-bad leaves them out): " + m);
 
   // 6. The package.
   lightfield::Manifest m;
@@ -386,7 +409,7 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     m.lights.push_back(l);
     used.push_back(i);
   }
-  if (used.empty()) return Error{o.folder.string() + ": no usable photographs"};
+  if (used.empty()) return failed(o.folder.string() + ": no usable photographs");
   if (!directional) m.domain.origin = {0.0, 0.0, mean_z / double(used.size())};
   m.capture_plan = (!o.lp.empty() ? o.lp : !o.csv.empty() ? o.csv : o.plan).filename().string();
   m.capture_device = "vlight capture ingest";
@@ -398,15 +421,16 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   for (size_t k = 0; k < used.size(); ++k)
     m.provenance["source." + std::to_string(k)] = (*sources)[used[k]].name;
   auto writer = lightfield::PackageWriter::begin(destination, m);
-  if (!writer) return writer.error();
+  if (!writer) return failed(writer.message());
   for (size_t k = 0; k < used.size(); ++k)
-    if (Status s = writer->add_image_file(int(k), converted[used[k]]); !s) return s.error();
+    if (Status s = writer->add_image_file(int(k), converted[used[k]]); !s)
+      return failed(s.message());
   if (ambient_full) {
     Image a = *ambient_full;
     if (a.width != out_w || a.height != out_h) a = lightfield::resize(a, out_w, out_h);
-    if (Status s = writer->set_ambient(a); !s) return s.error();
+    if (Status s = writer->set_ambient(a); !s) return failed(s.message());
   }
-  if (Status s = writer->commit(); !s) return s.error();
+  if (Status s = writer->commit(); !s) return failed(s.message());
   fs::remove_all(work, ec);
   report.images = int(used.size());
   report.reused = reused;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <bit>
+#include <cctype>
 #include <cmath>
 #include <cstdint>
 #include <cstdlib>
@@ -443,6 +444,13 @@ bool is_rti_model_file(const fs::path& file) {
   if (!fs::is_regular_file(file, ec)) return false;
   auto head = read_prefix(file, 8);
   return head && (head->rfind("PTM_1.2", 0) == 0 || head->rfind("#HSH1.2", 0) == 0);
+}
+
+Expected<FittedModel> read_any_model(const fs::path& file) {
+  std::string ext = file.extension().string();
+  for (char& c : ext) c = char(std::tolower(static_cast<unsigned char>(c)));
+  if (is_rti_model_file(file) || ext == ".ptm" || ext == ".rti") return read_rti_model(file);
+  return lightfield::read_model_exr(file);
 }
 
 Expected<FittedModel> read_rti_model(const fs::path& file) {

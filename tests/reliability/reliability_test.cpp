@@ -9,10 +9,15 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cmath>
 #include <fstream>
 #include <functional>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <random>
 #include <string>
+#include <vector>
 
 #include "cli_support.h"
 #include "vlight/interop/lp.h"
@@ -335,6 +340,344 @@ TEST_F(Reliability, SynthRefusesAnImageBeyondItsLimit) {
             std::string::npos)
       << r.err;
   EXPECT_FALSE(fs::exists(path("huge.exr")));
+}
+
+// A scene file's own camera size is held to the same limit as --size.
+TEST_F(Reliability, SynthRefusesASceneFileBeyondTheLimit) {
+  const fs::path scene = path("huge-scene.json");
+  std::string text = slurp(fs::path(VLIGHT_SOURCE_DIR) / "samples/sample_scene.json");
+  const size_t w = text.find("\"width\"");
+  ASSERT_NE(w, std::string::npos) << text;
+  const size_t colon = text.find(':', w), comma = text.find(',', colon);
+  text.replace(colon + 1, comma - colon - 1, " 16384");
+  const size_t h = text.find("\"height\"");
+  const size_t hcolon = text.find(':', h), hcomma = text.find_first_of(",}", hcolon);
+  text.replace(hcolon + 1, hcomma - hcolon - 1, " 4096");
+  std::ofstream(scene) << text;
+  CliRun r = vlight("capture synth --scene " + scene.string() + " --pos 0,0,0.5 -q -o " +
+                    path("huge-scene.exr").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find(scene.string() + ": camera: 16384x4096 is 67108864 pixels"),
+            std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(path("huge-scene.exr")));
+}
+
+// render, info and export of a .ptm that is not PTM_1.2 gave OpenImageIO's "could not find a
+// format reader"; import gave the clear message. Now all say what import says, and a file that
+// is no model at all is called that.
+TEST_F(Reliability, AModelFileVlightCannotReadIsNamedClearly) {
+  const fs::path ptm = path("old.ptm"), png = path("picture.png");
+  std::ofstream(ptm) << "PTM_1.1\nLRGB\n2 2\n";
+  ASSERT_EQ(vlight("render " + pkg() + " --pos 0.05,0,0 -q -o " + png.string()).status, 0);
+  for (const std::string& args :
+       {"render " + ptm.string() + " --pos 0,0,1 -q -o " + path("x.png").string(),
+        "info " + ptm.string(), "export " + ptm.string() + " --hsh " + path("x.rti").string(),
+        "import " + ptm.string() + " -q -o " + path("x.exr").string()}) {
+    CliRun r = vlight(args);
+    EXPECT_EQ(r.status, 1) << args << ": " << r.err;
+    EXPECT_NE(r.err.find(ptm.string() + ": version: only PTM_1.2 files are read"),
+              std::string::npos)
+        << args << ": " << r.err;
+  }
+  CliRun r = vlight("render " + png.string() + " --pos 0,0,1 -q -o " + path("y.png").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find(png.string() + ": not a model file"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(path("x.png")));
+  EXPECT_FALSE(fs::exists(path("y.png")));
+}
+
+// Photographs and their .lp in `dir`: `n` noise JPEGs on a ring of directions.
+void write_capture(const fs::path& dir, int n) {
+  fs::create_directories(dir);
+  std::ofstream lp(dir / "dirs.lp");
+  lp << n << "\n";
+  for (int i = 0; i < n; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "image%02d.jpg", i);
+    write_noise_jpeg(dir / name, unsigned(i));
+    const double a = 2 * M_PI * i / n;
+    lp << name << " " << 0.6 * std::cos(a) << " " << 0.6 * std::sin(a) << " 0.8\n";
+  }
+}
+
+// `vlight ARGS...` as a child of this process, stderr to `err`, stdout and stdin /dev/null:
+// for signals sent to vlight itself (no shell between).
+pid_t spawn_vlight(const std::vector<std::string>& args, const fs::path& err) {
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    const int null = ::open("/dev/null", O_RDWR);
+    const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    ::dup2(null, 0);
+    ::dup2(null, 1);
+    ::dup2(e, 2);
+    std::vector<char*> argv{const_cast<char*>(VLIGHT_BINARY)};
+    for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+    argv.push_back(nullptr);
+    ::execv(VLIGHT_BINARY, argv.data());
+    ::_exit(127);
+  }
+  return pid;
+}
+
+int wait_status(pid_t pid) {
+  int raw = 0;
+  ::waitpid(pid, &raw, 0);
+  return WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+}
+
+int count_with_extension(const fs::path& dir, const std::string& ext) {
+  int n = 0;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec))
+    if (e.path().extension() == ext) ++n;
+  return n;
+}
+
+// Ctrl-C during an ingest exited 130 without a word. It now stops after the photograph in
+// hand, says so with the count and where the converted ones wait, and the same command resumes.
+TEST_F(Reliability, CtrlCDuringIngestSaysTheRunCanBeResumed) {
+  const fs::path photos = path("photos-ctrlc"), dest = path("ctrlc.vlight"),
+                 work = path(".ctrlc.vlight.ingest"), err = path("ctrlc.err");
+  write_capture(photos, 48);
+  const pid_t child = spawn_vlight({"import", photos.string(), "-q", "-o", dest.string()}, err);
+  ASSERT_GT(child, 0);
+  // Interrupted once the first photograph is staged (its key file written).
+  for (int i = 0; i < 20000 && count_with_extension(work, ".key") == 0; ++i) ::usleep(500);
+  ASSERT_GT(count_with_extension(work, ".key"), 0) << "no photograph staged";
+  ::kill(child, SIGINT);
+  const int status = wait_status(child);
+  const std::string message = slurp(err);
+  ASSERT_EQ(status, 130) << message;
+  EXPECT_NE(message.find(dest.string() + ": interrupted after "), std::string::npos) << message;
+  EXPECT_NE(message.find(" of 48 photographs; the same command resumes from " + work.string()),
+            std::string::npos)
+      << message;
+  EXPECT_FALSE(fs::exists(dest));
+  EXPECT_TRUE(fs::exists(work));
+  CliRun resumed = vlight("capture ingest " + photos.string() + " --lp " +
+                          (photos / "dirs.lp").string() + " --json -q -o " + dest.string());
+  ASSERT_EQ(resumed.status, 0) << resumed.err;
+  auto report = nlohmann::json::parse(resumed.out);
+  EXPECT_GT(report["reused"].get<int>(), 0) << resumed.out;
+  EXPECT_EQ(report["images"].get<int>(), 48);
+  EXPECT_EQ(vlight("check " + dest.string()).status, 0);
+  EXPECT_FALSE(fs::exists(work));  // a finished ingest removes its staging folder
+}
+
+// The staging folder is kept only when it holds converted photographs (and the message says
+// where); a failure with nothing converted leaves none, and a destination that is not a
+// package is refused before any photograph is converted.
+TEST_F(Reliability, AStagingFolderIsKeptOnlyWhenItCanBeUsed) {
+  const fs::path photos = path("photos-stage");
+  write_capture(photos, 3);
+  // Nothing usable: every photograph damaged, --skip-bad: "no usable photographs".
+  const fs::path broken = path("photos-broken");
+  write_capture(broken, 2);
+  for (const char* f : {"image00.jpg", "image01.jpg"}) {
+    const std::string d = slurp(broken / f);
+    std::ofstream(broken / f, std::ios::binary | std::ios::trunc) << d.substr(0, d.size() / 2);
+  }
+  CliRun none =
+      vlight("capture ingest " + broken.string() + " --lp " + (broken / "dirs.lp").string() +
+             " --skip-bad -q -o " + path("none.vlight").string());
+  EXPECT_EQ(none.status, 1) << none.err;
+  EXPECT_NE(none.err.find("no usable photographs"), std::string::npos) << none.err;
+  EXPECT_FALSE(fs::exists(path(".none.vlight.ingest")));
+  EXPECT_FALSE(fs::exists(path("none.vlight")));
+  // A late failure with two converted: kept, and the message says so.
+  const std::string good = slurp(photos / "image01.jpg");
+  std::ofstream(photos / "image01.jpg", std::ios::binary | std::ios::trunc)
+      << good.substr(0, good.size() / 2);
+  CliRun late = vlight("import " + photos.string() + " -q -o " + path("late.vlight").string());
+  EXPECT_EQ(late.status, 1) << late.err;
+  EXPECT_NE(late.err.find("(2 converted photographs kept in " +
+                          path(".late.vlight.ingest").string() + " for a rerun"),
+            std::string::npos)
+      << late.err;
+  EXPECT_EQ(count_with_extension(path(".late.vlight.ingest"), ".exr"), 2);
+  std::ofstream(photos / "image01.jpg", std::ios::binary | std::ios::trunc) << good;
+  // A destination that is not a package: refused before converting, nothing staged.
+  fs::create_directories(path("not-a-package"));
+  std::ofstream(path("not-a-package") / "notes.txt") << "mine\n";
+  CliRun refused = vlight("import " + photos.string() + " -q -o " + path("not-a-package").string());
+  EXPECT_EQ(refused.status, 1) << refused.err;
+  EXPECT_NE(refused.err.find("exists and is not a vlight package"), std::string::npos)
+      << refused.err;
+  EXPECT_FALSE(fs::exists(path(".not-a-package.ingest")));
+  EXPECT_EQ(slurp(path("not-a-package") / "notes.txt"), "mine\n");
+}
+
+// Files of a package, by relative path, and their bytes; manifest.json left out when
+// `manifest` is false (it records when the package was written).
+std::map<std::string, std::string> package_files(const fs::path& dir, bool manifest) {
+  std::map<std::string, std::string> files;
+  for (const auto& e : fs::recursive_directory_iterator(dir))
+    if (e.is_regular_file()) {
+      const std::string rel = fs::relative(e.path(), dir).string();
+      if (manifest || rel != "manifest.json") files[rel] = slurp(e.path());
+    }
+  return files;
+}
+
+// Leftovers of killed writers in `dir`: temporaries, lock files.
+std::vector<std::string> leftovers(const fs::path& dir) {
+  std::vector<std::string> found;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    const std::string name = e.path().filename().string();
+    if (name.find(".tmp-") != std::string::npos ||
+        (name.size() > 5 && name.compare(name.size() - 5, 5, ".lock") == 0))
+      found.push_back(name);
+  }
+  return found;
+}
+
+// kill -9 at random points of synth, ingest and export (seeded: VLIGHT_TEST_SEED): the
+// destination is never half written (absent, the old file, or whole), and the same command run
+// again gives the result of an uninterrupted run, byte for byte, and leaves no temporary.
+TEST_F(Reliability, KilledAtRandomPointsTheRerunGivesTheSameResult) {
+  std::mt19937 rng(seed());
+  const fs::path photos = path("photos-kill");
+  write_capture(photos, 24);
+  struct Command {
+    std::string name;
+    std::vector<std::string> args;
+    fs::path output;
+    bool package;
+  };
+  const fs::path kdir = path("kill");
+  fs::create_directories(kdir);
+  const std::vector<Command> commands = {
+      {"synth",
+       {"capture", "synth", "--plan", path("plan.json").string(), "--size", "160x120", "-q", "-o",
+        (kdir / "synth.vlight").string()},
+       kdir / "synth.vlight",
+       true},
+      {"ingest",
+       {"capture", "ingest", photos.string(), "--lp", (photos / "dirs.lp").string(), "-q", "-o",
+        (kdir / "ingest.vlight").string()},
+       kdir / "ingest.vlight",
+       true},
+      {"export",
+       {"export", pkg(), "--model", (kdir / "model.exr").string(), "--method", "ptm"},
+       kdir / "model.exr",
+       false},
+  };
+  int killed = 0, trials = 0, mid_write = 0;  // mid_write: a killed run's leftovers seen
+  for (const Command& c : commands) {
+    // The uninterrupted result, and how long it takes.
+    const auto t0 = std::chrono::steady_clock::now();
+    ASSERT_EQ(wait_status(spawn_vlight(c.args, path("kill.err"))), 0) << slurp(path("kill.err"));
+    const double seconds =
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const auto reference = c.package ? package_files(c.output, false)
+                                     : std::map<std::string, std::string>{{"", slurp(c.output)}};
+    const fs::path ref = kdir / ("ref-" + c.output.filename().string());
+    fs::rename(c.output, ref);
+    const fs::path staging = kdir / ("." + c.output.filename().string() + ".ingest");
+    for (int trial = 0; trial < 4; ++trial, ++trials) {
+      // Even trials: killed anywhere in [0, 1.2 x its time], from start-up to after it is
+      // done. Odd trials: once it has begun writing (a temporary, a lock or a staging folder
+      // appears), then anywhere in the next 0.3 x its time.
+      const bool writing = trial % 2 == 1;
+      std::uniform_real_distribution<double> at(0.0, (writing ? 0.3 : 1.2) * seconds);
+      const double delay = at(rng);
+      const pid_t child = spawn_vlight(c.args, path("kill.err"));
+      if (writing)
+        for (int i = 0; i < 20000 && leftovers(kdir).empty() && !fs::exists(staging); ++i)
+          ::usleep(250);
+      ::usleep(useconds_t(delay * 1e6));
+      ::kill(child, SIGKILL);
+      if (wait_status(child) == 128 + SIGKILL) ++killed;  // else it had finished
+      if (!leftovers(kdir).empty() || fs::exists(staging)) ++mid_write;
+      const std::string where = c.name + (writing ? " writing, killed " : " killed after ") +
+                                std::to_string(delay) + " s";
+      // Never half written: absent, or whole.
+      if (fs::exists(c.output)) {
+        if (c.package)
+          EXPECT_EQ(vlight("check " + c.output.string()).status, 0) << where;
+        else
+          EXPECT_EQ(slurp(c.output), reference.at("")) << where;
+      }
+      const int again = wait_status(spawn_vlight(c.args, path("kill.err")));
+      ASSERT_EQ(again, 0) << where << ": " << slurp(path("kill.err"));
+      if (c.package) {
+        EXPECT_EQ(package_files(c.output, false), reference) << where;
+        EXPECT_EQ(vlight("check " + c.output.string()).status, 0) << where;
+      } else {
+        EXPECT_EQ(slurp(c.output), reference.at("")) << where;
+      }
+      EXPECT_EQ(leftovers(kdir), std::vector<std::string>{}) << where;
+      EXPECT_FALSE(fs::exists(kdir / ("." + c.output.filename().string() + ".ingest"))) << where;
+      if (c.package)
+        fs::remove_all(c.output);
+      else
+        fs::remove(c.output);
+    }
+  }
+  EXPECT_EQ(trials, 12);
+  EXPECT_GT(killed, 0);
+  EXPECT_GT(mid_write, 0);  // some runs were killed half-way through writing
+  std::printf("kill -9: %d runs, %d killed, %d of them while writing (seed %u)\n", trials, killed,
+              mid_write, seed());
+}
+
+// A real full disk (a 4 MB ext2 image, loop-mounted; root only): ENOSPC says "No space left on
+// device", and the previous frame and package are kept.
+class RealFullDisk : public SmallPackageSuite {
+ protected:
+  void SetUp() override {
+    if (::geteuid() != 0) GTEST_SKIP() << "needs root to loop-mount a file system";
+    image_ = path("disk.img");
+    mount_ = path("disk");
+    fs::create_directories(mount_);
+    const std::string make = "truncate -s 4M " + image_.string() + " && mkfs.ext2 -q -F " +
+                             image_.string() + " >/dev/null 2>&1 && mount -o loop " +
+                             image_.string() + " " + mount_.string() + " 2>/dev/null";
+    if (std::system(make.c_str()) != 0) GTEST_SKIP() << "cannot loop-mount here: " << make;
+    mounted_ = true;
+  }
+  void TearDown() override {
+    if (mounted_) std::system(("umount " + mount_.string()).c_str());
+  }
+  // Fills the file system: a file written until the write fails.
+  void fill() {
+    const int fd = ::open((mount_ / "filler").c_str(), O_WRONLY | O_CREAT | O_APPEND, 0644);
+    ASSERT_GE(fd, 0);
+    std::vector<char> block(1 << 16, 'x');
+    while (::write(fd, block.data(), block.size()) > 0) {
+    }
+    while (::write(fd, block.data(), 1) > 0) {
+    }
+    EXPECT_EQ(errno, ENOSPC);
+    ::close(fd);
+  }
+  fs::path image_, mount_;
+  bool mounted_ = false;
+};
+
+TEST_F(RealFullDisk, FramesAndPackagesSayNoSpaceAndKeepTheOldOnes) {
+  const fs::path frame = mount_ / "f.png", package = mount_ / "p.vlight";
+  ASSERT_EQ(vlight("render " + pkg() + " --pos 0.05,0,0 -q -o " + frame.string()).status, 0);
+  const std::string synth = "capture synth --plan " + path("plan.json").string() +
+                            " --size 16x12 -q -o " + package.string();
+  ASSERT_EQ(vlight(synth).status, 0);
+  const std::string old_frame = slurp(frame);
+  const auto old_package = package_files(package, true);
+  fill();
+  CliRun r = vlight("render " + pkg() + " --pos -0.05,0,0 -q -o " + frame.string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_NE(r.err.find(frame.string() + ": write failed: No space left on device"),
+            std::string::npos)
+      << r.err;
+  EXPECT_EQ(slurp(frame), old_frame);
+  CliRun p = vlight("capture synth --plan " + path("plan.json").string() + " --size 32x24 -q -o " +
+                    package.string());
+  EXPECT_EQ(p.status, 1) << p.err;
+  EXPECT_NE(p.err.find("No space left on device"), std::string::npos) << p.err;
+  EXPECT_EQ(package_files(package, true), old_package);
+  EXPECT_EQ(vlight("check " + package.string()).status, 0);
+  EXPECT_EQ(leftovers(mount_), std::vector<std::string>{});
 }
 
 }  // namespace

@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/progress.h"
 
@@ -67,6 +68,7 @@ Status FrameSink::open() {
   name += d.filename().string();
   name += ".tmp-" + std::to_string(::getpid());
   staging_ = (d.has_parent_path() ? d.parent_path() : fs::path(".")) / name;
+  remove_dead_temporaries(staging_.parent_path());  // a killed run's frames
   fs::remove_all(staging_, ec);
   fs::create_directories(staging_, ec);
   if (ec) return Error{staging_.string() + ": cannot be created: " + ec.message()};

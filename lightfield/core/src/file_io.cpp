@@ -1,6 +1,7 @@
 #include "vlight/lightfield/file_io.h"
 
 #include <fcntl.h>
+#include <signal.h>
 #include <sys/file.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -12,6 +13,7 @@
 #include <fstream>
 #include <map>
 #include <mutex>
+#include <set>
 #include <system_error>
 
 namespace vlight::lightfield {
@@ -26,6 +28,53 @@ std::filesystem::path temporary_sibling(const std::filesystem::path& file) {
 }
 
 namespace {
+
+// The PID in a temporary's name ".NAME.tmp-PID[-N][.ext]", or 0 when it is not one.
+long temporary_pid(const std::string& name) {
+  const size_t at = name.rfind(".tmp-");
+  if (name.empty() || name[0] != '.' || at == std::string::npos || at == 0) return 0;
+  const char* p = name.c_str() + at + 5;
+  char* end = nullptr;
+  const long pid = std::strtol(p, &end, 10);
+  if (end == p || pid <= 0) return 0;
+  if (*end == '-') {  // -N, then the extension or nothing
+    const char* n = end + 1;
+    std::strtol(n, &end, 10);
+    if (end == n) return 0;
+  }
+  return *end == '\0' || *end == '.' ? pid : 0;
+}
+
+}  // namespace
+
+int remove_dead_temporaries(const std::filesystem::path& dir) {
+  std::error_code ec;
+  int removed = 0;
+  const std::filesystem::path d = dir.empty() ? std::filesystem::path(".") : dir;
+  for (const auto& e : std::filesystem::directory_iterator(d, ec)) {
+    const long pid = temporary_pid(e.path().filename().string());
+    if (pid == 0 || pid == long(::getpid())) continue;
+    if (::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to judge
+    std::error_code rm;
+    if (std::filesystem::remove_all(e.path(), rm) > 0 && !rm) ++removed;
+  }
+  return removed;
+}
+
+namespace {
+
+// write_bytes_atomic's once-per-directory cleaning.
+void remove_dead_temporaries_once(const std::filesystem::path& dir) {
+  static std::mutex mutex;
+  static std::set<std::string> done;
+  std::error_code ec;
+  const std::string key = std::filesystem::absolute(dir.empty() ? "." : dir, ec).string();
+  {
+    std::lock_guard<std::mutex> guard(mutex);
+    if (!done.insert(key).second) return;
+  }
+  remove_dead_temporaries(dir);
+}
 
 // The locks this process holds: lock file -> (fd, holders).
 struct HeldLocks {
@@ -48,7 +97,9 @@ Expected<DestinationLock> DestinationLock::acquire(const std::filesystem::path& 
   while (!abs.empty() && (abs.filename().empty() || abs.filename() == ".") &&
          abs != abs.root_path())
     abs = abs.parent_path();
-  const std::filesystem::path file = abs.parent_path() / ("." + abs.filename().string() + ".lock");
+  std::string lock_name(1, '.');  // appended: GCC 12 warns falsely (-Wrestrict) on "." + string
+  lock_name.append(abs.filename().string()).append(".lock");
+  const std::filesystem::path file = abs.parent_path() / lock_name;
   HeldLocks& h = held_locks();
   std::lock_guard<std::mutex> guard(h.mutex);
   // key_ is set only on success: a lock destroyed here on failure must not release anything
@@ -164,6 +215,7 @@ Status write_bytes_atomic(const std::filesystem::path& file, const void* data, s
                           bool sync) {
   const char* bytes = static_cast<const char*>(data);
   const std::string name = file.string();
+  remove_dead_temporaries_once(file.parent_path());
   const std::filesystem::path tmp = temporary_sibling(file);
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return make_error(name, "", std::string("cannot create: ") + std::strerror(errno));

@@ -2,7 +2,6 @@
 
 #include <fcntl.h>  // AT_FDCWD, renameat2
 #include <openssl/evp.h>
-#include <signal.h>
 #include <stdio.h>
 #include <tbb/parallel_for.h>
 #include <unistd.h>
@@ -624,6 +623,17 @@ Status check_outside_packages(const fs::path& output, bool refuse_package_itself
   return {};
 }
 
+Status check_package_destination(const fs::path& destination) {
+  std::error_code ec;
+  fs::path abs = fs::absolute(destination, ec);
+  if (abs.filename().empty()) abs = abs.parent_path();
+  // Only a vlight package is ever replaced: anything else at the destination is kept.
+  if (fs::exists(abs, ec) && !is_vlight_package(abs))
+    return make_error(destination.string(), "",
+                      "exists and is not a vlight package; refusing to replace it");
+  return {};
+}
+
 std::vector<Problem> check_package(const fs::path& package) {
   std::vector<Problem> problems;
   std::error_code ec;
@@ -709,32 +719,6 @@ PackageWriter::PackageWriter(PackageWriter&&) noexcept = default;
 PackageWriter& PackageWriter::operator=(PackageWriter&&) noexcept = default;
 PackageWriter::~PackageWriter() = default;
 
-namespace {
-
-// A killed writer's temporary packages ("dir/.NAME.tmp-PID-N.vlight", temporary_sibling's)
-// whose process is gone: removed by the next writer of the same destination, under its lock.
-void remove_dead_temporaries(const fs::path& destination) {
-  const std::string prefix = "." + destination.stem().string() + ".tmp-",
-                    suffix = destination.extension().string();
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(destination.parent_path(), ec)) {
-    const std::string name = e.path().filename().string();
-    if (name.size() <= prefix.size() + suffix.size() || name.rfind(prefix, 0) != 0 ||
-        name.compare(name.size() - suffix.size(), suffix.size(), suffix) != 0)
-      continue;
-    const std::string middle =
-        name.substr(prefix.size(), name.size() - prefix.size() - suffix.size());  // PID-N
-    char* end = nullptr;
-    const long pid = std::strtol(middle.c_str(), &end, 10);
-    if (pid <= 0 || *end != '-' || pid == long(::getpid())) continue;
-    if (::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to judge
-    std::error_code rm;
-    fs::remove_all(e.path(), rm);
-  }
-}
-
-}  // namespace
-
 Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manifest manifest) {
   const std::string dest = destination.string();
   if (manifest.lights.empty()) return make_error(dest, "lights", "no lights to write");
@@ -751,14 +735,13 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
   std::error_code ec;
   fs::path abs = fs::absolute(destination, ec);
   if (abs.filename().empty()) abs = abs.parent_path();
-  // Only a vlight package is ever replaced: anything else at the destination is kept.
-  if (fs::exists(abs, ec) && !is_vlight_package(abs))
-    return make_error(dest, "", "exists and is not a vlight package; refusing to replace it");
   fs::create_directories(abs.parent_path(), ec);
   if (ec) return make_error(abs.parent_path().string(), "", "cannot be created: " + ec.message());
+  // The lock first, then what is at the destination: another writer cannot change it between.
   auto lock = DestinationLock::acquire(destination);
   if (!lock) return lock.error();
-  remove_dead_temporaries(abs);
+  if (Status s = check_package_destination(destination); !s) return s.error();
+  remove_dead_temporaries(abs.parent_path());  // a killed writer's, under this lock
   auto impl = std::make_unique<Impl>();
   impl->lock = std::move(*lock);
   impl->destination = abs;

@@ -9,6 +9,8 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
+#include <fstream>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -657,6 +659,14 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
   const std::string f = file.string();
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return Error{f + ": no such file"};
+  {  // OpenEXR's magic number first: anything else is not a model, whatever OIIO could read
+    char magic[4] = {};
+    std::ifstream probe(file, std::ios::binary);
+    probe.read(magic, 4);
+    if (!probe || std::memcmp(magic, "\x76\x2f\x31\x01", 4) != 0)
+      return Error{f +
+                   ": not a model file (a PTM_1.2 .ptm, an #HSH1.2 .rti or a vlight model EXR)"};
+  }
   auto in = OIIO::ImageInput::open(f);
   if (!in) {
     std::string e = OIIO::geterror();

@@ -42,5 +42,9 @@ Expected<lightfield::FittedModel> parse_hsh(std::string_view bytes, const std::s
 Expected<lightfield::FittedModel> read_rti_model(const std::filesystem::path& file);
 // True when the file starts like a PTM or HSH file.
 bool is_rti_model_file(const std::filesystem::path& file);
+// Any model file vlight reads: a .ptm or .rti (by its first line, or by its name when the
+// first line is not one vlight reads: its error is the RTI reader's, e.g. "only PTM_1.2"),
+// else a vlight model EXR.
+Expected<lightfield::FittedModel> read_any_model(const std::filesystem::path& file);
 
 }  // namespace vlight::interop

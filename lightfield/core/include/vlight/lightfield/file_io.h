@@ -28,6 +28,13 @@ Status write_bytes_atomic(const std::filesystem::path& file, const void* data, s
 // writers choosing a format by extension still work).
 std::filesystem::path temporary_sibling(const std::filesystem::path& file);
 
+// Removes vlight's temporaries in `dir` whose process is gone (no such PID): files and
+// packages named by temporary_sibling (".NAME.tmp-PID-N.ext") and frame staging directories
+// (".NAME.tmp-PID"), left by a writer that was killed. A live PID's are kept, whoever owns
+// them. Returns how many were removed. write_bytes_atomic does this once per directory and
+// process; PackageWriter and the frame writer when they begin.
+int remove_dead_temporaries(const std::filesystem::path& dir);
+
 // Moves a finished temporary sibling (temporary_sibling) over `file`, fsync'ing it first when
 // `sync`; on failure removes it and says so, naming `file`.
 Status replace_with_temporary(const std::filesystem::path& tmp, const std::filesystem::path& file,

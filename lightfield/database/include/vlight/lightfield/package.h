@@ -91,6 +91,11 @@ Status save_recommendation(const std::filesystem::path& package,
 Status check_outside_packages(const std::filesystem::path& output,
                               bool refuse_package_itself = false);
 
+// A package writer's destination: absent, or a vlight package (which it replaces); anything
+// else there is refused, "exists and is not a vlight package". Writers check it before work
+// that a refusal would waste (ingest, before converting photographs).
+Status check_package_destination(const std::filesystem::path& destination);
+
 // Full verification: the manifest, every file's presence, byte size, SHA-256, readability,
 // dimensions and channel counts. Empty result = the package is good.
 std::vector<Problem> check_package(const std::filesystem::path& package);
