@@ -1,7 +1,9 @@
 #include "cli_common.h"
 
+#include <signal.h>
+
+#include <atomic>
 #include <cmath>
-#include <csignal>
 #include <cstdio>
 #include <iostream>
 
@@ -142,22 +144,32 @@ CLI::Validator finite_number() {
 nlohmann::json to_json(const glm::dvec3& v) { return nlohmann::json::array({v.x, v.y, v.z}); }
 
 namespace {
-volatile std::sig_atomic_t g_interrupted = 0;
+std::atomic<int> g_signal{0};  // the signal that interrupted, 0 = none (lock-free: signal-safe)
+static_assert(std::atomic<int>::is_always_lock_free);
 extern "C" void on_interrupt(int sig) {
-  g_interrupted = 1;
-  std::signal(sig, SIG_DFL);  // a second Ctrl-C ends the process at once
+  g_signal.store(sig);
+  struct sigaction dfl {};
+  dfl.sa_handler = SIG_DFL;
+  ::sigaction(sig, &dfl, nullptr);  // a second Ctrl-C ends the process at once
 }
 }  // namespace
 
 InterruptGuard::InterruptGuard() {
-  g_interrupted = 0;
-  std::signal(SIGINT, on_interrupt);
-  std::signal(SIGTERM, on_interrupt);
+  g_signal.store(0);
+  struct sigaction on {};
+  on.sa_handler = on_interrupt;
+  sigemptyset(&on.sa_mask);
+  const int signals[2] = {SIGINT, SIGTERM};
+  for (int i = 0; i < 2; ++i) {
+    ::sigaction(signals[i], nullptr, &previous_[i]);
+    // An ignored signal stays ignored (a background job of a non-interactive shell).
+    if (previous_[i].sa_handler != SIG_IGN) ::sigaction(signals[i], &on, nullptr);
+  }
 }
 InterruptGuard::~InterruptGuard() {
-  std::signal(SIGINT, SIG_DFL);
-  std::signal(SIGTERM, SIG_DFL);
+  ::sigaction(SIGINT, &previous_[0], nullptr);
+  ::sigaction(SIGTERM, &previous_[1], nullptr);
 }
-bool interrupted() { return g_interrupted != 0; }
+int interrupting_signal() { return g_signal.load(); }
 
 }  // namespace vlight::cli

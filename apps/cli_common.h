@@ -2,6 +2,8 @@
 // Each subcommand parses options into a struct and calls one library function.
 #pragma once
 
+#include <signal.h>
+
 #include <CLI/CLI.hpp>
 #include <glm/glm.hpp>
 #include <nlohmann/json.hpp>
@@ -15,9 +17,8 @@
 namespace vlight::cli {
 
 inline constexpr int kExitOk = 0;
-inline constexpr int kExitFailed = 1;         // bad data or failed work
-inline constexpr int kExitUsage = 2;          // bad command line
-inline constexpr int kExitInterrupted = 130;  // Ctrl-C (128 + SIGINT), as the shell reports it
+inline constexpr int kExitFailed = 1;  // bad data or failed work
+inline constexpr int kExitUsage = 2;   // bad command line
 
 // Thrown by option parsers for a bad command-line value; main turns it into exit 2.
 struct UsageError {
@@ -29,17 +30,23 @@ int fail(const std::string& message);
 int fail(const Error& error);
 int usage(const std::string& message);  // same, returns kExitUsage
 
-// While one lives, Ctrl-C (SIGINT) and SIGTERM set interrupted() instead of ending the process,
-// so that long work can stop at a point it can resume from; the first signal restores the
-// default action, so a second one ends the process at once.
+// While one lives, Ctrl-C (SIGINT) and SIGTERM (unless inherited as ignored) are recorded
+// instead of ending the process, so that long work can stop at a point it can resume from; the
+// first signal restores the default action, so a second one ends the process at once. The
+// previous actions come back when it dies.
 class InterruptGuard {
  public:
   InterruptGuard();
   ~InterruptGuard();
   InterruptGuard(const InterruptGuard&) = delete;
   InterruptGuard& operator=(const InterruptGuard&) = delete;
+
+ private:
+  struct sigaction previous_[2];
 };
-bool interrupted();
+// The signal that arrived while an InterruptGuard lived (SIGINT, SIGTERM), or 0.
+int interrupting_signal();
+inline bool interrupted() { return interrupting_signal() != 0; }
 
 // "A,B,..." -> finite numbers (the command line's one comma parser), or UsageError naming the
 // option and `expect`.

@@ -165,12 +165,13 @@ struct IngestCommand {
       if (s.message().rfind(options.folder.string(), 0) == 0) return fail(s.error());
       throw UsageError{"--" + s.message()};
     }
-    InterruptGuard guard;  // Ctrl-C stops after the photograph in hand: resumable
-    options.on_image = [](int, int) { return !interrupted(); };
+    InterruptGuard guard;  // Ctrl-C stops after the photographs in hand: resumable
+    bool stopped = false;  // the ingest stopped for the signal (not failed for another reason)
+    options.on_image = [&stopped](int, int) { return !(stopped = stopped || interrupted()); };
     auto done = ingest(options, output);
-    if (!done && interrupted()) {
+    if (!done && stopped) {
       std::fprintf(stderr, "vlight: %s\n", done.message().c_str());
-      return kExitInterrupted;
+      return 128 + interrupting_signal();  // 130 for Ctrl-C, as a shell reports it
     }
     if (!done) return fail(done.error());
     for (const auto& w : done->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());

@@ -279,12 +279,13 @@ void add_import(CLI::App& root, std::vector<Subcommand>* out) {
              }
            if (o.lp.empty()) return fail(opt->folder + ": no .lp file (name one with --lp)");
          }
-         InterruptGuard guard;  // Ctrl-C stops after the photograph in hand: resumable
-         o.on_image = [](int, int) { return !interrupted(); };
+         InterruptGuard guard;  // Ctrl-C stops after the photographs in hand: resumable
+         bool stopped = false;  // the ingest stopped for the signal (not failed for another reason)
+         o.on_image = [&stopped](int, int) { return !(stopped = stopped || interrupted()); };
          auto r = capture::ingest(o, opt->output);
-         if (!r && interrupted()) {
+         if (!r && stopped) {
            std::fprintf(stderr, "vlight: %s\n", r.message().c_str());
-           return kExitInterrupted;
+           return 128 + interrupting_signal();  // 130 for Ctrl-C, as a shell reports it
          }
          if (!r) return fail(r.error());
          for (const auto& w : r->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());

@@ -205,7 +205,11 @@ void BM_RenderFrame(benchmark::State& state) {
 // budget is twice the paper's knn:4 selection; kernel blends all 9 images.
 void BM_RenderMethod(benchmark::State& state) {
   static FramePackage fp;
-  static const char* kMethods[] = {"nearest", "knn:4", "delaunay", "nearfield", "kernel"};
+  // The last four: knn:4 and kernel each in the other's default space, so that the N/k bound
+  // (kernel over N images against knn:k) is read in one working space.
+  static const char* kMethods[] = {"nearest",   "knn:4",         "delaunay",
+                                   "nearfield", "kernel",        "knn:4@display",
+                                   "kernel@linear"};
   const char* method = kMethods[state.range(0)];
   RelightOptions o;
   o.method = *parse_method(method);
@@ -224,7 +228,7 @@ void BM_RenderMethod(benchmark::State& state) {
   }
   state.SetLabel(std::string(method) + ", 1920x1080, cone, t=0.25");
 }
-BENCHMARK(BM_RenderMethod)->DenseRange(0, 4)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderMethod)->DenseRange(0, 6)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // A directional package of `n` lights on the upper hemisphere (a spiral), w x h, smooth images
 // that differ per light: the light-space benchmarks' input.

@@ -301,7 +301,10 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     created = *t;
   else {
     created = utc_now();
-    if (Status s = lightfield::write_file_atomic(work / "created", created); !s) return s.error();
+    if (Status s = lightfield::write_file_atomic(work / "created", created); !s) {
+      if (!work_existed) fs::remove_all(work, ec);
+      return s.error();
+    }
   }
   std::ostringstream sig;
   sig << o.colorspace << "|" << o.ocio_config.string() << "|" << o.ambient.string() << "|"
@@ -365,15 +368,17 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   // same command, rerun, reuses them; the message says where they are); one that holds none
   // (nothing converted, and no earlier run's) is removed.
   auto failed = [&](const std::string& message) -> Error {
-    const int staged = done.load();
-    if (staged == 0 && !work_existed) {
+    int staged = done.load();
+    if (staged == 0 && work_existed) {  // an earlier run's, if any are left
+      std::error_code it;
+      for (const auto& e : fs::directory_iterator(work, it))
+        if (e.path().extension() == ".key") ++staged;
+    }
+    if (staged == 0) {
       std::error_code rm;
       fs::remove_all(work, rm);
       return Error{message};
     }
-    if (staged == 0)
-      return Error{message + " (an earlier run's converted photographs are kept in " +
-                   work.string() + "; remove it to start over)"};
     return Error{message + " (" + std::to_string(staged) + " converted photograph" +
                  (staged == 1 ? "" : "s") + " kept in " + work.string() +
                  " for a rerun; remove it to start over)"};

@@ -96,7 +96,7 @@ class ModesCli : public ::testing::Test {
   }
   static void expect_no_staging() {
     for (const auto& e : fs::directory_iterator(dir_->path()))
-      EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << e.path();
+      EXPECT_EQ(e.path().filename().string().find(".vlight-tmp-"), std::string::npos) << e.path();
   }
   static TempDir* dir_;
 };

@@ -437,7 +437,8 @@ TEST_F(PackageTest, WriteKilledMidwayLeavesNoPackage) {
     // The child got as far as writing images into its temporary directory.
     bool saw_temporary = false;
     for (auto& e : fs::directory_iterator(dir_.path()))
-      if (e.path().filename().string().find(".tmp-") != std::string::npos) saw_temporary = true;
+      if (e.path().filename().string().find(".vlight-tmp-") != std::string::npos)
+        saw_temporary = true;
     EXPECT_TRUE(saw_temporary);
     if (existing) {
       EXPECT_EQ(read_file(pkg_ / "manifest.json"), before);

@@ -30,11 +30,11 @@ namespace fs = std::filesystem;
 // signal that would kill it is ignored, as a disk-full write returns ENOSPC instead of killing).
 const char* kFull = "trap \"\" XFSZ; ulimit -f 1;";
 
-// Temporaries left in `dir` (".NAME.tmp-PID-N.EXT").
+// Temporaries left in `dir` (".NAME.vlight-tmp-PID-N.EXT").
 int temporaries(const fs::path& dir) {
   int n = 0;
   for (const auto& e : fs::directory_iterator(dir))
-    if (e.path().filename().string().find(".tmp-") != std::string::npos) ++n;
+    if (e.path().filename().string().find(".vlight-tmp-") != std::string::npos) ++n;
   return n;
 }
 
@@ -277,16 +277,33 @@ TEST_F(Reliability, DeadWritersTemporariesAreCleaned) {
   if (child == 0) ::_exit(0);
   ASSERT_GT(child, 0);
   ASSERT_EQ(::waitpid(child, nullptr, 0), child);
-  const fs::path dead = path(".clean.tmp-" + std::to_string(child) + "-0.vlight"),
-                 live = path(".clean.tmp-" + std::to_string(::getpid()) + "-7.vlight");
+  const fs::path dead = path(".clean.vlight-tmp-" + std::to_string(child) + "-0.vlight"),
+                 live = path(".clean.vlight-tmp-" + std::to_string(::getpid()) + "-7.vlight");
   fs::create_directories(dead / "images");
   fs::create_directories(live);
+  // A dead PID's temporary that a writer still holds (as one in another PID namespace, or on
+  // another NFS client, would): kept. And files of the user's that look alike: kept.
+  const fs::path held = path(".held.vlight-tmp-" + std::to_string(child) + "-1.vlight");
+  fs::create_directories(held);
+  const int hold = ::open(held.c_str(), O_RDONLY | O_CLOEXEC);
+  ASSERT_GE(hold, 0);
+  ASSERT_EQ(::flock(hold, LOCK_EX | LOCK_NB), 0);
+  const fs::path notes = path(".notes.tmp-" + std::to_string(child) + ".txt"),
+                 photos = path(".photos.tmp-" + std::to_string(child));
+  std::ofstream(notes) << "mine\n";
+  fs::create_directories(photos / "sub");
   ASSERT_EQ(vlight("capture synth --plan " + path("plan.json").string() + " --size 16x12 -q -o " +
                    path("clean.vlight").string())
                 .status,
             0);
   EXPECT_FALSE(fs::exists(dead));
   EXPECT_TRUE(fs::exists(live));
+  EXPECT_TRUE(fs::exists(held));
+  EXPECT_TRUE(fs::exists(notes));
+  EXPECT_TRUE(fs::exists(photos / "sub"));
+  ::close(hold);
+  fs::remove_all(held);
+  fs::remove_all(live);
 }
 
 // check followed a symlink inside a package and hashed what it pointed to.
@@ -403,9 +420,11 @@ void write_capture(const fs::path& dir, int n) {
 
 // `vlight ARGS...` as a child of this process, stderr to `err`, stdout and stdin /dev/null:
 // for signals sent to vlight itself (no shell between).
-pid_t spawn_vlight(const std::vector<std::string>& args, const fs::path& err) {
+pid_t spawn_vlight(const std::vector<std::string>& args, const fs::path& err,
+                   bool ignore_sigint = false) {
   const pid_t pid = ::fork();
   if (pid == 0) {
+    if (ignore_sigint) ::signal(SIGINT, SIG_IGN);  // as a background job of a script
     const int null = ::open("/dev/null", O_RDWR);
     const int e = ::open(err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     ::dup2(null, 0);
@@ -439,7 +458,7 @@ int count_with_extension(const fs::path& dir, const std::string& ext) {
 TEST_F(Reliability, CtrlCDuringIngestSaysTheRunCanBeResumed) {
   const fs::path photos = path("photos-ctrlc"), dest = path("ctrlc.vlight"),
                  work = path(".ctrlc.vlight.ingest"), err = path("ctrlc.err");
-  write_capture(photos, 48);
+  write_capture(photos, 64);
   const pid_t child = spawn_vlight({"import", photos.string(), "-q", "-o", dest.string()}, err);
   ASSERT_GT(child, 0);
   // Interrupted once the first photograph is staged (its key file written).
@@ -450,7 +469,7 @@ TEST_F(Reliability, CtrlCDuringIngestSaysTheRunCanBeResumed) {
   const std::string message = slurp(err);
   ASSERT_EQ(status, 130) << message;
   EXPECT_NE(message.find(dest.string() + ": interrupted after "), std::string::npos) << message;
-  EXPECT_NE(message.find(" of 48 photographs; the same command resumes from " + work.string()),
+  EXPECT_NE(message.find(" of 64 photographs; the same command resumes from " + work.string()),
             std::string::npos)
       << message;
   EXPECT_FALSE(fs::exists(dest));
@@ -460,9 +479,17 @@ TEST_F(Reliability, CtrlCDuringIngestSaysTheRunCanBeResumed) {
   ASSERT_EQ(resumed.status, 0) << resumed.err;
   auto report = nlohmann::json::parse(resumed.out);
   EXPECT_GT(report["reused"].get<int>(), 0) << resumed.out;
-  EXPECT_EQ(report["images"].get<int>(), 48);
+  EXPECT_EQ(report["images"].get<int>(), 64);
   EXPECT_EQ(vlight("check " + dest.string()).status, 0);
   EXPECT_FALSE(fs::exists(work));  // a finished ingest removes its staging folder
+  // A SIGINT that the caller ignores (a background job of a script) stays ignored.
+  fs::remove_all(dest);
+  const pid_t background =
+      spawn_vlight({"import", photos.string(), "-q", "-o", dest.string()}, err, true);
+  for (int i = 0; i < 20000 && count_with_extension(work, ".key") == 0; ++i) ::usleep(500);
+  ::kill(background, SIGINT);
+  EXPECT_EQ(wait_status(background), 0) << slurp(err);
+  EXPECT_EQ(vlight("check " + dest.string()).status, 0);
 }
 
 // The staging folder is kept only when it holds converted photographs (and the message says
@@ -525,7 +552,7 @@ std::vector<std::string> leftovers(const fs::path& dir) {
   std::vector<std::string> found;
   for (const auto& e : fs::directory_iterator(dir)) {
     const std::string name = e.path().filename().string();
-    if (name.find(".tmp-") != std::string::npos ||
+    if (name.find(".vlight-tmp-") != std::string::npos ||
         (name.size() > 5 && name.compare(name.size() - 5, 5, ".lock") == 0))
       found.push_back(name);
   }
@@ -638,7 +665,11 @@ class RealFullDisk : public SmallPackageSuite {
     mounted_ = true;
   }
   void TearDown() override {
-    if (mounted_) std::system(("umount " + mount_.string()).c_str());
+    if (!mounted_) return;
+    // Lazily when busy: a mount must not outlive the test.
+    const std::string umount =
+        "umount " + mount_.string() + " 2>/dev/null || umount -l " + mount_.string();
+    EXPECT_EQ(std::system(umount.c_str()), 0) << umount;
   }
   // Fills the file system: a file written until the write fails.
   void fill() {
@@ -674,6 +705,7 @@ TEST_F(RealFullDisk, FramesAndPackagesSayNoSpaceAndKeepTheOldOnes) {
   CliRun p = vlight("capture synth --plan " + path("plan.json").string() + " --size 32x24 -q -o " +
                     package.string());
   EXPECT_EQ(p.status, 1) << p.err;
+  EXPECT_NE(p.err.find(package.string() + ": "), std::string::npos) << p.err;
   EXPECT_NE(p.err.find("No space left on device"), std::string::npos) << p.err;
   EXPECT_EQ(package_files(package, true), old_package);
   EXPECT_EQ(vlight("check " + package.string()).status, 0);

@@ -66,12 +66,13 @@ Status FrameSink::open() {
     return Error{output_.string() + ": exists and is not a directory"};
   std::string name = ".";  // built piecewise: GCC 12 misreports "." + string (-Wrestrict)
   name += d.filename().string();
-  name += ".tmp-" + std::to_string(::getpid());
+  name += kTemporaryMarker + std::to_string(::getpid());
   staging_ = (d.has_parent_path() ? d.parent_path() : fs::path(".")) / name;
   remove_dead_temporaries(staging_.parent_path());  // a killed run's frames
   fs::remove_all(staging_, ec);
   fs::create_directories(staging_, ec);
   if (ec) return Error{staging_.string() + ": cannot be created: " + ec.message()};
+  staging_hold_ = TemporaryHold(staging_);
   return {};
 }
 

@@ -22,30 +22,51 @@ std::filesystem::path temporary_sibling(const std::filesystem::path& file) {
   static std::atomic<int> counter{0};
   // Built with append: GCC 12 warns falsely (-Wrestrict) on "." + std::string.
   std::string name(1, '.');
-  name.append(file.stem().string()).append(".tmp-").append(std::to_string(::getpid()));
+  name.append(file.stem().string()).append(kTemporaryMarker).append(std::to_string(::getpid()));
   name.append("-").append(std::to_string(counter++)).append(file.extension().string());
   return file.parent_path() / name;
 }
 
 namespace {
 
-// The PID in a temporary's name ".NAME.tmp-PID[-N][.ext]", or 0 when it is not one.
+// The PID in a temporary's name ".NAME.vlight-tmp-PID[-N][.ext]", or 0 when it is not one.
 long temporary_pid(const std::string& name) {
-  const size_t at = name.rfind(".tmp-");
+  const size_t at = name.rfind(kTemporaryMarker);
   if (name.empty() || name[0] != '.' || at == std::string::npos || at == 0) return 0;
-  const char* p = name.c_str() + at + 5;
+  const char* p = name.c_str() + at + std::strlen(kTemporaryMarker);
+  if (*p < '0' || *p > '9') return 0;
   char* end = nullptr;
   const long pid = std::strtol(p, &end, 10);
-  if (end == p || pid <= 0) return 0;
-  if (*end == '-') {  // -N, then the extension or nothing
+  if (pid <= 0 || pid > kMaxPid) return 0;  // beyond Linux's PID_MAX_LIMIT: not a PID
+  if (*end == '-') {                        // -N, then the extension or nothing
     const char* n = end + 1;
+    if (*n < '0' || *n > '9') return 0;
     std::strtol(n, &end, 10);
-    if (end == n) return 0;
   }
   return *end == '\0' || *end == '.' ? pid : 0;
 }
 
 }  // namespace
+
+TemporaryHold::TemporaryHold(const std::filesystem::path& path) {
+  fd_ = ::open(path.c_str(), O_RDONLY | O_CLOEXEC | O_NOFOLLOW);
+  if (fd_ >= 0 && ::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    ::close(fd_);
+    fd_ = -1;
+  }
+}
+TemporaryHold::TemporaryHold(TemporaryHold&& o) noexcept : fd_(o.fd_) { o.fd_ = -1; }
+TemporaryHold& TemporaryHold::operator=(TemporaryHold&& o) noexcept {
+  if (this != &o) {
+    if (fd_ >= 0) ::close(fd_);
+    fd_ = o.fd_;
+    o.fd_ = -1;
+  }
+  return *this;
+}
+TemporaryHold::~TemporaryHold() {
+  if (fd_ >= 0) ::close(fd_);
+}
 
 int remove_dead_temporaries(const std::filesystem::path& dir) {
   std::error_code ec;
@@ -54,7 +75,14 @@ int remove_dead_temporaries(const std::filesystem::path& dir) {
   for (const auto& e : std::filesystem::directory_iterator(d, ec)) {
     const long pid = temporary_pid(e.path().filename().string());
     if (pid == 0 || pid == long(::getpid())) continue;
+    struct stat st {};
+    if (::lstat(e.path().c_str(), &st) != 0 || st.st_uid != ::geteuid()) continue;  // not ours
+    if (!S_ISREG(st.st_mode) && !S_ISDIR(st.st_mode)) continue;
     if (::kill(pid_t(pid), 0) == 0 || errno != ESRCH) continue;  // alive, or not ours to judge
+    // Its writer holds a lock on it while it lives (another PID namespace, another NFS client):
+    // only a temporary nobody holds is removed, under our own hold.
+    TemporaryHold hold(e.path());
+    if (!hold.held()) continue;
     std::error_code rm;
     if (std::filesystem::remove_all(e.path(), rm) > 0 && !rm) ++removed;
   }
@@ -219,6 +247,7 @@ Status write_bytes_atomic(const std::filesystem::path& file, const void* data, s
   const std::filesystem::path tmp = temporary_sibling(file);
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) return make_error(name, "", std::string("cannot create: ") + std::strerror(errno));
+  ::flock(fd, LOCK_EX | LOCK_NB);  // held until closed: a live writer's (remove_dead_temporaries)
   size_t done = 0;
   while (done < size) {
     const ssize_t n = ::write(fd, bytes + done, size - done);

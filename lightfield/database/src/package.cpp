@@ -678,6 +678,7 @@ struct PackageWriter::Impl {
   fs::path destination;
   std::optional<DestinationLock> lock;  // held from begin() until the writer is gone
   fs::path tmp;
+  TemporaryHold hold;  // on tmp: marks it a live writer's
   Manifest manifest;
   std::vector<bool> written;
   std::mutex mutex;
@@ -747,7 +748,11 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
   impl->destination = abs;
   impl->tmp = temporary_sibling(abs);
   fs::create_directories(impl->tmp / "images", ec);
-  if (ec) return make_error(impl->tmp.string(), "", "cannot be created: " + ec.message());
+  if (ec)
+    return make_error(dest, "",
+                      "its temporary copy " + impl->tmp.filename().string() +
+                          " cannot be created: " + ec.message());
+  impl->hold = TemporaryHold(impl->tmp);
   manifest.version = kDatasetVersion;
   for (size_t i = 0; i < manifest.lights.size(); ++i) {
     char name[32];

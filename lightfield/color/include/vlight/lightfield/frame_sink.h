@@ -13,6 +13,7 @@
 
 #include "vlight/lightfield/display.h"
 #include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {
@@ -55,6 +56,7 @@ class FrameSink {
   std::string format_;
   bool several_ = false;
   std::filesystem::path staging_;
+  TemporaryHold staging_hold_;  // marks the staging directory a live run's
   std::optional<DisplayTransform> display_;
 };
 

@@ -24,15 +24,36 @@ Status write_file_atomic(const std::filesystem::path& file, const std::string& c
 Status write_bytes_atomic(const std::filesystem::path& file, const void* data, size_t size,
                           bool sync = true);
 
-// "dir/.name.tmp-PID-N.ext": a unique sibling of `file`, keeping its extension (so that
+// The mark of vlight's temporaries: "dir/.NAME.vlight-tmp-PID-N.ext" (temporary_sibling) and
+// "dir/.NAME.vlight-tmp-PID" (a frame directory's staging).
+inline constexpr const char* kTemporaryMarker = ".vlight-tmp-";
+inline constexpr long kMaxPid = 4194304;  // Linux's PID_MAX_LIMIT
+
+// "dir/.NAME.vlight-tmp-PID-N.ext": a unique sibling of `file`, keeping its extension (so that
 // writers choosing a format by extension still work).
 std::filesystem::path temporary_sibling(const std::filesystem::path& file);
 
-// Removes vlight's temporaries in `dir` whose process is gone (no such PID): files and
-// packages named by temporary_sibling (".NAME.tmp-PID-N.ext") and frame staging directories
-// (".NAME.tmp-PID"), left by a writer that was killed. A live PID's are kept, whoever owns
-// them. Returns how many were removed. write_bytes_atomic does this once per directory and
-// process; PackageWriter and the frame writer when they begin.
+// An exclusive flock on a temporary (file or directory) that its writer holds while it lives,
+// so that no other process takes it for a dead writer's. Not held when the lock is taken
+// already (held() false).
+class TemporaryHold {
+ public:
+  TemporaryHold() = default;
+  explicit TemporaryHold(const std::filesystem::path& path);
+  TemporaryHold(TemporaryHold&&) noexcept;
+  TemporaryHold& operator=(TemporaryHold&&) noexcept;
+  ~TemporaryHold();
+  bool held() const { return fd_ >= 0; }
+
+ private:
+  int fd_ = -1;
+};
+
+// Removes the temporaries of dead writers in `dir`: names with kTemporaryMarker and a PID that
+// is no process (kill(PID, 0) says ESRCH), owned by this user, that no live writer holds
+// (TemporaryHold: a writer in another PID namespace or on another NFS client keeps its own).
+// Returns how many were removed. write_bytes_atomic does this once per directory and process;
+// PackageWriter and the frame writer when they begin.
 int remove_dead_temporaries(const std::filesystem::path& dir);
 
 // Moves a finished temporary sibling (temporary_sibling) over `file`, fsync'ing it first when
