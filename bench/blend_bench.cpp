@@ -207,9 +207,8 @@ void BM_RenderMethod(benchmark::State& state) {
   static FramePackage fp;
   // The last four: knn:4 and kernel each in the other's default space, so that the N/k bound
   // (kernel over N images against knn:k) is read in one working space.
-  static const char* kMethods[] = {"nearest",   "knn:4",         "delaunay",
-                                   "nearfield", "kernel",        "knn:4@display",
-                                   "kernel@linear"};
+  static const char* kMethods[] = {"nearest", "knn:4",         "delaunay",     "nearfield",
+                                   "kernel",  "knn:4@display", "kernel@linear"};
   const char* method = kMethods[state.range(0)];
   RelightOptions o;
   o.method = *parse_method(method);
