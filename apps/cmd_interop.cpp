@@ -1,8 +1,14 @@
 // vlight export PKG|MODEL [--lp OUT.lp] [--ptm OUT.ptm] [--hsh OUT.rti] [--model OUT.exr]
 // vlight import FOLDER [--lp DIRS.lp] -o PKG   (an RTI capture: photographs + .lp)
 // vlight import FILE.ptm|FILE.rti -o MODEL.exr (an RTI model as vlight's model file)
+#include <spawn.h>
+#include <sys/wait.h>
+
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <cstring>
 #include <filesystem>
 #include <optional>
 
@@ -13,6 +19,8 @@
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/relighter.h"
+
+extern char** environ;
 
 namespace vlight::cli {
 namespace fs = std::filesystem;
@@ -39,6 +47,35 @@ Status export_lp(const lightfield::Package& pkg, const std::string& lp, size_t* 
   return interop::write_lp(lp, entries);
 }
 
+// The neural trainer (apps/neural_train, the one program linking libtorch): $VLIGHT_NEURAL_TRAINER,
+// else vlight-neural-train beside this program.
+fs::path neural_trainer() {
+  if (const char* env = std::getenv("VLIGHT_NEURAL_TRAINER"); env && *env) return env;
+  std::error_code ec;
+  const fs::path self = fs::read_symlink("/proc/self/exe", ec);
+  return (ec ? fs::path("vlight-neural-train") : self.parent_path() / "vlight-neural-train");
+}
+
+// Runs the trainer with `args`, its output passed through; its exit status.
+int run_neural_trainer(const std::vector<std::string>& args) {
+  const fs::path trainer = neural_trainer();
+  std::error_code ec;
+  if (!fs::exists(trainer, ec))
+    return fail(trainer.string() +
+                ": the neural trainer is not built (it needs libtorch: apt install libtorch-dev, "
+                "then rebuild)");
+  std::vector<char*> argv{const_cast<char*>(trainer.c_str())};
+  for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = 0;
+  if (::posix_spawn(&pid, trainer.c_str(), nullptr, nullptr, argv.data(), environ) != 0)
+    return fail(trainer.string() + ": cannot be started: " + std::strerror(errno));
+  int status = 0;
+  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  }
+  return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+}
+
 }  // namespace
 
 void add_export(CLI::App& root, std::vector<Subcommand>* out) {
@@ -47,6 +84,10 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
     int order = 3;
     ReportOptions report;
     bool order_given = false;
+    // neural (vlight-neural-train's options)
+    int epochs = 30, samples = 20000;
+    unsigned seed = 1;
+    double time_budget = 0;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -77,19 +118,61 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
       app->add_option("--model", opt->model, "Write vlight's lossless model EXR of --method")
           ->check(outside_packages());
   app->add_option("--method", opt->method,
-                  "Model for --model: ptm, hsh:N or kernel:K (K light-space planes; optionally "
-                  "@display or @linear)")
+                  "Model for --model: ptm, hsh:N, kernel:K (K light-space planes; optionally "
+                  "@display or @linear) or neural (trained by vlight-neural-train, libtorch)")
       ->needs(model);
   app->add_option("--space,--fit-space", opt->space,
                   "Working space for --model: linear or display (default: the method's own, "
                   "README \"Working space\")")
       ->needs(model);
+  auto* epochs = app->add_option("--epochs", opt->epochs, "neural: training epochs")
+                     ->check(CLI::Range(1, 100000))
+                     ->capture_default_str()
+                     ->needs(model);
+  auto* samples = app->add_option("--samples", opt->samples, "neural: pixels trained on per epoch")
+                      ->check(CLI::Range(16, 1 << 26))
+                      ->capture_default_str()
+                      ->needs(model);
+  auto* seed = app->add_option("--seed", opt->seed, "neural: random seed")
+                   ->capture_default_str()
+                   ->needs(model);
+  auto* budget = app->add_option("--time-budget", opt->time_budget,
+                                 "neural: start no epoch after this many seconds (0: none)")
+                     ->check(CLI::Range(0.0, 1e7))
+                     ->needs(model);
   opt->report.add(app);
   out->push_back(
-      {app, [opt]() {
+      {app, [opt, epochs, samples, seed, budget]() {
          using namespace lightfield;
          if (opt->lp.empty() && opt->ptm.empty() && opt->hsh.empty() && opt->model.empty())
            throw UsageError{"name at least one of --lp, --ptm, --hsh, --model"};
+         const bool neural = opt->method == "neural";
+         if (!neural && (epochs->count() || samples->count() || seed->count() || budget->count()))
+           throw UsageError{"--epochs, --samples, --seed, --time-budget go with --method neural"};
+         if (neural) {  // trained by the trainer program, which writes the model file itself
+           std::error_code ec;
+           if (!fs::is_directory(opt->input, ec))
+             throw UsageError{"--method neural: trains on a package (a directory)"};
+           if (!opt->lp.empty() || !opt->ptm.empty() || !opt->hsh.empty() || !opt->space.empty())
+             throw UsageError{"--method neural: only --model (display space; no .ptm or .rti)"};
+           const std::string ext = fs::path(opt->model).extension().string();
+           if (ext != ".exr" && ext != ".EXR")
+             throw UsageError{"--model: '" + opt->model + "' must end in .exr"};
+           std::vector<std::string> args = {opt->input,
+                                            "-o",
+                                            opt->model,
+                                            "--epochs",
+                                            std::to_string(opt->epochs),
+                                            "--samples",
+                                            std::to_string(opt->samples),
+                                            "--seed",
+                                            std::to_string(opt->seed),
+                                            "--time-budget",
+                                            std::to_string(opt->time_budget)};
+           if (opt->report.json) args.push_back("--json");
+           if (opt->report.quiet) args.push_back("-q");
+           return run_neural_trainer(args);
+         }
          {
            std::error_code fec;
            if (opt->order_given && fs::is_regular_file(opt->input, fec))
@@ -104,7 +187,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
            std::error_code ec;
            const bool from_file = fs::is_regular_file(opt->input, ec);
            if (opt->method.empty() && !from_file)
-             throw UsageError{"--model needs --method ptm, hsh:N or kernel:K"};
+             throw UsageError{"--model needs --method ptm, hsh:N, kernel:K or neural"};
            if (!opt->method.empty() && from_file) {
              auto ms = parse_model_spec(opt->method);
              if (!ms) throw UsageError{"--method: " + ms.message()};

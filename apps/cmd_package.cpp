@@ -74,15 +74,38 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
              j["kernel_width"] = model->kernel.width;
              j["kernel_lambda"] = model->kernel.lambda;
            }
+           const bool neural = model->spec.basis == ModelSpec::Basis::kNeural;
+           std::string layers;  // neural: the decoder's widths, "11-50-50-50-3"
+           if (neural) {
+             const NeuralNet& n = model->neural;
+             layers = std::to_string(n.decoder.front().in);
+             for (const NeuralLayer& l : n.decoder) layers += "-" + std::to_string(l.out);
+             j.erase("terms");
+             j["code_size"] = n.code_size;
+             j["decoder"] = layers;
+             j["epochs"] = n.training.epochs;
+             j["samples"] = n.training.samples;
+             j["seed"] = n.training.seed;
+             j["train_seconds"] = n.training.seconds;
+             j["heldout_psnr_db"] = n.training.heldout_psnr_db;
+           }
            if (opt->report.json) {
              print_json(j);
              return kExitOk;
            }
-           std::printf(
-               "%s\n  model    %s (%d terms per channel)\n  size     %dx%d, %.1f MB\n  fitted   "
-               "%s values\n",
-               opt->package.c_str(), model->spec.name().c_str(), model->spec.terms(), model->width,
-               model->height, double(model->bytes()) / 1e6, to_string(model->space));
+           const std::string what =
+               neural ? std::to_string(model->neural.code_size) + " 8-bit codes per pixel"
+                      : std::to_string(model->spec.terms()) + " terms per channel";
+           std::printf("%s\n  model    %s (%s)\n  size     %dx%d, %.1f MB\n  fitted   %s values\n",
+                       opt->package.c_str(), model->spec.name().c_str(), what.c_str(), model->width,
+                       model->height, double(model->bytes()) / 1e6, to_string(model->space));
+           if (neural) {
+             const NeuralTraining& t = model->neural.training;
+             std::printf(
+                 "  decoder  %s (ELU)\n  trained  %d epochs of %d pixels, seed %u, %.1f s; "
+                 "held-out pixels %.2f dB\n",
+                 layers.c_str(), t.epochs, t.samples, t.seed, t.seconds, t.heldout_psnr_db);
+           }
            if (kernel)
              std::printf("  kernel   %zu light directions, width %.4g, lambda %.3g\n",
                          model->kernel.directions.size(), model->kernel.width,

@@ -19,6 +19,7 @@
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/package.h"
+#include "vlight/lightfield/reflectance_model.h"
 #include "vlight/lightfield/relighter.h"
 
 namespace {
@@ -338,6 +339,48 @@ BENCHMARK(BM_RenderFrame)
     ->Args({4, 0})
     ->Args({4, 1})
     ->Args({8, 1})
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// The neural method's decoder per frame (issue 18: teacher <= 150 ms at 320x320, <= 3 s at
+// 1920x1080 on 2 cores): NeuralRTI's size, 9 codes and a decoder 11-50-50-50-3, random weights
+// (the cost does not depend on them), through FittedModel::evaluate (decoder, sRGB decode, TBB).
+void BM_NeuralDecode(benchmark::State& state) {
+  const int w = int(state.range(0)), h = int(state.range(1));
+  FittedModel m;
+  m.spec = *parse_model_spec("neural");
+  m.space = FitSpace::kDisplay;
+  m.width = w;
+  m.height = h;
+  NeuralNet& n = m.neural;
+  n.code_size = 9;
+  n.code_scale.assign(9, 0.01f);
+  n.code_bias.assign(9, -1.0f);
+  std::mt19937 rng(1);
+  n.codes.resize(size_t(w) * h * 9);
+  for (uint8_t& c : n.codes) c = uint8_t(rng() & 0xff);
+  std::normal_distribution<float> g(0.0f, 0.15f);
+  const int widths[] = {11, 50, 50, 50, 3};
+  for (int i = 0; i < 4; ++i) {
+    NeuralLayer l;
+    l.in = widths[i];
+    l.out = widths[i + 1];
+    for (int e = 0; e < l.in * l.out; ++e) l.weights.push_back(g(rng));
+    l.bias.assign(size_t(l.out), 0.05f);
+    n.decoder.push_back(l);
+  }
+  Image out;
+  glm::dvec3 dir(0.3, -0.2, 0.93);
+  for (auto _ : state) {
+    dir.x += 1e-6;
+    m.evaluate(dir, glm::dvec3(1.0), &out);
+    benchmark::DoNotOptimize(out.pixels.data());
+  }
+  state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + ", 9 codes, decoder 11-50-50-50-3");
+}
+BENCHMARK(BM_NeuralDecode)
+    ->Args({320, 320})
+    ->Args({1920, 1080})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 

@@ -20,6 +20,7 @@ packages=(
   xvfb xauth libgl1-mesa-dri libglx-mesa0
   clang libclang-rt-14-dev clang-format-14
   e2fsprogs mount
+  libtorch-dev
 )
 
 missing=()

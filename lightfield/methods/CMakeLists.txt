@@ -12,6 +12,8 @@ vlight_add_library(lightfield_methods
     src/nearest.cpp
     src/nearfield.cpp
     src/nearfield_selector.cpp
+    src/neural.cpp
+    src/neural_model.cpp
     src/ptm.cpp
     src/rbf.cpp
     src/reflectance_model.cpp

@@ -16,6 +16,7 @@
 #include <opencv2/core.hpp>
 #include <system_error>
 
+#include "neural_model.h"
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/detail/srgb_avx2.h"
@@ -28,19 +29,42 @@ namespace vlight::lightfield {
 namespace fs = std::filesystem;
 
 int ModelSpec::terms() const {
-  return basis == Basis::kPtm ? 6 : basis == Basis::kKernel ? order + 1 : order * order;
+  switch (basis) {
+    case Basis::kPtm:
+      return 6;
+    case Basis::kKernel:
+      return order + 1;
+    case Basis::kNeural:
+      return 0;
+    case Basis::kHsh:
+      break;
+  }
+  return order * order;
 }
 
 std::string ModelSpec::name() const {
-  return basis == Basis::kPtm      ? "ptm"
-         : basis == Basis::kKernel ? "kernel:" + std::to_string(order)
-                                   : "hsh:" + std::to_string(order);
+  switch (basis) {
+    case Basis::kPtm:
+      return "ptm";
+    case Basis::kKernel:
+      return "kernel:" + std::to_string(order);
+    case Basis::kNeural:
+      return "neural";
+    case Basis::kHsh:
+      break;
+  }
+  return "hsh:" + std::to_string(order);
 }
 
 Expected<ModelSpec> parse_model_spec(const std::string& text) {
   ModelSpec s;
   if (text == "ptm") {
     s.basis = ModelSpec::Basis::kPtm;
+    return s;
+  }
+  if (text == "neural") {
+    s.basis = ModelSpec::Basis::kNeural;
+    s.order = 0;
     return s;
   }
   if (text == "hsh") return s;
@@ -62,7 +86,7 @@ Expected<ModelSpec> parse_model_spec(const std::string& text) {
     s.order = int(v);
     return s;
   }
-  return Error{"method '" + text + "': not a model (use ptm, hsh:N or kernel:K)"};
+  return Error{"method '" + text + "': not a model (use ptm, hsh:N, kernel:K or neural)"};
 }
 
 const char* to_string(FitSpace space) { return space == FitSpace::kLinear ? "linear" : "display"; }
@@ -77,7 +101,8 @@ glm::dvec3 rig_to_rti_direction(const glm::dvec3& rig) { return {rig.x, -rig.y, 
 glm::dvec3 rti_to_rig_direction(const glm::dvec3& rti) { return {rti.x, -rti.y, -rti.z}; }
 
 void basis_values(const ModelSpec& spec, const glm::dvec3& direction_rti, double* out) {
-  if (spec.basis == ModelSpec::Basis::kKernel) {  // its basis is FittedModel::basis_values'
+  if (spec.basis == ModelSpec::Basis::kKernel || spec.basis == ModelSpec::Basis::kNeural) {
+    // their bases are FittedModel::basis_values' (neural: none)
     std::fill(out, out + spec.terms(), 0.0);
     return;
   }
@@ -230,6 +255,17 @@ void srgb_decode_span(float* p, size_t count, const float scale[3]) {
 
 void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec3& intensity,
                                 int row_begin, int row_end, float* out) const {
+  if (spec.basis == ModelSpec::Basis::kNeural) {  // the decoder, then the display decode
+    const size_t p0 = size_t(row_begin) * width, p1 = size_t(row_end) * width;
+    const double len = glm::length(direction_rti);
+    const glm::dvec3 l = len > 0 && std::isfinite(len) ? direction_rti / len : glm::dvec3(0, 0, 1);
+    float* p = out + 3 * p0;
+    neural.decode(l.x, l.y, p0, p1, p);
+    const size_t count = 3 * (p1 - p0);
+    for (size_t j = 0; j < count; ++j) p[j] = p[j] > 0.0f ? p[j] : 0.0f;  // also NaN -> 0
+    const float s[3] = {float(intensity.x), float(intensity.y), float(intensity.z)};
+    return srgb_decode_span(p, count, s);
+  }
   double b[kMaxModelPlanes];
   basis_values(direction_rti, b);
   const bool display = space == FitSpace::kDisplay;
@@ -253,6 +289,7 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
 }
 
 void FittedModel::basis_values(const glm::dvec3& direction_rti, double* out) const {
+  if (spec.basis == ModelSpec::Basis::kNeural) return;  // no linear basis
   if (spec.basis != ModelSpec::Basis::kKernel)
     return lightfield::basis_values(spec, direction_rti, out);
   // read_model_exr and the kernel method see to the sizes: t, n <= kMaxModelPlanes.
@@ -274,7 +311,8 @@ void FittedModel::basis_values(const glm::dvec3& direction_rti, double* out) con
 }
 
 size_t FittedModel::bytes() const {
-  size_t b = 0;
+  size_t b = neural.codes.size() + (neural.code_scale.size() + neural.code_bias.size()) * 4;
+  for (const NeuralLayer& l : neural.decoder) b += (l.weights.size() + l.bias.size()) * 4;
   for (const HalfImage& p : planes) b += p.bytes();
   return b;
 }
@@ -599,7 +637,54 @@ Expected<KernelBasis> parse_kernel_json(const std::string& text, int terms) {
 }
 }  // namespace
 
+namespace {
+
+std::string code_channel(int j) {
+  char name[16];
+  std::snprintf(name, sizeof(name), "q%02d", j);
+  return name;
+}
+
+// Encoded in memory, written with every write checked (write_bytes_atomic).
+Status encode_exr(const fs::path& file, const OIIO::ImageSpec& spec, const uint16_t* data) {
+  std::vector<unsigned char> encoded;
+  OIIO::Filesystem::IOVecOutput memory(encoded);
+  auto out = OIIO::ImageOutput::create("openexr");
+  if (!out || !out->set_ioproxy(&memory)) return Error{file.string() + ": no OpenEXR writer"};
+  bool ok = out->open(file.string(), spec) && out->write_image(OIIO::TypeDesc::HALF, data);
+  ok = out->close() && ok;
+  if (!ok || encoded.empty()) {
+    std::string e = out->geterror();
+    return Error{file.string() + ": cannot be encoded: " + e.substr(0, e.find('\n'))};
+  }
+  return write_bytes_atomic(file, encoded.data(), encoded.size());
+}
+
+Status write_neural_exr(const fs::path& file, const FittedModel& model) {
+  const NeuralNet& net = model.neural;
+  const size_t pixels = size_t(model.width) * model.height;
+  if (model.width <= 0 || model.height <= 0) return Error{file.string() + ": the model is empty"};
+  if (std::string p = net.problem(pixels); !p.empty())
+    return Error{file.string() + ": vlight:neural: " + p};
+  const int k = net.code_size;
+  OIIO::ImageSpec spec(model.width, model.height, k, OIIO::TypeDesc::HALF);
+  spec.channelnames.clear();
+  for (int j = 0; j < k; ++j) spec.channelnames.push_back(code_channel(j));
+  spec.attribute("compression", "zip");
+  spec.attribute("DateTime", "");
+  spec.attribute("vlight:model", model.spec.name());
+  spec.attribute("vlight:fit_space", to_string(model.space));
+  spec.attribute("vlight:direction_frame", "rti: x right, y up, z towards the camera");
+  spec.attribute("vlight:neural", neural_json(net));
+  std::vector<uint16_t> data(pixels * size_t(k));
+  for (size_t e = 0; e < data.size(); ++e) data[e] = float_to_half(float(net.codes[e]));
+  return encode_exr(file, spec, data.data());
+}
+
+}  // namespace
+
 Status write_model_exr(const fs::path& file, const FittedModel& model) {
+  if (model.spec.basis == ModelSpec::Basis::kNeural) return write_neural_exr(file, model);
   const int t = model.spec.terms();
   if (int(model.planes.size()) != t || model.width <= 0 || model.height <= 0)
     return Error{file.string() + ": the model is empty"};
@@ -627,18 +712,7 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
       for (int m = 0; m < t; ++m)
         for (int c = 0; c < 3; ++c) data[(p * t + m) * 3 + c] = model.planes[m].pixels[p * 3 + c];
   });
-  // Encoded in memory, written with every write checked (write_bytes_atomic).
-  std::vector<unsigned char> encoded;
-  OIIO::Filesystem::IOVecOutput memory(encoded);
-  auto out = OIIO::ImageOutput::create("openexr");
-  if (!out || !out->set_ioproxy(&memory)) return Error{file.string() + ": no OpenEXR writer"};
-  bool ok = out->open(file.string(), spec) && out->write_image(OIIO::TypeDesc::HALF, data.data());
-  ok = out->close() && ok;
-  if (!ok || encoded.empty()) {
-    std::string e = out->geterror();
-    return Error{file.string() + ": cannot be encoded: " + e.substr(0, e.find('\n'))};
-  }
-  return write_bytes_atomic(file, encoded.data(), encoded.size());
+  return encode_exr(file, spec, data.data());
 }
 
 bool is_model_exr(const fs::path& file) {
@@ -690,6 +764,37 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
       spec.height > kMaxImageDimension || int64_t(spec.width) * spec.height > kMaxImagePixels)
     return Error{f + ": declared size " + std::to_string(spec.width) + "x" +
                  std::to_string(spec.height) + " is out of range"};
+  if (model.spec.basis == ModelSpec::Basis::kNeural) {
+    auto net = parse_neural_json(spec.get_string_attribute("vlight:neural"));
+    if (!net) return Error{f + ": vlight:neural: " + net.message()};
+    const int k = net->code_size;
+    if (spec.nchannels != k)
+      return Error{f + ": channels: the neural model's " + std::to_string(k) +
+                   " codes need as many, the file has " + std::to_string(spec.nchannels)};
+    for (int j = 0; j < k; ++j)
+      if (spec.channelnames[size_t(j)] != code_channel(j))
+        return Error{f + ": channel " + std::to_string(j) + ": expected " + code_channel(j) +
+                     ", found " + spec.channelnames[size_t(j)]};
+    model.width = spec.width;
+    model.height = spec.height;
+    const size_t pixels = size_t(model.width) * model.height;
+    std::vector<float> data(pixels * size_t(k));
+    if (!in->read_image(0, 0, 0, k, OIIO::TypeDesc::FLOAT, data.data())) {
+      std::string e = in->geterror();
+      return Error{f + ": cannot be decoded: " + e.substr(0, e.find('\n'))};
+    }
+    in->close();
+    net->codes.resize(data.size());
+    for (size_t e = 0; e < data.size(); ++e) {
+      const float v = data[e];
+      if (!(v >= 0.0f && v <= 255.0f && v == std::floor(v)))
+        return Error{f + ": " + code_channel(int(e % size_t(k))) + ": pixel " +
+                     std::to_string(e / size_t(k)) + " is not an 8-bit code (0 to 255)"};
+      net->codes[e] = uint8_t(v);
+    }
+    model.neural = std::move(*net);
+    return model;
+  }
   if (spec.nchannels != 3 * t)
     return Error{f + ": channels: " + model.spec.name() + " needs " + std::to_string(3 * t) +
                  ", the file has " + std::to_string(spec.nchannels)};

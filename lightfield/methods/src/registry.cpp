@@ -34,8 +34,8 @@ std::string MethodSpec::name() const {
   std::string n(entry->name);
   // An entry whose default parameter is 0 (kernel: every image) is named without it.
   if (!entry->parameter.empty() && !(parameter == 0 && entry->default_parameter == 0))
-    n += ":" + std::to_string(parameter);
-  if (space) n += std::string("@") + to_string(*space);
+    n.append(":").append(std::to_string(parameter));  // append: GCC 12's false -Wrestrict
+  if (space) n.append("@").append(to_string(*space));
   return n;
 }
 

@@ -26,17 +26,18 @@ class Package;
 
 struct ModelSpec {
   // kKernel: the kernel method's light-space planes (kernel.cpp), built by the method, not by
-  // fit_model; its basis functions are FittedModel::kernel's.
-  enum class Basis { kPtm, kHsh, kKernel };
+  // fit_model; its basis functions are FittedModel::kernel's. kNeural: per-pixel codes and a
+  // decoder network (FittedModel::neural), trained by vlight-neural-train; no planes.
+  enum class Basis { kPtm, kHsh, kKernel, kNeural };
   Basis basis = Basis::kHsh;
-  int order = 3;             // HSH: 2..4 (4, 9 or 16 terms); kernel: K (the mean and K planes)
-  int terms() const;         // 6 for PTM, N^2 for HSH, K + 1 for kernel
-  std::string name() const;  // "ptm", "hsh:2", "hsh:3", "hsh:4", "kernel:24"
+  int order = 3;      // HSH: 2..4 (4, 9 or 16 terms); kernel: K (the mean and K planes); neural: 0
+  int terms() const;  // 6 for PTM, N^2 for HSH, K + 1 for kernel, 0 for neural
+  std::string name() const;  // "ptm", "hsh:2", "hsh:3", "hsh:4", "kernel:24", "neural"
 };
 inline constexpr int kMaxModelTerms = 16;            // PTM and HSH
 inline constexpr int kMaxModelPlanes = kMaxWeights;  // any model (kernel:K: K + 1 <= 256)
 
-// Parses "ptm", "hsh" (= hsh:3), "hsh:N", "kernel:K" (1 <= K < kMaxModelPlanes).
+// Parses "ptm", "hsh" (= hsh:3), "hsh:N", "kernel:K" (1 <= K < kMaxModelPlanes), "neural".
 Expected<ModelSpec> parse_model_spec(const std::string& text);
 
 // What the fit approximates: scene-linear values, or display-referred sRGB-encoded values
@@ -74,6 +75,38 @@ struct KernelBasis {
   std::vector<double> offset;      // terms
 };
 
+// A neural model (the NeuralRTI family, Dulecha et al. 2020): each pixel's light profile
+// encoded as `code_size` values, stored as 8-bit codes (value = code_scale[j] * q + code_bias[j]),
+// and a dense decoder shared by all pixels mapping (code, lu, lv) to display-referred RGB, the
+// light (lu, lv) the RTI direction's x and y; ELU between the layers, the last one linear.
+struct NeuralLayer {
+  int in = 0, out = 0;
+  std::vector<float> weights;  // out x in, row-major
+  std::vector<float> bias;     // out
+};
+struct NeuralTraining {  // how it was trained (provenance, info)
+  int epochs = 0, samples = 0;
+  unsigned seed = 0;
+  double seconds = 0;
+  double heldout_psnr_db = 0;  // on held-out pixels, display values, over every light
+};
+struct NeuralNet {
+  int code_size = 0;
+  std::vector<uint8_t> codes;  // width x height x code_size, pixel-major
+  std::vector<float> code_scale, code_bias;
+  std::vector<NeuralLayer> decoder;  // input code_size + 2, output 3
+  NeuralTraining training;
+  // Display RGB of pixels [p0, p1) for the light (lu, lv), 3 floats a pixel at out[3 * p0]:
+  // the decoder, batched over pixels (AVX2 + FMA where the CPU has them). Allocates only its
+  // scratch, once per thread.
+  void decode(double lu, double lv, size_t p0, size_t p1, float* out) const;
+  // Empty when well formed (sizes agree, values finite, at most kMaxNeuralWidth wide), else the
+  // first problem, naming the field.
+  std::string problem(size_t pixels) const;
+};
+inline constexpr int kMaxNeuralWidth = 256;  // codes and layer widths
+inline constexpr int kMaxNeuralLayers = 8;
+
 struct FittedModel {
   ModelSpec spec;
   FitSpace space = kDefaultFitSpace;
@@ -86,10 +119,11 @@ struct FittedModel {
   std::vector<double> normal_inverse;
   std::string source;  // where it came from, for messages and provenance
   KernelBasis kernel;  // spec.basis == kKernel only
+  NeuralNet neural;    // spec.basis == kNeural only
 
   // The basis values (spec.terms() of them) for a light from `direction_rti`.
   void basis_values(const glm::dvec3& direction_rti, double* out) const;
-  size_t bytes() const;  // the planes
+  size_t bytes() const;  // the planes (neural: the codes and the decoder)
 
   // Evaluates the model for a light from `direction_rti`, times `intensity` (linear RGB), into
   // scene-linear RGB (resized on first use): blend, then decode from the fit space, clamped at 0.
@@ -132,7 +166,10 @@ Expected<Image> predict_left_out(const FittedModel& model, const Package& packag
 // vlight's own lossless model file: one OpenEXR with channels c00.R, c00.G, c00.B, c01.R, ...
 // (half) and string attributes vlight:model (the spec's name) and vlight:fit_space; a kernel
 // model also vlight:kernel, its KernelBasis as JSON ({"width", "lambda", "directions": [[x, y,
-// z], ...], "projection": [[...] per term], "offset": [...]}).
+// z], ...], "projection": [[...] per term], "offset": [...]}). A neural model has channels
+// q00, q01, ... (the 8-bit codes, as half floats holding 0..255) and vlight:neural, its
+// decoder, code scales and training as JSON ({"code_size", "code_scale", "code_bias",
+// "decoder": [{"in", "out", "weights", "bias"}, ...], "training": {...}}).
 Status write_model_exr(const std::filesystem::path& file, const FittedModel& model);
 Expected<FittedModel> read_model_exr(const std::filesystem::path& file);
 bool is_model_exr(const std::filesystem::path& file);

@@ -1,0 +1,378 @@
+// vlight-neural-train PKG -o MODEL.exr: trains the neural method (issue 18) on a package, on the
+// CPU with libtorch, and writes its model file (codes and decoder; README "neural"). The only
+// program that links libtorch: rendering the model file needs none (NeuralNet::decode).
+//
+// The network is NeuralRTI's (Dulecha et al. 2020): an encoder maps a pixel's light profile
+// (its N captured display-referred RGB values) to `code_size` values; a decoder shared by all
+// pixels maps (code, lu, lv) to RGB. Both are trained together as an autoencoder on a random
+// subset of `samples` pixels each epoch (so the time follows the samples, not the image size);
+// held-out pixels (never trained on) measure it after each epoch. Then every pixel is encoded
+// once, the codes quantised to 8 bits per code channel.
+#include <torch/torch.h>
+
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "vlight/lightfield/package.h"
+#include "vlight/lightfield/reflectance_model.h"
+
+namespace {
+
+namespace lf = vlight::lightfield;
+using Clock = std::chrono::steady_clock;
+
+struct Options {
+  std::string package, output, truth;
+  int epochs = 30, samples = 20000, code_size = 9, hidden = 50, encoder_hidden = 150;
+  int batch = 64, threads = 2;
+  unsigned seed = 1;
+  double time_budget_s = 0;  // 0 = none
+  double learning_rate = 1e-3;
+  bool json = false, quiet = false;
+};
+
+struct Autoencoder : torch::nn::Module {
+  torch::nn::Sequential encoder{nullptr};
+  std::vector<torch::nn::Linear> decoder;
+  Autoencoder(int lights, const Options& o) {
+    encoder = register_module(
+        "encoder", torch::nn::Sequential(
+                       torch::nn::Linear(3 * lights, o.encoder_hidden), torch::nn::ELU(),
+                       torch::nn::Linear(o.encoder_hidden, o.encoder_hidden), torch::nn::ELU(),
+                       torch::nn::Linear(o.encoder_hidden, o.encoder_hidden), torch::nn::ELU(),
+                       torch::nn::Linear(o.encoder_hidden, o.code_size)));
+    const int widths[] = {o.code_size + 2, o.hidden, o.hidden, o.hidden, 3};
+    for (int i = 0; i < 4; ++i)
+      decoder.push_back(register_module("decoder" + std::to_string(i),
+                                        torch::nn::Linear(widths[i], widths[i + 1])));
+  }
+  // (code, lu, lv) rows -> RGB: ELU between the layers, the last linear (as NeuralNet::decode).
+  torch::Tensor decode(torch::Tensor x) {
+    for (size_t i = 0; i < decoder.size(); ++i) {
+      x = decoder[i]->forward(x);
+      if (i + 1 < decoder.size()) x = torch::elu(x);
+    }
+    return x;
+  }
+};
+
+// The package as display-referred light profiles, read on demand from its half-float images.
+struct Profiles {
+  std::vector<const lf::HalfImage*> images;
+  std::vector<glm::dvec3> scales;
+  torch::Tensor lights;  // N x 2: (lu, lv)
+  int width = 0, height = 0, n = 0;
+
+  // rows x 3N for `pixels`: light-major (light l's RGB at 3l).
+  torch::Tensor of(const std::vector<int64_t>& pixels) const {
+    torch::Tensor t = torch::empty({int64_t(pixels.size()), 3 * n});
+    float* p = t.data_ptr<float>();
+    for (size_t r = 0; r < pixels.size(); ++r)
+      for (int l = 0; l < n; ++l)
+        for (int c = 0; c < 3; ++c) {
+          const float v = lf::half_to_float(images[size_t(l)]->pixels[size_t(pixels[r]) * 3 + c]);
+          const float s = lf::srgb_encode(float(v * scales[size_t(l)][c]));
+          p[r * size_t(3 * n) + size_t(3 * l + c)] = std::isfinite(s) ? s : 0.0f;
+        }
+    return t;
+  }
+};
+
+// The decoder's input for every (pixel, light) pair: codes (B x k), lights (N x 2) -> B x N x
+// (k+2).
+torch::Tensor pairs(const torch::Tensor& codes, const torch::Tensor& lights) {
+  const int64_t b = codes.size(0), n = lights.size(0), k = codes.size(1);
+  return torch::cat({codes.unsqueeze(1).expand({b, n, k}), lights.unsqueeze(0).expand({b, n, 2})},
+                    2);
+}
+
+double psnr(double mse) { return mse > 0 ? 10.0 * std::log10(1.0 / mse) : 99.0; }
+
+int fail(const std::string& m) {
+  std::fprintf(stderr, "vlight-neural-train: error: %s\n", m.c_str());
+  return 1;
+}
+
+int run(const Options& o) {
+  const auto start = Clock::now();
+  const std::string ext = std::filesystem::path(o.output).extension().string();
+  if (ext != ".exr" && ext != ".EXR") return fail("-o: '" + o.output + "' must end in .exr");
+  if (vlight::Status s = lf::check_outside_packages(o.output, true); !s) return fail(s.message());
+  torch::manual_seed(o.seed);
+  torch::set_num_threads(o.threads);
+  auto pkg = lf::Package::open(o.package);
+  if (!pkg) return fail(pkg.message());
+  auto in = lf::fit_input(*pkg);
+  if (!in) return fail(in.message());
+  Profiles prof;
+  prof.images = in->images;
+  prof.scales = in->scales;
+  prof.n = int(in->images.size());
+  prof.width = in->images[0]->width;
+  prof.height = in->images[0]->height;
+  prof.lights = torch::empty({prof.n, 2});
+  for (int l = 0; l < prof.n; ++l) {
+    const glm::dvec3 d = glm::normalize(in->directions_rti[size_t(l)]);
+    prof.lights[l][0] = float(d.x);
+    prof.lights[l][1] = float(d.y);
+  }
+  const int64_t pixels = int64_t(prof.width) * prof.height;
+  // Held-out pixels: 2 % (at most 4096, at least 64 where there are), never trained on.
+  std::mt19937_64 rng(o.seed);
+  std::vector<int64_t> order(static_cast<size_t>(pixels));
+  std::iota(order.begin(), order.end(), 0);
+  std::shuffle(order.begin(), order.end(), rng);
+  const int64_t held = std::min<int64_t>(
+      std::clamp<int64_t>(pixels / 50, std::min<int64_t>(64, pixels / 2), 4096), pixels - 1);
+  const std::vector<int64_t> heldout(order.begin(), order.begin() + held);
+  std::vector<int64_t> train(order.begin() + held, order.end());
+  const torch::Tensor heldout_profiles = prof.of(heldout);
+  if (!o.quiet)
+    std::fprintf(stderr,
+                 "vlight-neural-train: %d lights, %dx%d; held-out values mean %.3f, max %.3f\n",
+                 prof.n, prof.width, prof.height, heldout_profiles.mean().item<double>(),
+                 heldout_profiles.max().item<double>());
+
+  Autoencoder net(prof.n, o);
+  torch::optim::Adam adam(net.parameters(), torch::optim::AdamOptions(o.learning_rate));
+  const int samples = int(std::min<int64_t>(o.samples, int64_t(train.size())));
+  auto evaluate = [&](const torch::Tensor& profiles) {
+    torch::NoGradGuard no_grad;
+    const torch::Tensor out = net.decode(pairs(net.encoder->forward(profiles), prof.lights));
+    return torch::mse_loss(out, profiles.view({profiles.size(0), prof.n, 3})).item<double>();
+  };
+  int epochs = 0;
+  double last_epoch_s = 0;
+  for (int e = 0; e < o.epochs; ++e) {
+    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    if (o.time_budget_s > 0 && e > 0 && elapsed + last_epoch_s > o.time_budget_s) break;
+    const auto t0 = Clock::now();
+    // Learning rate: full, then x0.3 after 60 % and again after 85 % of the epochs.
+    const double lr = o.learning_rate * (e >= o.epochs * 0.85  ? 0.09
+                                         : e >= o.epochs * 0.6 ? 0.3
+                                                               : 1);
+    for (auto& g : adam.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
+    std::shuffle(train.begin(), train.end(), rng);
+    const std::vector<int64_t> subset(train.begin(), train.begin() + samples);
+    const torch::Tensor x = prof.of(subset);
+    double sum = 0;
+    int batches = 0;
+    for (int b = 0; b < samples; b += o.batch) {
+      const torch::Tensor xb = x.slice(0, b, std::min(b + o.batch, samples));
+      const torch::Tensor out = net.decode(pairs(net.encoder->forward(xb), prof.lights));
+      torch::Tensor loss = torch::mse_loss(out, xb.view({xb.size(0), prof.n, 3}));
+      adam.zero_grad();
+      loss.backward();
+      adam.step();
+      sum += loss.item<double>();
+      ++batches;
+    }
+    ++epochs;
+    last_epoch_s = std::chrono::duration<double>(Clock::now() - t0).count();
+    if (!o.quiet)
+      std::fprintf(stderr,
+                   "vlight-neural-train: epoch %d/%d: train %.2f dB, held-out %.2f dB, %.1f s\n",
+                   e + 1, o.epochs, psnr(sum / std::max(batches, 1)),
+                   psnr(evaluate(heldout_profiles)), last_epoch_s);
+  }
+
+  // Every pixel encoded once, then quantised to 8 bits per code channel over its range.
+  const int k = o.code_size;
+  std::vector<float> codes(size_t(pixels) * k);
+  {
+    torch::NoGradGuard no_grad;
+    std::vector<int64_t> chunk;
+    for (int64_t p0 = 0; p0 < pixels; p0 += 4096) {
+      chunk.clear();
+      for (int64_t p = p0; p < std::min(pixels, p0 + 4096); ++p) chunk.push_back(p);
+      const torch::Tensor c = net.encoder->forward(prof.of(chunk)).contiguous();
+      std::copy(c.data_ptr<float>(), c.data_ptr<float>() + c.numel(), codes.begin() + p0 * k);
+    }
+  }
+  lf::FittedModel model;
+  model.spec = *lf::parse_model_spec("neural");
+  model.space = lf::FitSpace::kDisplay;
+  model.width = prof.width;
+  model.height = prof.height;
+  model.source = o.package;
+  lf::NeuralNet& nn = model.neural;
+  nn.code_size = k;
+  nn.code_scale.assign(size_t(k), 0.0f);
+  nn.code_bias.assign(size_t(k), 0.0f);
+  nn.codes.resize(codes.size());
+  for (int j = 0; j < k; ++j) {
+    float lo = HUGE_VALF, hi = -HUGE_VALF;
+    for (int64_t p = 0; p < pixels; ++p) {
+      lo = std::min(lo, codes[size_t(p * k + j)]);
+      hi = std::max(hi, codes[size_t(p * k + j)]);
+    }
+    if (!(hi >= lo) || !std::isfinite(lo) || !std::isfinite(hi)) lo = hi = 0.0f;
+    const float scale = (hi - lo) / 255.0f;
+    nn.code_scale[size_t(j)] = scale;
+    nn.code_bias[size_t(j)] = lo;
+    for (int64_t p = 0; p < pixels; ++p) {
+      const float q = scale > 0 ? (codes[size_t(p * k + j)] - lo) / scale : 0.0f;
+      nn.codes[size_t(p * k + j)] = uint8_t(std::clamp(std::lround(q), 0L, 255L));
+    }
+  }
+  for (torch::nn::Linear& l : net.decoder) {
+    lf::NeuralLayer layer;
+    layer.in = int(l->weight.size(1));
+    layer.out = int(l->weight.size(0));
+    const torch::Tensor w = l->weight.detach().contiguous(), b = l->bias.detach().contiguous();
+    layer.weights.assign(w.data_ptr<float>(), w.data_ptr<float>() + w.numel());
+    layer.bias.assign(b.data_ptr<float>(), b.data_ptr<float>() + b.numel());
+    nn.decoder.push_back(std::move(layer));
+  }
+
+  // The stored model on the held-out pixels (quantised codes, vlight's own decoder), and that
+  // decoder against libtorch's forward pass on the same inputs.
+  double sq = 0, max_difference = 0;
+  {
+    torch::NoGradGuard no_grad;
+    torch::Tensor q = torch::empty({held, k});
+    for (int64_t r = 0; r < held; ++r)
+      for (int j = 0; j < k; ++j)
+        q[r][j] = nn.code_scale[size_t(j)] * float(nn.codes[size_t(heldout[size_t(r)] * k + j)]) +
+                  nn.code_bias[size_t(j)];
+    const torch::Tensor reference = net.decode(pairs(q, prof.lights)).contiguous();  // H x N x 3
+    const float* ref = reference.data_ptr<float>();
+    const float* truth = heldout_profiles.data_ptr<float>();
+    lf::NeuralNet one = nn;  // a one-pixel model per held-out pixel: its code, the same decoder
+    std::vector<float> rgb(3);
+    for (int64_t r = 0; r < held; ++r) {
+      one.codes.assign(nn.codes.begin() + heldout[size_t(r)] * k,
+                       nn.codes.begin() + (heldout[size_t(r)] + 1) * k);
+      for (int l = 0; l < prof.n; ++l) {
+        one.decode(prof.lights[l][0].item<float>(), prof.lights[l][1].item<float>(), 0, 1,
+                   rgb.data());
+        for (int c = 0; c < 3; ++c) {
+          const size_t at = (size_t(r) * prof.n + size_t(l)) * 3 + size_t(c);
+          max_difference = std::max(max_difference, double(std::abs(rgb[size_t(c)] - ref[at])));
+          const double d = double(std::max(rgb[size_t(c)], 0.0f)) - truth[at];
+          sq += d * d;
+        }
+      }
+    }
+  }
+  const double heldout_db = psnr(sq / (double(held) * prof.n * 3));
+  // Held-out lights (--truth: a package of the same view lit from other directions): 8-bit sRGB
+  // PSNR pooled over every image, as the stored model renders them.
+  double truth_db = 0;
+  int truth_images = 0;
+  if (!o.truth.empty()) {
+    auto tp = lf::Package::open(o.truth);
+    if (!tp) return fail(tp.message());
+    auto ti = lf::fit_input(*tp);
+    if (!ti) return fail(ti.message());
+    if (ti->images[0]->width != prof.width || ti->images[0]->height != prof.height)
+      return fail(o.truth + ": its images are not " + std::to_string(prof.width) + "x" +
+                  std::to_string(prof.height));
+    double tsq = 0;
+    std::vector<float> rgb(size_t(pixels) * 3);
+    auto byte = [](float v) { return std::round(std::clamp(v, 0.0f, 1.0f) * 255.0f); };
+    for (size_t l = 0; l < ti->images.size(); ++l) {
+      const glm::dvec3 d = glm::normalize(ti->directions_rti[l]);
+      nn.decode(d.x, d.y, 0, size_t(pixels), rgb.data());
+      for (size_t e = 0; e < rgb.size(); ++e) {
+        const float t = lf::srgb_encode(
+            float(lf::half_to_float(ti->images[l]->pixels[e]) * ti->scales[l][int(e % 3)]));
+        const double diff = (byte(rgb[e]) - byte(std::isfinite(t) ? t : 0.0f)) / 255.0;
+        tsq += diff * diff;
+      }
+    }
+    truth_images = int(ti->images.size());
+    truth_db = psnr(tsq / (double(truth_images) * double(rgb.size())));
+  }
+  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  nn.training = {epochs, samples, o.seed, seconds, heldout_db};
+  if (vlight::Status s = lf::write_model_exr(o.output, model); !s) return fail(s.message());
+  if (o.json) {
+    std::printf("%s\n", nlohmann::json{{"model", o.output},
+                                       {"method", "neural"},
+                                       {"code_size", k},
+                                       {"width", prof.width},
+                                       {"height", prof.height},
+                                       {"lights", prof.n},
+                                       {"epochs", epochs},
+                                       {"samples", samples},
+                                       {"seed", o.seed},
+                                       {"heldout_psnr_db", heldout_db},
+                                       {"decoder_max_difference", max_difference},
+                                       {"truth_images", truth_images},
+                                       {"truth_psnr_db", truth_db},
+                                       {"train_seconds", seconds},
+                                       {"bytes", model.bytes()}}
+                            .dump(2)
+                            .c_str());
+  } else {
+    std::printf(
+        "wrote %s (neural, %d codes, %dx%d, %d epochs of %d pixels, held-out %.2f dB, trained "
+        "in %.1f s; decoder within %.1e of libtorch)\n",
+        o.output.c_str(), k, prof.width, prof.height, epochs, samples, heldout_db, seconds,
+        max_difference);
+    if (truth_images > 0)
+      std::printf("held-out lights (%s, %d images): %.2f dB (8-bit sRGB)\n", o.truth.c_str(),
+                  truth_images, truth_db);
+  }
+  return 0;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options o;
+  CLI::App app{
+      "Train vlight's neural method on a package (libtorch, CPU) and write its model file"};
+  app.add_option("package", o.package, "Package directory (NAME.vlight)")->required();
+  app.add_option("-o,--output", o.output, "Model file to write (.exr)")->required();
+  app.add_option("--epochs", o.epochs, "Epochs")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  app.add_option("--samples", o.samples, "Pixels trained on per epoch (a fresh random subset)")
+      ->check(CLI::Range(16, 1 << 26))
+      ->capture_default_str();
+  app.add_option("--truth", o.truth,
+                 "A package of the same view under held-out lights: report the model's 8-bit "
+                 "sRGB PSNR on it");
+  app.add_option("--time-budget", o.time_budget_s,
+                 "Stop starting epochs after this many seconds (0: none)")
+      ->check(CLI::Range(0.0, 1e7));
+  app.add_option("--seed", o.seed, "Random seed (same seed, same machine: same model)")
+      ->capture_default_str();
+  app.add_option("--code-size", o.code_size, "Values per pixel code")
+      ->check(CLI::Range(1, lf::kMaxNeuralWidth))
+      ->capture_default_str();
+  app.add_option("--hidden", o.hidden, "Decoder layer width")
+      ->check(CLI::Range(4, lf::kMaxNeuralWidth))
+      ->capture_default_str();
+  app.add_option("--learning-rate", o.learning_rate, "Adam's initial learning rate")
+      ->check(CLI::Range(1e-6, 1.0))
+      ->capture_default_str();
+  app.add_option("--batch", o.batch, "Pixels per optimiser step")
+      ->check(CLI::Range(1, 65536))
+      ->capture_default_str();
+  app.add_option("--threads", o.threads, "CPU threads")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
+  app.add_flag("--json", o.json, "Print a JSON report on stdout");
+  app.add_flag("-q,--quiet", o.quiet, "No per-epoch lines on stderr");
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    return run(o);
+  } catch (const std::exception& e) {  // libtorch reports by exception
+    return fail(std::string("libtorch: ") + e.what());
+  }
+}

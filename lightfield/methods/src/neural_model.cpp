@@ -1,0 +1,247 @@
+// The neural model's decoder, evaluated without libtorch (issue 18, part 3): per frame, the
+// light's (lu, lv) is folded into the first layer's bias, so a pixel costs its code's layer and
+// the hidden layers; pixels go through in batches of kBatch, each layer an outer product of a
+// weight column with a batch row, which the compiler vectorises over the batch (AVX2 + FMA in
+// the clone chosen at run time). ELU's exp is a polynomial, within 2e-7 of std::expm1.
+#include "neural_model.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <vector>
+
+#include "vlight/lightfield/detail/cpu_features.h"
+
+namespace vlight::lightfield {
+namespace {
+
+using nlohmann::json;
+constexpr int kBatch = 32;  // pixels a pass: 4 AVX2 registers an output
+
+// exp(x) - 1 for x <= 0 (ELU's negative side): 2^(x log2 e) as 2^i * 2^f, f in [-0.5, 0.5],
+// 2^f by its degree-6 Taylor polynomial in f ln 2 (error < 2e-8 relative); x < -87 gives -1.
+inline __attribute__((always_inline)) float expm1_negative(float x) {
+  x = std::max(x, -87.0f);
+  const float t = x * 1.44269504f;
+  const float i = std::nearbyint(t);
+  const float f = (t - i) * 0.693147181f;
+  float p = 1.0f / 720;
+  p = p * f + 1.0f / 120;
+  p = p * f + 1.0f / 24;
+  p = p * f + 1.0f / 6;
+  p = p * f + 0.5f;
+  p = p * f + 1.0f;
+  p = p * f + 1.0f;
+  int32_t bits;
+  std::memcpy(&bits, &p, 4);
+  bits += int32_t(i) << 23;
+  float e;
+  std::memcpy(&e, &bits, 4);
+  return e - 1.0f;
+}
+
+// y[o][p] = act(b[o] + sum_{i < inputs} W[o][i] x[i][p]) for a batch of kBatch pixels
+// (feature-major); `inputs` <= l.in (the first layer's light columns are in its bias).
+inline __attribute__((always_inline)) void dense(const NeuralLayer& l, int inputs,
+                                                 const float* bias, const float* x, float* y,
+                                                 bool elu) {
+  for (int o = 0; o < l.out; ++o) {
+    float acc[kBatch];
+    for (int p = 0; p < kBatch; ++p) acc[p] = bias[o];
+    const float* w = &l.weights[size_t(o) * l.in];
+    for (int i = 0; i < inputs; ++i) {
+      const float wi = w[i];
+      const float* xi = x + size_t(i) * kBatch;
+      for (int p = 0; p < kBatch; ++p) acc[p] += wi * xi[p];
+    }
+    float* yo = y + size_t(o) * kBatch;
+    if (elu) {
+      for (int p = 0; p < kBatch; ++p) yo[p] = acc[p] > 0.0f ? acc[p] : expm1_negative(acc[p]);
+    } else {
+      for (int p = 0; p < kBatch; ++p) yo[p] = acc[p];
+    }
+  }
+}
+
+// Pixels [p0, p1) (any count; the last batch padded).
+// `a` and `b`: scratch of the widest layer x kBatch floats each.
+inline __attribute__((always_inline)) void decode_body(const NeuralNet& net, const float* bias0,
+                                                       size_t p0, size_t p1, float* out, float* a,
+                                                       float* b) {
+  const int k = net.code_size;
+  for (size_t base = p0; base < p1; base += kBatch) {
+    const int n = int(std::min<size_t>(kBatch, p1 - base));
+    for (int j = 0; j < k; ++j) {
+      const float s = net.code_scale[size_t(j)], o = net.code_bias[size_t(j)];
+      float* row = a + size_t(j) * kBatch;
+      for (int p = 0; p < n; ++p) row[p] = s * float(net.codes[(base + p) * k + j]) + o;
+      for (int p = n; p < kBatch; ++p) row[p] = 0.0f;
+    }
+    float *x = a, *y = b;
+    const size_t layers = net.decoder.size();
+    for (size_t li = 0; li < layers; ++li) {
+      const NeuralLayer& l = net.decoder[li];
+      // The first layer: its code columns (the first k); the light's are in bias0.
+      dense(l, li == 0 ? k : l.in, li == 0 ? bias0 : l.bias.data(), x, y, li + 1 < layers);
+      std::swap(x, y);
+    }
+    for (int p = 0; p < n; ++p)
+      for (int c = 0; c < 3; ++c) out[(base - p0 + p) * 3 + c] = x[size_t(c) * kBatch + p];
+  }
+}
+
+#if VLIGHT_X86_SIMD
+__attribute__((target("avx2,fma"))) void decode_avx2(const NeuralNet& net, const float* bias0,
+                                                     size_t p0, size_t p1, float* out, float* a,
+                                                     float* b) {
+  decode_body(net, bias0, p0, p1, out, a, b);
+}
+#endif
+void decode_portable(const NeuralNet& net, const float* bias0, size_t p0, size_t p1, float* out,
+                     float* a, float* b) {
+  decode_body(net, bias0, p0, p1, out, a, b);
+}
+
+}  // namespace
+
+void NeuralNet::decode(double lu, double lv, size_t p0, size_t p1, float* out) const {
+  if (decoder.empty() || p1 <= p0) return;
+  // The first layer over (code, lu, lv): the light's two columns folded into its bias.
+  const NeuralLayer& first = decoder[0];
+  float bias0[kMaxNeuralWidth];
+  for (int o = 0; o < first.out; ++o) {
+    const float* w = &first.weights[size_t(o) * first.in];
+    bias0[o] = first.bias[size_t(o)] + w[code_size] * float(lu) + w[code_size + 1] * float(lv);
+  }
+  // Scratch per thread, allocated on its first frame (two layers of the widest x kBatch).
+  int widest = code_size;
+  for (const NeuralLayer& l : decoder) widest = std::max(widest, l.out);
+  static thread_local std::vector<float> scratch;
+  const size_t need = 2 * size_t(widest) * kBatch;
+  if (scratch.size() < need) scratch.resize(need);
+  float* a = scratch.data();
+  float* b = a + size_t(widest) * kBatch;
+#if VLIGHT_X86_SIMD
+  if (detail::have_avx2_fma_f16c()) return decode_avx2(*this, bias0, p0, p1, out, a, b);
+#endif
+  decode_portable(*this, bias0, p0, p1, out, a, b);
+}
+
+std::string NeuralNet::problem(size_t pixels) const {
+  auto finite = [](const std::vector<float>& v) {
+    return std::all_of(v.begin(), v.end(), [](float x) { return std::isfinite(x); });
+  };
+  if (code_size < 1 || code_size > kMaxNeuralWidth)
+    return "code_size: 1 to " + std::to_string(kMaxNeuralWidth) + " is needed";
+  if (code_scale.size() != size_t(code_size) || code_bias.size() != size_t(code_size))
+    return "code_scale, code_bias: one value per code is needed";
+  if (!finite(code_scale) || !finite(code_bias)) return "code_scale: finite values are needed";
+  if (decoder.empty() || decoder.size() > size_t(kMaxNeuralLayers))
+    return "decoder: 1 to " + std::to_string(kMaxNeuralLayers) + " layers are needed";
+  int in = code_size + 2;
+  for (size_t i = 0; i < decoder.size(); ++i) {
+    const NeuralLayer& l = decoder[i];
+    const std::string at = "decoder[" + std::to_string(i) + "]";
+    if (l.in != in) return at + ".in: " + std::to_string(in) + " is needed";
+    if (l.out < 1 || l.out > kMaxNeuralWidth)
+      return at + ".out: 1 to " + std::to_string(kMaxNeuralWidth) + " is needed";
+    if (l.weights.size() != size_t(l.in) * l.out) return at + ".weights: in x out values needed";
+    if (l.bias.size() != size_t(l.out)) return at + ".bias: out values needed";
+    if (!finite(l.weights) || !finite(l.bias)) return at + ": finite values are needed";
+    in = l.out;
+  }
+  if (in != 3) return "decoder: the last layer must have 3 outputs (RGB)";
+  if (codes.size() != pixels * size_t(code_size)) return "codes: one code per pixel is needed";
+  return "";
+}
+
+std::string neural_json(const NeuralNet& net) {
+  json layers = json::array();
+  for (const NeuralLayer& l : net.decoder)
+    layers.push_back({{"in", l.in}, {"out", l.out}, {"weights", l.weights}, {"bias", l.bias}});
+  const NeuralTraining& t = net.training;
+  return json{{"code_size", net.code_size},
+              {"code_scale", net.code_scale},
+              {"code_bias", net.code_bias},
+              {"decoder", layers},
+              {"training",
+               {{"epochs", t.epochs},
+                {"samples", t.samples},
+                {"seed", t.seed},
+                {"seconds", t.seconds},
+                {"heldout_psnr_db", t.heldout_psnr_db}}}}
+      .dump();
+}
+
+Expected<NeuralNet> parse_neural_json(const std::string& text) {
+  if (text.empty()) return Error{"missing"};
+  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (!j.is_object()) return Error{"not a JSON object"};
+  NeuralNet net;
+  auto number = [](const json& v, double* out) {
+    if (!v.is_number()) return false;
+    *out = v.get<double>();
+    return std::isfinite(*out);
+  };
+  auto floats = [&](const json& v, std::vector<float>* out) {
+    if (!v.is_array()) return false;
+    out->clear();
+    out->reserve(v.size());
+    for (const json& e : v) {
+      double d = 0;
+      if (!number(e, &d) || std::abs(d) > 3e38) return false;
+      out->push_back(float(d));
+    }
+    return true;
+  };
+  auto integer = [&](const json& v, int lo, int hi, int* out) {
+    double d = 0;
+    if (!number(v, &d) || d != std::floor(d) || d < lo || d > hi) return false;
+    *out = int(d);
+    return true;
+  };
+  if (!j.contains("code_size") || !integer(j["code_size"], 1, kMaxNeuralWidth, &net.code_size))
+    return Error{"code_size: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
+                 " is needed"};
+  if (!j.contains("code_scale") || !floats(j["code_scale"], &net.code_scale))
+    return Error{"code_scale: an array of numbers is needed"};
+  if (!j.contains("code_bias") || !floats(j["code_bias"], &net.code_bias))
+    return Error{"code_bias: an array of numbers is needed"};
+  if (!j.contains("decoder") || !j["decoder"].is_array() || j["decoder"].empty() ||
+      j["decoder"].size() > size_t(kMaxNeuralLayers))
+    return Error{"decoder: an array of 1 to " + std::to_string(kMaxNeuralLayers) +
+                 " layers is needed"};
+  for (size_t i = 0; i < j["decoder"].size(); ++i) {
+    const json& l = j["decoder"][i];
+    const std::string at = "decoder[" + std::to_string(i) + "]";
+    NeuralLayer layer;
+    if (!l.is_object() || !l.contains("in") || !integer(l["in"], 1, kMaxNeuralWidth + 2, &layer.in))
+      return Error{at + ".in: an integer is needed"};
+    if (!l.contains("out") || !integer(l["out"], 1, kMaxNeuralWidth, &layer.out))
+      return Error{at + ".out: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
+                   " is needed"};
+    if (!l.contains("weights") || !floats(l["weights"], &layer.weights))
+      return Error{at + ".weights: an array of numbers is needed"};
+    if (!l.contains("bias") || !floats(l["bias"], &layer.bias))
+      return Error{at + ".bias: an array of numbers is needed"};
+    net.decoder.push_back(std::move(layer));
+  }
+  if (j.contains("training") && j["training"].is_object()) {
+    const json& t = j["training"];
+    double d = 0;
+    if (t.contains("epochs") && number(t["epochs"], &d)) net.training.epochs = int(d);
+    if (t.contains("samples") && number(t["samples"], &d)) net.training.samples = int(d);
+    if (t.contains("seed") && number(t["seed"], &d)) net.training.seed = unsigned(d);
+    if (t.contains("seconds") && number(t["seconds"], &d)) net.training.seconds = d;
+    if (t.contains("heldout_psnr_db") && number(t["heldout_psnr_db"], &d))
+      net.training.heldout_psnr_db = d;
+  }
+  // Everything but the codes: problem() with the codes it will have.
+  net.codes.clear();
+  const std::string p = net.problem(0);
+  if (!p.empty() && p.rfind("codes:", 0) != 0) return Error{p};
+  return net;
+}
+
+}  // namespace vlight::lightfield

@@ -1,0 +1,175 @@
+// The neural model without libtorch (issue 18): its decoder against a double-precision
+// reference, its model file's round trip, and damaged files refused naming the field. (Against
+// libtorch's own forward pass: vlight-neural-train measures it, tests/neural.)
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "test_support.h"
+#include "vlight/lightfield/reflectance_model.h"
+
+namespace vlight::lightfield {
+namespace {
+
+// A NeuralRTI-sized model (9 codes, decoder 11-50-50-50-3) of w x h pixels, random weights of
+// a trained network's scale.
+FittedModel random_model(int w, int h, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  FittedModel m;
+  m.spec = *parse_model_spec("neural");
+  m.space = FitSpace::kDisplay;
+  m.width = w;
+  m.height = h;
+  NeuralNet& n = m.neural;
+  n.code_size = 9;
+  for (int j = 0; j < 9; ++j) {
+    n.code_scale.push_back(0.01f + 0.001f * float(j));
+    n.code_bias.push_back(-1.0f + 0.1f * float(j));
+  }
+  n.codes.resize(size_t(w) * h * 9);
+  for (uint8_t& c : n.codes) c = uint8_t(rng() & 0xff);
+  const int widths[] = {11, 50, 50, 50, 3};
+  for (int i = 0; i < 4; ++i) {
+    NeuralLayer l;
+    l.in = widths[i];
+    l.out = widths[i + 1];
+    const float s = 1.0f / std::sqrt(float(l.in));
+    for (int e = 0; e < l.in * l.out; ++e) l.weights.push_back(s * g(rng));
+    for (int e = 0; e < l.out; ++e) l.bias.push_back(0.1f * g(rng));
+    n.decoder.push_back(l);
+  }
+  n.training = {12, 4000, 7, 3.5, 31.25};
+  return m;
+}
+
+// Pixel p's RGB for light (lu, lv), in double precision.
+std::array<double, 3> reference(const NeuralNet& n, size_t p, double lu, double lv) {
+  std::vector<double> x;
+  for (int j = 0; j < n.code_size; ++j)
+    x.push_back(double(n.code_scale[j]) * n.codes[p * n.code_size + j] + n.code_bias[j]);
+  x.push_back(lu);
+  x.push_back(lv);
+  for (size_t li = 0; li < n.decoder.size(); ++li) {
+    const NeuralLayer& l = n.decoder[li];
+    std::vector<double> y(size_t(l.out));
+    for (int o = 0; o < l.out; ++o) {
+      double a = l.bias[o];
+      for (int i = 0; i < l.in; ++i) a += double(l.weights[size_t(o) * l.in + i]) * x[i];
+      y[o] = li + 1 < n.decoder.size() && a < 0 ? std::expm1(a) : a;
+    }
+    x = y;
+  }
+  return {x[0], x[1], x[2]};
+}
+
+TEST(NeuralModel, TheDecoderMatchesADoublePrecisionReference) {
+  const FittedModel m = random_model(37, 5, 1);  // 185 pixels: batches of 32 and a tail
+  const size_t pixels = 37 * 5;
+  double worst = 0;
+  for (auto [lu, lv] : {std::pair{0.0, 0.0}, {0.5, -0.3}, {-0.9, 0.1}}) {
+    std::vector<float> out(pixels * 3, -7.0f);
+    m.neural.decode(lu, lv, 0, pixels, out.data());
+    for (size_t p = 0; p < pixels; ++p) {
+      const auto r = reference(m.neural, p, lu, lv);
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(out[p * 3 + c] - r[c]));
+    }
+    // A sub-range writes only its own pixels.
+    std::vector<float> part(pixels * 3, -7.0f);
+    m.neural.decode(lu, lv, 40, 77, part.data() + 40 * 3);
+    for (size_t e = 0; e < part.size(); ++e)
+      if (e < 40 * 3 || e >= 77 * 3) {
+        ASSERT_EQ(part[e], -7.0f) << e;
+      } else {
+        ASSERT_FLOAT_EQ(part[e], out[e]) << e;
+      }
+  }
+  EXPECT_LT(worst, 2e-5);  // float32 over 5.7k multiply-adds a pixel
+}
+
+TEST(NeuralModel, TheModelFileKeepsEverything) {
+  test::TempDir dir;
+  const FittedModel m = random_model(20, 12, 2);
+  ASSERT_TRUE(write_model_exr(dir / "n.exr", m).ok());
+  auto r = read_model_exr(dir / "n.exr");
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->spec.name(), "neural");
+  EXPECT_EQ(r->width, 20);
+  EXPECT_EQ(r->height, 12);
+  EXPECT_EQ(r->neural.codes, m.neural.codes);
+  EXPECT_EQ(r->neural.code_scale, m.neural.code_scale);
+  EXPECT_EQ(r->neural.code_bias, m.neural.code_bias);
+  ASSERT_EQ(r->neural.decoder.size(), 4u);
+  for (size_t i = 0; i < 4; ++i) {
+    EXPECT_EQ(r->neural.decoder[i].weights, m.neural.decoder[i].weights) << i;  // bit-exact
+    EXPECT_EQ(r->neural.decoder[i].bias, m.neural.decoder[i].bias) << i;
+  }
+  EXPECT_EQ(r->neural.training.epochs, 12);
+  EXPECT_EQ(r->neural.training.seed, 7u);
+  EXPECT_DOUBLE_EQ(r->neural.training.heldout_psnr_db, 31.25);
+  EXPECT_EQ(r->bytes(), m.bytes());
+  // Evaluated as a model file is: the decoder, clamped at 0, decoded from display values.
+  Image frame;
+  r->evaluate({0.3, -0.2, 0.93}, glm::dvec3(1.0), &frame);
+  const double len = std::sqrt(0.3 * 0.3 + 0.2 * 0.2 + 0.93 * 0.93);
+  for (size_t p = 0; p < 240; p += 17) {
+    const auto ref = reference(m.neural, p, 0.3 / len, -0.2 / len);
+    for (int c = 0; c < 3; ++c)
+      EXPECT_NEAR(frame.pixels[p * 3 + c], srgb_decode(float(std::max(ref[c], 0.0))), 1e-4) << p;
+  }
+}
+
+// Rewrites n.exr's vlight:neural attribute (or a code) and expects `message` from the reader.
+void expect_refused(const std::filesystem::path& file, const std::string& attribute,
+                    const std::string& message, float code = -1) {
+  auto in = OIIO::ImageInput::open(file.string());
+  ASSERT_TRUE(in);
+  OIIO::ImageSpec spec = in->spec();
+  std::vector<float> px(size_t(spec.width) * spec.height * spec.nchannels);
+  ASSERT_TRUE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()));
+  in->close();
+  if (!attribute.empty()) spec.attribute("vlight:neural", attribute);
+  if (code >= 0) px[5] = code;
+  const auto bad = file.parent_path() / "bad.exr";
+  auto out = OIIO::ImageOutput::create(bad.string());
+  ASSERT_TRUE(out->open(bad.string(), spec));
+  ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+  out->close();
+  auto r = read_model_exr(bad);
+  ASSERT_FALSE(r.ok()) << message;
+  EXPECT_NE(r.message().find(message), std::string::npos) << r.message();
+}
+
+TEST(NeuralModel, ADamagedModelFileIsRefusedNamingTheField) {
+  test::TempDir dir;
+  const FittedModel m = random_model(8, 8, 3);
+  ASSERT_TRUE(write_model_exr(dir / "n.exr", m).ok());
+  auto good = [&] {
+    auto in = OIIO::ImageInput::open((dir / "n.exr").string());
+    std::string a = in->spec().get_string_attribute("vlight:neural");
+    in->close();
+    return a;
+  }();
+  auto replaced = [&](const std::string& from, const std::string& to) {
+    std::string a = good;
+    const size_t at = a.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    return at == std::string::npos ? a : a.replace(at, from.size(), to);
+  };
+  expect_refused(dir / "n.exr", "{]", "vlight:neural: not a JSON object");
+  expect_refused(dir / "n.exr", replaced("\"code_size\":9", "\"code_size\":0"),
+                 "vlight:neural: code_size: an integer from 1 to 256 is needed");
+  expect_refused(dir / "n.exr", replaced("\"in\":50", "\"in\":49"),
+                 "vlight:neural: decoder[1].in: 50 is needed");
+  expect_refused(dir / "n.exr", replaced("\"out\":3", "\"out\":4"),
+                 "vlight:neural: decoder[3].weights: in x out values needed");
+  expect_refused(dir / "n.exr", replaced("\"code_bias\":[", "\"code_bias\":[\"x\","),
+                 "vlight:neural: code_bias: an array of numbers is needed");
+  expect_refused(dir / "n.exr", "", "q05: pixel 0 is not an 8-bit code (0 to 255)", 3.5f);
+  expect_refused(dir / "n.exr", "", "q05: pixel 0 is not an 8-bit code (0 to 255)", 256.0f);
+}
+
+}  // namespace
+}  // namespace vlight::lightfield
