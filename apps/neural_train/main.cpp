@@ -33,6 +33,7 @@ struct Options {
   std::string package, output, truth;
   int epochs = 30, samples = 20000, code_size = 9, hidden = 50, encoder_hidden = 150;
   int batch = 64, threads = 2;
+  int lights_per_step = 16;  // lights decoded per optimiser step (all: 0), a random subset
   unsigned seed = 1;
   double time_budget_s = 0;  // 0 = none
   double learning_rate = 1e-3;
@@ -155,10 +156,11 @@ int run(const Options& o) {
     const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
     if (o.time_budget_s > 0 && e > 0 && elapsed + last_epoch_s > o.time_budget_s) break;
     const auto t0 = Clock::now();
-    // Learning rate: full, then x0.3 after 60 % and again after 85 % of the epochs.
-    const double lr = o.learning_rate * (e >= o.epochs * 0.85  ? 0.09
-                                         : e >= o.epochs * 0.6 ? 0.3
-                                                               : 1);
+    // Learning rate: full, then x0.3 after 60 % and again after 85 % of the run (epochs, or the
+    // time budget when that ends it first).
+    const double done =
+        std::max(double(e) / o.epochs, o.time_budget_s > 0 ? elapsed / o.time_budget_s : 0.0);
+    const double lr = o.learning_rate * (done >= 0.85 ? 0.09 : done >= 0.6 ? 0.3 : 1);
     for (auto& g : adam.param_groups()) static_cast<torch::optim::AdamOptions&>(g.options()).lr(lr);
     std::shuffle(train.begin(), train.end(), rng);
     const std::vector<int64_t> subset(train.begin(), train.begin() + samples);
@@ -167,8 +169,20 @@ int run(const Options& o) {
     int batches = 0;
     for (int b = 0; b < samples; b += o.batch) {
       const torch::Tensor xb = x.slice(0, b, std::min(b + o.batch, samples));
-      const torch::Tensor out = net.decode(pairs(net.encoder->forward(xb), prof.lights));
-      torch::Tensor loss = torch::mse_loss(out, xb.view({xb.size(0), prof.n, 3}));
+      // The decoder on a random subset of the lights (the encoder sees them all): most of a
+      // step's cost is the decoder, once per pixel and light.
+      torch::Tensor target = xb.view({xb.size(0), prof.n, 3}), lights = prof.lights;
+      if (o.lights_per_step > 0 && o.lights_per_step < prof.n) {
+        std::vector<int64_t> pick(size_t(prof.n));
+        std::iota(pick.begin(), pick.end(), 0);
+        std::shuffle(pick.begin(), pick.end(), rng);
+        const torch::Tensor idx = torch::tensor(
+            std::vector<int64_t>(pick.begin(), pick.begin() + o.lights_per_step), torch::kLong);
+        target = target.index_select(1, idx);
+        lights = lights.index_select(0, idx);
+      }
+      const torch::Tensor out = net.decode(pairs(net.encoder->forward(xb), lights));
+      torch::Tensor loss = torch::mse_loss(out, target);
       adam.zero_grad();
       loss.backward();
       adam.step();
@@ -353,6 +367,10 @@ int main(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--hidden", o.hidden, "Decoder layer width")
       ->check(CLI::Range(4, lf::kMaxNeuralWidth))
+      ->capture_default_str();
+  app.add_option("--lights-per-step", o.lights_per_step,
+                 "Lights decoded per optimiser step, a random subset (0: all)")
+      ->check(CLI::Range(0, 100000))
       ->capture_default_str();
   app.add_option("--learning-rate", o.learning_rate, "Adam's initial learning rate")
       ->check(CLI::Range(1e-6, 1.0))
