@@ -56,6 +56,13 @@ fs::path neural_trainer() {
   return (ec ? fs::path("vlight-neural-train") : self.parent_path() / "vlight-neural-train");
 }
 
+// A double as text that reads back as the same value (std::to_string keeps 6 decimals).
+std::string exact(double v) {
+  char b[32];
+  std::snprintf(b, sizeof(b), "%.17g", v);
+  return b;
+}
+
 // Runs the trainer with `args`, its output passed through; its exit status.
 int run_neural_trainer(const std::vector<std::string>& args) {
   const fs::path trainer = neural_trainer();
@@ -68,11 +75,14 @@ int run_neural_trainer(const std::vector<std::string>& args) {
   for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   pid_t pid = 0;
-  if (::posix_spawn(&pid, trainer.c_str(), nullptr, nullptr, argv.data(), environ) != 0)
-    return fail(trainer.string() + ": cannot be started: " + std::strerror(errno));
+  if (const int e = ::posix_spawn(&pid, trainer.c_str(), nullptr, nullptr, argv.data(), environ);
+      e != 0)
+    return fail(trainer.string() + ": cannot be started: " + std::strerror(e));
   int status = 0;
-  while (::waitpid(pid, &status, 0) < 0 && errno == EINTR) {
+  pid_t waited;
+  while ((waited = ::waitpid(pid, &status, 0)) < 0 && errno == EINTR) {
   }
+  if (waited < 0) return fail(trainer.string() + ": lost: " + std::strerror(errno));
   return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
 }
 
@@ -146,7 +156,9 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
          using namespace lightfield;
          if (opt->lp.empty() && opt->ptm.empty() && opt->hsh.empty() && opt->model.empty())
            throw UsageError{"name at least one of --lp, --ptm, --hsh, --model"};
-         const bool neural = opt->method == "neural";
+         const bool neural = opt->method == "neural" || opt->method.rfind("neural@", 0) == 0;
+         if (neural && opt->method != "neural" && opt->method != "neural@display")
+           throw UsageError{"--method neural: trained on display values only"};
          if (!neural && (epochs->count() || samples->count() || seed->count() || budget->count()))
            throw UsageError{"--epochs, --samples, --seed, --time-budget go with --method neural"};
          if (neural) {  // trained by the trainer program, which writes the model file itself
@@ -168,7 +180,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
                                             "--seed",
                                             std::to_string(opt->seed),
                                             "--time-budget",
-                                            std::to_string(opt->time_budget)};
+                                            exact(opt->time_budget)};
            if (opt->report.json) args.push_back("--json");
            if (opt->report.quiet) args.push_back("-q");
            return run_neural_trainer(args);
@@ -197,7 +209,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
              if (!ms) throw UsageError{"--method: " + ms.message()};
              if (!ms->entry->make_model)
                throw UsageError{"--method: " + ms->name() +
-                                " has no model file (ptm, hsh:N and kernel:K have)"};
+                                " has no model file (ptm, hsh:N, kernel:K and neural have)"};
              model_method = *ms;
            }
            if (from_file && space) throw UsageError{"--space: a model file keeps its own space"};

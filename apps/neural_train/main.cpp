@@ -95,7 +95,10 @@ torch::Tensor pairs(const torch::Tensor& codes, const torch::Tensor& lights) {
                     2);
 }
 
-double psnr(double mse) { return mse > 0 ? 10.0 * std::log10(1.0 / mse) : 99.0; }
+// PSNR for values in [0, 1]; NaN (no samples) stays NaN, a perfect fit is 99 dB.
+double psnr(double mse) {
+  return std::isnan(mse) ? mse : mse > 0 ? 10.0 * std::log10(1.0 / mse) : 99.0;
+}
 
 int fail(const std::string& m) {
   std::fprintf(stderr, "vlight-neural-train: error: %s\n", m.c_str());
@@ -126,6 +129,9 @@ int run(const Options& o) {
     prof.lights[l][1] = float(d.y);
   }
   const int64_t pixels = int64_t(prof.width) * prof.height;
+  if (pixels < 16)
+    return fail(o.package + ": " + std::to_string(prof.width) + "x" + std::to_string(prof.height) +
+                " is too small to train on (16 pixels at least: some are held out)");
   // Held-out pixels: 2 % (at most 4096, at least 64 where there are), never trained on.
   std::mt19937_64 rng(o.seed);
   std::vector<int64_t> order(static_cast<size_t>(pixels));
@@ -151,9 +157,12 @@ int run(const Options& o) {
     return torch::mse_loss(out, profiles.view({profiles.size(0), prof.n, 3})).item<double>();
   };
   int epochs = 0;
-  double last_epoch_s = 0;
+  double last_epoch_s = 0;  // an epoch's whole time, its held-out figures included
+  const auto training_start = Clock::now();
   for (int e = 0; e < o.epochs; ++e) {
-    const double elapsed = std::chrono::duration<double>(Clock::now() - start).count();
+    // The budget counts from the first epoch (not the package's loading): an epoch that would
+    // end past it is not started.
+    const double elapsed = std::chrono::duration<double>(Clock::now() - training_start).count();
     if (o.time_budget_s > 0 && e > 0 && elapsed + last_epoch_s > o.time_budget_s) break;
     const auto t0 = Clock::now();
     // Learning rate: full, then x0.3 after 60 % and again after 85 % of the run (epochs, or the
@@ -190,12 +199,12 @@ int run(const Options& o) {
       ++batches;
     }
     ++epochs;
+    const double epoch_db = psnr(evaluate(heldout_profiles));
     last_epoch_s = std::chrono::duration<double>(Clock::now() - t0).count();
     if (!o.quiet)
       std::fprintf(stderr,
                    "vlight-neural-train: epoch %d/%d: train %.2f dB, held-out %.2f dB, %.1f s\n",
-                   e + 1, o.epochs, psnr(sum / std::max(batches, 1)),
-                   psnr(evaluate(heldout_profiles)), last_epoch_s);
+                   e + 1, o.epochs, psnr(sum / std::max(batches, 1)), epoch_db, last_epoch_s);
   }
 
   // Every pixel encoded once, then quantised to 8 bits per code channel over its range.
@@ -358,7 +367,7 @@ int main(int argc, char** argv) {
                  "A package of the same view under held-out lights: report the model's 8-bit "
                  "sRGB PSNR on it");
   app.add_option("--time-budget", o.time_budget_s,
-                 "Stop starting epochs after this many seconds (0: none)")
+                 "Seconds of training: an epoch that would end past them is not started (0: none)")
       ->check(CLI::Range(0.0, 1e7));
   app.add_option("--seed", o.seed, "Random seed (same seed, same machine: same model)")
       ->capture_default_str();

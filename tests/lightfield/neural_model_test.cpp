@@ -109,7 +109,8 @@ TEST(NeuralModel, TheModelFileKeepsEverything) {
   EXPECT_EQ(r->neural.training.epochs, 12);
   EXPECT_EQ(r->neural.training.seed, 7u);
   EXPECT_DOUBLE_EQ(r->neural.training.heldout_psnr_db, 31.25);
-  EXPECT_EQ(r->bytes(), m.bytes());
+  EXPECT_EQ(r->bytes(),
+            size_t(20 * 12 * 9 + 9 * 2 * 4 + (11 * 50 + 50 + 2 * (50 * 50 + 50) + 50 * 3 + 3) * 4));
   // Evaluated as a model file is: the decoder, clamped at 0, decoded from display values.
   Image frame;
   r->evaluate({0.3, -0.2, 0.93}, glm::dvec3(1.0), &frame);
@@ -119,6 +120,26 @@ TEST(NeuralModel, TheModelFileKeepsEverything) {
     for (int c = 0; c < 3; ++c)
       EXPECT_NEAR(frame.pixels[p * 3 + c], srgb_decode(float(std::max(ref[c], 0.0))), 1e-4) << p;
   }
+}
+
+// More than 100 codes: OpenEXR sorts channels by name (q100 before q11); they are read by name.
+TEST(NeuralModel, ManyCodesSurviveTheFilesChannelOrder) {
+  test::TempDir dir;
+  FittedModel m = random_model(4, 3, 4);
+  NeuralNet& n = m.neural;
+  n.code_size = 120;
+  n.code_scale.assign(120, 0.01f);
+  n.code_bias.assign(120, -0.5f);
+  n.codes.resize(size_t(4 * 3 * 120));
+  for (size_t e = 0; e < n.codes.size(); ++e) n.codes[e] = uint8_t((e * 37) & 0xff);
+  NeuralLayer& first = n.decoder[0];
+  first.in = 122;
+  first.weights.assign(size_t(122) * first.out, 0.01f);
+  ASSERT_EQ(n.problem(12), "");
+  ASSERT_TRUE(write_model_exr(dir / "wide.exr", m).ok());
+  auto r = read_model_exr(dir / "wide.exr");
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->neural.codes, n.codes);
 }
 
 // Rewrites n.exr's vlight:neural attribute (or a code) and expects `message` from the reader.
@@ -158,7 +179,8 @@ TEST(NeuralModel, ADamagedModelFileIsRefusedNamingTheField) {
     EXPECT_NE(at, std::string::npos) << from;
     return at == std::string::npos ? a : a.replace(at, from.size(), to);
   };
-  expect_refused(dir / "n.exr", "{]", "vlight:neural: not a JSON object");
+  expect_refused(dir / "n.exr", "{]", "vlight:neural: not valid JSON");
+  expect_refused(dir / "n.exr", "[1]", "vlight:neural: not a JSON object");
   expect_refused(dir / "n.exr", replaced("\"code_size\":9", "\"code_size\":0"),
                  "vlight:neural: code_size: an integer from 1 to 256 is needed");
   expect_refused(dir / "n.exr", replaced("\"in\":50", "\"in\":49"),
@@ -166,9 +188,25 @@ TEST(NeuralModel, ADamagedModelFileIsRefusedNamingTheField) {
   expect_refused(dir / "n.exr", replaced("\"out\":3", "\"out\":4"),
                  "vlight:neural: decoder[3].weights: in x out values needed");
   expect_refused(dir / "n.exr", replaced("\"code_bias\":[", "\"code_bias\":[\"x\","),
-                 "vlight:neural: code_bias: an array of numbers is needed");
+                 "vlight:neural: code_bias: an array of finite numbers (float range) is needed");
+  expect_refused(dir / "n.exr", replaced("\"epochs\":12", "\"epochs\":1e300"),
+                 "vlight:neural: training.epochs: an integer from 0 to 2^30 is needed");
+  expect_refused(dir / "n.exr", replaced("\"seed\":7", "\"seed\":-5"),
+                 "vlight:neural: training.seed: an integer from 0 to 2^32 - 1 is needed");
   expect_refused(dir / "n.exr", "", "q05: pixel 0 is not an 8-bit code (0 to 255)", 3.5f);
   expect_refused(dir / "n.exr", "", "q05: pixel 0 is not an 8-bit code (0 to 255)", 256.0f);
+}
+
+TEST(NeuralModel, ANeuralModelIsInDisplaySpace) {
+  test::TempDir dir;
+  FittedModel m = random_model(4, 4, 5);
+  m.space = FitSpace::kLinear;  // written as it is; refused when read
+  ASSERT_TRUE(write_model_exr(dir / "lin.exr", m).ok());
+  auto r = read_model_exr(dir / "lin.exr");
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.message().find("vlight:fit_space: a neural model is trained on display values"),
+            std::string::npos)
+      << r.message();
 }
 
 }  // namespace

@@ -110,6 +110,19 @@ TEST_F(NeuralTrain, WhatCannotWorkSaysSo) {
   EXPECT_EQ(t.status, 1) << t.err;
   EXPECT_NE(t.err.find("/nonexistent/trainer: the neural trainer is not built"), std::string::npos)
       << t.err;
+  // Too small to hold pixels out: refused, not a 99 dB figure.
+  ASSERT_EQ(vlight("capture synth --plan " + path("dome.json").string() + " --scene " +
+                   VLIGHT_SOURCE_DIR + "/samples/relief_scene.json --size 3x3 -q -o " +
+                   path("tiny.vlight").string())
+                .status,
+            0);
+  CliRun tiny = train(path("tiny.vlight").string() + " -q -o " + path("t.exr").string());
+  EXPECT_EQ(tiny.status, 1) << tiny.err;
+  EXPECT_NE(tiny.err.find("3x3 is too small to train on"), std::string::npos) << tiny.err;
+  CliRun lin =
+      vlight("export " + pkg() + " --model " + path("m.exr").string() + " --method neural@linear");
+  EXPECT_EQ(lin.status, 2) << lin.err;
+  EXPECT_NE(lin.err.find("trained on display values only"), std::string::npos) << lin.err;
   // The trainer's own bad input: not a package.
   CliRun b = train(path("nothing.vlight").string() + " -o " + path("n.exr").string());
   EXPECT_EQ(b.status, 1) << b.err;

@@ -22,7 +22,7 @@ constexpr int kBatch = 32;  // pixels a pass: 4 AVX2 registers an output
 // exp(x) - 1 for x <= 0 (ELU's negative side): 2^(x log2 e) as 2^i * 2^f, f in [-0.5, 0.5],
 // 2^f by its degree-6 Taylor polynomial in f ln 2 (error < 2e-8 relative); x < -87 gives -1.
 inline __attribute__((always_inline)) float expm1_negative(float x) {
-  x = std::max(x, -87.0f);
+  x = x > -87.0f ? x : -87.0f;  // also NaN -> -87: no undefined conversion below
   const float t = x * 1.44269504f;
   const float i = std::nearbyint(t);
   const float f = (t - i) * 0.693147181f;
@@ -105,6 +105,7 @@ void decode_portable(const NeuralNet& net, const float* bias0, size_t p0, size_t
 
 }  // namespace
 
+// Precondition: problem(pixels) is empty (read_model_exr and the trainer see to it).
 void NeuralNet::decode(double lu, double lv, size_t p0, size_t p1, float* out) const {
   if (decoder.empty() || p1 <= p0) return;
   // The first layer over (code, lu, lv): the light's two columns folded into its bias.
@@ -136,7 +137,8 @@ std::string NeuralNet::problem(size_t pixels) const {
     return "code_size: 1 to " + std::to_string(kMaxNeuralWidth) + " is needed";
   if (code_scale.size() != size_t(code_size) || code_bias.size() != size_t(code_size))
     return "code_scale, code_bias: one value per code is needed";
-  if (!finite(code_scale) || !finite(code_bias)) return "code_scale: finite values are needed";
+  if (!finite(code_scale)) return "code_scale: finite values are needed";
+  if (!finite(code_bias)) return "code_bias: finite values are needed";
   if (decoder.empty() || decoder.size() > size_t(kMaxNeuralLayers))
     return "decoder: 1 to " + std::to_string(kMaxNeuralLayers) + " layers are needed";
   int in = code_size + 2;
@@ -177,6 +179,7 @@ std::string neural_json(const NeuralNet& net) {
 Expected<NeuralNet> parse_neural_json(const std::string& text) {
   if (text.empty()) return Error{"missing"};
   json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
+  if (j.is_discarded()) return Error{"not valid JSON"};
   if (!j.is_object()) return Error{"not a JSON object"};
   NeuralNet net;
   auto number = [](const json& v, double* out) {
@@ -190,7 +193,7 @@ Expected<NeuralNet> parse_neural_json(const std::string& text) {
     out->reserve(v.size());
     for (const json& e : v) {
       double d = 0;
-      if (!number(e, &d) || std::abs(d) > 3e38) return false;
+      if (!number(e, &d) || std::abs(d) > 3.4e38) return false;  // a float's range
       out->push_back(float(d));
     }
     return true;
@@ -205,9 +208,9 @@ Expected<NeuralNet> parse_neural_json(const std::string& text) {
     return Error{"code_size: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
                  " is needed"};
   if (!j.contains("code_scale") || !floats(j["code_scale"], &net.code_scale))
-    return Error{"code_scale: an array of numbers is needed"};
+    return Error{"code_scale: an array of finite numbers (float range) is needed"};
   if (!j.contains("code_bias") || !floats(j["code_bias"], &net.code_bias))
-    return Error{"code_bias: an array of numbers is needed"};
+    return Error{"code_bias: an array of finite numbers (float range) is needed"};
   if (!j.contains("decoder") || !j["decoder"].is_array() || j["decoder"].empty() ||
       j["decoder"].size() > size_t(kMaxNeuralLayers))
     return Error{"decoder: an array of 1 to " + std::to_string(kMaxNeuralLayers) +
@@ -222,20 +225,41 @@ Expected<NeuralNet> parse_neural_json(const std::string& text) {
       return Error{at + ".out: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
                    " is needed"};
     if (!l.contains("weights") || !floats(l["weights"], &layer.weights))
-      return Error{at + ".weights: an array of numbers is needed"};
+      return Error{at + ".weights: an array of finite numbers (float range) is needed"};
     if (!l.contains("bias") || !floats(l["bias"], &layer.bias))
-      return Error{at + ".bias: an array of numbers is needed"};
+      return Error{at + ".bias: an array of finite numbers (float range) is needed"};
     net.decoder.push_back(std::move(layer));
   }
-  if (j.contains("training") && j["training"].is_object()) {
+  if (j.contains("training")) {  // provenance: optional, but what is there must be in range
     const json& t = j["training"];
+    if (!t.is_object()) return Error{"training: an object is needed"};
+    int v = 0;
+    if (t.contains("epochs")) {
+      if (!integer(t["epochs"], 0, 1 << 30, &v))
+        return Error{"training.epochs: an integer from 0 to 2^30 is needed"};
+      net.training.epochs = v;
+    }
+    if (t.contains("samples")) {
+      if (!integer(t["samples"], 0, 1 << 30, &v))
+        return Error{"training.samples: an integer from 0 to 2^30 is needed"};
+      net.training.samples = v;
+    }
+    if (t.contains("seed")) {
+      double d = 0;
+      if (!number(t["seed"], &d) || d != std::floor(d) || d < 0 || d > 4294967295.0)
+        return Error{"training.seed: an integer from 0 to 2^32 - 1 is needed"};
+      net.training.seed = unsigned(d);
+    }
     double d = 0;
-    if (t.contains("epochs") && number(t["epochs"], &d)) net.training.epochs = int(d);
-    if (t.contains("samples") && number(t["samples"], &d)) net.training.samples = int(d);
-    if (t.contains("seed") && number(t["seed"], &d)) net.training.seed = unsigned(d);
-    if (t.contains("seconds") && number(t["seconds"], &d)) net.training.seconds = d;
-    if (t.contains("heldout_psnr_db") && number(t["heldout_psnr_db"], &d))
+    if (t.contains("seconds")) {
+      if (!number(t["seconds"], &d) || d < 0) return Error{"training.seconds: >= 0 is needed"};
+      net.training.seconds = d;
+    }
+    if (t.contains("heldout_psnr_db")) {
+      if (!number(t["heldout_psnr_db"], &d))
+        return Error{"training.heldout_psnr_db: a number is needed"};
       net.training.heldout_psnr_db = d;
+    }
   }
   // Everything but the codes: problem() with the codes it will have.
   net.codes.clear();

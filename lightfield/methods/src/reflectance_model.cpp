@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -645,6 +646,24 @@ std::string code_channel(int j) {
   return name;
 }
 
+// For each expected channel, its index in the file. OpenEXR keeps channels sorted by name
+// ("c100.R" before "c11.R"), so they are matched by name, not by position.
+Expected<std::vector<int>> file_channels(const OIIO::ImageSpec& spec,
+                                         const std::vector<std::string>& expected,
+                                         const std::string& f) {
+  std::map<std::string, int> at;
+  for (int i = 0; i < spec.nchannels; ++i) at[spec.channelnames[size_t(i)]] = i;
+  std::vector<int> index(expected.size());
+  for (size_t e = 0; e < expected.size(); ++e) {
+    auto it = at.find(expected[e]);
+    if (it == at.end())
+      return Error{f + ": channels: " + expected[e] + " is missing (the file has " +
+                   spec.channelnames[0] + (spec.nchannels > 1 ? ", ..." : "") + ")"};
+    index[e] = it->second;
+  }
+  return index;
+}
+
 // Encoded in memory, written with every write checked (write_bytes_atomic).
 Status encode_exr(const fs::path& file, const OIIO::ImageSpec& spec, const uint16_t* data) {
   std::vector<unsigned char> encoded;
@@ -771,10 +790,12 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
     if (spec.nchannels != k)
       return Error{f + ": channels: the neural model's " + std::to_string(k) +
                    " codes need as many, the file has " + std::to_string(spec.nchannels)};
-    for (int j = 0; j < k; ++j)
-      if (spec.channelnames[size_t(j)] != code_channel(j))
-        return Error{f + ": channel " + std::to_string(j) + ": expected " + code_channel(j) +
-                     ", found " + spec.channelnames[size_t(j)]};
+    if (model.space != FitSpace::kDisplay)
+      return Error{f + ": vlight:fit_space: a neural model is trained on display values"};
+    std::vector<std::string> names;
+    for (int j = 0; j < k; ++j) names.push_back(code_channel(j));
+    auto index = file_channels(spec, names, f);
+    if (!index) return index.error();
     model.width = spec.width;
     model.height = spec.height;
     const size_t pixels = size_t(model.width) * model.height;
@@ -785,24 +806,25 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
     }
     in->close();
     net->codes.resize(data.size());
-    for (size_t e = 0; e < data.size(); ++e) {
-      const float v = data[e];
-      if (!(v >= 0.0f && v <= 255.0f && v == std::floor(v)))
-        return Error{f + ": " + code_channel(int(e % size_t(k))) + ": pixel " +
-                     std::to_string(e / size_t(k)) + " is not an 8-bit code (0 to 255)"};
-      net->codes[e] = uint8_t(v);
-    }
+    for (size_t p = 0; p < pixels; ++p)
+      for (int j = 0; j < k; ++j) {
+        const float v = data[p * size_t(k) + size_t((*index)[size_t(j)])];
+        if (!(v >= 0.0f && v <= 255.0f && v == std::floor(v)))
+          return Error{f + ": " + code_channel(j) + ": pixel " + std::to_string(p) +
+                       " is not an 8-bit code (0 to 255)"};
+        net->codes[p * size_t(k) + size_t(j)] = uint8_t(v);
+      }
     model.neural = std::move(*net);
     return model;
   }
   if (spec.nchannels != 3 * t)
     return Error{f + ": channels: " + model.spec.name() + " needs " + std::to_string(3 * t) +
                  ", the file has " + std::to_string(spec.nchannels)};
+  std::vector<std::string> names;
   for (int m = 0; m < t; ++m)
-    for (int c = 0; c < 3; ++c)
-      if (spec.channelnames[size_t(m) * 3 + c] != channel_name(m, c))
-        return Error{f + ": channel " + std::to_string(m * 3 + c) + ": expected " +
-                     channel_name(m, c) + ", found " + spec.channelnames[size_t(m) * 3 + c]};
+    for (int c = 0; c < 3; ++c) names.push_back(channel_name(m, c));
+  auto index = file_channels(spec, names, f);
+  if (!index) return index.error();
   if (model.spec.basis == ModelSpec::Basis::kKernel) {
     auto k = parse_kernel_json(spec.get_string_attribute("vlight:kernel"), t);
     if (!k) return Error{f + ": vlight:kernel: " + k.message()};
@@ -827,7 +849,7 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
   for (size_t p = 0; p < pixels; ++p)
     for (int m = 0; m < t; ++m)
       for (int c = 0; c < 3; ++c) {
-        uint16_t h = data[(p * t + m) * 3 + c];
+        uint16_t h = data[p * 3 * t + size_t((*index)[size_t(m) * 3 + c])];
         if ((h & 0x7c00) == 0x7c00) h = 0;  // inf / NaN: no term
         model.planes[m].pixels[p * 3 + c] = h;
       }

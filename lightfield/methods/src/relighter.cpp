@@ -176,7 +176,8 @@ MethodContext method_context(const Package& package, const LightGrid& grid,
 Expected<FittedModel> build_model(const Package& package, const RelightOptions& options) {
   if (!options.method.entry->make_model)
     return Error{options.method.name() +
-                 " is not a per-pixel model: only ptm, hsh:N and kernel[:K] have a model file"};
+                 " is not a per-pixel model: only ptm, hsh:N and kernel[:K] have a model file "
+                 "(neural's is trained: vlight export --method neural)"};
   auto setup = method_setup(package, options);
   if (!setup) return setup.error();
   return options.method.entry->make_model(
