@@ -86,6 +86,13 @@ TEST_F(NeuralTrain, ExportTrainsAndTheModelFileRendersWithoutLibtorch) {
   CliRun r = vlight("render " + model.string() + " --pos 0.3,-0.2,-0.9 -q -o " + frame.string());
   EXPECT_EQ(r.status, 0) << r.err;
   EXPECT_TRUE(fs::exists(frame));
+  // vlight itself does not link libtorch (only the trainer does).
+  const fs::path libs = path("ldd.txt");
+  ASSERT_EQ(std::system(("ldd " + std::string(VLIGHT_BINARY) + " >" + libs.string()).c_str()), 0);
+  const std::string linked = slurp(libs);
+  EXPECT_NE(linked.find("libc.so"), std::string::npos) << linked;
+  EXPECT_EQ(linked.find("torch"), std::string::npos) << linked;
+  EXPECT_EQ(linked.find("libc10"), std::string::npos) << linked;
 }
 
 TEST_F(NeuralTrain, WhatCannotWorkSaysSo) {
