@@ -29,7 +29,7 @@ std::string chart_series(const std::string& method) {
 
 void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
   struct Options {
-    std::string package, truth, truth_scene, queries, chart, report, space;
+    std::string package, truth, truth_scene, queries, chart, report, space, model;
     std::vector<std::string> methods, sets = {"midpoints", "off_plane", "path"};
     int max_queries = 32, runs = 7;
     double tolerance = 0.25, budget_ms = 0;
@@ -67,6 +67,9 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   add_space_option(app, &opt->space);
+  app->add_option("--model", opt->model,
+                  "neural, neural-student: the trained model file (vlight export PKG --model "
+                  "M.exr --method neural); with --auto, both join the candidates");
   app->add_option("--tolerance", opt->tolerance, "--auto: accuracy tolerance, dB")
       ->check(finite_number())
       ->check(CLI::Range(0.0, 99.0))
@@ -101,6 +104,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
          o.budget_ms = opt->budget_ms;
          o.progress = !opt->out.quiet;
          o.space = parse_space_option(opt->space);
+         o.model_file = opt->model;
          o.sets.clear();
          for (const auto& s : opt->sets) {
            auto q = eval::parse_query_set(s);
@@ -116,7 +120,8 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
 
          auto pkg = lightfield::Package::open(opt->package);
          if (!pkg) return fail(pkg.error());
-         if (opt->automatic && opt->methods.empty()) o.methods = eval::auto_candidates(*pkg);
+         if (opt->automatic && opt->methods.empty())
+           o.methods = eval::auto_candidates(*pkg, o.model_file);
          if (!opt->truth.empty()) {
            o.protocol = eval::Protocol::kTruthPackage;
            o.truth_package = opt->truth;

@@ -95,9 +95,10 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
     ReportOptions report;
     bool order_given = false;
     // neural (vlight-neural-train's options)
-    int epochs = 30, samples = 20000;
+    int epochs = 30, samples = 20000, student_hidden = 32;
     unsigned seed = 1;
     double time_budget = 0;
+    bool resume = false;
   };
   auto opt = std::make_shared<Options>();
   CLI::App* app = root.add_subcommand(
@@ -150,17 +151,29 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
                                  "neural: start no epoch after this many seconds (0: none)")
                      ->check(CLI::Range(0.0, 1e7))
                      ->needs(model);
+  auto* student =
+      app->add_option("--student-hidden", opt->student_hidden,
+                      "neural: width of the distilled student's two hidden layers (0: none)")
+          ->check(CLI::Range(0, 256))
+          ->capture_default_str()
+          ->needs(model);
+  auto* resume = app->add_flag("--resume", opt->resume,
+                               "neural: continue a stopped training from MODEL.checkpoint")
+                     ->needs(model);
   opt->report.add(app);
   out->push_back(
-      {app, [opt, epochs, samples, seed, budget]() {
+      {app, [opt, epochs, samples, seed, budget, student, resume]() {
          using namespace lightfield;
          if (opt->lp.empty() && opt->ptm.empty() && opt->hsh.empty() && opt->model.empty())
            throw UsageError{"name at least one of --lp, --ptm, --hsh, --model"};
          const bool neural = opt->method == "neural" || opt->method.rfind("neural@", 0) == 0;
          if (neural && opt->method != "neural" && opt->method != "neural@display")
            throw UsageError{"--method neural: trained on display values only"};
-         if (!neural && (epochs->count() || samples->count() || seed->count() || budget->count()))
-           throw UsageError{"--epochs, --samples, --seed, --time-budget go with --method neural"};
+         if (!neural && (epochs->count() || samples->count() || seed->count() || budget->count() ||
+                         student->count() || resume->count()))
+           throw UsageError{
+               "--epochs, --samples, --seed, --time-budget, --student-hidden, --resume go with "
+               "--method neural"};
          if (neural) {  // trained by the trainer program, which writes the model file itself
            std::error_code ec;
            if (!fs::is_directory(opt->input, ec))
@@ -180,7 +193,10 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
                                             "--seed",
                                             std::to_string(opt->seed),
                                             "--time-budget",
-                                            exact(opt->time_budget)};
+                                            exact(opt->time_budget),
+                                            "--student-hidden",
+                                            std::to_string(opt->student_hidden)};
+           if (opt->resume) args.push_back("--resume");
            if (opt->report.json) args.push_back("--json");
            if (opt->report.quiet) args.push_back("-q");
            return run_neural_trainer(args);

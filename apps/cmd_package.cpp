@@ -75,14 +75,24 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
              j["kernel_lambda"] = model->kernel.lambda;
            }
            const bool neural = model->spec.basis == ModelSpec::Basis::kNeural;
-           std::string layers;  // neural: the decoder's widths, "11-50-50-50-3"
+           // neural: the decoders' widths, "25-50-50-50-3"
+           auto widths = [](const std::vector<NeuralLayer>& d) {
+             std::string s = d.empty() ? "" : std::to_string(d.front().in);
+             for (const NeuralLayer& l : d) s += "-" + std::to_string(l.out);
+             return s;
+           };
+           std::string layers, student;
            if (neural) {
              const NeuralNet& n = model->neural;
-             layers = std::to_string(n.decoder.front().in);
-             for (const NeuralLayer& l : n.decoder) layers += "-" + std::to_string(l.out);
+             layers = widths(n.decoder);
+             student = widths(n.student);
              j.erase("terms");
              j["code_size"] = n.code_size;
+             j["light_input"] = n.light_input == NeuralLightInput::kCubic ? "cubic" : "uv";
              j["decoder"] = layers;
+             j["student"] = student.empty() ? nlohmann::json(nullptr) : nlohmann::json(student);
+             if (!student.empty())
+               j["student_heldout_psnr_db"] = n.training.student_heldout_psnr_db;
              j["epochs"] = n.training.epochs;
              j["samples"] = n.training.samples;
              j["seed"] = n.training.seed;
@@ -102,9 +112,14 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
            if (neural) {
              const NeuralTraining& t = model->neural.training;
              std::printf(
-                 "  decoder  %s (ELU)\n  trained  %d epochs of %d pixels, seed %u, %.1f s; "
-                 "held-out pixels %.2f dB\n",
-                 layers.c_str(), t.epochs, t.samples, t.seed, t.seconds, t.heldout_psnr_db);
+                 "  decoder  %s (ELU; light terms: %s)\n  trained  %d epochs of %d pixels, seed "
+                 "%u, %.1f s; held-out pixels %.2f dB\n",
+                 layers.c_str(),
+                 model->neural.light_input == NeuralLightInput::kCubic ? "cubic" : "uv", t.epochs,
+                 t.samples, t.seed, t.seconds, t.heldout_psnr_db);
+             if (!student.empty())
+               std::printf("  student  %s (neural-student), held-out pixels %.2f dB\n",
+                           student.c_str(), t.student_heldout_psnr_db);
            }
            if (kernel)
              std::printf("  kernel   %zu light directions, width %.4g, lambda %.3g\n",
@@ -148,6 +163,7 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
            j["recommendation"] = {{"method", rec->method},
                                   {"kernel_width", rec->kernel_width},
                                   {"kernel_lambda", rec->kernel_lambda},
+                                  {"model", rec->model},
                                   {"psnr_srgb8_db", rec->psnr_srgb8_db},
                                   {"psnr_linear_db", rec->psnr_linear_db},
                                   {"ms_per_frame", rec->ms_per_frame},
@@ -175,6 +191,8 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
                  "frame; eval --auto --save, %s)\n",
                  rec->method.c_str(), rec->psnr_srgb8_db, rec->protocol.c_str(), rec->queries,
                  rec->ms_per_frame, rec->created.c_str());
+           if (rec && !rec->model.empty())
+             std::printf("  model    %s\n", rec->model.c_str());
            else
              std::printf("  method   %s (the default; none recommended)\n",
                          std::string(kDefaultMethod).c_str());

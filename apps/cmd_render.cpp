@@ -23,7 +23,7 @@ using namespace vlight::lightfield;
 namespace {
 
 struct RenderCommand {
-  std::string package, method = std::string(kDefaultMethod), space;
+  std::string package, method = std::string(kDefaultMethod), space, model;
   FrameOutputOptions out;
   bool method_given = false;
   PoseOptions pose;
@@ -65,7 +65,7 @@ struct RenderCommand {
 
   // The command line's checks that CLI11 cannot state (exit 2), into the relighter's options.
   RelightOptions relight_options() const {
-    auto method_spec = parse_method(method);
+    auto method_spec = parse_method(!method_given && !model.empty() ? "neural" : method);
     if (!method_spec) throw UsageError{"--method: " + method_spec.message()};
     RelightOptions ropt;
     ropt.method = *method_spec;
@@ -77,6 +77,7 @@ struct RenderCommand {
       throw UsageError{"--space display: " + ropt.method.name() +
                        " blends scene-linear values only"};
     ropt.progress = !report.quiet;
+    ropt.model_file = model;
     return ropt;
   }
 
@@ -86,8 +87,12 @@ struct RenderCommand {
     auto src = std::make_unique<Source>();
     std::error_code ec;
     if (fs::is_regular_file(package, ec)) {
-      if (method_given)
-        throw UsageError{"--method: a model file is evaluated as it is (--method is for packages)"};
+      const std::string_view entry = ropt.method.entry->name;
+      if (method_given && !ropt.method.traits().trained)
+        throw UsageError{
+            "--method: a model file is evaluated as it is (--method is for packages; a neural "
+            "model's own: neural or neural-student)"};
+      if (!model.empty()) throw UsageError{"--model: for a package (this is a model file)"};
       if (pose.cone_deg)
         throw UsageError{"--cone: a model file has no camera for a cone (render a package)"};
       if (ambient_given && ambient > 0)
@@ -97,6 +102,11 @@ struct RenderCommand {
         throw UsageError{"--dir: a model file is lit from --pos's direction alone"};
       auto m = interop::read_any_model(package);
       if (!m) return m.error();
+      if (method_given && entry == "neural-student")
+        if (Status s = use_student(&*m); !s) return s.error();
+      if (method_given && m->spec.basis != ModelSpec::Basis::kNeural)
+        throw UsageError{"--method " + ropt.method.name() + ": " + package + " is " +
+                         m->spec.name() + ", not a neural model"};
       src->model.emplace(std::move(*m));
       src->width = src->model->width;
       src->height = src->model->height;
@@ -107,7 +117,7 @@ struct RenderCommand {
     if (!p) return p.error();
     src->package.emplace(std::move(*p));
     RelightOptions options = ropt;
-    if (!method_given) {  // the package's recommendation, when it has one
+    if (!method_given && model.empty()) {  // the package's recommendation, when it has one
       if (Status s = apply_recommendation(*src->package, &options); !s) return s.error();
       // In another space than it was measured in, kernel's width is chosen again.
       const MethodSpec& m = options.method;
@@ -249,6 +259,9 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
   app->add_option("--method", cmd->method, "The relighting method:\n" + methods_help())
       ->capture_default_str()
       ->each([cmd](const std::string&) { cmd->method_given = true; });
+  app->add_option("--model", cmd->model,
+                  "neural, neural-student: the package's trained model file (vlight export "
+                  "--model M.exr --method neural); alone, it means --method neural");
   add_space_option(app, &cmd->space);
   app->add_option("--ambient", cmd->ambient,
                   "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")

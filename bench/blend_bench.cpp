@@ -343,31 +343,46 @@ BENCHMARK(BM_RenderFrame)
     ->Unit(benchmark::kMillisecond);
 
 // The neural method's decoder per frame (issue 18: teacher <= 150 ms at 320x320, <= 3 s at
-// 1920x1080 on 2 cores): NeuralRTI's size, 9 codes and a decoder 11-50-50-50-3, random weights
-// (the cost does not depend on them), through FittedModel::evaluate (decoder, sRGB decode, TBB).
+// 1920x1080; student <= 25 ms and <= 0.5 s, on 2 cores): vlight's default network, 9 codes and
+// 16 cubic light terms, the teacher 25-50-50-50-3 (range(2) = 0) or the student 25-32-32-3
+// (range(2) = 1); random weights, through FittedModel::evaluate (decoder, sRGB decode, TBB).
+// VLIGHT_BENCH_NEURAL_MODEL=M.exr times a trained model file instead: trained models measured
+// here decode about twice as fast as these random weights (README "neural").
 void BM_NeuralDecode(benchmark::State& state) {
   const int w = int(state.range(0)), h = int(state.range(1));
+  const bool student = state.range(2) == 1;
   FittedModel m;
-  m.spec = *parse_model_spec("neural");
+  m.spec = *parse_model_spec(student ? "neural-student" : "neural");
   m.space = FitSpace::kDisplay;
   m.width = w;
   m.height = h;
   NeuralNet& n = m.neural;
   n.code_size = 9;
+  n.light_input = NeuralLightInput::kCubic;
   n.code_scale.assign(9, 0.01f);
   n.code_bias.assign(9, -1.0f);
   std::mt19937 rng(1);
   n.codes.resize(size_t(w) * h * 9);
   for (uint8_t& c : n.codes) c = uint8_t(rng() & 0xff);
   std::normal_distribution<float> g(0.0f, 0.15f);
-  const int widths[] = {11, 50, 50, 50, 3};
-  for (int i = 0; i < 4; ++i) {
-    NeuralLayer l;
-    l.in = widths[i];
-    l.out = widths[i + 1];
-    for (int e = 0; e < l.in * l.out; ++e) l.weights.push_back(g(rng));
-    l.bias.assign(size_t(l.out), 0.05f);
-    n.decoder.push_back(l);
+  auto layers = [&](std::vector<int> widths) {
+    std::vector<NeuralLayer> out;
+    for (size_t i = 0; i + 1 < widths.size(); ++i) {
+      NeuralLayer l;
+      l.in = widths[i];
+      l.out = widths[i + 1];
+      for (int e = 0; e < l.in * l.out; ++e) l.weights.push_back(g(rng));
+      l.bias.assign(size_t(l.out), 0.05f);
+      out.push_back(l);
+    }
+    return out;
+  };
+  n.decoder = layers({25, 50, 50, 50, 3});
+  n.student = layers({25, 32, 32, 3});
+  if (const char* f = std::getenv("VLIGHT_BENCH_NEURAL_MODEL")) {  // a trained model instead
+    auto trained = read_model_exr(f);
+    if (trained) m = std::move(*trained);
+    if (student) (void)use_student(&m);
   }
   Image out;
   glm::dvec3 dir(0.3, -0.2, 0.93);
@@ -376,11 +391,14 @@ void BM_NeuralDecode(benchmark::State& state) {
     m.evaluate(dir, glm::dvec3(1.0), &out);
     benchmark::DoNotOptimize(out.pixels.data());
   }
-  state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + ", 9 codes, decoder 11-50-50-50-3");
+  state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + ", 9 codes, " +
+                 (student ? "student 25-32-32-3" : "teacher 25-50-50-50-3"));
 }
 BENCHMARK(BM_NeuralDecode)
-    ->Args({320, 320})
-    ->Args({1920, 1080})
+    ->Args({320, 320, 0})
+    ->Args({320, 320, 1})
+    ->Args({1920, 1080, 0})
+    ->Args({1920, 1080, 1})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
 

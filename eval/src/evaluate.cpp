@@ -202,6 +202,7 @@ Expected<Relighter> make_relighter(const Package& pkg, const std::string& method
   ro.method = *parse_method(method);
   ro.space = o.space;
   ro.lights = std::move(lights);
+  ro.model_file = o.model_file;
   return Relighter::create(pkg, ro);
 }
 
@@ -345,6 +346,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   report.domain = to_string(m.domain.kind);
   report.protocol = o.protocol;
   report.auto_tolerance_db = o.auto_tolerance_db;
+  if (!o.model_file.empty()) report.model_file = std::filesystem::absolute(o.model_file);
 
   // The queries and where their references come from.
   std::optional<capture::SynthRenderer> truth_renderer;
@@ -440,7 +442,15 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       progress.advance();
       if (!res.error.empty()) continue;
       Image out;
-      if (o.protocol == Protocol::kLeaveOneOut && relighters[k]->model()) {
+      const FittedModel* fitted = relighters[k]->model();
+      if (o.protocol == Protocol::kLeaveOneOut && fitted &&
+          fitted->spec.basis == ModelSpec::Basis::kNeural) {
+        res.error =
+            "leave-one-out: a trained model has seen every light (measure it with --truth or "
+            "--truth-scene)";
+        continue;
+      }
+      if (o.protocol == Protocol::kLeaveOneOut && fitted) {
         // Fitted methods: the fit of all the other lights, in closed form from the full fit.
         auto predicted = predict_left_out(*relighters[k]->model(), pkg, q.held_out);
         if (!predicted) return predicted.error();
@@ -574,13 +584,19 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   return report;
 }
 
-std::vector<std::string> auto_candidates(const Package& package) {
+std::vector<std::string> auto_candidates(const Package& package,
+                                         const std::filesystem::path& model_file) {
   std::vector<std::string> names = default_method_names(package.manifest().domain.kind);
   const std::vector<std::string> more = {"kernel", "kernel:24", "delaunay@display",
                                          "knn:4@display"};
   for (const std::string& n : more) {
     if (n == "kernel:24" && package.size() <= 25) continue;
     if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
+  }
+  if (!model_file.empty()) {
+    names.push_back("neural");
+    auto model = read_model_exr(model_file);  // unreadable: neural reports why
+    if (model && !model->neural.student.empty()) names.push_back("neural-student");
   }
   return names;
 }
@@ -595,6 +611,8 @@ Expected<Recommendation> recommendation(const Report& report) {
     r.method = m.method;
     r.kernel_width = m.tuning.kernel_width;
     r.kernel_lambda = m.tuning.kernel_lambda;
+    if (auto spec = parse_method(m.method); spec && spec->traits().trained)
+      r.model = report.model_file.string();
     r.psnr_srgb8_db = m.mean.psnr_srgb8_db;
     r.psnr_linear_db = m.mean.psnr_linear_db;
     r.ms_per_frame = m.ms_per_frame;

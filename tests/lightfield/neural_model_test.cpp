@@ -13,6 +13,22 @@
 namespace vlight::lightfield {
 namespace {
 
+// Random layers of the given widths, of a trained network's scale.
+std::vector<NeuralLayer> random_layers(const std::vector<int>& widths, std::mt19937& rng) {
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<NeuralLayer> layers;
+  for (size_t i = 0; i + 1 < widths.size(); ++i) {
+    NeuralLayer l;
+    l.in = widths[i];
+    l.out = widths[i + 1];
+    const float s = 1.0f / std::sqrt(float(l.in));
+    for (int e = 0; e < l.in * l.out; ++e) l.weights.push_back(s * g(rng));
+    for (int e = 0; e < l.out; ++e) l.bias.push_back(0.1f * g(rng));
+    layers.push_back(l);
+  }
+  return layers;
+}
+
 // A NeuralRTI-sized model (9 codes, decoder 11-50-50-50-3) of w x h pixels, random weights of
 // a trained network's scale.
 FittedModel random_model(int w, int h, unsigned seed) {
@@ -45,20 +61,29 @@ FittedModel random_model(int w, int h, unsigned seed) {
   return m;
 }
 
-// Pixel p's RGB for light (lu, lv), in double precision.
-std::array<double, 3> reference(const NeuralNet& n, size_t p, double lu, double lv) {
+// Pixel p's RGB for light (lu, lv), in double precision (the student's with `student`).
+std::array<double, 3> reference(const NeuralNet& n, size_t p, double lu, double lv,
+                                bool student = false) {
   std::vector<double> x;
   for (int j = 0; j < n.code_size; ++j)
     x.push_back(double(n.code_scale[j]) * n.codes[p * n.code_size + j] + n.code_bias[j]);
-  x.push_back(lu);
-  x.push_back(lv);
-  for (size_t li = 0; li < n.decoder.size(); ++li) {
-    const NeuralLayer& l = n.decoder[li];
+  if (n.light_input == NeuralLightInput::kCubic) {
+    const double u = lu, v = lv, z = std::sqrt(1 - u * u - v * v);
+    for (double t : {u, v, z, u * u, v * v, u * v, u * z, v * z, u * u * u, v * v * v, u * u * v,
+                     u * v * v, u * u * z, v * v * z, u * v * z, z * z})
+      x.push_back(t);
+  } else {
+    x.push_back(lu);
+    x.push_back(lv);
+  }
+  const std::vector<NeuralLayer>& layers = student ? n.student : n.decoder;
+  for (size_t li = 0; li < layers.size(); ++li) {
+    const NeuralLayer& l = layers[li];
     std::vector<double> y(size_t(l.out));
     for (int o = 0; o < l.out; ++o) {
       double a = l.bias[o];
       for (int i = 0; i < l.in; ++i) a += double(l.weights[size_t(o) * l.in + i]) * x[i];
-      y[o] = li + 1 < n.decoder.size() && a < 0 ? std::expm1(a) : a;
+      y[o] = li + 1 < layers.size() && a < 0 ? std::expm1(a) : a;
     }
     x = y;
   }
@@ -87,6 +112,62 @@ TEST(NeuralModel, TheDecoderMatchesADoublePrecisionReference) {
       }
   }
   EXPECT_LT(worst, 2e-5);  // float32 over 5.7k multiply-adds a pixel
+}
+
+// vlight's default network: 16 cubic light terms, and a student decoder beside the teacher.
+TEST(NeuralModel, CubicLightTermsAndTheStudentMatchTheReference) {
+  test::TempDir dir;
+  FittedModel m = random_model(33, 3, 6);
+  NeuralNet& n = m.neural;
+  n.light_input = NeuralLightInput::kCubic;
+  std::mt19937 rng(9);
+  n.decoder = random_layers({25, 50, 50, 50, 3}, rng);
+  n.student = random_layers({25, 16, 16, 3}, rng);
+  n.training.student_heldout_psnr_db = 30.5;
+  ASSERT_EQ(n.problem(99), "");
+  const size_t pixels = 99;
+  for (bool student : {false, true}) {
+    double worst = 0;
+    std::vector<float> out(pixels * 3);
+    n.decode(0.4, 0.3, 0, pixels, out.data(), student);
+    for (size_t p = 0; p < pixels; ++p) {
+      const auto r = reference(n, p, 0.4, 0.3, student);
+      for (int c = 0; c < 3; ++c) worst = std::max(worst, std::abs(out[p * 3 + c] - r[c]));
+    }
+    EXPECT_LT(worst, 2e-5) << student;
+  }
+  // The file keeps both decoders and the light terms; the student is chosen by name.
+  ASSERT_TRUE(write_model_exr(dir / "s.exr", m).ok());
+  auto r = read_model_exr(dir / "s.exr");
+  ASSERT_TRUE(r.ok()) << r.message();
+  EXPECT_EQ(r->spec.name(), "neural");
+  EXPECT_EQ(r->neural.light_input, NeuralLightInput::kCubic);
+  ASSERT_EQ(r->neural.student.size(), 3u);
+  EXPECT_EQ(r->neural.student[1].weights, n.student[1].weights);
+  EXPECT_DOUBLE_EQ(r->neural.training.student_heldout_psnr_db, 30.5);
+  FittedModel teacher = *r;
+  ASSERT_TRUE(use_student(&*r).ok());
+  EXPECT_EQ(r->spec.name(), "neural-student");
+  Image a, b;
+  teacher.evaluate({0.4, 0.3, std::sqrt(0.75)}, glm::dvec3(1.0), &a);
+  r->evaluate({0.4, 0.3, std::sqrt(0.75)}, glm::dvec3(1.0), &b);
+  const auto ref = reference(n, 7, 0.4, 0.3, true);
+  EXPECT_NEAR(b.pixels[7 * 3], srgb_decode(float(std::max(ref[0], 0.0))), 1e-4);
+  EXPECT_NE(a.pixels, b.pixels);
+  // What is not there, or not right, is named.
+  FittedModel plain = random_model(4, 4, 7);
+  plain.source = "plain.exr";
+  Status none = use_student(&plain);
+  ASSERT_FALSE(none.ok());
+  EXPECT_NE(none.message().find("plain.exr: neural-student: the model has no student"),
+            std::string::npos)
+      << none.message();
+  NeuralNet wrong = n;
+  wrong.student[0].in = 11;
+  EXPECT_EQ(wrong.problem(99), "student[0].in: 25 is needed");
+  wrong = n;
+  wrong.light_input = NeuralLightInput::kUv;  // 11 inputs then, the decoder has 25
+  EXPECT_EQ(wrong.problem(99), "decoder[0].in: 11 is needed");
 }
 
 TEST(NeuralModel, TheModelFileKeepsEverything) {
@@ -193,6 +274,10 @@ TEST(NeuralModel, ADamagedModelFileIsRefusedNamingTheField) {
                  "vlight:neural: training.epochs: an integer from 0 to 2^30 is needed");
   expect_refused(dir / "n.exr", replaced("\"seed\":7", "\"seed\":-5"),
                  "vlight:neural: training.seed: an integer from 0 to 2^32 - 1 is needed");
+  expect_refused(dir / "n.exr", replaced("\"light_input\":\"uv\"", "\"light_input\":\"quartic\""),
+                 "vlight:neural: light_input: \"uv\" or \"cubic\" is needed");
+  expect_refused(dir / "n.exr", replaced("\"decoder\":", "\"student\":[{\"in\":11}],\"decoder\":"),
+                 "vlight:neural: student[0].out: an integer from 1 to 256 is needed");
   expect_refused(dir / "n.exr", "", "q05: pixel 0 is not an 8-bit code (0 to 255)", 3.5f);
   expect_refused(dir / "n.exr", "", "q05: pixel 0 is not an 8-bit code (0 to 255)", 256.0f);
 }

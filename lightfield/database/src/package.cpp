@@ -327,6 +327,7 @@ class ManifestParser {
                      &rec.kernel_lambda, false) &&
               rec.kernel_lambda < 0)
             problem("recommendation.parameters.kernel_lambda", "must be >= 0");
+          string(*k, "model", "recommendation.parameters.model", &rec.model, false);
         }
         if (const json* f = member(*r, "figures", "recommendation.figures", false)) {
           number(*f, "psnr_srgb8_db", "recommendation.figures.psnr_srgb8_db", &rec.psnr_srgb8_db,
@@ -492,18 +493,19 @@ std::string manifest_to_json(const Manifest& m) {
   for (const auto& [k, v] : m.provenance) p[k] = v;
   j["provenance"] = p;
   if (const auto& r = m.recommendation) {
-    j["recommendation"] = {
-        {"method", r->method},
-        {"parameters", {{"kernel_width", r->kernel_width}, {"kernel_lambda", r->kernel_lambda}}},
-        {"figures",
-         {{"psnr_srgb8_db", r->psnr_srgb8_db},
-          {"psnr_linear_db", r->psnr_linear_db},
-          {"ms_per_frame", r->ms_per_frame},
-          {"budget_ms", r->budget_ms},
-          {"queries", r->queries}}},
-        {"protocol", r->protocol},
-        {"reason", r->reason},
-        {"created", r->created}};
+    json parameters = {{"kernel_width", r->kernel_width}, {"kernel_lambda", r->kernel_lambda}};
+    if (!r->model.empty()) parameters["model"] = r->model;
+    j["recommendation"] = {{"method", r->method},
+                           {"parameters", parameters},
+                           {"figures",
+                            {{"psnr_srgb8_db", r->psnr_srgb8_db},
+                             {"psnr_linear_db", r->psnr_linear_db},
+                             {"ms_per_frame", r->ms_per_frame},
+                             {"budget_ms", r->budget_ms},
+                             {"queries", r->queries}}},
+                           {"protocol", r->protocol},
+                           {"reason", r->reason},
+                           {"created", r->created}};
   }
   return j.dump(2) + "\n";
 }

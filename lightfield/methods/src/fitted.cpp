@@ -1,4 +1,4 @@
-// The producer shared by the fitted methods (ptm.cpp, hsh.cpp).
+// The producer shared by the fitted methods (ptm.cpp, hsh.cpp) and the trained ones (neural.cpp).
 #include "frame_producer.h"
 
 namespace vlight::lightfield::methods {
@@ -61,7 +61,11 @@ Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
                                                       const ModelSpec& spec) {
   auto model = fit_lights_in_use(c, spec);
   if (!model) return model.error();
-  return std::unique_ptr<FrameProducer>(new Fitted(std::move(*model), c.grid.domain()));
+  return model_producer(c, std::move(*model));
+}
+
+std::unique_ptr<FrameProducer> model_producer(const MethodContext& c, FittedModel model) {
+  return std::unique_ptr<FrameProducer>(new Fitted(std::move(model), c.grid.domain()));
 }
 
 }  // namespace vlight::lightfield::methods

@@ -97,5 +97,7 @@ Expected<std::unique_ptr<FrameProducer>> light_space_images(
 Expected<FittedModel> fit_lights_in_use(const MethodContext& c, const ModelSpec& spec);
 Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
                                                       const ModelSpec& spec);
+// A model already made (a trained neural model read from its file) as the producer.
+std::unique_ptr<FrameProducer> model_producer(const MethodContext& c, FittedModel model);
 
 }  // namespace vlight::lightfield::methods

@@ -1,5 +1,5 @@
 // The neural model's decoder, evaluated without libtorch (issue 18, part 3): per frame, the
-// light's (lu, lv) is folded into the first layer's bias, so a pixel costs its code's layer and
+// light's terms are folded into the first layer's bias, so a pixel costs its code's layer and
 // the hidden layers; pixels go through in batches of kBatch, each layer an outer product of a
 // weight column with a batch row, which the compiler vectorises over the batch (AVX2 + FMA in
 // the clone chosen at run time). ELU's exp is a polynomial, within 2e-7 of std::expm1.
@@ -66,9 +66,10 @@ inline __attribute__((always_inline)) void dense(const NeuralLayer& l, int input
 
 // Pixels [p0, p1) (any count; the last batch padded).
 // `a` and `b`: scratch of the widest layer x kBatch floats each.
-inline __attribute__((always_inline)) void decode_body(const NeuralNet& net, const float* bias0,
-                                                       size_t p0, size_t p1, float* out, float* a,
-                                                       float* b) {
+inline __attribute__((always_inline)) void decode_body(const NeuralNet& net,
+                                                       const std::vector<NeuralLayer>& decoder,
+                                                       const float* bias0, size_t p0, size_t p1,
+                                                       float* out, float* a, float* b) {
   const int k = net.code_size;
   for (size_t base = p0; base < p1; base += kBatch) {
     const int n = int(std::min<size_t>(kBatch, p1 - base));
@@ -79,9 +80,9 @@ inline __attribute__((always_inline)) void decode_body(const NeuralNet& net, con
       for (int p = n; p < kBatch; ++p) row[p] = 0.0f;
     }
     float *x = a, *y = b;
-    const size_t layers = net.decoder.size();
+    const size_t layers = decoder.size();
     for (size_t li = 0; li < layers; ++li) {
-      const NeuralLayer& l = net.decoder[li];
+      const NeuralLayer& l = decoder[li];
       // The first layer: its code columns (the first k); the light's are in bias0.
       dense(l, li == 0 ? k : l.in, li == 0 ? bias0 : l.bias.data(), x, y, li + 1 < layers);
       std::swap(x, y);
@@ -92,41 +93,66 @@ inline __attribute__((always_inline)) void decode_body(const NeuralNet& net, con
 }
 
 #if VLIGHT_X86_SIMD
-__attribute__((target("avx2,fma"))) void decode_avx2(const NeuralNet& net, const float* bias0,
-                                                     size_t p0, size_t p1, float* out, float* a,
-                                                     float* b) {
-  decode_body(net, bias0, p0, p1, out, a, b);
+__attribute__((target("avx2,fma"))) void decode_avx2(const NeuralNet& net,
+                                                     const std::vector<NeuralLayer>& decoder,
+                                                     const float* bias0, size_t p0, size_t p1,
+                                                     float* out, float* a, float* b) {
+  decode_body(net, decoder, bias0, p0, p1, out, a, b);
 }
 #endif
-void decode_portable(const NeuralNet& net, const float* bias0, size_t p0, size_t p1, float* out,
-                     float* a, float* b) {
-  decode_body(net, bias0, p0, p1, out, a, b);
+void decode_portable(const NeuralNet& net, const std::vector<NeuralLayer>& decoder,
+                     const float* bias0, size_t p0, size_t p1, float* out, float* a, float* b) {
+  decode_body(net, decoder, bias0, p0, p1, out, a, b);
 }
 
 }  // namespace
 
+int neural_light_terms(NeuralLightInput input) {
+  return input == NeuralLightInput::kCubic ? 16 : 2;
+}
+
+void neural_light_features(NeuralLightInput input, double lu, double lv, float* out) {
+  if (input == NeuralLightInput::kUv) {
+    out[0] = float(lu);
+    out[1] = float(lv);
+    return;
+  }
+  const double x = lu, y = lv, z = std::sqrt(std::max(0.0, 1.0 - lu * lu - lv * lv));
+  const double t[16] = {x,         y,         z,         x * x,     y * y,     x * y,
+                        x * z,     y * z,     x * x * x, y * y * y, x * x * y, x * y * y,
+                        x * x * z, y * y * z, x * y * z, z * z};
+  for (int i = 0; i < 16; ++i) out[i] = float(t[i]);
+}
+
 // Precondition: problem(pixels) is empty (read_model_exr and the trainer see to it).
-void NeuralNet::decode(double lu, double lv, size_t p0, size_t p1, float* out) const {
-  if (decoder.empty() || p1 <= p0) return;
-  // The first layer over (code, lu, lv): the light's two columns folded into its bias.
-  const NeuralLayer& first = decoder[0];
+void NeuralNet::decode(double lu, double lv, size_t p0, size_t p1, float* out,
+                       bool use_student) const {
+  const std::vector<NeuralLayer>& layers = use_student ? student : decoder;
+  if (layers.empty() || p1 <= p0) return;
+  // The first layer over (code, light terms): the light's columns folded into its bias.
+  const NeuralLayer& first = layers[0];
+  const int terms = neural_light_terms(light_input);
+  float light[16];
+  neural_light_features(light_input, lu, lv, light);
   float bias0[kMaxNeuralWidth];
   for (int o = 0; o < first.out; ++o) {
     const float* w = &first.weights[size_t(o) * first.in];
-    bias0[o] = first.bias[size_t(o)] + w[code_size] * float(lu) + w[code_size + 1] * float(lv);
+    float b = first.bias[size_t(o)];
+    for (int t = 0; t < terms; ++t) b += w[code_size + t] * light[t];
+    bias0[o] = b;
   }
   // Scratch per thread, allocated on its first frame (two layers of the widest x kBatch).
   int widest = code_size;
-  for (const NeuralLayer& l : decoder) widest = std::max(widest, l.out);
+  for (const NeuralLayer& l : layers) widest = std::max(widest, l.out);
   static thread_local std::vector<float> scratch;
   const size_t need = 2 * size_t(widest) * kBatch;
   if (scratch.size() < need) scratch.resize(need);
   float* a = scratch.data();
   float* b = a + size_t(widest) * kBatch;
 #if VLIGHT_X86_SIMD
-  if (detail::have_avx2_fma_f16c()) return decode_avx2(*this, bias0, p0, p1, out, a, b);
+  if (detail::have_avx2_fma_f16c()) return decode_avx2(*this, layers, bias0, p0, p1, out, a, b);
 #endif
-  decode_portable(*this, bias0, p0, p1, out, a, b);
+  decode_portable(*this, layers, bias0, p0, p1, out, a, b);
 }
 
 std::string NeuralNet::problem(size_t pixels) const {
@@ -139,41 +165,58 @@ std::string NeuralNet::problem(size_t pixels) const {
     return "code_scale, code_bias: one value per code is needed";
   if (!finite(code_scale)) return "code_scale: finite values are needed";
   if (!finite(code_bias)) return "code_bias: finite values are needed";
-  if (decoder.empty() || decoder.size() > size_t(kMaxNeuralLayers))
-    return "decoder: 1 to " + std::to_string(kMaxNeuralLayers) + " layers are needed";
-  int in = code_size + 2;
-  for (size_t i = 0; i < decoder.size(); ++i) {
-    const NeuralLayer& l = decoder[i];
-    const std::string at = "decoder[" + std::to_string(i) + "]";
-    if (l.in != in) return at + ".in: " + std::to_string(in) + " is needed";
-    if (l.out < 1 || l.out > kMaxNeuralWidth)
-      return at + ".out: 1 to " + std::to_string(kMaxNeuralWidth) + " is needed";
-    if (l.weights.size() != size_t(l.in) * l.out) return at + ".weights: in x out values needed";
-    if (l.bias.size() != size_t(l.out)) return at + ".bias: out values needed";
-    if (!finite(l.weights) || !finite(l.bias)) return at + ": finite values are needed";
-    in = l.out;
-  }
-  if (in != 3) return "decoder: the last layer must have 3 outputs (RGB)";
+  auto check = [&](const std::vector<NeuralLayer>& layers, const std::string& name) {
+    if (layers.empty() || layers.size() > size_t(kMaxNeuralLayers))
+      return name + ": 1 to " + std::to_string(kMaxNeuralLayers) + " layers are needed";
+    int in = code_size + neural_light_terms(light_input);
+    for (size_t i = 0; i < layers.size(); ++i) {
+      const NeuralLayer& l = layers[i];
+      const std::string at = name + "[" + std::to_string(i) + "]";
+      if (l.in != in) return at + ".in: " + std::to_string(in) + " is needed";
+      if (l.out < 1 || l.out > kMaxNeuralWidth)
+        return at + ".out: 1 to " + std::to_string(kMaxNeuralWidth) + " is needed";
+      if (l.weights.size() != size_t(l.in) * l.out) return at + ".weights: in x out values needed";
+      if (l.bias.size() != size_t(l.out)) return at + ".bias: out values needed";
+      if (!finite(l.weights) || !finite(l.bias)) return at + ": finite values are needed";
+      in = l.out;
+    }
+    if (in != 3) return name + ": the last layer must have 3 outputs (RGB)";
+    return std::string();
+  };
+  if (std::string p = check(decoder, "decoder"); !p.empty()) return p;
+  if (!student.empty())
+    if (std::string p = check(student, "student"); !p.empty()) return p;
   if (codes.size() != pixels * size_t(code_size)) return "codes: one code per pixel is needed";
   return "";
 }
 
+namespace {
+json layers_json(const std::vector<NeuralLayer>& layers) {
+  json out = json::array();
+  for (const NeuralLayer& l : layers)
+    out.push_back({{"in", l.in}, {"out", l.out}, {"weights", l.weights}, {"bias", l.bias}});
+  return out;
+}
+}  // namespace
+
 std::string neural_json(const NeuralNet& net) {
-  json layers = json::array();
-  for (const NeuralLayer& l : net.decoder)
-    layers.push_back({{"in", l.in}, {"out", l.out}, {"weights", l.weights}, {"bias", l.bias}});
   const NeuralTraining& t = net.training;
-  return json{{"code_size", net.code_size},
-              {"code_scale", net.code_scale},
-              {"code_bias", net.code_bias},
-              {"decoder", layers},
-              {"training",
-               {{"epochs", t.epochs},
-                {"samples", t.samples},
-                {"seed", t.seed},
-                {"seconds", t.seconds},
-                {"heldout_psnr_db", t.heldout_psnr_db}}}}
-      .dump();
+  json j{{"code_size", net.code_size},
+         {"light_input", net.light_input == NeuralLightInput::kCubic ? "cubic" : "uv"},
+         {"code_scale", net.code_scale},
+         {"code_bias", net.code_bias},
+         {"decoder", layers_json(net.decoder)},
+         {"training",
+          {{"epochs", t.epochs},
+           {"samples", t.samples},
+           {"seed", t.seed},
+           {"seconds", t.seconds},
+           {"heldout_psnr_db", t.heldout_psnr_db}}}};
+  if (!net.student.empty()) {
+    j["student"] = layers_json(net.student);
+    j["training"]["student_heldout_psnr_db"] = t.student_heldout_psnr_db;
+  }
+  return j.dump();
 }
 
 Expected<NeuralNet> parse_neural_json(const std::string& text) {
@@ -207,29 +250,46 @@ Expected<NeuralNet> parse_neural_json(const std::string& text) {
   if (!j.contains("code_size") || !integer(j["code_size"], 1, kMaxNeuralWidth, &net.code_size))
     return Error{"code_size: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
                  " is needed"};
+  if (j.contains("light_input")) {  // absent: NeuralRTI's (lu, lv)
+    const json& li = j["light_input"];
+    if (li == "cubic")
+      net.light_input = NeuralLightInput::kCubic;
+    else if (li != "uv")
+      return Error{"light_input: \"uv\" or \"cubic\" is needed"};
+  }
   if (!j.contains("code_scale") || !floats(j["code_scale"], &net.code_scale))
     return Error{"code_scale: an array of finite numbers (float range) is needed"};
   if (!j.contains("code_bias") || !floats(j["code_bias"], &net.code_bias))
     return Error{"code_bias: an array of finite numbers (float range) is needed"};
-  if (!j.contains("decoder") || !j["decoder"].is_array() || j["decoder"].empty() ||
-      j["decoder"].size() > size_t(kMaxNeuralLayers))
+  auto layers = [&](const std::string& name, std::vector<NeuralLayer>* out) -> Status {
+    const json& a = j[name];
+    if (!a.is_array() || a.empty() || a.size() > size_t(kMaxNeuralLayers))
+      return Error{name + ": an array of 1 to " + std::to_string(kMaxNeuralLayers) +
+                   " layers is needed"};
+    for (size_t i = 0; i < a.size(); ++i) {
+      const json& l = a[i];
+      const std::string at = name + "[" + std::to_string(i) + "]";
+      NeuralLayer layer;
+      if (!l.is_object() || !l.contains("in") ||
+          !integer(l["in"], 1, kMaxNeuralWidth + 16, &layer.in))
+        return Error{at + ".in: an integer is needed"};
+      if (!l.contains("out") || !integer(l["out"], 1, kMaxNeuralWidth, &layer.out))
+        return Error{at + ".out: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
+                     " is needed"};
+      if (!l.contains("weights") || !floats(l["weights"], &layer.weights))
+        return Error{at + ".weights: an array of finite numbers (float range) is needed"};
+      if (!l.contains("bias") || !floats(l["bias"], &layer.bias))
+        return Error{at + ".bias: an array of finite numbers (float range) is needed"};
+      out->push_back(std::move(layer));
+    }
+    return {};
+  };
+  if (!j.contains("decoder"))
     return Error{"decoder: an array of 1 to " + std::to_string(kMaxNeuralLayers) +
                  " layers is needed"};
-  for (size_t i = 0; i < j["decoder"].size(); ++i) {
-    const json& l = j["decoder"][i];
-    const std::string at = "decoder[" + std::to_string(i) + "]";
-    NeuralLayer layer;
-    if (!l.is_object() || !l.contains("in") || !integer(l["in"], 1, kMaxNeuralWidth + 2, &layer.in))
-      return Error{at + ".in: an integer is needed"};
-    if (!l.contains("out") || !integer(l["out"], 1, kMaxNeuralWidth, &layer.out))
-      return Error{at + ".out: an integer from 1 to " + std::to_string(kMaxNeuralWidth) +
-                   " is needed"};
-    if (!l.contains("weights") || !floats(l["weights"], &layer.weights))
-      return Error{at + ".weights: an array of finite numbers (float range) is needed"};
-    if (!l.contains("bias") || !floats(l["bias"], &layer.bias))
-      return Error{at + ".bias: an array of finite numbers (float range) is needed"};
-    net.decoder.push_back(std::move(layer));
-  }
+  if (Status s = layers("decoder", &net.decoder); !s) return s.error();
+  if (j.contains("student"))
+    if (Status s = layers("student", &net.student); !s) return s.error();
   if (j.contains("training")) {  // provenance: optional, but what is there must be in range
     const json& t = j["training"];
     if (!t.is_object()) return Error{"training: an object is needed"};
@@ -259,6 +319,11 @@ Expected<NeuralNet> parse_neural_json(const std::string& text) {
       if (!number(t["heldout_psnr_db"], &d))
         return Error{"training.heldout_psnr_db: a number is needed"};
       net.training.heldout_psnr_db = d;
+    }
+    if (t.contains("student_heldout_psnr_db")) {
+      if (!number(t["student_heldout_psnr_db"], &d))
+        return Error{"training.student_heldout_psnr_db: a number is needed"};
+      net.training.student_heldout_psnr_db = d;
     }
   }
   // Everything but the codes: problem() with the codes it will have.

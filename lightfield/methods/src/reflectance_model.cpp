@@ -50,7 +50,7 @@ std::string ModelSpec::name() const {
     case Basis::kKernel:
       return "kernel:" + std::to_string(order);
     case Basis::kNeural:
-      return "neural";
+      return order == 1 ? "neural-student" : "neural";
     case Basis::kHsh:
       break;
   }
@@ -63,9 +63,9 @@ Expected<ModelSpec> parse_model_spec(const std::string& text) {
     s.basis = ModelSpec::Basis::kPtm;
     return s;
   }
-  if (text == "neural") {
+  if (text == "neural" || text == "neural-student") {  // order 1: the student decoder
     s.basis = ModelSpec::Basis::kNeural;
-    s.order = 0;
+    s.order = text == "neural" ? 0 : 1;
     return s;
   }
   if (text == "hsh") return s;
@@ -87,7 +87,8 @@ Expected<ModelSpec> parse_model_spec(const std::string& text) {
     s.order = int(v);
     return s;
   }
-  return Error{"method '" + text + "': not a model (use ptm, hsh:N, kernel:K or neural)"};
+  return Error{"method '" + text +
+               "': not a model (use ptm, hsh:N, kernel:K, neural or neural-student)"};
 }
 
 const char* to_string(FitSpace space) { return space == FitSpace::kLinear ? "linear" : "display"; }
@@ -261,7 +262,7 @@ void FittedModel::evaluate_rows(const glm::dvec3& direction_rti, const glm::dvec
     const double len = glm::length(direction_rti);
     const glm::dvec3 l = len > 0 && std::isfinite(len) ? direction_rti / len : glm::dvec3(0, 0, 1);
     float* p = out + 3 * p0;
-    neural.decode(l.x, l.y, p0, p1, p);
+    neural.decode(l.x, l.y, p0, p1, p, spec.order == 1);
     const size_t count = 3 * (p1 - p0);
     for (size_t j = 0; j < count; ++j) p[j] = p[j] > 0.0f ? p[j] : 0.0f;  // also NaN -> 0
     const float s[3] = {float(intensity.x), float(intensity.y), float(intensity.z)};
@@ -314,6 +315,7 @@ void FittedModel::basis_values(const glm::dvec3& direction_rti, double* out) con
 size_t FittedModel::bytes() const {
   size_t b = neural.codes.size() + (neural.code_scale.size() + neural.code_bias.size()) * 4;
   for (const NeuralLayer& l : neural.decoder) b += (l.weights.size() + l.bias.size()) * 4;
+  for (const NeuralLayer& l : neural.student) b += (l.weights.size() + l.bias.size()) * 4;
   for (const HalfImage& p : planes) b += p.bytes();
   return b;
 }
@@ -691,7 +693,7 @@ Status write_neural_exr(const fs::path& file, const FittedModel& model) {
   for (int j = 0; j < k; ++j) spec.channelnames.push_back(code_channel(j));
   spec.attribute("compression", "zip");
   spec.attribute("DateTime", "");
-  spec.attribute("vlight:model", model.spec.name());
+  spec.attribute("vlight:model", "neural");  // the file: the decoder and its student, if any
   spec.attribute("vlight:fit_space", to_string(model.space));
   spec.attribute("vlight:direction_frame", "rti: x right, y up, z towards the camera");
   spec.attribute("vlight:neural", neural_json(net));
@@ -732,6 +734,17 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
         for (int c = 0; c < 3; ++c) data[(p * t + m) * 3 + c] = model.planes[m].pixels[p * 3 + c];
   });
   return encode_exr(file, spec, data.data());
+}
+
+Status use_student(FittedModel* model) {
+  if (model->spec.basis != ModelSpec::Basis::kNeural)
+    return Error{model->source + ": neural-student: not a neural model (" + model->spec.name() +
+                 ")"};
+  if (model->neural.student.empty())
+    return Error{model->source +
+                 ": neural-student: the model has no student (train it with --student-hidden)"};
+  model->spec.order = 1;
+  return {};
 }
 
 bool is_model_exr(const fs::path& file) {
@@ -784,6 +797,10 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
     return Error{f + ": declared size " + std::to_string(spec.width) + "x" +
                  std::to_string(spec.height) + " is out of range"};
   if (model.spec.basis == ModelSpec::Basis::kNeural) {
+    if (model.spec.order != 0)
+      return Error{f +
+                   ": vlight:model: a neural model file says \"neural\" (its student is in "
+                   "vlight:neural)"};
     auto net = parse_neural_json(spec.get_string_attribute("vlight:neural"));
     if (!net) return Error{f + ": vlight:neural: " + net.message()};
     const int k = net->code_size;

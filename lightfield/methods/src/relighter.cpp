@@ -116,6 +116,7 @@ Status apply_recommendation(const Package& package, RelightOptions* options) {
   options->method = *spec;
   options->kernel_width = rec->kernel_width;
   options->kernel_lambda = rec->kernel_lambda;
+  options->model_file = rec->model;
   return {};
 }
 
@@ -168,7 +169,8 @@ MethodContext method_context(const Package& package, const LightGrid& grid,
                        .kernel_lambda = options.kernel_lambda,
                        .progress = options.progress,
                        .nearfield_depth = options.nearfield_depth,
-                       .stand_ins = options.stand_ins};
+                       .stand_ins = options.stand_ins,
+                       .model_file = options.model_file};
 }
 
 }  // namespace

@@ -61,6 +61,9 @@ struct EvalOptions {
   double budget_ms = 0;
   // Every method's working space; none = each method's own (a name's @space, else its default).
   std::optional<lightfield::FitSpace> space;
+  // neural, neural-student: the trained model file (vlight export --model M.exr --method
+  // neural). A trained model has seen every light: it is measured against truth only.
+  std::filesystem::path model_file;
   bool progress = true;
   Status check() const;
 };
@@ -103,13 +106,16 @@ struct Report {
   std::string auto_reason;
   double auto_tolerance_db = 0.25;
   double budget_ms = 0;
-  double seconds = 0;  // the whole evaluation
+  std::filesystem::path model_file;  // EvalOptions::model_file, absolute
+  double seconds = 0;                // the whole evaluation
 };
 
 // The candidates of `vlight eval --auto` without --methods: the default set that the
 // package's domain supports, and kernel, kernel:24 (when the package has more than 25 lights),
-// delaunay@display and knn:4@display.
-std::vector<std::string> auto_candidates(const lightfield::Package& package);
+// delaunay@display and knn:4@display; with a trained model file (`model_file`, may be empty),
+// neural, and neural-student when the file has a student.
+std::vector<std::string> auto_candidates(const lightfield::Package& package,
+                                         const std::filesystem::path& model_file = {});
 
 // The auto choice as a package recommendation (manifest.h's Recommendation); fails when the
 // report has no auto choice.

@@ -33,6 +33,9 @@ struct Recommendation {
   std::string method;  // a stable method name, e.g. "kernel:24@display"
   // kernel's width and lambda as leave-one-out chose them (0 = not a kernel method).
   double kernel_width = 0, kernel_lambda = 0;
+  // The trained model file the method renders (neural, neural-student), an absolute path: a
+  // model is written outside the package. Empty = none.
+  std::string model;
   double psnr_srgb8_db = 0, psnr_linear_db = 0, ms_per_frame = 0;  // as measured
   std::string protocol;  // "leave_one_out", "truth_scene", "truth_package"
   int queries = 0;

@@ -33,6 +33,7 @@ struct MethodTraits {
   bool per_pixel = false;         // weights differ per pixel (FrameInfo::weights stays empty)
   bool signed_weights = false;    // weights may be negative (they still sum to 1)
   bool reads_all_images = false;  // reads every image at start-up (as fitted methods do)
+  bool trained = false;           // rendered from a trained model file (RelightOptions::model_file)
   // The working space of its blend or fit when none is asked for (the one measured better,
   // README "Working space"), and whether it can blend display-referred values at all.
   FitSpace default_space = FitSpace::kLinear;
@@ -51,9 +52,10 @@ struct MethodContext {
   FitSpace space = FitSpace::kLinear;  // the working space of the blend or fit
   // kernel: the width (> 0) and lambda (>= 0) to use; 0 = chosen by leave-one-out.
   double kernel_width = 0, kernel_lambda = 0;
-  bool progress = false;        // progress of a fit on stderr
-  bool nearfield_depth = true;  // use the package's depth map when it has one
-  bool stand_ins = false;       // never read an image in a frame (RelightOptions)
+  bool progress = false;             // progress of a fit on stderr
+  bool nearfield_depth = true;       // use the package's depth map when it has one
+  bool stand_ins = false;            // never read an image in a frame (RelightOptions)
+  std::filesystem::path model_file;  // neural: the trained model (RelightOptions)
 };
 
 // What a method chose for the package at start-up that a recommendation keeps (so a later

@@ -77,8 +77,15 @@ struct KernelBasis {
 
 // A neural model (the NeuralRTI family, Dulecha et al. 2020): each pixel's light profile
 // encoded as `code_size` values, stored as 8-bit codes (value = code_scale[j] * q + code_bias[j]),
-// and a dense decoder shared by all pixels mapping (code, lu, lv) to display-referred RGB, the
-// light (lu, lv) the RTI direction's x and y; ELU between the layers, the last one linear.
+// and a dense decoder shared by all pixels mapping (code, light terms) to display-referred RGB;
+// ELU between the layers, the last one linear. The light terms are NeuralRTI's (lu, lv), the RTI
+// direction's x and y, or (vlight's default) the 16 monomials of (lu, lv, lz) up to degree 3:
+// a frame folds them into the first layer's bias, so they cost nothing per pixel, and they let
+// the decoder learn a moving highlight several times faster (README "neural").
+enum class NeuralLightInput { kUv, kCubic };
+int neural_light_terms(NeuralLightInput input);  // 2 or 16
+// The terms for the RTI direction (lu, lv, lz = sqrt(1 - lu^2 - lv^2), 0 below the horizon).
+void neural_light_features(NeuralLightInput input, double lu, double lv, float* out);
 struct NeuralLayer {
   int in = 0, out = 0;
   std::vector<float> weights;  // out x in, row-major
@@ -88,18 +95,24 @@ struct NeuralTraining {  // how it was trained (provenance, info)
   int epochs = 0, samples = 0;
   unsigned seed = 0;
   double seconds = 0;
-  double heldout_psnr_db = 0;  // on held-out pixels, display values, over every light
+  double heldout_psnr_db = 0;          // on held-out pixels, display values, over every light
+  double student_heldout_psnr_db = 0;  // the student's, the same way (0: no student)
 };
 struct NeuralNet {
   int code_size = 0;
+  NeuralLightInput light_input = NeuralLightInput::kUv;
   std::vector<uint8_t> codes;  // width x height x code_size, pixel-major
   std::vector<float> code_scale, code_bias;
-  std::vector<NeuralLayer> decoder;  // input code_size + 2, output 3
+  std::vector<NeuralLayer> decoder;  // input code_size + light terms, output 3
+  // Optional: a smaller decoder of the same inputs distilled from `decoder` (DisK-NeuralRTI's
+  // idea), the method neural-student.
+  std::vector<NeuralLayer> student;
   NeuralTraining training;
   // Display RGB of pixels [p0, p1) for the light (lu, lv), 3 floats a pixel at out[3 * p0]:
-  // the decoder, batched over pixels (AVX2 + FMA where the CPU has them). Allocates only its
-  // scratch, once per thread.
-  void decode(double lu, double lv, size_t p0, size_t p1, float* out) const;
+  // the decoder (or the student), batched over pixels (AVX2 + FMA where the CPU has them).
+  // Allocates only its scratch, once per thread.
+  void decode(double lu, double lv, size_t p0, size_t p1, float* out,
+              bool use_student = false) const;
   // Empty when well formed (sizes agree, values finite, at most kMaxNeuralWidth wide), else the
   // first problem, naming the field.
   std::string problem(size_t pixels) const;
@@ -173,5 +186,8 @@ Expected<Image> predict_left_out(const FittedModel& model, const Package& packag
 Status write_model_exr(const std::filesystem::path& file, const FittedModel& model);
 Expected<FittedModel> read_model_exr(const std::filesystem::path& file);
 bool is_model_exr(const std::filesystem::path& file);
+// A neural model evaluated with its student decoder (spec "neural-student"); an error naming
+// the model when it is not neural or has no student.
+Status use_student(FittedModel* model);
 
 }  // namespace vlight::lightfield

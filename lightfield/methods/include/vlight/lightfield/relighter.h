@@ -29,6 +29,8 @@ struct RelightOptions {
   double kernel_width = 0, kernel_lambda = 0;
   bool progress = false;        // progress of a model fit on stderr
   bool nearfield_depth = true;  // nearfield: the package's depth map when it has one
+  // neural, neural-student: the trained model file (vlight export --model --method neural).
+  std::filesystem::path model_file;
   // The package's lights to use, by index (repeats allowed: duplicate lights); empty = all.
   // Evaluation protocols use it for leave-one-out, sparse regions and degenerate databases.
   std::vector<int> lights;
