@@ -185,17 +185,17 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
                m.domain.object_center.x, m.domain.object_center.y, m.domain.object_center.z,
                m.ambient ? m.ambient->file.c_str() : "mean of the images",
                m.capture_created.c_str(), m.capture_device.c_str(), m.capture_plan.c_str());
-           if (rec)
+           if (rec) {
              std::printf(
                  "  method   %s (recommended: %.2f dB %s over %d queries, %.2f ms per "
                  "frame; eval --auto --save, %s)\n",
                  rec->method.c_str(), rec->psnr_srgb8_db, rec->protocol.c_str(), rec->queries,
                  rec->ms_per_frame, rec->created.c_str());
-           if (rec && !rec->model.empty())
-             std::printf("  model    %s\n", rec->model.c_str());
-           else
+             if (!rec->model.empty()) std::printf("  model    %s\n", rec->model.c_str());
+           } else {
              std::printf("  method   %s (the default; none recommended)\n",
                          std::string(kDefaultMethod).c_str());
+           }
          }
          return kExitOk;
        }});

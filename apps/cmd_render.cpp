@@ -78,6 +78,9 @@ struct RenderCommand {
                        " blends scene-linear values only"};
     ropt.progress = !report.quiet;
     ropt.model_file = model;
+    if (!model.empty() && !ropt.method.traits().trained)
+      throw UsageError{"--model: for a trained method (neural, neural-student), not " +
+                       ropt.method.name()};
     return ropt;
   }
 

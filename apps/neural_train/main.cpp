@@ -189,6 +189,8 @@ int run(const Options& o) {
       return fail(o.student_of + ": " + std::to_string(m->width) + "x" + std::to_string(m->height) +
                   ", the package's images are " + std::to_string(prof.width) + "x" +
                   std::to_string(prof.height));
+    if (o.student_hidden <= 0)
+      return fail("--student-of: --student-hidden 0 would only remove the model's student");
     loaded = std::move(*m);
   }
   const lf::NeuralLightInput light_input = loaded ? loaded->neural.light_input : o.input();
@@ -205,7 +207,9 @@ int run(const Options& o) {
     return fail(o.package + ": " + std::to_string(prof.width) + "x" + std::to_string(prof.height) +
                 " is too small to train on (16 pixels at least: some are held out)");
   // Held-out pixels: 2 % (at most 4096, at least 64 where there are), never trained on.
-  std::mt19937_64 rng(o.seed);
+  // (--student-of: the model's own seed, so that its held-out pixels are the ones its teacher
+  // never trained on.)
+  std::mt19937_64 rng(loaded ? loaded->neural.training.seed : o.seed);
   std::vector<int64_t> order(static_cast<size_t>(pixels));
   std::iota(order.begin(), order.end(), 0);
   std::shuffle(order.begin(), order.end(), rng);
@@ -231,8 +235,17 @@ int run(const Options& o) {
   int epochs = 0;
   double last_epoch_s = 0;    // an epoch's whole time, its held-out figures included
   double trained_before = 0;  // seconds of training in the runs this one resumes
+  std::error_code canonical_error;
+  std::string package_id = std::filesystem::canonical(o.package, canonical_error).string();
+  if (canonical_error)
+    package_id = std::filesystem::absolute(o.package).lexically_normal().string();
   const nlohmann::json settings = {
-      {"package", std::filesystem::absolute(o.package).lexically_normal().string()},
+      {"package", package_id},
+      {"epochs", o.epochs},  // the learning-rate steps follow them
+      {"time_budget", o.time_budget_s},
+      {"student_hidden", o.student_hidden},
+      {"encoder_hidden", o.encoder_hidden},
+      {"threads", o.threads},  // another count may sum in another order
       {"width", prof.width},
       {"height", prof.height},
       {"lights", prof.n},
@@ -270,12 +283,21 @@ int run(const Options& o) {
       std::istringstream state(tensor_bytes(read("rng")));
       state >> rng;
       const torch::Tensor order_now = read("train").contiguous();
-      if (!state || order_now.scalar_type() != torch::kLong ||
-          order_now.numel() != int64_t(train.size()) || epochs < 0)
+      bool same_pixels = state && order_now.scalar_type() == torch::kLong &&
+                         order_now.numel() == int64_t(train.size()) && epochs >= 0;
+      std::vector<int64_t> saved_order;
+      if (same_pixels) {  // the same training pixels, in the order the run had reached
+        saved_order.assign(order_now.data_ptr<int64_t>(),
+                           order_now.data_ptr<int64_t>() + order_now.numel());
+        std::vector<int64_t> a = saved_order, b = train;
+        std::sort(a.begin(), a.end());
+        std::sort(b.begin(), b.end());
+        same_pixels = a == b;
+      }
+      if (!same_pixels)
         return fail(checkpoint +
                     ": not a checkpoint of this training (start afresh without --resume)");
-      std::copy(order_now.data_ptr<int64_t>(), order_now.data_ptr<int64_t>() + order_now.numel(),
-                train.begin());
+      train = std::move(saved_order);
       if (!o.quiet)
         std::fprintf(stderr, "vlight-neural-train: resumed %s after epoch %d (%.1f s trained)\n",
                      checkpoint.c_str(), epochs, trained_before);
@@ -463,7 +485,7 @@ int run(const Options& o) {
           const double z = unit(rng), phi = 2 * M_PI * unit(rng), r = std::sqrt(1 - z * z);
           u = r * std::cos(phi), v = r * std::sin(phi);
         }
-        lf::neural_light_features(o.input(), u, v, lights[l].data_ptr<float>());
+        lf::neural_light_features(light_input, u, v, lights[l].data_ptr<float>());
       }
       const torch::Tensor in = pairs(stored_codes(rows), lights);
       torch::Tensor target;
@@ -477,6 +499,20 @@ int run(const Options& o) {
       sadam.step();
     }
     nn.student = export_layers(student.layers);
+    // A student that diverged (its learning rate too high) is dropped, not the teacher with it.
+    auto all_finite = [](const std::vector<lf::NeuralLayer>& layers) {
+      for (const lf::NeuralLayer& l : layers)
+        for (const std::vector<float>* v : {&l.weights, &l.bias})
+          for (float x : *v)
+            if (!std::isfinite(x)) return false;
+      return true;
+    };
+    if (!all_finite(nn.student)) {
+      std::fprintf(stderr,
+                   "vlight-neural-train: warning: the student diverged (non-finite weights; lower "
+                   "--student-learning-rate); the model is written without one\n");
+      nn.student.clear();
+    }
     student_seconds = std::chrono::duration<double>(Clock::now() - student_start).count();
   }
 
@@ -547,7 +583,9 @@ int run(const Options& o) {
     truth_db = truth_psnr(false);
     if (!nn.student.empty()) student_truth_db = truth_psnr(true);
   }
-  const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
+  // This run's time and that of the runs it resumed.
+  const double seconds =
+      trained_before + std::chrono::duration<double>(Clock::now() - start).count();
   if (distil_only) {  // the teacher's training as it was; the figures measured again
     nn.training.heldout_psnr_db = heldout_db;
     nn.training.student_heldout_psnr_db = student_db;
@@ -555,32 +593,36 @@ int run(const Options& o) {
     nn.training = {epochs, samples, o.seed, seconds, heldout_db, student_db};
   }
   if (vlight::Status s = lf::write_model_exr(o.output, model); !s) return fail(s.message());
-  std::error_code ec;
-  std::filesystem::remove(checkpoint, ec);  // finished: nothing to resume
-  std::filesystem::remove(checkpoint + ".partial", ec);
+  if (!distil_only) {  // finished: nothing to resume (--student-of leaves another run's alone)
+    std::error_code ec;
+    std::filesystem::remove(checkpoint, ec);
+    std::filesystem::remove(checkpoint + ".partial", ec);
+  }
   if (o.json) {
-    std::printf("%s\n", nlohmann::json{{"model", o.output},
-                                       {"method", "neural"},
-                                       {"code_size", k},
-                                       {"width", prof.width},
-                                       {"height", prof.height},
-                                       {"lights", prof.n},
-                                       {"epochs", epochs},
-                                       {"samples", samples},
-                                       {"seed", o.seed},
-                                       {"heldout_psnr_db", heldout_db},
-                                       {"decoder_max_difference", max_difference},
-                                       {"truth_images", truth_images},
-                                       {"truth_psnr_db", truth_db},
-                                       {"student_hidden", o.student_hidden},
-                                       {"student_heldout_psnr_db", student_db},
-                                       {"student_truth_psnr_db", student_truth_db},
-                                       {"student_seconds", student_seconds},
-                                       {"light_input", o.light_input},
-                                       {"train_seconds", seconds},
-                                       {"bytes", model.bytes()}}
-                            .dump(2)
-                            .c_str());
+    std::printf("%s\n",
+                nlohmann::json{
+                    {"model", o.output},
+                    {"method", "neural"},
+                    {"code_size", k},
+                    {"width", prof.width},
+                    {"height", prof.height},
+                    {"lights", prof.n},
+                    {"epochs", epochs},
+                    {"samples", samples},
+                    {"seed", o.seed},
+                    {"heldout_psnr_db", heldout_db},
+                    {"decoder_max_difference", max_difference},
+                    {"truth_images", truth_images},
+                    {"truth_psnr_db", truth_db},
+                    {"student_hidden", o.student_hidden},
+                    {"student_heldout_psnr_db", student_db},
+                    {"student_truth_psnr_db", student_truth_db},
+                    {"student_seconds", student_seconds},
+                    {"light_input", light_input == lf::NeuralLightInput::kCubic ? "cubic" : "uv"},
+                    {"train_seconds", seconds},
+                    {"bytes", model.bytes()}}
+                    .dump(2)
+                    .c_str());
   } else {
     std::printf(
         "wrote %s (neural, %d codes, %dx%d, %d epochs of %d pixels, held-out %.2f dB, trained "
@@ -651,8 +693,8 @@ int main(int argc, char** argv) {
       ->check(CLI::Range(1e-6, 1.0))
       ->capture_default_str();
   app.add_option("--student-of", o.student_of,
-                 "Only distil a student for this trained model of the package (its teacher and "
-                 "codes kept), written to -o");
+                 "Only distil a student for this trained model of the package (its teacher, codes "
+                 "and light terms kept), written to -o");
   app.add_flag("--resume", o.resume,
                "Continue from OUTPUT.checkpoint (written after every epoch) when it exists");
   app.add_option("--learning-rate", o.learning_rate, "Adam's initial learning rate")

@@ -260,6 +260,24 @@ TEST(NeuralModel, ADamagedModelFileIsRefusedNamingTheField) {
     EXPECT_NE(at, std::string::npos) << from;
     return at == std::string::npos ? a : a.replace(at, from.size(), to);
   };
+  // A file from before light_input was written reads as NeuralRTI's (lu, lv).
+  {
+    std::string old = replaced("\"light_input\":\"uv\",", "");
+    auto in = OIIO::ImageInput::open((dir / "n.exr").string());
+    OIIO::ImageSpec spec = in->spec();
+    std::vector<float> px(size_t(spec.width) * spec.height * spec.nchannels);
+    ASSERT_TRUE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()));
+    in->close();
+    spec.attribute("vlight:neural", old);
+    auto out = OIIO::ImageOutput::create((dir / "old.exr").string());
+    ASSERT_TRUE(out->open((dir / "old.exr").string(), spec));
+    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
+    out->close();
+    auto r = read_model_exr(dir / "old.exr");
+    ASSERT_TRUE(r.ok()) << r.message();
+    EXPECT_EQ(r->neural.light_input, NeuralLightInput::kUv);
+    EXPECT_EQ(r->neural.codes, m.neural.codes);
+  }
   expect_refused(dir / "n.exr", "{]", "vlight:neural: not valid JSON");
   expect_refused(dir / "n.exr", "[1]", "vlight:neural: not a JSON object");
   expect_refused(dir / "n.exr", replaced("\"code_size\":9", "\"code_size\":0"),

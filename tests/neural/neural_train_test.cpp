@@ -116,12 +116,16 @@ void expect_same_network(const fs::path& a, const fs::path& b) {
   auto ma = lightfield::read_model_exr(a), mb = lightfield::read_model_exr(b);
   ASSERT_TRUE(ma.ok() && mb.ok());
   EXPECT_EQ(ma->neural.codes, mb->neural.codes);
-  ASSERT_EQ(ma->neural.decoder.size(), mb->neural.decoder.size());
-  for (size_t i = 0; i < ma->neural.decoder.size(); ++i)
-    EXPECT_EQ(ma->neural.decoder[i].weights, mb->neural.decoder[i].weights) << i;
-  ASSERT_EQ(ma->neural.student.size(), mb->neural.student.size());
-  for (size_t i = 0; i < ma->neural.student.size(); ++i)
-    EXPECT_EQ(ma->neural.student[i].weights, mb->neural.student[i].weights) << i;
+  EXPECT_EQ(ma->neural.code_scale, mb->neural.code_scale);
+  EXPECT_EQ(ma->neural.code_bias, mb->neural.code_bias);
+  for (auto d : {&lightfield::NeuralNet::decoder, &lightfield::NeuralNet::student}) {
+    const auto &la = ma->neural.*d, &lb = mb->neural.*d;
+    ASSERT_EQ(la.size(), lb.size());
+    for (size_t i = 0; i < la.size(); ++i) {
+      EXPECT_EQ(la[i].weights, lb[i].weights) << i;
+      EXPECT_EQ(la[i].bias, lb[i].bias) << i;
+    }
+  }
 }
 
 // kill -9 once a few epochs are checkpointed; --resume ends with the uninterrupted model.
@@ -168,6 +172,8 @@ TEST_F(NeuralTrain, AStoppedTrainingResumesToTheSameModel) {
   ::kill(pid, SIGKILL);
   ::waitpid(pid, &status, 0);
   posix_spawn_file_actions_destroy(&io);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the training ended before it was stopped";
+  ASSERT_TRUE(fs::exists(out.string() + ".checkpoint"));
   CliRun other = train(pkg() + " --epochs 60 --samples 400 --seed 3 --resume -o " + out.string());
   EXPECT_EQ(other.status, 1);
   EXPECT_NE(other.err.find(".checkpoint: samples: the checkpoint was made with 300, this run has "
@@ -258,12 +264,46 @@ TEST_F(NeuralTrain, OnAGlossyObjectTheNetworkBeatsDelaunayAndEvalAutoChoosesIt) 
       << wrong.err;
 }
 
+// --student-of distils a student for a model trained before, in that model's own light terms
+// (here NeuralRTI's two), keeping its teacher and codes.
+TEST_F(NeuralTrain, AStudentIsDistilledForAModelTrainedBefore) {
+  const fs::path old = path("uv.exr"), with = path("uv-student.exr");
+  CliRun a = train(pkg() + " --epochs 2 --samples 300 --light-input uv --student-hidden 0 -q -o " +
+                   old.string());
+  ASSERT_EQ(a.status, 0) << a.err;
+  CliRun b = train(pkg() + " --student-of " + old.string() + " --student-steps 200 -q --json -o " +
+                   with.string());
+  ASSERT_EQ(b.status, 0) << b.err;
+  EXPECT_EQ(nlohmann::json::parse(b.out)["light_input"], "uv");
+  auto ma = lightfield::read_model_exr(old), mb = lightfield::read_model_exr(with);
+  ASSERT_TRUE(ma.ok() && mb.ok());
+  EXPECT_TRUE(ma->neural.student.empty());
+  ASSERT_EQ(mb->neural.student.size(), 3u);
+  EXPECT_EQ(mb->neural.student[0].in, 11);  // 9 codes and (lu, lv)
+  EXPECT_EQ(mb->neural.codes, ma->neural.codes);
+  EXPECT_EQ(mb->neural.decoder[2].weights, ma->neural.decoder[2].weights);
+  EXPECT_GT(mb->neural.training.student_heldout_psnr_db, 5.0);
+  CliRun none = train(pkg() + " --student-of " + old.string() + " --student-hidden 0 -q -o " +
+                      path("x.exr").string());
+  EXPECT_EQ(none.status, 1);
+  EXPECT_NE(none.err.find("--student-hidden 0 would only remove the model's student"),
+            std::string::npos)
+      << none.err;
+}
+
 TEST_F(NeuralTrain, WhatCannotWorkSaysSo) {
   // A package is not trained at start-up.
   CliRun r = vlight("render " + pkg() + " --method neural --pos 0.3,-0.2,-0.9 -q -o " +
                     path("x.png").string());
   EXPECT_EQ(r.status, 1) << r.err;
   EXPECT_NE(r.err.find("neural is trained once, not at start-up"), std::string::npos) << r.err;
+  // --model with a method that is not trained.
+  CliRun km = vlight("render " + pkg() + " --method kernel --model " + path("none.exr").string() +
+                     " --pos 0.3,-0.2,-0.9 -q -o " + path("k.png").string());
+  EXPECT_EQ(km.status, 2) << km.err;
+  EXPECT_NE(km.err.find("--model: for a trained method (neural, neural-student), not kernel"),
+            std::string::npos)
+      << km.err;
   // Training options without the neural method; a neural model with .ptm.
   CliRun u =
       vlight("export " + pkg() + " --model " + path("m.exr").string() + " --method ptm --epochs 3");

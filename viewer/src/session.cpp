@@ -204,6 +204,7 @@ struct ViewerSession::Impl {
     if (rec && rec->method == name) {  // with the width and lambda it was measured with
       ro.kernel_width = rec->kernel_width;
       ro.kernel_lambda = rec->kernel_lambda;
+      ro.model_file = rec->model;  // a trained method's model file (neural)
     }
     ro.stand_ins = options.background_loading;  // t is set per frame
     auto r = lf::Relighter::create(*package, ro);

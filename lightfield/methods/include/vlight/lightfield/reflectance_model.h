@@ -181,8 +181,9 @@ Expected<Image> predict_left_out(const FittedModel& model, const Package& packag
 // model also vlight:kernel, its KernelBasis as JSON ({"width", "lambda", "directions": [[x, y,
 // z], ...], "projection": [[...] per term], "offset": [...]}). A neural model has channels
 // q00, q01, ... (the 8-bit codes, as half floats holding 0..255) and vlight:neural, its
-// decoder, code scales and training as JSON ({"code_size", "code_scale", "code_bias",
-// "decoder": [{"in", "out", "weights", "bias"}, ...], "training": {...}}).
+// decoder, code scales and training as JSON ({"code_size", "light_input" ("uv" when absent, or
+// "cubic"), "code_scale", "code_bias", "decoder": [{"in", "out", "weights", "bias"}, ...],
+// "student": [...] (optional), "training": {...}}).
 Status write_model_exr(const std::filesystem::path& file, const FittedModel& model);
 Expected<FittedModel> read_model_exr(const std::filesystem::path& file);
 bool is_model_exr(const std::filesystem::path& file);
