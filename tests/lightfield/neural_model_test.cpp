@@ -223,9 +223,10 @@ TEST(NeuralModel, ManyCodesSurviveTheFilesChannelOrder) {
   EXPECT_EQ(r->neural.codes, n.codes);
 }
 
-// Rewrites n.exr's vlight:neural attribute (or a code) and expects `message` from the reader.
-void expect_refused(const std::filesystem::path& file, const std::string& attribute,
-                    const std::string& message, float code = -1) {
+// `file` copied to `copy` with its vlight:neural attribute replaced (when not empty) and its
+// sixth code value set to `code` (when >= 0).
+void rewrite(const std::filesystem::path& file, const std::filesystem::path& copy,
+             const std::string& attribute, float code = -1) {
   auto in = OIIO::ImageInput::open(file.string());
   ASSERT_TRUE(in);
   OIIO::ImageSpec spec = in->spec();
@@ -234,11 +235,17 @@ void expect_refused(const std::filesystem::path& file, const std::string& attrib
   in->close();
   if (!attribute.empty()) spec.attribute("vlight:neural", attribute);
   if (code >= 0) px[5] = code;
-  const auto bad = file.parent_path() / "bad.exr";
-  auto out = OIIO::ImageOutput::create(bad.string());
-  ASSERT_TRUE(out->open(bad.string(), spec));
+  auto out = OIIO::ImageOutput::create(copy.string());
+  ASSERT_TRUE(out->open(copy.string(), spec));
   ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
   out->close();
+}
+
+// Rewrites n.exr's vlight:neural attribute (or a code) and expects `message` from the reader.
+void expect_refused(const std::filesystem::path& file, const std::string& attribute,
+                    const std::string& message, float code = -1) {
+  const auto bad = file.parent_path() / "bad.exr";
+  rewrite(file, bad, attribute, code);
   auto r = read_model_exr(bad);
   ASSERT_FALSE(r.ok()) << message;
   EXPECT_NE(r.message().find(message), std::string::npos) << r.message();
@@ -262,17 +269,7 @@ TEST(NeuralModel, ADamagedModelFileIsRefusedNamingTheField) {
   };
   // A file from before light_input was written reads as NeuralRTI's (lu, lv).
   {
-    std::string old = replaced("\"light_input\":\"uv\",", "");
-    auto in = OIIO::ImageInput::open((dir / "n.exr").string());
-    OIIO::ImageSpec spec = in->spec();
-    std::vector<float> px(size_t(spec.width) * spec.height * spec.nchannels);
-    ASSERT_TRUE(in->read_image(0, 0, 0, spec.nchannels, OIIO::TypeDesc::FLOAT, px.data()));
-    in->close();
-    spec.attribute("vlight:neural", old);
-    auto out = OIIO::ImageOutput::create((dir / "old.exr").string());
-    ASSERT_TRUE(out->open((dir / "old.exr").string(), spec));
-    ASSERT_TRUE(out->write_image(OIIO::TypeDesc::FLOAT, px.data()));
-    out->close();
+    rewrite(dir / "n.exr", dir / "old.exr", replaced("\"light_input\":\"uv\",", ""));
     auto r = read_model_exr(dir / "old.exr");
     ASSERT_TRUE(r.ok()) << r.message();
     EXPECT_EQ(r->neural.light_input, NeuralLightInput::kUv);
