@@ -175,6 +175,10 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
                 "Read every image before the first frame (default: in the background)");
   app->add_flag("--no-overlay", cmd->no_overlay, "Start with the overlay hidden (key H)");
   app->add_flag("--vsync", cmd->o.vsync, "Wait for the display's refresh");
+  app->add_option("--student-above", cmd->o.student_above_ms,
+                  "neural: while the light moves, show the model's student when the teacher's "
+                  "frame takes longer than this (ms; -1: never); the teacher once it is still")
+      ->capture_default_str();
   cmd->report.add(app, "At the end, print frame statistics as JSON", false);
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }

@@ -28,3 +28,7 @@ vlight_add_library(lightfield_methods
     OpenImageIO::OpenImageIO
     ${OpenCV_LIBS}
     TBB::tbb)
+
+# The neural decoder's ELU (a compare-and-select per value) vectorises only when GCC may assume
+# that floating-point compares do not trap; nothing in that file reads FP exception flags.
+set_source_files_properties(src/neural_model.cpp PROPERTIES COMPILE_OPTIONS -fno-trapping-math)

@@ -9,10 +9,12 @@
 #include <chrono>
 #include <cmath>
 #include <fstream>
+#include <random>
 #include <thread>
 
 #include "../lightfield/lightfield_fixtures.h"
 #include "vlight/lightfield/pose_path.h"
+#include "vlight/lightfield/reflectance_model.h"
 #include "vlight/modes/modes.h"
 
 namespace vlight::test {
@@ -203,6 +205,71 @@ TEST_F(SessionTest, StartsOnThePackagesRecommendedMethod) {
   ASSERT_TRUE(s->step().ok());
   EXPECT_EQ(s->report().method, "knn:2@display");
   EXPECT_TRUE(s->report().method_error.empty()) << s->report().method_error;
+}
+
+// neural (issue 18): while the light moves, frames come from the model's student when the
+// teacher is slower than student_above_ms (0 here: always), and from the teacher again once the
+// light has been still for kStillMs; < 0 keeps the teacher.
+TEST_F(SessionTest, NeuralShowsItsStudentWhileTheLightMoves) {
+  std::mt19937 rng(3);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  auto layers = [&](std::vector<int> widths) {
+    std::vector<NeuralLayer> out;
+    for (size_t i = 0; i + 1 < widths.size(); ++i) {
+      NeuralLayer l;
+      l.in = widths[i], l.out = widths[i + 1];
+      for (int e = 0; e < l.in * l.out; ++e) l.weights.push_back(g(rng) / std::sqrt(float(l.in)));
+      l.bias.assign(size_t(l.out), 0.1f);
+      out.push_back(l);
+    }
+    return out;
+  };
+  FittedModel m;
+  m.spec = *parse_model_spec("neural");
+  m.space = FitSpace::kDisplay;
+  m.width = 24, m.height = 16;
+  m.neural.code_size = 9;
+  m.neural.light_input = NeuralLightInput::kCubic;
+  m.neural.code_scale.assign(9, 0.01f);
+  m.neural.code_bias.assign(9, -1.0f);
+  for (int i = 0; i < 24 * 16 * 9; ++i) m.neural.codes.push_back(uint8_t(rng() & 0xff));
+  m.neural.decoder = layers({25, 50, 50, 50, 3});
+  m.neural.student = layers({25, 32, 32, 3});
+  ASSERT_TRUE(write_model_exr(dir_ / "n.exr", m).ok());
+  Recommendation rec;
+  rec.method = "neural";
+  rec.model = (dir_ / "n.exr").string();
+  ASSERT_TRUE(save_recommendation(options_.package, rec).ok());
+  options_.methods = {"neural"};
+  for (double above : {0.0, -1.0}) {
+    options_.student_above_ms = above;
+    auto s = open(options_);
+    ASSERT_TRUE(s);
+    s->wait_ready();
+    ASSERT_TRUE(s->step().ok());
+    EXPECT_EQ(s->report().method, "neural") << s->report().method_error;
+    ASSERT_TRUE(s->controller().set_pose({0.05, 0.02, 0}, {0, 0, 1}, std::nullopt));
+    auto moved = s->step();
+    ASSERT_TRUE(moved.ok() && *moved);
+    const Image moving = s->frame();
+    EXPECT_EQ(s->report().method, above < 0 ? "neural" : "neural-student");
+    EXPECT_EQ(s->report().stand_in_student, above >= 0);
+    auto again = s->step();  // still, but not for kStillMs yet
+    ASSERT_TRUE(again.ok());
+    EXPECT_FALSE(*again);
+    if (above < 0) continue;
+    std::this_thread::sleep_for(std::chrono::milliseconds(int(ViewerOptions::kStillMs) + 20));
+    auto still = s->step();
+    ASSERT_TRUE(still.ok() && *still);
+    EXPECT_EQ(s->report().method, "neural");
+    EXPECT_FALSE(s->report().stand_in_student);
+    double diff = 0;  // the teacher's frame of the same pose is another network's
+    for (size_t i = 0; i < moving.pixels.size(); ++i) {
+      ASSERT_TRUE(std::isfinite(s->frame().pixels[i]));
+      diff = std::max(diff, double(std::abs(moving.pixels[i] - s->frame().pixels[i])));
+    }
+    EXPECT_GT(diff, 1e-3);
+  }
 }
 
 TEST_F(SessionTest, LayersViewIsFivePanelsWide) {

@@ -48,6 +48,7 @@ Status ViewerOptions::check() const {
   if (!(falloff >= 0 && falloff <= 1)) return Error{"--falloff: must be in [0, 1]"};
   if (osc_port < -1 || osc_port > 65535) return Error{"--osc: port must be in 0..65535"};
   if (frames < 0) return Error{"--frames: must be at least 1"};
+  if (!(student_above_ms < 1e9)) return Error{"--student-above: must be a number of ms below 1e9"};
   if (!screenshot.empty() && frames == 0) return Error{"--screenshot goes with --frames N"};
   if (!screenshot.empty() && screenshot.extension() != ".png" && screenshot.extension() != ".PNG")
     return Error{"--screenshot: '" + screenshot.string() + "' must end in .png"};
@@ -126,6 +127,13 @@ struct ViewerSession::Impl {
   std::string pose_source = "start";
   std::vector<lf::VirtualLight> recorded;
   std::optional<FrameKey> last_key;
+  // neural's student while the light moves (ViewerOptions::student_above_ms).
+  std::unique_ptr<lf::Relighter> student;
+  bool student_tried = false;
+  bool student_shown = false;  // the last frame is the student's: the teacher's when still
+  double teacher_ms = 0;       // the teacher's last frame
+  std::chrono::steady_clock::time_point last_move;
+  bool final_frame = false;  // wait_ready: the next frame is the teacher's
   lf::Image frame;
   lf::FrameLayers layers;
   FrameReport report;
@@ -204,7 +212,11 @@ struct ViewerSession::Impl {
     if (rec && rec->method == name) {  // with the width and lambda it was measured with
       ro.kernel_width = rec->kernel_width;
       ro.kernel_lambda = rec->kernel_lambda;
-      ro.model_file = rec->model;  // a trained method's model file (neural)
+    }
+    // A trained method's model file (neural): the recommendation's serves neural and its student.
+    if (rec && spec->traits().trained) {
+      auto rs = lf::parse_method(rec->method);
+      if (rs && rs->traits().trained) ro.model_file = rec->model;
     }
     ro.stand_ins = options.background_loading;  // t is set per frame
     auto r = lf::Relighter::create(*package, ro);
@@ -258,6 +270,16 @@ struct ViewerSession::Impl {
     report.method_error = e == method_errors.end() ? "" : e->second;
     auto it = relighters.find(shown_method);
     return it == relighters.end() ? nullptr : it->second.get();
+  }
+
+  // neural's student, for frames while the light moves (ViewerOptions::student_above_ms): from
+  // the same model file, built on first use; null when the model has none (not tried again).
+  lf::Relighter* student_relighter() {
+    if (!student_tried) {
+      student_tried = true;
+      if (auto r = build("neural-student")) student = std::move(*r);
+    }
+    return student.get();
   }
 
   // rv / vr: the world, the object and the filmed frames or the projector; `domain` for the
@@ -518,21 +540,41 @@ Expected<bool> ViewerSession::step() {
   const bool filling_in = !rep.info.stand_ins.empty() || rep.info.ambient_pending;
   FrameKey key{light,      im.shown_method, rep.ambient_t,
                rep.layers, rep.loaded,      im.package->ambient_loaded()};
-  if (im.last_key && im.last_key->same(key, filling_in)) return false;
+  const auto now = std::chrono::steady_clock::now();
+  const bool same = im.last_key && im.last_key->same(key, filling_in);
+  if (same) {  // nothing new, unless a student's frame of a light now still for kStillMs
+    const double still_ms = std::chrono::duration<double, std::milli>(now - im.last_move).count();
+    if (!im.student_shown || (!im.final_frame && still_ms < ViewerOptions::kStillMs)) return false;
+  }
+  // neural, moving, its teacher slower than student_above_ms: the student renders this frame.
+  const bool moved = im.last_key && !same_pose(im.last_key->light, light);
+  if (moved) im.last_move = now;
+  lf::Relighter* renderer = relighter;
+  if (moved && !im.final_frame && im.shown_method == "neural" && im.options.student_above_ms >= 0 &&
+      im.teacher_ms > im.options.student_above_ms && im.last_key &&
+      im.last_key->method == im.shown_method)
+    if (lf::Relighter* s = im.student_relighter()) {
+      s->set_ambient_t(rep.ambient_t);
+      renderer = s;
+    }
+  im.student_shown = renderer != relighter;
 
   const auto t0 = std::chrono::steady_clock::now();
   Expected<lf::FrameInfo> info = lf::FrameInfo{};
   if (rep.layers) {
-    info = relighter->render_layers(light, &im.layers);
+    info = renderer->render_layers(light, &im.layers);
     if (info) im.frame = layers_mosaic(im.layers);
   } else {
-    info = relighter->render(light, &im.frame);
+    info = renderer->render(light, &im.frame);
   }
   if (!info) return info.error();
   rep.render_ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  if (!im.student_shown) im.teacher_ms = rep.render_ms;
+  im.final_frame = false;
   ++rep.rendered;
-  rep.method = im.shown_method;
+  rep.method = im.student_shown ? "neural-student" : im.shown_method;
+  rep.stand_in_student = im.student_shown;
   rep.info = std::move(*info);
   if (!rep.info.stand_ins.empty()) ++rep.frames_with_stand_ins;
   rep.light_ids.clear();
@@ -558,7 +600,8 @@ void ViewerSession::set_wake(std::function<void()> wake) {
 
 void ViewerSession::wait_ready() {
   if (impl_->mode) return;
-  impl_->relighter();  // starts the controller's method's fit if it has not started
+  impl_->relighter();         // starts the controller's method's fit if it has not started
+  impl_->final_frame = true;  // and the next frame is neural's teacher, not its student
   if (impl_->loader.joinable()) impl_->loader.join();
   if (impl_->pending.valid()) impl_->pending.wait();
 }

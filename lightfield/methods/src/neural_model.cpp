@@ -6,8 +6,8 @@
 #include "neural_model.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
-#include <cstring>
 #include <nlohmann/json.hpp>
 #include <vector>
 
@@ -21,10 +21,12 @@ constexpr int kBatch = 32;  // pixels a pass: 4 AVX2 registers an output
 
 // exp(x) - 1 for x <= 0 (ELU's negative side): 2^(x log2 e) as 2^i * 2^f, f in [-0.5, 0.5],
 // 2^f by its degree-6 Taylor polynomial in f ln 2 (error < 2e-8 relative); x < -87 gives -1.
+// Branch-free and without library calls, so that a loop over a batch vectorises: i is rounded
+// by adding and subtracting 1.5 * 2^23 (exact for |t| < 2^22).
 inline __attribute__((always_inline)) float expm1_negative(float x) {
   x = x > -87.0f ? x : -87.0f;  // also NaN -> -87: no undefined conversion below
   const float t = x * 1.44269504f;
-  const float i = std::nearbyint(t);
+  const float i = (t + 12582912.0f) - 12582912.0f;
   const float f = (t - i) * 0.693147181f;
   float p = 1.0f / 720;
   p = p * f + 1.0f / 120;
@@ -33,34 +35,44 @@ inline __attribute__((always_inline)) float expm1_negative(float x) {
   p = p * f + 0.5f;
   p = p * f + 1.0f;
   p = p * f + 1.0f;
-  int32_t bits;
-  std::memcpy(&bits, &p, 4);
-  bits += int32_t(i) << 23;
-  float e;
-  std::memcpy(&e, &bits, 4);
-  return e - 1.0f;
+  return std::bit_cast<float>(std::bit_cast<int32_t>(p) + (int32_t(i) << 23)) - 1.0f;
 }
 
 // y[o][p] = act(b[o] + sum_{i < inputs} W[o][i] x[i][p]) for a batch of kBatch pixels
 // (feature-major); `inputs` <= l.in (the first layer's light columns are in its bias).
+// kBlock outputs at a time, so that each input row loaded serves kBlock accumulators.
+constexpr int kBlock = 3;
+template <int kOutputs>
+inline __attribute__((always_inline)) void dense_block(const NeuralLayer& l, int o, int inputs,
+                                                       const float* bias, const float* x,
+                                                       float* y) {
+  float acc[kOutputs][kBatch];
+  const float* w[kOutputs];
+  for (int b = 0; b < kOutputs; ++b) {
+    for (int p = 0; p < kBatch; ++p) acc[b][p] = bias[o + b];
+    w[b] = &l.weights[size_t(o + b) * l.in];
+  }
+  for (int i = 0; i < inputs; ++i) {
+    const float* xi = x + size_t(i) * kBatch;
+    for (int b = 0; b < kOutputs; ++b) {
+      const float wi = w[b][i];
+      for (int p = 0; p < kBatch; ++p) acc[b][p] += wi * xi[p];
+    }
+  }
+  for (int b = 0; b < kOutputs; ++b)
+    for (int p = 0; p < kBatch; ++p) y[size_t(o + b) * kBatch + p] = acc[b][p];
+}
 inline __attribute__((always_inline)) void dense(const NeuralLayer& l, int inputs,
                                                  const float* bias, const float* x, float* y,
                                                  bool elu) {
-  for (int o = 0; o < l.out; ++o) {
-    float acc[kBatch];
-    for (int p = 0; p < kBatch; ++p) acc[p] = bias[o];
-    const float* w = &l.weights[size_t(o) * l.in];
-    for (int i = 0; i < inputs; ++i) {
-      const float wi = w[i];
-      const float* xi = x + size_t(i) * kBatch;
-      for (int p = 0; p < kBatch; ++p) acc[p] += wi * xi[p];
-    }
-    float* yo = y + size_t(o) * kBatch;
-    if (elu) {
-      for (int p = 0; p < kBatch; ++p) yo[p] = acc[p] > 0.0f ? acc[p] : expm1_negative(acc[p]);
-    } else {
-      for (int p = 0; p < kBatch; ++p) yo[p] = acc[p];
-    }
+  int o = 0;
+  for (; o + kBlock <= l.out; o += kBlock) dense_block<kBlock>(l, o, inputs, bias, x, y);
+  for (; o < l.out; ++o) dense_block<1>(l, o, inputs, bias, x, y);
+  if (!elu) return;
+  for (int e = 0; e < l.out * kBatch; ++e) {  // both sides, then a select: no branch
+    const float v = y[e];
+    const float n = expm1_negative(v < 0.0f ? v : 0.0f);
+    y[e] = v > 0.0f ? v : n;
   }
 }
 

@@ -58,6 +58,11 @@ struct ViewerOptions {
   std::filesystem::path record;    // CSV of the poses shown, written at the end
   bool background_loading = true;  // false: every image is read before the first frame
   bool layers = false;             // start in the layers view
+  // neural (issue 18): while the light moves, frames come from the model's student when the
+  // teacher's last frame took longer than this many ms; once the light has been still for
+  // kStillMs, the teacher renders it again. < 0: never the student.
+  double student_above_ms = 33.0;
+  static constexpr double kStillMs = 100.0;
   // Window-only settings (window.h): the frame count and screenshot of a scripted run.
   int frames = 0;                    // 0 = interactive until the window closes
   std::filesystem::path screenshot;  // PNG of the last frame (with frames > 0)
@@ -74,12 +79,13 @@ struct FrameReport {
   uint64_t frame = 0;     // frames stepped
   uint64_t rendered = 0;  // frames whose image was recomputed
   lightfield::VirtualLight light;
-  std::string pose_source;     // "mouse", "path", "osc", "start"
-  std::string method;          // the method that rendered the frame
-  std::string preparing;       // a method being built (a fit), not shown yet
-  std::string method_error;    // why the last method asked for could not be built
-  lightfield::FrameInfo info;  // query, weights (grid indices), stand-ins
-  std::vector<int> light_ids;  // the weighted lights' ids, as info.weights
+  std::string pose_source;        // "mouse", "path", "osc", "start"
+  std::string method;             // the method that rendered the frame
+  bool stand_in_student = false;  // neural's student rendered it while the light moved
+  std::string preparing;          // a method being built (a fit), not shown yet
+  std::string method_error;       // why the last method asked for could not be built
+  lightfield::FrameInfo info;     // query, weights (grid indices), stand-ins
+  std::vector<int> light_ids;     // the weighted lights' ids, as info.weights
   double ambient_t = 0.0;
   bool layers = false;
   int loaded = 0, total = 0;  // images in memory / in the package
