@@ -109,6 +109,7 @@ struct Subcommand {
 void add_capture(CLI::App& root, std::vector<Subcommand>* out);
 void add_check(CLI::App& root, std::vector<Subcommand>* out);
 void add_info(CLI::App& root, std::vector<Subcommand>* out);
+void add_prepare(CLI::App& root, std::vector<Subcommand>* out);
 void add_render(CLI::App& root, std::vector<Subcommand>* out);
 void add_export(CLI::App& root, std::vector<Subcommand>* out);
 void add_import(CLI::App& root, std::vector<Subcommand>* out);

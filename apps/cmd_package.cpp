@@ -4,6 +4,7 @@
 
 #include "cli_common.h"
 #include "vlight/interop/rti_formats.h"
+#include "vlight/lightfield/light_flow.h"
 #include "vlight/lightfield/methods.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/reflectance_model.h"
@@ -43,6 +44,55 @@ void add_check(CLI::App& root, std::vector<Subcommand>* out) {
          }
          return problems.empty() ? kExitOk : kExitFailed;
        }});
+}
+
+void add_prepare(CLI::App& root, std::vector<Subcommand>* out) {
+  struct Options {
+    std::string package;
+    bool flow = false;
+    int neighbours = 6;
+    ReportOptions report;
+  };
+  auto opt = std::make_shared<Options>();
+  CLI::App* app = root.add_subcommand(
+      "prepare",
+      "Add derived data to a package: --flow, the light-space flow fields of the flow "
+      "method (checked by vlight check like every image)");
+  app->add_option("package", opt->package, "Package directory (NAME.vlight)")->required();
+  app->add_flag("--flow", opt->flow,
+                "Estimate the flow fields between neighbouring lights (replacing any it has)");
+  app->add_option("--neighbours", opt->neighbours,
+                  "--flow: besides the triangulation's edges, each light's this many nearest "
+                  "(the layouts leave-one-out makes find theirs)")
+      ->check(CLI::Range(0, 32))
+      ->capture_default_str();
+  opt->report.add(app);
+  out->push_back({app, [opt]() {
+                    if (!opt->flow) throw UsageError{"prepare: say what to add (--flow)"};
+                    auto progress = [opt](size_t done, size_t total) {
+                      if (opt->report.quiet) return;
+                      if (done % 16 == 0 || done == total)
+                        std::fprintf(stderr, "\rflow: %zu/%zu fields", done, total);
+                      if (done == total) std::fprintf(stderr, "\n");
+                    };
+                    auto r = prepare_package_flow(opt->package, opt->neighbours, progress);
+                    if (!r) return fail(r.error());
+                    if (opt->report.json) {
+                      print_json({{"package", opt->package},
+                                  {"flow_fields", r->fields},
+                                  {"scale", r->scale},
+                                  {"width", r->width},
+                                  {"height", r->height},
+                                  {"reliable", r->reliable},
+                                  {"seconds", r->seconds}});
+                    } else {
+                      std::printf(
+                          "%s: %zu flow fields of %dx%d (1/%d scale), %.0f %% reliable, %.1f s\n",
+                          opt->package.c_str(), r->fields, r->width, r->height, r->scale,
+                          100 * r->reliable, r->seconds);
+                    }
+                    return kExitOk;
+                  }});
 }
 
 void add_info(CLI::App& root, std::vector<Subcommand>* out) {

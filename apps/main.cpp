@@ -13,6 +13,7 @@ int main(int argc, char** argv) {
   add_capture(app, &subs);
   add_check(app, &subs);
   add_info(app, &subs);
+  add_prepare(app, &subs);
   add_render(app, &subs);
   add_import(app, &subs);
   add_export(app, &subs);

@@ -11,7 +11,7 @@ pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 # flann::flann_cpp needs liblz4 (its headers include lz4.h).
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 find_package(flann CONFIG REQUIRED)
-find_package(OpenCV CONFIG REQUIRED COMPONENTS core imgproc videoio)  # videoio: filmed frames (modes)
+find_package(OpenCV CONFIG REQUIRED COMPONENTS core imgproc video videoio)  # video: optical flow (flow); videoio: filmed frames (modes)
 find_package(glm CONFIG REQUIRED)
 find_package(embree 3 CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)

@@ -40,7 +40,8 @@ struct Options {
   double time_budget_s = 0;  // 0 = none
   double learning_rate = 3e-3;
   std::string light_input = "cubic";    // or "uv"
-  int student_hidden = 32;              // the student's two hidden layers (0: no student)
+  int student_hidden = 32;              // the width of the student's hidden layers (0: none)
+  int student_layers = 2;               // its hidden layers
   int student_steps = 8000;             // its optimiser steps
   double student_learning_rate = 3e-2;  // measured on the glossy sphere (README "neural")
   bool resume = false;                  // continue from OUTPUT.checkpoint
@@ -95,14 +96,15 @@ struct Autoencoder : torch::nn::Module {
   torch::Tensor decode(torch::Tensor x) { return forward_layers(decoder, x); }
 };
 
-// The student (DisK-NeuralRTI's idea): a smaller decoder of the same inputs, two hidden layers.
+// The student (DisK-NeuralRTI's idea): a smaller decoder of the same inputs, `depth` hidden
+// layers of `hidden`.
 struct Student : torch::nn::Module {
   std::vector<torch::nn::Linear> layers;
-  Student(int inputs, int hidden) {
-    const int widths[] = {inputs, hidden, hidden, 3};
-    for (int i = 0; i < 3; ++i)
-      layers.push_back(register_module("student" + std::to_string(i),
-                                       torch::nn::Linear(widths[i], widths[i + 1])));
+  Student(int inputs, int hidden, int depth) {
+    for (int i = 0; i <= depth; ++i)
+      layers.push_back(
+          register_module("student" + std::to_string(i),
+                          torch::nn::Linear(i == 0 ? inputs : hidden, i == depth ? 3 : hidden)));
   }
 };
 
@@ -244,6 +246,7 @@ int run(const Options& o) {
       {"epochs", o.epochs},  // the learning-rate steps follow them
       {"time_budget", o.time_budget_s},
       {"student_hidden", o.student_hidden},
+      {"student_layers", o.student_layers},
       {"encoder_hidden", o.encoder_hidden},
       {"threads", o.threads},  // another count may sum in another order
       {"width", prof.width},
@@ -454,7 +457,7 @@ int run(const Options& o) {
   const auto student_start = Clock::now();
   double student_seconds = 0;
   if (o.student_hidden > 0) {
-    Student student(k + terms, o.student_hidden);
+    Student student(k + terms, o.student_hidden, o.student_layers);
     torch::optim::Adam sadam(student.parameters(),
                              torch::optim::AdamOptions(o.student_learning_rate));
     std::uniform_real_distribution<double> unit(0.0, 1.0);
@@ -615,6 +618,7 @@ int run(const Options& o) {
                     {"truth_images", truth_images},
                     {"truth_psnr_db", truth_db},
                     {"student_hidden", o.student_hidden},
+                    {"student_layers", o.student_layers},
                     {"student_heldout_psnr_db", student_db},
                     {"student_truth_psnr_db", student_truth_db},
                     {"student_seconds", student_seconds},
@@ -630,8 +634,8 @@ int run(const Options& o) {
         o.output.c_str(), k, prof.width, prof.height, epochs, samples, heldout_db, seconds,
         max_difference);
     if (!nn.student.empty())
-      std::printf("student (2 x %d): held-out %.2f dB, distilled in %.1f s\n", o.student_hidden,
-                  student_db, student_seconds);
+      std::printf("student (%d x %d): held-out %.2f dB, distilled in %.1f s\n", o.student_layers,
+                  o.student_hidden, student_db, student_seconds);
     if (truth_images > 0)
       std::printf(
           "held-out lights (%s, %d images): %.2f dB (8-bit sRGB)%s\n", o.truth.c_str(),
@@ -682,8 +686,11 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"cubic", "uv"}))
       ->capture_default_str();
   app.add_option("--student-hidden", o.student_hidden,
-                 "Width of the student decoder's two hidden layers (0: no student)")
+                 "Width of the student decoder's hidden layers (0: no student)")
       ->check(CLI::Range(0, lf::kMaxNeuralWidth))
+      ->capture_default_str();
+  app.add_option("--student-layers", o.student_layers, "The student decoder's hidden layers")
+      ->check(CLI::Range(1, lf::kMaxNeuralLayers - 1))
       ->capture_default_str();
   app.add_option("--student-steps", o.student_steps, "The student's optimiser steps")
       ->check(CLI::Range(1, 10000000))

@@ -3,10 +3,12 @@ vlight_add_library(lightfield_methods
   SOURCES
     src/delaunay.cpp
     src/fitted.cpp
+    src/flow.cpp
     src/frame_driver.cpp
     src/frame_producer.cpp
     src/hsh.cpp
     src/kernel.cpp
+    src/light_flow.cpp
     src/light_space.cpp
     src/knn.cpp
     src/nearest.cpp

@@ -8,11 +8,14 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <ctime>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
+#include <set>
 #include <unordered_map>
 
 #include "vlight/lightfield/detail/json_reader.h"
@@ -175,6 +178,62 @@ class ManifestParser {
     return ok;
   }
 
+  // "flow": {"scale", "width", "height", "created", "edges": [{"a", "b", "file", "bytes",
+  // "sha256"}]}: after the camera and the lights (its size and its light indices are checked).
+  void parse_flow(const json& f, Manifest* m) {
+    if (!f.is_object()) return problem("flow", "not an object");
+    FlowFields flow;
+    int64_t scale = 0, w = 0, h = 0;
+    if (integer(f, "scale", "flow.scale", &scale)) {
+      if (scale < 1 || scale > kMaxFlowScale)
+        return problem("flow.scale", "must be in 1.." + std::to_string(kMaxFlowScale));
+      flow.scale = int(scale);
+      const int ew = flow_field_size(m->camera.width, flow.scale),
+                eh = flow_field_size(m->camera.height, flow.scale);
+      if (integer(f, "width", "flow.width", &w) && w != ew)
+        problem("flow.width", std::to_string(w) + ", the camera's width at scale " +
+                                  std::to_string(scale) + " is " + std::to_string(ew));
+      if (integer(f, "height", "flow.height", &h) && h != eh)
+        problem("flow.height", std::to_string(h) + ", the camera's height at scale " +
+                                   std::to_string(scale) + " is " + std::to_string(eh));
+      flow.width = ew, flow.height = eh;
+    }
+    string(f, "created", "flow.created", &flow.created, false);
+    const json* edges = member(f, "edges", "flow.edges", true);
+    if (!edges) return;
+    const size_t lights = m->lights.size();
+    if (!edges->is_array()) return problem("flow.edges", "not an array");
+    if (edges->size() > lights * size_t(kMaxFlowEdgesPerLight))
+      return problem("flow.edges", std::to_string(edges->size()) + " edges exceed " +
+                                       std::to_string(kMaxFlowEdgesPerLight) + " per light");
+    std::set<std::pair<int, int>> seen;
+    for (size_t i = 0; i < edges->size(); ++i) {
+      const std::string field = "flow.edges[" + std::to_string(i) + "]";
+      const json& e = (*edges)[i];
+      if (!e.is_object()) {
+        problem(field, "not an object");
+        continue;
+      }
+      FlowEdge edge;
+      int64_t a = -1, b = -1;
+      bool ok = integer(e, "a", field + ".a", &a) & integer(e, "b", field + ".b", &b);
+      for (auto [v, k] : {std::pair{a, ".a"}, {b, ".b"}})
+        if (ok && (v < 0 || size_t(v) >= lights)) {
+          problem(field + k, "light " + std::to_string(v) + " is not one of the " +
+                                 std::to_string(lights) + " lights");
+          ok = false;
+        }
+      if (ok && a == b) problem(field + ".b", "the same light as a"), ok = false;
+      if (ok && !seen.insert({std::min(a, b), std::max(a, b)}).second)
+        problem(field,
+                "a second field for lights " + std::to_string(a) + " and " + std::to_string(b)),
+            ok = false;
+      edge.a = int(a), edge.b = int(b);
+      if (file_entry(e, field, &edge.entry) && ok) flow.edges.push_back(edge);
+    }
+    m->flow = std::move(flow);
+  }
+
   void parse(const json& j, Manifest* m) {
     if (!j.is_object()) {
       problem("", "not a JSON object");
@@ -308,6 +367,7 @@ class ManifestParser {
         string(*c, "created", "capture.created", &m->capture_created, false);
       }
     }
+    if (const json* f = member(j, "flow", "flow", false)) parse_flow(*f, m);
     if (const json* r = member(j, "recommendation", "recommendation", false)) {
       if (!r->is_object()) {
         problem("recommendation", "not an object");
@@ -492,6 +552,20 @@ std::string manifest_to_json(const Manifest& m) {
   json p = json::object();
   for (const auto& [k, v] : m.provenance) p[k] = v;
   j["provenance"] = p;
+  if (const auto& f = m.flow) {
+    json edges = json::array();
+    for (const FlowEdge& e : f->edges)
+      edges.push_back({{"a", e.a},
+                       {"b", e.b},
+                       {"file", e.entry.file},
+                       {"bytes", e.entry.bytes},
+                       {"sha256", e.entry.sha256}});
+    j["flow"] = {{"scale", f->scale},
+                 {"width", f->width},
+                 {"height", f->height},
+                 {"created", f->created},
+                 {"edges", edges}};
+  }
   if (const auto& r = m.recommendation) {
     json parameters = {{"kernel_width", r->kernel_width}, {"kernel_lambda", r->kernel_lambda}};
     if (!r->model.empty()) parameters["model"] = r->model;
@@ -523,11 +597,114 @@ Status save_recommendation(const fs::path& package, const Recommendation& recomm
   return write_file_atomic(file, manifest_to_json(m));
 }
 
+Status save_flow_fields(const fs::path& package, int scale,
+                        const std::vector<std::pair<int, int>>& edges,
+                        const std::function<Expected<Image>(size_t edge)>& field) {
+  auto lock = DestinationLock::acquire(package);  // no writer replaces the package meanwhile
+  if (!lock) return lock.error();
+  const fs::path file = package / "manifest.json";
+  auto text = read_text_file(file, kMaxManifestBytes);
+  if (!text) return text.error();
+  Manifest m;
+  const auto problems = parse_manifest(*text, file.string(), &m);
+  if (!problems.empty()) return Error{problems.front().to_string()};
+  if (scale < 1 || scale > kMaxFlowScale)
+    return Error{package.string() + ": flow scale " + std::to_string(scale) + " is not in 1.." +
+                 std::to_string(kMaxFlowScale)};
+  const int n = int(m.lights.size());
+  if (edges.size() > size_t(n) * kMaxFlowEdgesPerLight)
+    return Error{package.string() + ": " + std::to_string(edges.size()) + " flow fields exceed " +
+                 std::to_string(kMaxFlowEdgesPerLight) + " per light"};
+  std::set<std::pair<int, int>> seen;
+  for (auto [a, b] : edges)
+    if (a < 0 || b < 0 || a >= n || b >= n || a == b ||
+        !seen.insert({std::min(a, b), std::max(a, b)}).second)
+      return Error{package.string() + ": flow field for lights " + std::to_string(a) + " and " +
+                   std::to_string(b) + ": not two distinct lights of the package, or repeated"};
+  FlowFields flow;
+  flow.scale = scale;
+  flow.width = flow_field_size(m.camera.width, scale);
+  flow.height = flow_field_size(m.camera.height, scale);
+  const auto now = std::chrono::system_clock::now();
+  {
+    const std::time_t t = std::chrono::system_clock::to_time_t(now);
+    std::tm tm{};
+    gmtime_r(&t, &tm);
+    char buf[32];
+    std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", &tm);
+    flow.created = buf;
+  }
+  // A new folder named for the moment: the manifest names it only once every field is in it.
+  char stamp[32];
+  std::snprintf(stamp, sizeof stamp, "flow-%llx",
+                static_cast<unsigned long long>(now.time_since_epoch().count()));
+  const std::string name = stamp;
+  const fs::path dir = package / name, tmp = package / (name + ".partial");
+  std::error_code ec;
+  fs::create_directories(tmp, ec);
+  if (ec) return make_error(tmp.string(), "", "cannot create: " + ec.message());
+  flow.edges.resize(edges.size());
+  std::vector<std::string> errors(edges.size());
+  tbb::parallel_for(size_t(0), edges.size(), [&](size_t e) {
+    char rel[32];
+    std::snprintf(rel, sizeof rel, "%04zu.exr", e);
+    auto img = field(e);
+    if (!img) {
+      errors[e] = img.message();
+      return;
+    }
+    if (img->width != flow.width || img->height != flow.height || img->channels != 3) {
+      errors[e] = "internal: flow field " + std::to_string(e) + " is " +
+                  std::to_string(img->width) + "x" + std::to_string(img->height) + "x" +
+                  std::to_string(img->channels);
+      return;
+    }
+    for (float& v : img->pixels)
+      if (!std::isfinite(v)) v = 0.0f;  // no motion where the estimate is not a number
+    const fs::path path = tmp / rel;
+    if (Status s = write_exr(path, *img, ExrPixelType::kHalf, /*sync=*/true); !s) {
+      errors[e] = s.message();
+      return;
+    }
+    auto sha = sha256_file(path);
+    if (!sha) {
+      errors[e] = sha.message();
+      return;
+    }
+    std::error_code size_ec;
+    flow.edges[e] = {edges[e].first, edges[e].second,
+                     FileEntry{name + "/" + rel, fs::file_size(path, size_ec), *sha}};
+  });
+  for (const std::string& e : errors)
+    if (!e.empty()) {
+      fs::remove_all(tmp, ec);
+      return Error{e};
+    }
+  fs::rename(tmp, dir, ec);
+  if (ec) {
+    fs::remove_all(tmp, ec);
+    return make_error(dir.string(), "", "cannot rename the new flow fields into place");
+  }
+  std::optional<FlowFields> old = std::move(m.flow);
+  m.flow = std::move(flow);
+  if (Status s = write_file_atomic(file, manifest_to_json(m)); !s) {
+    fs::remove_all(dir, ec);
+    return s;
+  }
+  // The fields replaced: their folder, when it is one of ours and no longer named.
+  if (old && !old->edges.empty()) {
+    const fs::path old_dir = fs::path(old->edges.front().entry.file).parent_path();
+    if (old_dir.string().rfind("flow-", 0) == 0 && old_dir.string() != name)
+      fs::remove_all(package / old_dir, ec);
+  }
+  return {};
+}
+
 namespace {
 
 // Verifies one image file against its manifest entry; appends problems.
 void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
-                      uint64_t bytes, const std::string& sha, const Camera& camera,
+                      uint64_t bytes, const std::string& sha, int width, int height,
                       std::vector<Problem>* out) {
   fs::path path = root / rel;
   std::error_code ec;
@@ -574,11 +751,11 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
     out->push_back({rel, field + ".file", strip(header.message())});
     return;
   }
-  if (header->width != camera.width || header->height != camera.height) {
+  if (header->width != width || header->height != height) {
     out->push_back({rel, field + ".file",
                     "wrong dimensions " + std::to_string(header->width) + "x" +
-                        std::to_string(header->height) + ", camera is " +
-                        std::to_string(camera.width) + "x" + std::to_string(camera.height)});
+                        std::to_string(header->height) + ", expected " + std::to_string(width) +
+                        "x" + std::to_string(height)});
     return;
   }
   if (header->channels != 3) {
@@ -586,7 +763,7 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
         {rel, field + ".file", std::to_string(header->channels) + " channels, expected 3 (RGB)"});
     return;
   }
-  auto img = read_half_image(path, int64_t(camera.width) * camera.height);
+  auto img = read_half_image(path, int64_t(width) * height);
   if (!img) {
     out->push_back({rel, field + ".file", strip(img.message())});
     return;
@@ -657,17 +834,26 @@ std::vector<Problem> check_package(const fs::path& package) {
   struct Item {
     std::string rel, field, sha;
     uint64_t bytes;
+    int width, height;
   };
   std::vector<Item> items;
+  const int w = m.camera.width, h = m.camera.height;
   for (size_t i = 0; i < m.lights.size(); ++i)
     items.push_back({m.lights[i].file, "lights[" + std::to_string(i) + "]", m.lights[i].sha256,
-                     m.lights[i].bytes});
-  if (m.ambient) items.push_back({m.ambient->file, "ambient", m.ambient->sha256, m.ambient->bytes});
-  if (m.depth) items.push_back({m.depth->file, "depth", m.depth->sha256, m.depth->bytes});
+                     m.lights[i].bytes, w, h});
+  if (m.ambient)
+    items.push_back({m.ambient->file, "ambient", m.ambient->sha256, m.ambient->bytes, w, h});
+  if (m.depth) items.push_back({m.depth->file, "depth", m.depth->sha256, m.depth->bytes, w, h});
+  if (m.flow)
+    for (size_t i = 0; i < m.flow->edges.size(); ++i) {
+      const FileEntry& e = m.flow->edges[i].entry;
+      items.push_back({e.file, "flow.edges[" + std::to_string(i) + "]", e.sha256, e.bytes,
+                       m.flow->width, m.flow->height});
+    }
   std::vector<std::vector<Problem>> per(items.size());
   tbb::parallel_for(size_t(0), items.size(), [&](size_t i) {
-    check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha, m.camera,
-                     &per[i]);
+    check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha,
+                     items[i].width, items[i].height, &per[i]);
   });
   for (auto& p : per) problems.insert(problems.end(), p.begin(), p.end());
   return problems;
@@ -764,6 +950,7 @@ Expected<PackageWriter> PackageWriter::begin(const fs::path& destination, Manife
   }
   manifest.ambient.reset();
   manifest.depth.reset();
+  manifest.flow.reset();
   impl->written.assign(manifest.lights.size(), false);
   impl->manifest = std::move(manifest);
   return PackageWriter(std::move(impl));
@@ -887,8 +1074,7 @@ struct Package::Impl {
   // Reads one image of the package: its SHA-256 against the manifest, its header against the
   // camera, and only then decodes it. Corrupt bytes are never used.
   Expected<HalfImage> read_package_image(const fs::path& file, const std::string& sha256,
-                                         const std::string& field) const {
-    const Camera& c = manifest.camera;
+                                         const std::string& field, int width, int height) const {
     auto digest = sha256_file(file);
     if (!digest) return digest.error();
     if (*digest != sha256)
@@ -896,18 +1082,22 @@ struct Package::Impl {
                         "does not match the file (run vlight check)");
     auto header = read_image_header(file);
     if (!header) return header.error();
-    if (header->width != c.width || header->height != c.height || header->channels != 3)
+    if (header->width != width || header->height != height || header->channels != 3)
       return Error{file.string() + ": is " + std::to_string(header->width) + "x" +
-                   std::to_string(header->height) + "x" + std::to_string(header->channels) +
-                   ", the package camera is " + std::to_string(c.width) + "x" +
-                   std::to_string(c.height) + "x3"};
-    return read_half_image(file, int64_t(c.width) * c.height);
+                   std::to_string(header->height) + "x" + std::to_string(header->channels) + ", " +
+                   field + " should be " + std::to_string(width) + "x" + std::to_string(height) +
+                   "x3"};
+    return read_half_image(file, int64_t(width) * height);
   }
 
-  Expected<const HalfImage*> load(size_t i, const FileEntry& entry, const std::string& field) {
+  // `width` 0: the camera's size.
+  Expected<const HalfImage*> load(size_t i, const FileEntry& entry, const std::string& field,
+                                  int width = 0, int height = 0) {
     Slot& s = *slots[i];
     std::call_once(s.once, [&] {
-      auto img = read_package_image(path / entry.file, entry.sha256, field);
+      auto img = read_package_image(path / entry.file, entry.sha256, field,
+                                    width ? width : manifest.camera.width,
+                                    width ? height : manifest.camera.height);
       if (!img) {
         s.error = img.message();
         return;
@@ -967,7 +1157,14 @@ Expected<Package> Package::open(const fs::path& package) {
     Status s = check_size(m.depth->file, m.depth->bytes, "depth");
     if (!s) return s.error();
   }
-  size_t n = m.lights.size() + 2;  // the lights, the ambient view, the depth map
+  if (m.flow)
+    for (size_t i = 0; i < m.flow->edges.size(); ++i) {
+      const FileEntry& e = m.flow->edges[i].entry;
+      Status s = check_size(e.file, e.bytes, "flow.edges[" + std::to_string(i) + "]");
+      if (!s) return s.error();
+    }
+  // The lights, the ambient view, the depth map, the flow fields.
+  size_t n = m.lights.size() + 2 + (m.flow ? m.flow->edges.size() : 0);
   impl->slots.resize(n);
   for (auto& s : impl->slots) s = std::make_unique<Impl::Slot>();
   impl->loaded = std::vector<std::atomic<bool>>(n);
@@ -990,6 +1187,15 @@ Expected<const HalfImage*> Package::image(int index) const {
   const LightSample& l = impl_->manifest.lights[index];
   return impl_->load(size_t(index), FileEntry{l.file, l.bytes, l.sha256},
                      "lights[" + std::to_string(index) + "]");
+}
+
+Expected<const HalfImage*> Package::flow_field(int edge) const {
+  Impl& im = *impl_;
+  if (!im.manifest.flow || edge < 0 || edge >= int(im.manifest.flow->edges.size()))
+    return make_error(im.path.string(), "flow.edges", "no flow field " + std::to_string(edge));
+  const FlowFields& f = *im.manifest.flow;
+  return im.load(im.manifest.lights.size() + 2 + size_t(edge), f.edges[size_t(edge)].entry,
+                 "flow.edges[" + std::to_string(edge) + "]", f.width, f.height);
 }
 
 Expected<const HalfImage*> Package::depth() const {
@@ -1016,7 +1222,8 @@ Expected<const HalfImage*> Package::ambient() const {
       } else {
         const LightSample& l = im.manifest.lights[i];
         auto r =
-            im.read_package_image(im.path / l.file, l.sha256, "lights[" + std::to_string(i) + "]");
+            im.read_package_image(im.path / l.file, l.sha256, "lights[" + std::to_string(i) + "]",
+                                  im.manifest.camera.width, im.manifest.camera.height);
         if (!r) {
           s.error = r.message();
           return;

@@ -20,6 +20,7 @@ class DelaunayInterpolant final : public Interpolant {
     triangulate();
   }
   std::string name() const override { return "delaunay"; }
+  const std::vector<std::array<int, 3>>& triangles() const { return triangles_; }
 
   void weights(const LightQuery& q, Weights* out) const override {
     out->clear();
@@ -142,6 +143,10 @@ std::unique_ptr<Interpolant> make(const LightGrid& grid, int) {
 }
 
 }  // namespace
+
+std::vector<std::array<int, 3>> delaunay_triangles(const LightGrid& grid) {
+  return DelaunayInterpolant(grid).triangles();
+}
 
 extern constinit const MethodEntry kDelaunay{
     .name = "delaunay",

@@ -24,6 +24,10 @@ Expected<const uint16_t*> ImageSource::pixels(int sample) const {
   return (*img)->pixels.data();
 }
 
+Expected<const HalfImage*> ImageSource::image(int sample) const {
+  return package_->image((*to_package_)[sample]);
+}
+
 glm::dvec3 ImageSource::scale(int sample, const VirtualLight& light) const {
   const LightSample& s = grid_->sample(sample);
   glm::dvec3 v(0.0);

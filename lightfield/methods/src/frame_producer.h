@@ -30,6 +30,7 @@ class ImageSource {
   int image_sample(int sample, FrameInfo* info) const;
   // The sample's interleaved RGB binary16 pixels (reads and verifies the image on first use).
   Expected<const uint16_t*> pixels(int sample) const;
+  Expected<const HalfImage*> image(int sample) const;  // the same image, with its size
   // The RGB factor that turns sample `sample`'s photograph into `light`'s: the light's
   // intensity over the intensity and exposure it was captured with (0 where not finite).
   glm::dvec3 scale(int sample, const VirtualLight& light) const;
@@ -97,6 +98,10 @@ Expected<std::unique_ptr<FrameProducer>> light_space_images(
 Expected<FittedModel> fit_lights_in_use(const MethodContext& c, const ModelSpec& spec);
 Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,
                                                       const ModelSpec& spec);
+// The Delaunay triangulation of the grid's layout (delaunay.cpp): sample indices; empty for a
+// degenerate layout (fewer than 3 distinct points, or all collinear).
+std::vector<std::array<int, 3>> delaunay_triangles(const LightGrid& grid);
+
 // A model already made (a trained neural model read from its file) as the producer.
 std::unique_ptr<FrameProducer> model_producer(const MethodContext& c, FittedModel model);
 

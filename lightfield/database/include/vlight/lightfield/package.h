@@ -44,6 +44,24 @@ struct Recommendation {
   std::string created;   // ISO 8601 UTC
 };
 
+// Light-space flow fields (the method flow, `vlight prepare PKG --flow`): for a pair of
+// neighbouring lights (a, b: indices into Manifest::lights), a half-float RGB EXR of
+// width x height (the camera's size divided by `scale`, rounded up) holding at each of its pixels
+// the motion of image a's content towards image b, in full-resolution pixels (R: x, G: y), already
+// multiplied by its reliability, and that reliability in [0, 1] (B).
+struct FlowEdge {
+  int a = 0, b = 0;
+  FileEntry entry;
+};
+struct FlowFields {
+  int scale = 1;
+  int width = 0, height = 0;
+  std::string created;  // ISO 8601 UTC
+  std::vector<FlowEdge> edges;
+};
+inline constexpr int kMaxFlowScale = 64;
+inline constexpr int kMaxFlowEdgesPerLight = 64;
+
 struct Manifest {
   int version = kDatasetVersion;
   std::string units = "m";
@@ -58,6 +76,7 @@ struct Manifest {
   // channels (half float, so the package's image checks apply); 0 where the ray meets nothing.
   // Written by the synthetic capture; used by nearfield instead of the proxy plane.
   std::optional<FileEntry> depth;
+  std::optional<FlowFields> flow;
   std::vector<LightSample> lights;
   std::string capture_plan;     // the plan it was captured from (file name or preset)
   std::string capture_device;   // e.g. "vlight capture synth"
@@ -86,6 +105,16 @@ std::string manifest_to_json(const Manifest& manifest);
 // else unchanged; the package's files are not touched.
 Status save_recommendation(const std::filesystem::path& package,
                            const Recommendation& recommendation);
+
+// Adds flow fields to `package` (replacing any it has): edge e's field is `field(e)` (3 channels,
+// the FlowFields size for `scale`; called in parallel, once per edge), written into a new folder
+// of the package, then the manifest rewritten (atomically) to name them, then the old fields
+// removed. Until the manifest is rewritten the package is as it was; nothing else is touched.
+Status save_flow_fields(const std::filesystem::path& package, int scale,
+                        const std::vector<std::pair<int, int>>& edges,
+                        const std::function<Expected<Image>(size_t edge)>& field);
+// The flow field size for an image of width x height at `scale`.
+inline int flow_field_size(int pixels, int scale) { return (pixels + scale - 1) / scale; }
 
 // Refuses an output path inside an existing package (its resolved path, symlinks followed): a
 // package's files are written by its writers only (ingest, synth, import). The package
@@ -158,6 +187,8 @@ class Package {
   Expected<const HalfImage*> ambient() const;
   // The depth map (see Manifest::depth), or null when the package has none.
   Expected<const HalfImage*> depth() const;
+  // Flow edge `edge`'s field (Manifest::flow->edges[edge]); loads it on first use.
+  Expected<const HalfImage*> flow_field(int edge) const;
   bool is_loaded(int index) const;
   bool ambient_loaded() const;  // ambient() would return at once
 

@@ -1,0 +1,236 @@
+// flow: relighting between captured lights that moves shadows instead of cross-fading them
+// (issue 13). delaunay's three images, each moved towards the query by its barycentric share of
+// the light-space flow to the other two (light_flow.h), then blended:
+//   S(x) = sum_i w_i s_i I_i(x - d_i(x)),   d_i = sum_{j != i} w_j F_ij(x),
+// F_ij the motion of image i's content towards image j's (F_ji taken as -F_ij). At a captured
+// light d = 0 (exact); where a field is unreliable its motion is already scaled towards
+// nothing, so the pixel is delaunay's. The fields come from the package (vlight prepare PKG
+// --flow) or are estimated at start-up for the pairs it lacks.
+#include <tbb/parallel_for.h>
+
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <map>
+
+#include "frame_producer.h"
+#include "vlight/lightfield/light_flow.h"
+
+namespace vlight::lightfield::methods {
+namespace {
+
+// Bilinear sample of interleaved half-float channels [c0, c0 + n) at (x, y), clamped to the
+// image; `out` gets n floats.
+inline void bilinear(const HalfImage& im, float x, float y, int c0, int n, float* out) {
+  x = std::clamp(x, 0.0f, float(im.width - 1));
+  y = std::clamp(y, 0.0f, float(im.height - 1));
+  const int x0 = int(x), y0 = int(y);
+  const int x1 = std::min(x0 + 1, im.width - 1), y1 = std::min(y0 + 1, im.height - 1);
+  const float ax = x - float(x0), ay = y - float(y0);
+  const int ch = im.channels;
+  const uint16_t* p00 = &im.pixels[(size_t(y0) * im.width + x0) * ch + c0];
+  const uint16_t* p01 = &im.pixels[(size_t(y0) * im.width + x1) * ch + c0];
+  const uint16_t* p10 = &im.pixels[(size_t(y1) * im.width + x0) * ch + c0];
+  const uint16_t* p11 = &im.pixels[(size_t(y1) * im.width + x1) * ch + c0];
+  for (int c = 0; c < n; ++c) {
+    const float top = half_to_float(p00[c]) * (1 - ax) + half_to_float(p01[c]) * ax;
+    const float bottom = half_to_float(p10[c]) * (1 - ax) + half_to_float(p11[c]) * ax;
+    out[c] = top * (1 - ay) + bottom * ay;
+  }
+}
+
+class Flow final : public FrameProducer {
+ public:
+  Flow(const MethodContext& c, std::unique_ptr<Interpolant> delaunay)
+      : source_(c), interpolant_(std::move(delaunay)), to_package_(c.to_package) {
+    const Camera& cam = source_.camera();
+    width_ = cam.width, height_ = cam.height;
+  }
+
+  // The fields of every pair of samples the triangulation joins: the package's, else estimated.
+  Status load_fields(const MethodContext& c) {
+    const Manifest& m = c.package.manifest();
+    std::map<std::pair<int, int>, int> stored;  // package lights (a, b) -> edge
+    if (m.flow)
+      for (size_t e = 0; e < m.flow->edges.size(); ++e)
+        stored[{m.flow->edges[e].a, m.flow->edges[e].b}] = int(e);
+    scale_ = m.flow ? m.flow->scale : flow_scale_for(m.camera);
+    field_w_ = flow_field_size(width_, scale_), field_h_ = flow_field_size(height_, scale_);
+    std::vector<std::pair<int, int>> missing;
+    for (auto [i, j] : flow_edges(c.grid)) {
+      const int a = to_package_[size_t(i)], b = to_package_[size_t(j)];
+      if (auto it = stored.find({a, b}); it != stored.end()) {
+        auto f = c.package.flow_field(it->second);
+        if (!f) return f.error();
+        fields_[{i, j}] = {*f, 1.0f};
+      } else if (auto it2 = stored.find({b, a}); it2 != stored.end()) {
+        auto f = c.package.flow_field(it2->second);
+        if (!f) return f.error();
+        fields_[{i, j}] = {*f, -1.0f};
+      } else {
+        missing.push_back({i, j});
+      }
+    }
+    computed_.resize(missing.size());
+    std::vector<std::string> errors(missing.size());
+    tbb::parallel_for(size_t(0), missing.size(), [&](size_t k) {
+      auto ia = c.package.image(to_package_[size_t(missing[k].first)]);
+      auto ib = c.package.image(to_package_[size_t(missing[k].second)]);
+      if (!ia || !ib) {
+        errors[k] = (!ia ? ia : ib).message();
+        return;
+      }
+      auto f = light_flow_field(**ia, **ib, field_w_, field_h_, scale_);
+      if (!f) {
+        errors[k] = f.message();
+        return;
+      }
+      computed_[k] = to_half(*f);
+    });
+    for (const std::string& e : errors)
+      if (!e.empty()) return Error{e};
+    for (size_t k = 0; k < missing.size(); ++k) fields_[missing[k]] = {&computed_[k], 1.0f};
+    // The reference that keeps texture and outlines in place: each pixel's brightest value
+    // over the images (the images' content is moved as a ratio to it).
+    Image top(width_, height_, 3);
+    for (int i = 0; i < c.grid.size(); ++i) {
+      auto im = c.package.image(to_package_[size_t(i)]);
+      if (!im) return im.error();
+      for (size_t p = 0; p < top.pixels.size(); ++p)
+        top.pixels[p] = std::max(top.pixels[p], half_to_float((*im)->pixels[p]));
+    }
+    reference_ = to_half(top);
+    return {};
+  }
+
+  Status prepare(const VirtualLight& light, FrameInfo* info) override {
+    interpolant_->weights(info->query, &info->weights);
+    count_ = 0;
+    bool stand_in = false;
+    for (const Weight& w : info->weights) {
+      const int use = source_.image_sample(w.sample, info);
+      if (use < 0) continue;  // nothing loaded yet: this light is left out
+      stand_in = stand_in || use != w.sample;
+      auto img = source_.image(use);
+      if (!img) return img.error();
+      Input& in = inputs_[count_++];
+      in.sample = use;
+      in.image = *img;
+      in.share = float(w.weight);
+      const glm::dvec3 s = source_.scale(use, light);
+      for (int c = 0; c < 3; ++c) {
+        const float v = float(w.weight * s[c]);
+        in.weight[c] = std::isfinite(v) ? v : 0.0f;
+      }
+    }
+    // The fields between the selected images (none with a stand-in: its fields are another's).
+    for (int i = 0; i < count_; ++i)
+      for (int j = 0; j < count_; ++j) {
+        Edge& e = edges_[i][j];
+        e = {};
+        if (i == j || stand_in) continue;
+        const int a = inputs_[i].sample, b = inputs_[j].sample;
+        auto it = fields_.find({std::min(a, b), std::max(a, b)});
+        if (it == fields_.end()) continue;  // not joined by the triangulation: no motion
+        e.field = it->second.image;
+        e.sign = (a < b ? 1.0f : -1.0f) * it->second.sign;
+      }
+    return {};
+  }
+
+  void fill_rows(int y0, int y1, float* S) const override {
+    const float inv = 1.0f / float(scale_);
+    for (int y = y0; y < y1; ++y) {
+      float* out = S + size_t(y) * width_ * 3;
+      const float fy = (float(y) + 0.5f) * inv - 0.5f;
+      for (int x = 0; x < width_; ++x) {
+        const float fx = (float(x) + 0.5f) * inv - 0.5f;
+        // Each pair's motion at x, once: F_ij (and F_ji = -F_ij).
+        float motion[3][3][2] = {};
+        for (int i = 0; i < count_; ++i)
+          for (int j = i + 1; j < count_; ++j) {
+            const Edge& e = edges_[i][j];
+            if (!e.field) continue;
+            float f[2];
+            bilinear(*e.field, fx, fy, 0, 2, f);
+            motion[i][j][0] = e.sign * f[0], motion[i][j][1] = e.sign * f[1];
+            motion[j][i][0] = -motion[i][j][0], motion[j][i][1] = -motion[i][j][1];
+          }
+        float rgb[3] = {0, 0, 0}, here[3];
+        bilinear(reference_, float(x), float(y), 0, 3, here);
+        for (int i = 0; i < count_; ++i) {
+          float dx = 0, dy = 0;
+          for (int j = 0; j < count_; ++j)
+            dx += inputs_[j].share * motion[i][j][0], dy += inputs_[j].share * motion[i][j][1];
+          float v[3], r[3];
+          bilinear(*inputs_[i].image, float(x) - dx, float(y) - dy, 0, 3, v);
+          if (dx != 0 || dy != 0) {
+            bilinear(reference_, float(x) - dx, float(y) - dy, 0, 3, r);
+            for (int c = 0; c < 3; ++c)
+              if (r[c] > 1e-6f) v[c] *= here[c] / r[c];
+          }
+          for (int c = 0; c < 3; ++c) rgb[c] += inputs_[i].weight[c] * v[c];
+        }
+        for (int c = 0; c < 3; ++c) out[3 * x + c] = rgb[c];
+      }
+    }
+  }
+
+  size_t bytes_held() const override {
+    size_t b = 0;
+    for (const HalfImage& f : computed_) b += f.bytes();
+    return b;
+  }
+
+ private:
+  struct Input {
+    int sample = 0;
+    const HalfImage* image = nullptr;
+    float share = 0;  // the barycentric weight
+    float weight[3] = {0, 0, 0};
+  };
+  struct Field {
+    const HalfImage* image = nullptr;
+    float sign = 1.0f;  // F(i -> j) = sign * image, for the pair (i < j)
+  };
+  struct Edge {
+    const HalfImage* field = nullptr;
+    float sign = 1.0f;
+  };
+  ImageSource source_;
+  std::unique_ptr<Interpolant> interpolant_;
+  const std::vector<int>& to_package_;
+  int width_ = 0, height_ = 0, scale_ = 1, field_w_ = 0, field_h_ = 0;
+  std::map<std::pair<int, int>, Field> fields_;  // grid sample pairs (i < j)
+  std::deque<HalfImage> computed_;
+  HalfImage reference_;
+  Input inputs_[3];
+  Edge edges_[3][3];
+  int count_ = 0;
+};
+
+Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
+  auto spec = parse_method("delaunay");
+  if (!spec) return spec.error();
+  auto f = std::make_unique<Flow>(c, make_interpolant(c.grid, *spec));
+  if (Status s = f->load_fields(c); !s) return s.error();
+  return std::unique_ptr<FrameProducer>(std::move(f));
+}
+
+}  // namespace
+
+extern constinit const MethodEntry kFlow{
+    .name = "flow",
+    .description =
+        "delaunay's three images moved towards the query along the light-space flow between "
+        "them, then blended: shadows move instead of cross-fading (vlight prepare --flow stores "
+        "the fields)",
+    .traits = {.exact_at_samples = true,
+               .continuous = true,
+               .reads_all_images = true,
+               .display_space = false},
+    .in_default_set = false,
+    .make = make,
+};
+
+}  // namespace vlight::lightfield::methods

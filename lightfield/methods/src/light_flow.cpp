@@ -1,0 +1,178 @@
+// Light-space flow fields (light_flow.h): DIS optical flow (OpenCV's video module) between the
+// shadow-and-highlight pictures of two neighbouring lights' images, both directions, and their
+// forward-backward consistency as the reliability.
+#include "vlight/lightfield/light_flow.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+#include <set>
+
+#include "frame_producer.h"
+#include "vlight/lightfield/package.h"
+
+namespace vlight::lightfield {
+
+int flow_scale_for(const Camera& camera) {
+  const int side = std::max(camera.width, camera.height);
+  return std::max(1, (side + kFlowFieldMaxSide - 1) / kFlowFieldMaxSide);
+}
+
+namespace {
+
+// Luminance of a half-float RGB image, downscaled to width x height (area average).
+cv::Mat luminance(const HalfImage& image, int width, int height) {
+  cv::Mat y(image.height, image.width, CV_32F);
+  for (int r = 0; r < image.height; ++r) {
+    const uint16_t* p = &image.pixels[size_t(r) * image.width * 3];
+    float* out = y.ptr<float>(r);
+    for (int x = 0; x < image.width; ++x) {
+      const float v = 0.2126f * half_to_float(p[3 * x]) + 0.7152f * half_to_float(p[3 * x + 1]) +
+                      0.0722f * half_to_float(p[3 * x + 2]);
+      out[x] = std::isfinite(v) ? std::max(v, 0.0f) : 0.0f;
+    }
+  }
+  if (width == image.width && height == image.height) return y;
+  cv::Mat small;
+  cv::resize(y, small, cv::Size(width, height), 0, 0, cv::INTER_AREA);
+  return small;
+}
+
+// Bilinear sample of a 2-channel float field at (x, y), clamped to its edge.
+cv::Vec2f sample(const cv::Mat& f, float x, float y) {
+  x = std::clamp(x, 0.0f, float(f.cols - 1));
+  y = std::clamp(y, 0.0f, float(f.rows - 1));
+  const int x0 = std::min(int(x), f.cols - 2 < 0 ? 0 : f.cols - 2);
+  const int y0 = std::min(int(y), f.rows - 2 < 0 ? 0 : f.rows - 2);
+  const int x1 = std::min(x0 + 1, f.cols - 1), y1 = std::min(y0 + 1, f.rows - 1);
+  const float ax = x - float(x0), ay = y - float(y0);
+  const cv::Vec2f a = f.at<cv::Vec2f>(y0, x0), b = f.at<cv::Vec2f>(y0, x1);
+  const cv::Vec2f c = f.at<cv::Vec2f>(y1, x0), d = f.at<cv::Vec2f>(y1, x1);
+  return (a * (1 - ax) + b * ax) * (1 - ay) + (c * (1 - ax) + d * ax) * ay;
+}
+
+}  // namespace
+
+Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int width, int height,
+                                 int scale) {
+  if (a.width != b.width || a.height != b.height || a.channels != 3 || b.channels != 3)
+    return Error{"light flow: the two images differ in size"};
+  const cv::Mat ya = luminance(a, width, height), yb = luminance(b, width, height);
+  // Each image over the brighter of the two: 1 where a pixel is lit in both, its share where
+  // only the other lights it. Pixels dark in both (1/1000 of the brightest) have no motion.
+  double peak = 0;
+  cv::Mat m = cv::max(ya, yb);
+  cv::minMaxLoc(m, nullptr, &peak);
+  const float floor = float(std::max(peak, 1e-20) * 1e-3);
+  cv::Mat qa(height, width, CV_8U), qb(height, width, CV_8U), dark(height, width, CV_8U);
+  for (int r = 0; r < height; ++r)
+    for (int x = 0; x < width; ++x) {
+      const float mx = m.at<float>(r, x);
+      const bool d = mx < floor;
+      dark.at<uint8_t>(r, x) = d;
+      const float den = std::max(mx, floor);
+      qa.at<uint8_t>(r, x) =
+          uint8_t(std::lround(255.0f * std::min(ya.at<float>(r, x) / den, 1.0f)));
+      qb.at<uint8_t>(r, x) =
+          uint8_t(std::lround(255.0f * std::min(yb.at<float>(r, x) / den, 1.0f)));
+    }
+  // Where one image is much darker than the other (a shadow or a highlight that is in one and
+  // not the other), widened by a few pixels: the only places content is moved.
+  cv::Mat gate(height, width, CV_32F);
+  // The darker at most a fifth of the brighter: moved; at least half: not.
+  for (int r = 0; r < height; ++r)
+    for (int x = 0; x < width; ++x) {
+      const float lo = float(std::min(qa.at<uint8_t>(r, x), qb.at<uint8_t>(r, x))) / 255.0f;
+      gate.at<float>(r, x) = std::clamp((0.5f - lo) / 0.3f, 0.0f, 1.0f);
+    }
+  cv::dilate(gate, gate, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  // DIS's medium preset with 4-pixel patches (8 blur thin shadow slivers; measured on the
+  // sample scene's random query set, README "flow").
+  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  dis->setPatchSize(4);
+  cv::Mat ab, ba;
+  dis->calc(qa, qb, ab);  // qa(x) ~ qb(x + ab(x))
+  dis->calc(qb, qa, ba);
+  Image out(width, height, 3);
+  for (int r = 0; r < height; ++r)
+    for (int x = 0; x < width; ++x) {
+      const cv::Vec2f f = ab.at<cv::Vec2f>(r, x);
+      const cv::Vec2f back = sample(ba, float(x) + f[0], float(r) + f[1]);
+      // Consistent within tol (5 pixels of the field and half the motion): reliable; beyond
+      // twice that, not at all. Dark in both, or alike in both: nothing to move.
+      const float e = float(cv::norm(f + back)), tol = 5.0f + 0.5f * float(cv::norm(f));
+      float c = std::clamp(2.0f - e / tol, 0.0f, 1.0f) * gate.at<float>(r, x);
+      if (dark.at<uint8_t>(r, x)) c = 0.0f;
+      if (!std::isfinite(f[0]) || !std::isfinite(f[1])) c = 0.0f;
+      float* o = &out.pixels[(size_t(r) * width + x) * 3];
+      o[0] = c * f[0] * float(scale);
+      o[1] = c * f[1] * float(scale);
+      o[2] = c;
+    }
+  return out;
+}
+
+std::vector<std::pair<int, int>> flow_edges(const LightGrid& grid, int neighbours) {
+  std::set<std::pair<int, int>> edges;
+  auto add = [&](int i, int j) {
+    if (i != j) edges.insert({std::min(i, j), std::max(i, j)});
+  };
+  for (const std::array<int, 3>& t : methods::delaunay_triangles(grid))
+    add(t[0], t[1]), add(t[1], t[2]), add(t[0], t[2]);
+  if (neighbours > 0) {
+    std::vector<int> idx(size_t(neighbours) + 1);
+    std::vector<double> dist(idx.size());
+    for (int i = 0; i < grid.size(); ++i) {
+      const int n = grid.knn(grid.index_coord(i), neighbours + 1, idx.data(), dist.data());
+      for (int k = 0; k < n; ++k) add(i, idx[size_t(k)]);
+    }
+  }
+  return {edges.begin(), edges.end()};
+}
+
+Expected<FlowPreparation> prepare_package_flow(
+    const std::filesystem::path& package, int neighbours,
+    const std::function<void(size_t, size_t)>& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  auto pkg = Package::open(package);
+  if (!pkg) return pkg.error();
+  const Manifest& m = pkg->manifest();
+  auto grid = LightGrid::build(m.domain, m.lights);  // sample i is package light i
+  if (!grid) return Error{package.string() + ": " + grid.message()};
+  if (grid->size() < 2) return Error{package.string() + ": one light has no neighbours to flow to"};
+  const std::vector<std::pair<int, int>> edges = flow_edges(*grid, neighbours);
+  FlowPreparation r;
+  r.fields = edges.size();
+  r.scale = flow_scale_for(m.camera);
+  r.width = flow_field_size(m.camera.width, r.scale);
+  r.height = flow_field_size(m.camera.height, r.scale);
+  std::atomic<size_t> done{0};
+  std::mutex mutex;
+  double reliable = 0;
+  Status s = save_flow_fields(package, r.scale, edges, [&](size_t e) -> Expected<Image> {
+    auto a = pkg->image(edges[e].first);
+    if (!a) return a.error();
+    auto b = pkg->image(edges[e].second);
+    if (!b) return b.error();
+    auto f = light_flow_field(**a, **b, r.width, r.height, r.scale);
+    if (!f) return f.error();
+    double sum = 0;
+    for (size_t p = 2; p < f->pixels.size(); p += 3) sum += f->pixels[p];
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      reliable += sum / double(size_t(r.width) * r.height);
+    }
+    if (progress) progress(++done, edges.size());
+    return f;
+  });
+  if (!s) return s.error();
+  r.reliable = edges.empty() ? 0 : reliable / double(edges.size());
+  r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return r;
+}
+
+}  // namespace vlight::lightfield
