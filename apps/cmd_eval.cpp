@@ -182,16 +182,18 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
          // The method column as wide as its longest name ("kernel:24@display").
          int w = 10;
          for (const auto& m : report->methods) w = std::max(w, int(m.method.size()));
-         std::printf("%-*s %9s %9s %7s %9s %10s\n", w, "method", "sRGB8 dB", "linear dB", "SSIM",
-                     "worst dB", "ms/frame");
+         std::printf("%-*s %9s %9s %7s %9s %7s %10s\n", w, "method", "sRGB8 dB", "linear dB",
+                     "SSIM", "worst dB", "ghost %", "ms/frame");
          for (const auto& m : report->methods) {
            if (!m.error.empty()) {
              std::printf("%-*s not available: %s\n", w, m.method.c_str(), m.error.c_str());
              continue;
            }
-           std::printf("%-*s %9.2f %9.2f %7.4f %9.2f %10.4f%s\n", w, m.method.c_str(),
+           char ghost[16] = "-";
+           if (m.ghost) std::snprintf(ghost, sizeof ghost, "%.2f", 100 * *m.ghost);
+           std::printf("%-*s %9.2f %9.2f %7.4f %9.2f %7s %10.4f%s\n", w, m.method.c_str(),
                        m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim,
-                       m.worst_psnr_srgb8_db, m.ms_per_frame, m.pareto ? "  pareto" : "");
+                       m.worst_psnr_srgb8_db, ghost, m.ms_per_frame, m.pareto ? "  pareto" : "");
          }
          if (opt->automatic)
            std::printf("auto: %s: %s\n", report->auto_method.c_str(), report->auto_reason.c_str());

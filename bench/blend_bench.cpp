@@ -208,8 +208,10 @@ void BM_RenderMethod(benchmark::State& state) {
   static FramePackage fp;
   // The last four: knn:4 and kernel each in the other's default space, so that the N/k bound
   // (kernel over N images against knn:k) is read in one working space.
-  static const char* kMethods[] = {"nearest", "knn:4",         "delaunay",     "nearfield",
-                                   "kernel",  "knn:4@display", "kernel@linear"};
+  // flow (last): its fields estimated at start-up from these images (moving sinusoids: most
+  // tiles move, so most pixels take the moved path, not delaunay's blend).
+  static const char* kMethods[] = {"nearest", "knn:4",         "delaunay",      "nearfield",
+                                   "kernel",  "knn:4@display", "kernel@linear", "flow"};
   const char* method = kMethods[state.range(0)];
   RelightOptions o;
   o.method = *parse_method(method);
@@ -228,7 +230,7 @@ void BM_RenderMethod(benchmark::State& state) {
   }
   state.SetLabel(std::string(method) + ", 1920x1080, cone, t=0.25");
 }
-BENCHMARK(BM_RenderMethod)->DenseRange(0, 6)->UseRealTime()->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_RenderMethod)->DenseRange(0, 7)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // A directional package of `n` lights on the upper hemisphere (a spiral), w x h, smooth images
 // that differ per light: the light-space benchmarks' input.
@@ -341,6 +343,61 @@ BENCHMARK(BM_RenderFrame)
     ->Args({8, 1})
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);
+
+// flow against delaunay at 1920x1080 where every pixel moves (issue 13: flow <= 3x delaunay):
+// 9 lights whose images are hard stripes, 5 % and 100 % bright, shifted 3 pixels from light to
+// light, so that every tile of every field moves and no pixel takes delaunay's blend. The
+// fields are estimated at start-up (not timed). range(0): 0 delaunay, 1 flow.
+struct StripesPackage {
+  std::filesystem::path dir;
+  std::unique_ptr<Package> package;
+  StripesPackage() {
+    dir = std::filesystem::temp_directory_path() /
+          ("vlight-bench-stripes-" + std::to_string(::getpid()));
+    Manifest m;
+    m.camera = Camera::from_fov(kWidth, kHeight, 20.0);
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 3; ++x) {
+        LightSample s;
+        s.position = {(x - 1) * 0.2, (y - 1) * 0.2, 0.0};
+        m.lights.push_back(s);
+      }
+    auto w = PackageWriter::begin(dir, m);
+    for (int i = 0; i < 9; ++i) {
+      Image img(kWidth, kHeight, 3);
+      for (int y = 0; y < kHeight; ++y)
+        for (int x = 0; x < kWidth; ++x)
+          for (int c = 0; c < 3; ++c)
+            img.at(x, y, c) =
+                std::sin(0.05f * float(x + 3 * i) + 0.03f * float(y)) > 0 ? 1.0f : 0.05f;
+      (void)w->add_image(i, img);
+    }
+    (void)w->commit();
+    package = std::make_unique<Package>(std::move(*Package::open(dir)));
+  }
+  ~StripesPackage() { std::filesystem::remove_all(dir); }
+};
+
+void BM_RenderFlow(benchmark::State& state) {
+  static StripesPackage sp;
+  RelightOptions o;
+  o.method = *parse_method(state.range(0) ? "flow" : "delaunay");
+  o.ambient_t = 0.25;
+  auto r = Relighter::create(*sp.package, o);
+  VirtualLight l;
+  l.position = {0.07, -0.05, 0.0};  // inside a triangle: three images, three fields
+  l.direction = {0.0, 0.0, 1.0};
+  Image out;
+  (void)r->render(l, &out);
+  for (auto _ : state) {
+    l.position.x += 1e-6;
+    auto info = r->render(l, &out);
+    benchmark::DoNotOptimize(out.pixels.data());
+  }
+  state.SetLabel(std::string(state.range(0) ? "flow" : "delaunay") +
+                 ", 1920x1080, every pixel moving, t=0.25");
+}
+BENCHMARK(BM_RenderFlow)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // The neural method's decoder per frame (issue 18: teacher <= 150 ms at 320x320, <= 3 s at
 // 1920x1080; student <= 25 ms and <= 0.5 s, on 2 cores): vlight's default network, 9 codes and

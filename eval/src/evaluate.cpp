@@ -422,6 +422,11 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   Image prev_truth;
   std::vector<double> pop(nm, -1e300);
   bool have_path = false;
+  // The ghost measure's lit and shadowed levels per query: each pixel's brightest and darkest
+  // luminance over the 4 captured images nearest the query (not the held-out one).
+  auto all_lights = LightGrid::build(pkg.manifest().domain, pkg.manifest().lights);
+  std::vector<double> ghost_sum(nm, 0);
+  int ghost_queries = 0;
   for (int qi = 0; qi < nq; ++qi) {
     const Query& q = report.queries[qi];
     Image reference;
@@ -437,6 +442,28 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       reference = to_float(**img);
     }
     const bool path = q.set == "path";
+    Image lit, dark;
+    if (all_lights) {
+      const LightQuery lq = all_lights->query(q.light);
+      int idx[5];
+      double dist[5];
+      const int n = lq.lit ? all_lights->knn(lq.index_point, 5, idx, dist) : 0;
+      for (int i = 0, used = 0; i < n && used < 4; ++i) {
+        if (o.protocol == Protocol::kLeaveOneOut && idx[i] == q.held_out) continue;
+        auto img = pkg.image(idx[i]);
+        if (!img) return img.error();
+        const Image y = luminance(to_float(**img));
+        if (used++ == 0) {
+          lit = y, dark = y;
+          continue;
+        }
+        for (size_t p = 0; p < y.pixels.size(); ++p) {
+          lit.pixels[p] = std::max(lit.pixels[p], y.pixels[p]);
+          dark.pixels[p] = std::min(dark.pixels[p], y.pixels[p]);
+        }
+      }
+    }
+    if (!lit.empty()) ++ghost_queries;
     for (int k = 0; k < nm; ++k) {
       MethodResult& res = report.methods[k];
       progress.advance();
@@ -476,6 +503,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       sum8[k] += p8;
       sumlin[k] += pl;
       sumssim[k] += quality->ssim;
+      if (!lit.empty()) ghost_sum[k] += ghost_share(out, reference, lit, dark);
       auto& ps = per_set[k][q.set];
       ps[0] += p8, ps[1] += pl, ps[2] += quality->ssim, ps[3] += 1;
       if (res.worst_query < 0 || p8 < res.worst_psnr_srgb8_db)
@@ -505,6 +533,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       for (auto& [name, s] : per_set[k])
         res.per_set[name] = {s[0] / s[3], s[1] / s[3], s[2] / s[3]};
       if (have_path) res.pop = std::max(0.0, pop[k]);
+      if (ghost_queries > 0) res.ghost = ghost_sum[k] / ghost_queries;
     }
     Relighter& r = *relighters[k];
     Image out;
@@ -671,6 +700,7 @@ std::string report_json(const Report& r) {
       e["per_set"] = sets;
       e["worst"] = {{"psnr_srgb8_db", m.worst_psnr_srgb8_db}, {"query", m.worst_query}};
       e["pop"] = m.pop ? nlohmann::json(*m.pop) : nlohmann::json(nullptr);
+      e["ghost_pct"] = m.ghost ? nlohmann::json(100 * *m.ghost) : nlohmann::json(nullptr);
       e["pareto"] = m.pareto;
     }
     e["ms_per_frame"] = m.ms_per_frame;
@@ -704,18 +734,20 @@ std::string report_markdown(const Report& r, const std::string& chart_file) {
                 to_string(r.protocol), r.queries.size(), r.seconds);
   s += buf;
   s += "| method | PSNR sRGB8 (dB) | PSNR linear (dB) | SSIM | worst (dB) | ms/frame | MB held | "
-       "pop | Pareto |\n";
-  s += "|---|---|---|---|---|---|---|---|---|\n";
+       "pop | ghost % | Pareto |\n";
+  s += "|---|---|---|---|---|---|---|---|---|---|\n";
   for (const MethodResult& m : r.methods) {
     if (!m.error.empty()) {
-      s += "| " + m.method + " | not available: " + m.error + " | | | | | | | |\n";
+      s += "| " + m.method + " | not available: " + m.error + " | | | | | | | | |\n";
       continue;
     }
-    std::snprintf(buf, sizeof(buf), "| %s | %.2f | %.2f | %.4f | %.2f | %.2f | %.1f | %s | %s |\n",
-                  m.method.c_str(), m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim,
-                  m.worst_psnr_srgb8_db, m.ms_per_frame, m.bytes_held / 1e6,
-                  m.pop ? (std::to_string(*m.pop).substr(0, 5)).c_str() : "-",
-                  m.pareto ? "yes" : "");
+    char ghost[16] = "-";
+    if (m.ghost) std::snprintf(ghost, sizeof ghost, "%.2f", 100 * *m.ghost);
+    std::snprintf(
+        buf, sizeof(buf), "| %s | %.2f | %.2f | %.4f | %.2f | %.2f | %.1f | %s | %s | %s |\n",
+        m.method.c_str(), m.mean.psnr_srgb8_db, m.mean.psnr_linear_db, m.mean.ssim,
+        m.worst_psnr_srgb8_db, m.ms_per_frame, m.bytes_held / 1e6,
+        m.pop ? (std::to_string(*m.pop).substr(0, 5)).c_str() : "-", ghost, m.pareto ? "yes" : "");
     s += buf;
   }
   if (!r.auto_method.empty()) s += "\n**auto**: " + r.auto_method + ": " + r.auto_reason + ".\n";

@@ -352,4 +352,32 @@ double mean_abs_change_srgb8(const Image& a, const Image& b) {
   return measure(a, b, kCodes).mean_abs_change_srgb8;
 }
 
+Image luminance(const Image& rgb) {
+  Image y(rgb.width, rgb.height, 1);
+  const int ch = rgb.channels;
+  for (size_t p = 0; p < y.pixels.size(); ++p) {
+    const float* v = &rgb.pixels[p * size_t(ch)];
+    const double l = ch >= 3 ? 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2] : v[0];
+    y.pixels[p] = std::isfinite(l) ? float(l) : 0.0f;
+  }
+  return y;
+}
+
+double ghost_share(const Image& predicted, const Image& reference, const Image& lit,
+                   const Image& dark) {
+  if (!comparable(predicted, reference) || lit.width != predicted.width ||
+      lit.height != predicted.height || dark.width != lit.width || dark.height != lit.height ||
+      lit.channels != 1 || dark.channels != 1)
+    return kNaN;
+  const Image yp = luminance(predicted), yr = luminance(reference);
+  size_t ghosts = 0;
+  for (size_t p = 0; p < yp.pixels.size(); ++p) {
+    const double hi = lit.pixels[p], lo = dark.pixels[p];
+    if (!(hi > 1e-6 && lo < 0.5 * hi)) continue;  // not contested
+    const double at = (yr.pixels[p] - lo) / (hi - lo), ap = (yp.pixels[p] - lo) / (hi - lo);
+    if ((at <= 0.15 || at >= 0.85) && ap >= 0.25 && ap <= 0.75) ++ghosts;
+  }
+  return yp.pixels.empty() ? 0.0 : double(ghosts) / double(yp.pixels.size());
+}
+
 }  // namespace vlight::eval

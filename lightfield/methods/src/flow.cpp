@@ -90,6 +90,32 @@ class Flow final : public FrameProducer {
     for (const std::string& e : errors)
       if (!e.empty()) return Error{e};
     for (size_t k = 0; k < missing.size(); ++k) fields_[missing[k]] = {&computed_[k], 1.0f};
+    // Per field, its tiles of kTile x kTile field pixels that move anything (with the tiles
+    // around them: bilinear sampling reads a pixel beyond): the rest of a frame is delaunay's
+    // blend, at its speed.
+    tiles_x_ = (field_w_ + kTile - 1) / kTile, tiles_y_ = (field_h_ + kTile - 1) / kTile;
+    for (std::vector<float>& d : displacement_) d.assign(size_t(field_w_) * field_h_ * 2, 0.0f);
+    for (auto& [pair, field] : fields_) {
+      std::vector<uint8_t>& moving = moving_[field.image];
+      if (!moving.empty()) continue;
+      std::vector<uint8_t> any(size_t(tiles_x_) * tiles_y_, 0);
+      const HalfImage& f = *field.image;
+      for (int y = 0; y < f.height; ++y)
+        for (int x = 0; x < f.width; ++x) {
+          const uint16_t* v = &f.pixels[(size_t(y) * f.width + x) * 3];
+          if (std::abs(half_to_float(v[0])) > 1e-3f || std::abs(half_to_float(v[1])) > 1e-3f)
+            any[size_t(y / kTile) * tiles_x_ + x / kTile] = 1;
+        }
+      moving.assign(any.size(), 0);
+      for (int ty = 0; ty < tiles_y_; ++ty)
+        for (int tx = 0; tx < tiles_x_; ++tx)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int dx = -1; dx <= 1; ++dx) {
+              const int y = ty + dy, x = tx + dx;
+              if (y >= 0 && x >= 0 && y < tiles_y_ && x < tiles_x_ && any[size_t(y) * tiles_x_ + x])
+                moving[size_t(ty) * tiles_x_ + tx] = 1;
+            }
+    }
     // The reference that keeps texture and outlines in place: each pixel's brightest value
     // over the images (the images' content is moved as a ratio to it).
     Image top(width_, height_, 3);
@@ -113,14 +139,16 @@ class Flow final : public FrameProducer {
       stand_in = stand_in || use != w.sample;
       auto img = source_.image(use);
       if (!img) return img.error();
-      Input& in = inputs_[count_++];
+      Input& in = inputs_[count_];
       in.sample = use;
       in.image = *img;
       in.share = float(w.weight);
       const glm::dvec3 s = source_.scale(use, light);
+      BlendInput& plain = plain_[count_++];
+      plain.pixels = (*img)->pixels.data();
       for (int c = 0; c < 3; ++c) {
         const float v = float(w.weight * s[c]);
-        in.weight[c] = std::isfinite(v) ? v : 0.0f;
+        in.weight[c] = plain.weight[c] = std::isfinite(v) ? v : 0.0f;
       }
     }
     // The fields between the selected images (none with a stand-in: its fields are another's).
@@ -134,45 +162,101 @@ class Flow final : public FrameProducer {
         if (it == fields_.end()) continue;  // not joined by the triangulation: no motion
         e.field = it->second.image;
         e.sign = (a < b ? 1.0f : -1.0f) * it->second.sign;
+        e.moving = moving_.at(e.field).data();
       }
+    // Each image's displacement at the fields' pixels, d_i = sum_j w_j F_ij (full-resolution
+    // pixels), in parallel over the field's rows.
+    for (int i = 0; i < count_; ++i) {
+      moved_[i] = false;
+      for (int j = 0; j < count_; ++j) moved_[i] = moved_[i] || edges_[i][j].field;
+    }
+    tbb::parallel_for(0, field_h_, [&](int y) {
+      for (int i = 0; i < count_; ++i) {
+        if (!moved_[i]) continue;
+        float* d = &displacement_[size_t(i)][size_t(y) * field_w_ * 2];
+        std::fill(d, d + size_t(field_w_) * 2, 0.0f);
+        for (int j = 0; j < count_; ++j) {
+          const Edge& e = edges_[i][j];
+          if (!e.field) continue;
+          const float w = inputs_[j].share * e.sign;
+          const uint16_t* f = &e.field->pixels[size_t(y) * field_w_ * 3];
+          for (int x = 0; x < field_w_; ++x) {
+            d[2 * x] += w * half_to_float(f[3 * x]);
+            d[2 * x + 1] += w * half_to_float(f[3 * x + 1]);
+          }
+        }
+      }
+    });
     return {};
   }
 
   void fill_rows(int y0, int y1, float* S) const override {
     const float inv = 1.0f / float(scale_);
+    const int span = kTile * scale_;  // output pixels a tile column covers
     for (int y = y0; y < y1; ++y) {
       float* out = S + size_t(y) * width_ * 3;
       const float fy = (float(y) + 0.5f) * inv - 0.5f;
-      for (int x = 0; x < width_; ++x) {
-        const float fx = (float(x) + 0.5f) * inv - 0.5f;
-        // Each pair's motion at x, once: F_ij (and F_ji = -F_ij).
-        float motion[3][3][2] = {};
+      const int ty = std::clamp(int(fy) / kTile, 0, tiles_y_ - 1);
+      for (int x0 = 0; x0 < width_; x0 += span) {
+        const int x1 = std::min(x0 + span, width_), tx = std::min(x0 / span, tiles_x_ - 1);
+        bool moves = false;
         for (int i = 0; i < count_; ++i)
-          for (int j = i + 1; j < count_; ++j) {
-            const Edge& e = edges_[i][j];
-            if (!e.field) continue;
-            float f[2];
-            bilinear(*e.field, fx, fy, 0, 2, f);
-            motion[i][j][0] = e.sign * f[0], motion[i][j][1] = e.sign * f[1];
-            motion[j][i][0] = -motion[i][j][0], motion[j][i][1] = -motion[i][j][1];
-          }
-        float rgb[3] = {0, 0, 0}, here[3];
-        bilinear(reference_, float(x), float(y), 0, 3, here);
-        for (int i = 0; i < count_; ++i) {
-          float dx = 0, dy = 0;
-          for (int j = 0; j < count_; ++j)
-            dx += inputs_[j].share * motion[i][j][0], dy += inputs_[j].share * motion[i][j][1];
-          float v[3], r[3];
-          bilinear(*inputs_[i].image, float(x) - dx, float(y) - dy, 0, 3, v);
-          if (dx != 0 || dy != 0) {
-            bilinear(reference_, float(x) - dx, float(y) - dy, 0, 3, r);
-            for (int c = 0; c < 3; ++c)
-              if (r[c] > 1e-6f) v[c] *= here[c] / r[c];
-          }
-          for (int c = 0; c < 3; ++c) rgb[c] += inputs_[i].weight[c] * v[c];
+          for (int j = i + 1; j < count_; ++j)
+            moves =
+                moves || (edges_[i][j].field && edges_[i][j].moving[size_t(ty) * tiles_x_ + tx]);
+        if (!moves) {  // delaunay's blend
+          blend_span(plain_, count_, (size_t(y) * width_ + x0) * 3, (size_t(y) * width_ + x1) * 3,
+                     S);
+          continue;
         }
-        for (int c = 0; c < 3; ++c) out[3 * x + c] = rgb[c];
+        moving_pixels(y, fy, x0, x1, out);
       }
+    }
+  }
+
+  // Pixels [x0, x1) of row y (field row fy), moved: out is the row's first pixel. Each image is
+  // read at the nearest pixel to x - d_i(x) (d_i bilinear in the field), as a ratio to the
+  // reference there, times the reference here.
+  void moving_pixels(int y, float fy, int x0, int x1, float* out) const {
+    const float inv = 1.0f / float(scale_);
+    const float cy = std::clamp(fy, 0.0f, float(field_h_ - 1));
+    const int r0 = int(cy), r1 = std::min(r0 + 1, field_h_ - 1);
+    const float ay = cy - float(r0);
+    const uint16_t* ref = reference_.pixels.data();
+    for (int x = x0; x < x1; ++x) {
+      const float cx = std::clamp((float(x) + 0.5f) * inv - 0.5f, 0.0f, float(field_w_ - 1));
+      const int c0 = int(cx), c1 = std::min(c0 + 1, field_w_ - 1);
+      const float ax = cx - float(c0);
+      const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay), w10 = (1 - ax) * ay,
+                  w11 = ax * ay;
+      const size_t here = (size_t(y) * width_ + x) * 3;
+      float rgb[3] = {0, 0, 0};
+      for (int i = 0; i < count_; ++i) {
+        const uint16_t* img = inputs_[i].image->pixels.data();
+        size_t at = here;
+        if (moved_[i]) {
+          const float* d = displacement_[size_t(i)].data();
+          const size_t f00 = (size_t(r0) * field_w_ + c0) * 2,
+                       f01 = (size_t(r0) * field_w_ + c1) * 2;
+          const size_t f10 = (size_t(r1) * field_w_ + c0) * 2,
+                       f11 = (size_t(r1) * field_w_ + c1) * 2;
+          const float dx = w00 * d[f00] + w01 * d[f01] + w10 * d[f10] + w11 * d[f11];
+          const float dy =
+              w00 * d[f00 + 1] + w01 * d[f01 + 1] + w10 * d[f10 + 1] + w11 * d[f11 + 1];
+          const int sx = std::clamp(int(std::lround(float(x) - dx)), 0, width_ - 1);
+          const int sy = std::clamp(int(std::lround(float(y) - dy)), 0, height_ - 1);
+          at = (size_t(sy) * width_ + sx) * 3;
+        }
+        for (int c = 0; c < 3; ++c) {
+          float v = half_to_float(img[at + c]);
+          if (at != here) {
+            const float r = half_to_float(ref[at + c]);
+            if (r > 1e-6f) v *= half_to_float(ref[here + c]) / r;
+          }
+          rgb[c] += inputs_[i].weight[c] * v;
+        }
+      }
+      for (int c = 0; c < 3; ++c) out[3 * x + c] = rgb[c];
     }
   }
 
@@ -196,7 +280,9 @@ class Flow final : public FrameProducer {
   struct Edge {
     const HalfImage* field = nullptr;
     float sign = 1.0f;
+    const uint8_t* moving = nullptr;  // its tiles that move anything
   };
+  static constexpr int kTile = 8;
   ImageSource source_;
   std::unique_ptr<Interpolant> interpolant_;
   const std::vector<int>& to_package_;
@@ -204,6 +290,11 @@ class Flow final : public FrameProducer {
   std::map<std::pair<int, int>, Field> fields_;  // grid sample pairs (i < j)
   std::deque<HalfImage> computed_;
   HalfImage reference_;
+  std::map<const HalfImage*, std::vector<uint8_t>> moving_;  // per field, its moving tiles
+  int tiles_x_ = 1, tiles_y_ = 1;
+  BlendInput plain_[3];
+  std::vector<float> displacement_[3];  // per selected image, (dx, dy) at each field pixel
+  bool moved_[3] = {false, false, false};
   Input inputs_[3];
   Edge edges_[3][3];
   int count_ = 0;

@@ -55,6 +55,18 @@ cv::Vec2f sample(const cv::Mat& f, float x, float y) {
   return (a * (1 - ax) + b * ax) * (1 - ay) + (c * (1 - ax) + d * ax) * ay;
 }
 
+// Bilinear sample of an 8-bit image at (x, y), clamped to its edge.
+float sample8(const cv::Mat& m, float x, float y) {
+  x = std::clamp(x, 0.0f, float(m.cols - 1));
+  y = std::clamp(y, 0.0f, float(m.rows - 1));
+  const int x0 = int(x), y0 = int(y);
+  const int x1 = std::min(x0 + 1, m.cols - 1), y1 = std::min(y0 + 1, m.rows - 1);
+  const float ax = x - float(x0), ay = y - float(y0);
+  const float top = float(m.at<uint8_t>(y0, x0)) * (1 - ax) + float(m.at<uint8_t>(y0, x1)) * ax;
+  const float bottom = float(m.at<uint8_t>(y1, x0)) * (1 - ax) + float(m.at<uint8_t>(y1, x1)) * ax;
+  return top * (1 - ay) + bottom * ay;
+}
+
 }  // namespace
 
 Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int width, int height,
@@ -106,6 +118,14 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
       // twice that, not at all. Dark in both, or alike in both: nothing to move.
       const float e = float(cv::norm(f + back)), tol = 5.0f + 0.5f * float(cv::norm(f));
       float c = std::clamp(2.0f - e / tol, 0.0f, 1.0f) * gate.at<float>(r, x);
+      // And the motion must explain the change: b's picture read where the motion says a's
+      // content went must match a's better than b's picture read in place, reliable when it
+      // halves the mismatch, not at all when it does not lower it (a change of shading, a
+      // highlight that grows, is not a motion).
+      const float moved = std::abs(float(qa.at<uint8_t>(r, x)) -
+                                   sample8(qb, float(x) + f[0], float(r) + f[1])),
+                  still = std::abs(float(qa.at<uint8_t>(r, x)) - float(qb.at<uint8_t>(r, x)));
+      c *= std::clamp(2.0f - 2.0f * moved / std::max(still, 0.25f), 0.0f, 1.0f);
       if (dark.at<uint8_t>(r, x)) c = 0.0f;
       if (!std::isfinite(f[0]) || !std::isfinite(f[1])) c = 0.0f;
       float* o = &out.pixels[(size_t(r) * width + x) * 3];

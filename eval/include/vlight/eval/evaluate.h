@@ -90,6 +90,8 @@ struct MethodResult {
   lightfield::MethodTuning tuning;  // what it chose on the whole package (kernel's width)
   uint64_t bytes_held = 0;          // the method's own buffers plus the images it loaded
   std::optional<double> pop;        // path: largest excess frame-to-frame change (0..255)
+  // Mean ghost_share (metrics.h) over the queries, 0..1: half shadows where the truth has none.
+  std::optional<double> ghost;
   std::vector<CaseResult> cases;
   bool pareto = false;
 };

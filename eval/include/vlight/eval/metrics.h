@@ -56,4 +56,16 @@ double ssim_luminance(const lightfield::Image& predicted, const lightfield::Imag
 // the frame-to-frame change used by the stability measure.
 double mean_abs_change_srgb8(const lightfield::Image& a, const lightfield::Image& b);
 
+// Ghosts (issue 13): the share of pixels, 0..1, that the prediction shows partly dark where the
+// truth is not. `lit` and `dark` are each pixel's brightest and darkest luminance over the
+// captured images nearest the query: where dark < lit / 2 a neighbour shadows the pixel and
+// another lights it (a contested pixel). On a contested pixel, with a = (Y - dark) / (lit - dark)
+// the position of a luminance between the two, a ghost is a prediction with a in [0.25, 0.75]
+// (a half shadow: a cross-fade of a lit and a shadowed capture) where the truth has a <= 0.15 or
+// >= 0.85 (fully shadowed or fully lit). NaN for images of different sizes.
+double ghost_share(const lightfield::Image& predicted, const lightfield::Image& reference,
+                   const lightfield::Image& lit, const lightfield::Image& dark);
+// A luminance image (1 channel) of an RGB image, for ghost_share's lit and dark.
+lightfield::Image luminance(const lightfield::Image& rgb);
+
 }  // namespace vlight::eval
