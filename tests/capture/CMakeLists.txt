@@ -10,7 +10,7 @@ vlight_add_test(capture_integration_tests
   LABELS integration)
 vlight_add_test(relight_accuracy_tests
   SOURCES relight_accuracy_test.cpp
-  LIBS vlight::capture
+  LIBS vlight::capture vlight::eval
   LABELS integration)
 vlight_add_test(rti_icon_tests
   SOURCES rti_icon_test.cpp

@@ -3,6 +3,8 @@
 // beat the paper's nearest selection by a measured margin.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <map>
 
@@ -10,6 +12,7 @@
 #include "test_support.h"
 #include "vlight/capture/plan.h"
 #include "vlight/capture/synth.h"
+#include "vlight/eval/metrics.h"
 #include "vlight/lightfield/relighter.h"
 
 namespace vlight::test {
@@ -23,6 +26,9 @@ constexpr double kDelaunayMarginDb = 1.5;  // measured 2.45 dB (25.02 vs 22.57)
 constexpr double kKnnMarginDb = 1.5;       // measured 2.36 dB (24.93 vs 22.57)
 // Off the plane (the flashlight case), nearfield over the paper's knn:4 selection.
 constexpr double kNearfieldMarginDb = 5.0;  // measured 7.87 dB (21.50 vs 13.63)
+// flow over nearest at the midpoints, and its ghost share against delaunay's.
+constexpr double kFlowMarginDb = 4.0;    // measured 7.68 dB (30.25 vs 22.57)
+constexpr double kFlowGhostShare = 0.5;  // of delaunay's, at most; measured 0.30 (1.25 vs 4.14 %)
 // nearfield with the package's depth map over nearfield on the proxy plane.
 constexpr double kDepthMarginDb = 0.3;  // measured 0.80 dB (21.50 vs 20.70)
 
@@ -100,7 +106,7 @@ Package* RelightAccuracy::package_ = nullptr;
 SynthRenderer* RelightAccuracy::truth_ = nullptr;
 
 TEST_F(RelightAccuracy, AtAGridPointReproducesTheCapturedImage) {
-  for (const char* m : {"nearest", "knn:4", "delaunay"}) {
+  for (const char* m : {"nearest", "knn:4", "delaunay", "flow"}) {
     Relighter r = relighter(m);
     Image out;
     for (int i = 0; i < package_->size(); i += 9) {
@@ -148,6 +154,47 @@ TEST_F(RelightAccuracy, AtGridMidpointsInterpolationBeatsNearest) {
   // the measured ones so that the test is stable, and far above zero so that it can fail.
   EXPECT_GT(mean_psnr["delaunay"], mean_psnr["nearest"] + kDelaunayMarginDb);
   EXPECT_GT(mean_psnr["knn:4"], mean_psnr["nearest"] + kKnnMarginDb);
+}
+
+// flow moves the shadows between captured lights: at the midpoints it beats nearest by more
+// than any blend does, and shows at most half of delaunay's ghosts (eval::ghost_share, the lit
+// and shadowed levels from the 4 captured images nearest each midpoint).
+TEST_F(RelightAccuracy, AtGridMidpointsFlowMovesTheShadows) {
+  const auto mids = midpoints();
+  std::map<std::string, double> mean_psnr, ghost;
+  Relighter methods[] = {relighter("nearest"), relighter("delaunay"), relighter("flow")};
+  const char* names[] = {"nearest", "delaunay", "flow"};
+  for (const glm::dvec3& q : mids) {
+    const Image truth = truth_->render(point_light(q));
+    std::vector<std::pair<double, int>> near;
+    for (size_t i = 0; i < plan_->positions.size(); ++i)
+      near.push_back({glm::length(plan_->positions[i] - q), int(i)});
+    std::sort(near.begin(), near.end());
+    Image lit, dark;
+    for (int k = 0; k < 4; ++k) {
+      const Image y = eval::luminance(to_float(**package_->image(near[size_t(k)].second)));
+      if (k == 0) {
+        lit = dark = y;
+        continue;
+      }
+      for (size_t p = 0; p < y.pixels.size(); ++p) {
+        lit.pixels[p] = std::max(lit.pixels[p], y.pixels[p]);
+        dark.pixels[p] = std::min(dark.pixels[p], y.pixels[p]);
+      }
+    }
+    for (int m = 0; m < 3; ++m) {
+      Image out;
+      ASSERT_TRUE(methods[m].render(point_light(q), &out).ok());
+      for (float v : out.pixels) ASSERT_TRUE(std::isfinite(v)) << names[m];
+      mean_psnr[names[m]] += psnr_srgb8(out, truth) / double(mids.size());
+      ghost[names[m]] += eval::ghost_share(out, truth, lit, dark) / double(mids.size());
+    }
+  }
+  for (const char* m : names)
+    std::printf("midpoints (%zu, 160x120): %-9s mean %.2f dB, ghosts %.2f %% of the pixels\n",
+                mids.size(), m, mean_psnr[m], 100 * ghost[m]);
+  EXPECT_GT(mean_psnr["flow"], mean_psnr["nearest"] + kFlowMarginDb);
+  EXPECT_LT(ghost["flow"], kFlowGhostShare * ghost["delaunay"]);
 }
 
 // The flashlight case: lights off the plane, between it and the object, with cones. The paper's

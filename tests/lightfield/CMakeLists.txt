@@ -1,6 +1,7 @@
 vlight_add_test(lightfield_tests
   SOURCES
     blend_test.cpp
+    flow_test.cpp
     compositor_test.cpp
     frame_driver_test.cpp
     interpolants_test.cpp

@@ -175,14 +175,16 @@ class Flow final : public FrameProducer {
         if (!moved_[i]) continue;
         float* d = &displacement_[size_t(i)][size_t(y) * field_w_ * 2];
         std::fill(d, d + size_t(field_w_) * 2, 0.0f);
+        // The motion scaled by its reliability: an unreliable one moves nothing.
         for (int j = 0; j < count_; ++j) {
           const Edge& e = edges_[i][j];
           if (!e.field) continue;
           const float w = inputs_[j].share * e.sign;
           const uint16_t* f = &e.field->pixels[size_t(y) * field_w_ * 3];
           for (int x = 0; x < field_w_; ++x) {
-            d[2 * x] += w * half_to_float(f[3 * x]);
-            d[2 * x + 1] += w * half_to_float(f[3 * x + 1]);
+            const float k = w * half_to_float(f[3 * x + 2]);
+            d[2 * x] += k * half_to_float(f[3 * x]);
+            d[2 * x + 1] += k * half_to_float(f[3 * x + 1]);
           }
         }
       }
@@ -249,7 +251,7 @@ class Flow final : public FrameProducer {
         }
         for (int c = 0; c < 3; ++c) {
           float v = half_to_float(img[at + c]);
-          if (at != here) {
+          if (at != here) {  // the moved read, as a ratio to the reference there, times it here
             const float r = half_to_float(ref[at + c]);
             if (r > 1e-6f) v *= half_to_float(ref[here + c]) / r;
           }
@@ -293,7 +295,8 @@ class Flow final : public FrameProducer {
   std::map<const HalfImage*, std::vector<uint8_t>> moving_;  // per field, its moving tiles
   int tiles_x_ = 1, tiles_y_ = 1;
   BlendInput plain_[3];
-  std::vector<float> displacement_[3];  // per selected image, (dx, dy) at each field pixel
+  // Per selected image, at each field pixel: its displacement (dx, dy).
+  std::vector<float> displacement_[3];
   bool moved_[3] = {false, false, false};
   Input inputs_[3];
   Edge edges_[3][3];

@@ -106,32 +106,46 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
   // sample scene's random query set, README "flow").
   cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
   dis->setPatchSize(4);
-  cv::Mat ab, ba;
-  dis->calc(qa, qb, ab);  // qa(x) ~ qb(x + ab(x))
-  dis->calc(qb, qa, ba);
+  // Two estimates, of the pictures as they are (thin slivers of moving shadow) and blurred by
+  // kBlur pixels (broad uniform shadows, whose insides have nothing to match): each pixel keeps
+  // the more reliable.
+  constexpr double kBlur = 5.0;
+  cv::Mat qa_blur, qb_blur;
+  cv::GaussianBlur(qa, qa_blur, cv::Size(0, 0), kBlur);
+  cv::GaussianBlur(qb, qb_blur, cv::Size(0, 0), kBlur);
+  cv::Mat ab[2], ba[2];
+  dis->calc(qa, qb, ab[0]);  // qa(x) ~ qb(x + ab(x))
+  dis->calc(qb, qa, ba[0]);
+  dis->calc(qa_blur, qb_blur, ab[1]);
+  dis->calc(qb_blur, qa_blur, ba[1]);
   Image out(width, height, 3);
   for (int r = 0; r < height; ++r)
     for (int x = 0; x < width; ++x) {
-      const cv::Vec2f f = ab.at<cv::Vec2f>(r, x);
-      const cv::Vec2f back = sample(ba, float(x) + f[0], float(r) + f[1]);
-      // Consistent within tol (5 pixels of the field and half the motion): reliable; beyond
-      // twice that, not at all. Dark in both, or alike in both: nothing to move.
-      const float e = float(cv::norm(f + back)), tol = 5.0f + 0.5f * float(cv::norm(f));
-      float c = std::clamp(2.0f - e / tol, 0.0f, 1.0f) * gate.at<float>(r, x);
-      // And the motion must explain the change: b's picture read where the motion says a's
-      // content went must match a's better than b's picture read in place, reliable when it
-      // halves the mismatch, not at all when it does not lower it (a change of shading, a
-      // highlight that grows, is not a motion).
-      const float moved = std::abs(float(qa.at<uint8_t>(r, x)) -
-                                   sample8(qb, float(x) + f[0], float(r) + f[1])),
-                  still = std::abs(float(qa.at<uint8_t>(r, x)) - float(qb.at<uint8_t>(r, x)));
-      c *= std::clamp(2.0f - 2.0f * moved / std::max(still, 0.25f), 0.0f, 1.0f);
-      if (dark.at<uint8_t>(r, x)) c = 0.0f;
-      if (!std::isfinite(f[0]) || !std::isfinite(f[1])) c = 0.0f;
       float* o = &out.pixels[(size_t(r) * width + x) * 3];
-      o[0] = c * f[0] * float(scale);
-      o[1] = c * f[1] * float(scale);
-      o[2] = c;
+      o[0] = o[1] = o[2] = 0.0f;
+      if (dark.at<uint8_t>(r, x)) continue;  // dark in both: nothing to move
+      for (int k = 0; k < 2; ++k) {
+        const cv::Vec2f f = ab[k].at<cv::Vec2f>(r, x);
+        if (!std::isfinite(f[0]) || !std::isfinite(f[1])) continue;
+        const cv::Vec2f back = sample(ba[k], float(x) + f[0], float(r) + f[1]);
+        // Consistent within tol (5 pixels of the field and half the motion): reliable; beyond
+        // twice that, not at all. Alike in both (the gate): nothing to move.
+        const float e = float(cv::norm(f + back)), tol = 5.0f + 0.5f * float(cv::norm(f));
+        float c = std::clamp(2.0f - e / tol, 0.0f, 1.0f) * gate.at<float>(r, x);
+        // And the motion must explain the change: b's picture read where the motion says a's
+        // content went must match a's better than b's picture read in place, reliable when it
+        // halves the mismatch, not at all when it does not lower it (a change of shading, a
+        // highlight that grows, is not a motion).
+        const float moved = std::abs(float(qa.at<uint8_t>(r, x)) -
+                                     sample8(qb, float(x) + f[0], float(r) + f[1])),
+                    still = std::abs(float(qa.at<uint8_t>(r, x)) - float(qb.at<uint8_t>(r, x)));
+        c *= std::clamp(2.0f - 2.0f * moved / std::max(still, 0.25f), 0.0f, 1.0f);
+        if (c > o[2]) {
+          o[0] = f[0] * float(scale);
+          o[1] = f[1] * float(scale);
+          o[2] = c;
+        }
+      }
     }
   return out;
 }
