@@ -203,6 +203,18 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
          j[planar ? "position_max" : "direction_max"] = to_json(hi);
          j["ambient"] = m.ambient ? m.ambient->file : "mean of the images";
          j["depth"] = m.depth ? nlohmann::json(m.depth->file) : nlohmann::json(nullptr);
+         uint64_t flow_bytes = 0;
+         if (m.flow) {
+           for (const FlowEdge& e : m.flow->edges) flow_bytes += e.entry.bytes;
+           j["flow"] = {{"fields", m.flow->edges.size()},
+                        {"width", m.flow->width},
+                        {"height", m.flow->height},
+                        {"scale", m.flow->scale},
+                        {"bytes", flow_bytes},
+                        {"created", m.flow->created}};
+         } else {
+           j["flow"] = nullptr;
+         }
          j["image_bytes"] = bytes;
          j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
          j["capture"] = {{"plan", m.capture_plan},
@@ -235,6 +247,11 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
                m.domain.object_center.x, m.domain.object_center.y, m.domain.object_center.z,
                m.ambient ? m.ambient->file.c_str() : "mean of the images",
                m.capture_created.c_str(), m.capture_device.c_str(), m.capture_plan.c_str());
+           if (m.flow)
+             std::printf(
+                 "  flow     %zu fields of %dx%d (1/%d), %.1f MB, %s (vlight prepare --flow)\n",
+                 m.flow->edges.size(), m.flow->width, m.flow->height, m.flow->scale,
+                 flow_bytes / 1e6, m.flow->created.c_str());
            if (rec) {
              std::printf(
                  "  method   %s (recommended: %.2f dB %s over %d queries, %.2f ms per "

@@ -401,7 +401,7 @@ BENCHMARK(BM_RenderFlow)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillis
 
 // The neural method's decoder per frame (issue 18: teacher <= 150 ms at 320x320, <= 3 s at
 // 1920x1080; student <= 25 ms and <= 0.5 s, on 2 cores): vlight's default network, 9 codes and
-// 16 cubic light terms, the teacher 25-50-50-50-3 (range(2) = 0) or the student 25-32-32-3
+// 16 cubic light terms, the teacher 25-50-50-50-3 (range(2) = 0) or the student 25-32-32-32-3
 // (range(2) = 1); random weights, through FittedModel::evaluate (decoder, sRGB decode, TBB).
 // VLIGHT_BENCH_NEURAL_MODEL=M.exr times a trained model file instead: trained models measured
 // here decode about twice as fast as these random weights (README "neural").
@@ -435,7 +435,7 @@ void BM_NeuralDecode(benchmark::State& state) {
     return out;
   };
   n.decoder = layers({25, 50, 50, 50, 3});
-  n.student = layers({25, 32, 32, 3});
+  n.student = layers({25, 32, 32, 32, 3});
   if (const char* f = std::getenv("VLIGHT_BENCH_NEURAL_MODEL")) {  // a trained model instead
     auto trained = read_model_exr(f);
     if (trained) m = std::move(*trained);
@@ -449,7 +449,7 @@ void BM_NeuralDecode(benchmark::State& state) {
     benchmark::DoNotOptimize(out.pixels.data());
   }
   state.SetLabel(std::to_string(w) + "x" + std::to_string(h) + ", 9 codes, " +
-                 (student ? "student 25-32-32-3" : "teacher 25-50-50-50-3"));
+                 (student ? "student 25-32-32-32-3" : "teacher 25-50-50-50-3"));
 }
 BENCHMARK(BM_NeuralDecode)
     ->Args({320, 320, 0})

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: installs what is missing, builds, synthesises the sample
-# dataset on the naemura2002 grid, relights it along the sample flashlight path, and writes the
-# frames and a contact sheet. Prints where everything is.
+# dataset on the naemura2002 grid, prepares its flow fields, measures three methods against the
+# scene's ground truth and keeps the best, relights the package with it along the sample
+# flashlight path, and writes the frames and a contact sheet. Prints where everything is.
 #
 #   bash scripts/demo.sh [--no-install] [--no-build] [--size WxH] [--out DIR]
 set -euo pipefail
@@ -24,8 +25,12 @@ mkdir -p "$out"
 
 "$vlight" capture plan --preset naemura2002 -o "$out/plan.json" --draw "$out/plan.png"
 "$vlight" capture synth --plan "$out/plan.json" ${size:+--size "$size"} -o "$out/sample.vlight"
+"$vlight" prepare "$out/sample.vlight" --flow  # the flow method's fields (moving shadows)
 "$vlight" check "$out/sample.vlight"
-"$vlight" render "$out/sample.vlight" --path "$root/samples/flashlight_path.csv" -o "$out/frames"  # the defaults: delaunay, t = 0.25
+# Measure delaunay, nearfield and flow against the scene's ground truth and keep the best in the
+# package; the render below uses it (t = 0.25).
+"$vlight" eval "$out/sample.vlight" --truth-scene sample --methods delaunay,nearfield,flow --auto --save -q
+"$vlight" render "$out/sample.vlight" --path "$root/samples/flashlight_path.csv" -o "$out/frames"
 
 echo
 echo "capture plan:  $out/plan.json (drawing $out/plan.png)"

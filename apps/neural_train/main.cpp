@@ -39,13 +39,15 @@ struct Options {
   unsigned seed = 1;
   double time_budget_s = 0;  // 0 = none
   double learning_rate = 3e-3;
-  std::string light_input = "cubic";    // or "uv"
-  int student_hidden = 32;              // the width of the student's hidden layers (0: none)
-  int student_layers = 2;               // its hidden layers
-  int student_steps = 8000;             // its optimiser steps
-  double student_learning_rate = 3e-2;  // measured on the glossy sphere (README "neural")
-  bool resume = false;                  // continue from OUTPUT.checkpoint
-  std::string student_of;               // distil a student for this trained model only
+  std::string light_input = "cubic";  // or "uv"
+  int student_hidden = 32;            // the width of the student's hidden layers (0: none)
+  int student_layers = 3;             // its hidden layers
+  int student_steps = 8000;           // its optimiser steps
+  // Measured on a tuning stone (README "neural"): 3 x 32 at 1e-2 within 0.5 dB of its
+  // teacher where 2 x 32 at 3e-2 (the first choice) lost 17 dB and at 1e-2 2.5 dB.
+  double student_learning_rate = 1e-2;
+  bool resume = false;     // continue from OUTPUT.checkpoint
+  std::string student_of;  // distil a student for this trained model only
   bool json = false, quiet = false;
   lf::NeuralLightInput input() const {
     return light_input == "uv" ? lf::NeuralLightInput::kUv : lf::NeuralLightInput::kCubic;

@@ -622,6 +622,9 @@ std::vector<std::string> auto_candidates(const Package& package,
     if (n == "kernel:24" && package.size() <= 25) continue;
     if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
   }
+  // flow when the package keeps its fields (vlight prepare --flow): estimating them for every
+  // leave-one-out layout would take minutes.
+  if (package.manifest().flow) names.push_back("flow");
   if (!model_file.empty()) {
     names.push_back("neural");
     auto model = read_model_exr(model_file);  // unreadable: neural reports why

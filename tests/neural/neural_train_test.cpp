@@ -77,7 +77,7 @@ TEST_F(NeuralTrain, ASeedGivesTheSameModelAndTheDecoderMatchesLibtorch) {
   EXPECT_EQ(ma->neural.codes, mb->neural.codes);
   for (size_t i = 0; i < ma->neural.decoder.size(); ++i)
     EXPECT_EQ(ma->neural.decoder[i].weights, mb->neural.decoder[i].weights) << i;
-  ASSERT_EQ(ma->neural.student.size(), 3u);  // the student too
+  ASSERT_EQ(ma->neural.student.size(), 4u);  // the student too (3 hidden layers)
   for (size_t i = 0; i < 3; ++i)
     EXPECT_EQ(ma->neural.student[i].weights, mb->neural.student[i].weights) << i;
   EXPECT_NE(ma->neural.codes, mc->neural.codes);             // another seed, another model
@@ -278,7 +278,7 @@ TEST_F(NeuralTrain, AStudentIsDistilledForAModelTrainedBefore) {
   auto ma = lightfield::read_model_exr(old), mb = lightfield::read_model_exr(with);
   ASSERT_TRUE(ma.ok() && mb.ok());
   EXPECT_TRUE(ma->neural.student.empty());
-  ASSERT_EQ(mb->neural.student.size(), 3u);
+  ASSERT_EQ(mb->neural.student.size(), 4u);
   EXPECT_EQ(mb->neural.student[0].in, 11);  // 9 codes and (lu, lv)
   EXPECT_EQ(mb->neural.codes, ma->neural.codes);
   EXPECT_EQ(mb->neural.decoder[2].weights, ma->neural.decoder[2].weights);

@@ -9,6 +9,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <deque>
 #include <map>
@@ -19,24 +20,13 @@
 namespace vlight::lightfield::methods {
 namespace {
 
-// Bilinear sample of interleaved half-float channels [c0, c0 + n) at (x, y), clamped to the
-// image; `out` gets n floats.
-inline void bilinear(const HalfImage& im, float x, float y, int c0, int n, float* out) {
-  x = std::clamp(x, 0.0f, float(im.width - 1));
-  y = std::clamp(y, 0.0f, float(im.height - 1));
-  const int x0 = int(x), y0 = int(y);
-  const int x1 = std::min(x0 + 1, im.width - 1), y1 = std::min(y0 + 1, im.height - 1);
-  const float ax = x - float(x0), ay = y - float(y0);
-  const int ch = im.channels;
-  const uint16_t* p00 = &im.pixels[(size_t(y0) * im.width + x0) * ch + c0];
-  const uint16_t* p01 = &im.pixels[(size_t(y0) * im.width + x1) * ch + c0];
-  const uint16_t* p10 = &im.pixels[(size_t(y1) * im.width + x0) * ch + c0];
-  const uint16_t* p11 = &im.pixels[(size_t(y1) * im.width + x1) * ch + c0];
-  for (int c = 0; c < n; ++c) {
-    const float top = half_to_float(p00[c]) * (1 - ax) + half_to_float(p01[c]) * ax;
-    const float bottom = half_to_float(p10[c]) * (1 - ax) + half_to_float(p11[c]) * ax;
-    out[c] = top * (1 - ay) + bottom * ay;
-  }
+// binary16 -> float inline (the per-pixel path calls it a dozen times a pixel): the exponent
+// rebiased by one multiply, which also gets subnormals right; infinities and NaN kept.
+inline float half_float(uint16_t h) {
+  const uint32_t em = uint32_t(h & 0x7fffu) << 13;
+  float f = std::bit_cast<float>(em) * 0x1p112f;
+  if ((h & 0x7c00u) == 0x7c00u) f = std::bit_cast<float>(em | 0x7f800000u);
+  return std::bit_cast<float>(std::bit_cast<uint32_t>(f) | (uint32_t(h & 0x8000u) << 16));
 }
 
 class Flow final : public FrameProducer {
@@ -125,7 +115,10 @@ class Flow final : public FrameProducer {
       for (size_t p = 0; p < top.pixels.size(); ++p)
         top.pixels[p] = std::max(top.pixels[p], half_to_float((*im)->pixels[p]));
     }
-    reference_ = to_half(top);
+    reference_ = std::move(top.pixels);
+    inverse_reference_.resize(reference_.size());
+    for (size_t p = 0; p < reference_.size(); ++p)  // 0 where no image is lit (none is there)
+      inverse_reference_[p] = reference_[p] > 1e-6f ? 1.0f / reference_[p] : 0.0f;
     return {};
   }
 
@@ -182,9 +175,9 @@ class Flow final : public FrameProducer {
           const float w = inputs_[j].share * e.sign;
           const uint16_t* f = &e.field->pixels[size_t(y) * field_w_ * 3];
           for (int x = 0; x < field_w_; ++x) {
-            const float k = w * half_to_float(f[3 * x + 2]);
-            d[2 * x] += k * half_to_float(f[3 * x]);
-            d[2 * x + 1] += k * half_to_float(f[3 * x + 1]);
+            const float k = w * half_float(f[3 * x + 2]);
+            d[2 * x] += k * half_float(f[3 * x]);
+            d[2 * x + 1] += k * half_float(f[3 * x + 1]);
           }
         }
       }
@@ -224,7 +217,8 @@ class Flow final : public FrameProducer {
     const float cy = std::clamp(fy, 0.0f, float(field_h_ - 1));
     const int r0 = int(cy), r1 = std::min(r0 + 1, field_h_ - 1);
     const float ay = cy - float(r0);
-    const uint16_t* ref = reference_.pixels.data();
+    const float* ref = reference_.data();
+    const float* inverse = inverse_reference_.data();
     for (int x = x0; x < x1; ++x) {
       const float cx = std::clamp((float(x) + 0.5f) * inv - 0.5f, 0.0f, float(field_w_ - 1));
       const int c0 = int(cx), c1 = std::min(c0 + 1, field_w_ - 1);
@@ -245,15 +239,14 @@ class Flow final : public FrameProducer {
           const float dx = w00 * d[f00] + w01 * d[f01] + w10 * d[f10] + w11 * d[f11];
           const float dy =
               w00 * d[f00 + 1] + w01 * d[f01 + 1] + w10 * d[f10 + 1] + w11 * d[f11 + 1];
-          const int sx = std::clamp(int(std::lround(float(x) - dx)), 0, width_ - 1);
-          const int sy = std::clamp(int(std::lround(float(y) - dy)), 0, height_ - 1);
+          const int sx = int(std::clamp(float(x) - dx, 0.0f, float(width_ - 1)) + 0.5f);
+          const int sy = int(std::clamp(float(y) - dy, 0.0f, float(height_ - 1)) + 0.5f);
           at = (size_t(sy) * width_ + sx) * 3;
         }
         for (int c = 0; c < 3; ++c) {
-          float v = half_to_float(img[at + c]);
+          float v = half_float(img[at + c]);
           if (at != here) {  // the moved read, as a ratio to the reference there, times it here
-            const float r = half_to_float(ref[at + c]);
-            if (r > 1e-6f) v *= half_to_float(ref[here + c]) / r;
+            v *= ref[here + c] * inverse[at + c];
           }
           rgb[c] += inputs_[i].weight[c] * v;
         }
@@ -291,7 +284,7 @@ class Flow final : public FrameProducer {
   int width_ = 0, height_ = 0, scale_ = 1, field_w_ = 0, field_h_ = 0;
   std::map<std::pair<int, int>, Field> fields_;  // grid sample pairs (i < j)
   std::deque<HalfImage> computed_;
-  HalfImage reference_;
+  std::vector<float> reference_, inverse_reference_;         // RGB, the image's size
   std::map<const HalfImage*, std::vector<uint8_t>> moving_;  // per field, its moving tiles
   int tiles_x_ = 1, tiles_y_ = 1;
   BlendInput plain_[3];

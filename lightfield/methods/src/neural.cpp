@@ -64,7 +64,7 @@ extern constinit const MethodEntry kNeural{
 
 extern constinit const MethodEntry kNeuralStudent{
     .name = "neural-student",
-    .description = "neural's codes with its smaller distilled decoder (about 3x faster)",
+    .description = "neural's codes with its smaller distilled decoder (3 x 32; about 2x faster)",
     .traits = kTraits,
     .in_default_set = false,
     .make = make_student,

@@ -114,7 +114,8 @@ struct Report {
 
 // The candidates of `vlight eval --auto` without --methods: the default set that the
 // package's domain supports, and kernel, kernel:24 (when the package has more than 25 lights),
-// delaunay@display and knn:4@display; with a trained model file (`model_file`, may be empty),
+// delaunay@display and knn:4@display; flow when the package has its flow fields (vlight
+// prepare --flow); with a trained model file (`model_file`, may be empty),
 // neural, and neural-student when the file has a student.
 std::vector<std::string> auto_candidates(const lightfield::Package& package,
                                          const std::filesystem::path& model_file = {});
