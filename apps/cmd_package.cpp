@@ -1,6 +1,8 @@
 // vlight check PKG, vlight info PKG.
 #include <cstdio>
 #include <filesystem>
+#include <memory>
+#include <mutex>
 
 #include "cli_common.h"
 #include "vlight/interop/rti_formats.h"
@@ -69,10 +71,15 @@ void add_prepare(CLI::App& root, std::vector<Subcommand>* out) {
   opt->report.add(app);
   out->push_back({app, [opt]() {
                     if (!opt->flow) throw UsageError{"prepare: say what to add (--flow)"};
-                    auto progress = [opt](size_t done, size_t total) {
+                    // Called from the workers: one line, counting up, ended once.
+                    auto mutex = std::make_shared<std::mutex>();
+                    auto shown = std::make_shared<size_t>(0);
+                    auto progress = [opt, mutex, shown](size_t done, size_t total) {
                       if (opt->report.quiet) return;
-                      if (done % 16 == 0 || done == total)
-                        std::fprintf(stderr, "\rflow: %zu/%zu fields", done, total);
+                      std::lock_guard<std::mutex> lock(*mutex);
+                      if (done <= *shown || (done % 16 != 0 && done != total)) return;
+                      *shown = done;
+                      std::fprintf(stderr, "\rflow: %zu/%zu fields", done, total);
                       if (done == total) std::fprintf(stderr, "\n");
                     };
                     auto r = prepare_package_flow(opt->package, opt->neighbours, progress);

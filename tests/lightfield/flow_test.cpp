@@ -69,7 +69,9 @@ class FlowTest : public ::testing::Test {
     auto r = Relighter::create(*p, o);
     EXPECT_TRUE(r.ok()) << (r.ok() ? "" : r.message());
     Image out;
-    if (r) EXPECT_TRUE(r->render(light_at(at), &out).ok());
+    if (r) {
+      EXPECT_TRUE(r->render(light_at(at), &out).ok());
+    }
     return out;
   }
   TempDir dir_;
@@ -161,6 +163,53 @@ TEST_F(FlowTest, AFailedPreparationLeavesThePackageAsItWas) {
   EXPECT_FALSE(save_flow_fields(pkg(), 1, {{0, 1}, {1, 0}}, [](size_t) -> Expected<Image> {
                  return Image(kW, kH, 3);
                }).ok());
+}
+
+// Fields smaller than DIS can take (8 x 6 images) move nothing: the method is delaunay there,
+// and preparing such a package works.
+TEST_F(FlowTest, TinyImagesAreDelaunay) {
+  const auto pos = grid_positions(3, 0.1);
+  const fs::path tiny = dir_ / "tiny.vlight";
+  auto w = PackageWriter::begin(tiny, test_manifest(pos, 8, 6));
+  ASSERT_TRUE(w.ok());
+  for (size_t i = 0; i < pos.size(); ++i)
+    ASSERT_TRUE(w->add_image(int(i), test_image(8, 6, int(i))).ok());
+  ASSERT_TRUE(w->commit().ok());
+  ASSERT_TRUE(prepare_package_flow(tiny, 6).ok());
+  EXPECT_TRUE(check_package(tiny).empty());
+  auto p = Package::open(tiny);
+  ASSERT_TRUE(p.ok());
+  Image frames[2];
+  for (int m = 0; m < 2; ++m) {
+    RelightOptions o;
+    o.method = *parse_method(m ? "flow" : "delaunay");
+    auto r = Relighter::create(*p, o);
+    ASSERT_TRUE(r.ok()) << r.message();
+    ASSERT_TRUE(r->render(light_at({0.03, 0.04, 0}), &frames[m]).ok());
+  }
+  // (flow does not fuse Eq. 1 into its pass: equal to float rounding, not bit for bit)
+  ASSERT_EQ(frames[0].pixels.size(), frames[1].pixels.size());
+  for (size_t i = 0; i < frames[0].pixels.size(); ++i)
+    EXPECT_NEAR(frames[0].pixels[i], frames[1].pixels[i], 1e-6f) << i;
+}
+
+// A manifest whose flow entries name files that are not in a flow folder (a light's image):
+// preparing again replaces the entries and leaves those files alone.
+TEST_F(FlowTest, ReplacingFieldsRemovesOnlyAFlowFolder) {
+  ASSERT_TRUE(prepare_package_flow(pkg(), 0).ok());
+  std::string text = read_file(pkg() / "manifest.json");
+  auto m = Package::open(pkg());
+  ASSERT_TRUE(m.ok());
+  const LightSample& l0 = m->manifest().lights[0];
+  Manifest changed = m->manifest();
+  for (FlowEdge& e : changed.flow->edges) e.entry = {l0.file, l0.bytes, l0.sha256};
+  {
+    std::ofstream out(pkg() / "manifest.json");
+    out << manifest_to_json(changed);
+  }
+  ASSERT_TRUE(prepare_package_flow(pkg(), 0).ok());
+  EXPECT_TRUE(fs::exists(pkg() / l0.file));
+  EXPECT_TRUE(check_package(pkg()).empty());
 }
 
 TEST_F(FlowTest, ABadFlowManifestIsRefusedNamingTheField) {

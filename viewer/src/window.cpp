@@ -556,7 +556,8 @@ Status Viewer::frame(const std::filesystem::path& screenshot) {
   const bool scripted = im.options.frames > 0 || !screenshot.empty();
   if (!*changed && !im.input && !scripted &&
       std::chrono::steady_clock::now() - im.last_draw < std::chrono::milliseconds(250)) {
-    glfwWaitEventsTimeout(0.25);
+    // A student's frame of a light now still: back soon, for the teacher's (session.h).
+    glfwWaitEventsTimeout(im.session->report().stand_in_student ? 0.05 : 0.25);
     return {};
   }
   im.input = false;

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <chrono>
 #include <cmath>
@@ -216,18 +217,24 @@ class ManifestParser {
       }
       FlowEdge edge;
       int64_t a = -1, b = -1;
-      bool ok = integer(e, "a", field + ".a", &a) & integer(e, "b", field + ".b", &b);
+      const bool has_a = integer(e, "a", field + ".a", &a);  // both read: both reported
+      const bool has_b = integer(e, "b", field + ".b", &b);
+      bool ok = has_a && has_b;
       for (auto [v, k] : {std::pair{a, ".a"}, {b, ".b"}})
         if (ok && (v < 0 || size_t(v) >= lights)) {
           problem(field + k, "light " + std::to_string(v) + " is not one of the " +
                                  std::to_string(lights) + " lights");
           ok = false;
         }
-      if (ok && a == b) problem(field + ".b", "the same light as a"), ok = false;
-      if (ok && !seen.insert({std::min(a, b), std::max(a, b)}).second)
+      if (ok && a == b) {
+        problem(field + ".b", "the same light as a");
+        ok = false;
+      }
+      if (ok && !seen.insert({std::min(a, b), std::max(a, b)}).second) {
         problem(field,
-                "a second field for lights " + std::to_string(a) + " and " + std::to_string(b)),
-            ok = false;
+                "a second field for lights " + std::to_string(a) + " and " + std::to_string(b));
+        ok = false;
+      }
       edge.a = int(a), edge.b = int(b);
       if (file_entry(e, field, &edge.entry) && ok) flow.edges.push_back(edge);
     }
@@ -621,6 +628,28 @@ Status save_flow_fields(const fs::path& package, int scale,
         !seen.insert({std::min(a, b), std::max(a, b)}).second)
       return Error{package.string() + ": flow field for lights " + std::to_string(a) + " and " +
                    std::to_string(b) + ": not two distinct lights of the package, or repeated"};
+  // A run killed before (its .partial, or a folder written but never named): removed.
+  {
+    std::error_code it_ec;
+    const std::string named =
+        m.flow && !m.flow->edges.empty()
+            ? fs::path(m.flow->edges.front().entry.file).parent_path().string()
+            : std::string();
+    std::vector<fs::path> stale;
+    for (const auto& entry : fs::directory_iterator(package, it_ec)) {
+      const std::string n = entry.path().filename().string();
+      std::string stem = n.size() > 8 && n.compare(n.size() - 8, 8, ".partial") == 0
+                             ? n.substr(0, n.size() - 8)
+                             : n;
+      const bool ours = stem.size() > 5 && stem.rfind("flow-", 0) == 0 &&
+                        std::all_of(stem.begin() + 5, stem.end(),
+                                    [](char c) { return std::isxdigit(uint8_t(c)); });
+      std::error_code st_ec;
+      if (ours && n != named && fs::is_directory(fs::symlink_status(entry.path(), st_ec)))
+        stale.push_back(entry.path());
+    }
+    for (const fs::path& p : stale) fs::remove_all(p, it_ec);
+  }
   FlowFields flow;
   flow.scale = scale;
   flow.width = flow_field_size(m.camera.width, scale);
@@ -648,7 +677,12 @@ Status save_flow_fields(const fs::path& package, int scale,
   tbb::parallel_for(size_t(0), edges.size(), [&](size_t e) {
     char rel[32];
     std::snprintf(rel, sizeof rel, "%04zu.exr", e);
-    auto img = field(e);
+    Expected<Image> img = Error{"not computed"};
+    try {  // the caller's work (OpenCV) must not leave the folder behind by throwing
+      img = field(e);
+    } catch (const std::exception& x) {
+      img = Error{std::string("flow field ") + std::to_string(e) + ": " + x.what()};
+    }
     if (!img) {
       errors[e] = img.message();
       return;
@@ -691,10 +725,22 @@ Status save_flow_fields(const fs::path& package, int scale,
     fs::remove_all(dir, ec);
     return s;
   }
-  // The fields replaced: their folder, when it is one of ours and no longer named.
+  // The fields replaced: their folder, only when it is one this function writes (flow-<hex>,
+  // a real directory directly in the package, holding every old field and nothing else the
+  // manifest names).
   if (old && !old->edges.empty()) {
     const fs::path old_dir = fs::path(old->edges.front().entry.file).parent_path();
-    if (old_dir.string().rfind("flow-", 0) == 0 && old_dir.string() != name)
+    const std::string d = old_dir.string();
+    bool ours =
+        d.size() > 5 && d.rfind("flow-", 0) == 0 && d != name &&
+        std::all_of(d.begin() + 5, d.end(), [](char c) { return std::isxdigit(uint8_t(c)); });
+    for (const FlowEdge& e : old->edges)
+      ours = ours && fs::path(e.entry.file).parent_path() == old_dir;
+    auto inside = [&](const std::string& f) { return fs::path(f).parent_path() == old_dir; };
+    for (const LightSample& l : m.lights) ours = ours && !inside(l.file);
+    if (m.ambient) ours = ours && !inside(m.ambient->file);
+    if (m.depth) ours = ours && !inside(m.depth->file);
+    if (ours && fs::is_directory(fs::symlink_status(package / old_dir, ec)))
       fs::remove_all(package / old_dir, ec);
   }
   return {};
@@ -1157,12 +1203,8 @@ Expected<Package> Package::open(const fs::path& package) {
     Status s = check_size(m.depth->file, m.depth->bytes, "depth");
     if (!s) return s.error();
   }
-  if (m.flow)
-    for (size_t i = 0; i < m.flow->edges.size(); ++i) {
-      const FileEntry& e = m.flow->edges[i].entry;
-      Status s = check_size(e.file, e.bytes, "flow.edges[" + std::to_string(i) + "]");
-      if (!s) return s.error();
-    }
+  // The flow fields are derived data: a missing or damaged one is the flow method's error, when
+  // it reads it (flow_field), not the package's.
   // The lights, the ambient view, the depth map, the flow fields.
   size_t n = m.lights.size() + 2 + (m.flow ? m.flow->edges.size() : 0);
   impl->slots.resize(n);

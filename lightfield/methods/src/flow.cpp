@@ -3,8 +3,8 @@
 // the light-space flow to the other two (light_flow.h), then blended:
 //   S(x) = sum_i w_i s_i I_i(x - d_i(x)),   d_i = sum_{j != i} w_j F_ij(x),
 // F_ij the motion of image i's content towards image j's (F_ji taken as -F_ij). At a captured
-// light d = 0 (exact); where a field is unreliable its motion is already scaled towards
-// nothing, so the pixel is delaunay's. The fields come from the package (vlight prepare PKG
+// light d = 0 (exact); a field's motion is scaled by its reliability, so where it is unreliable
+// the pixel is delaunay's. The fields come from the package (vlight prepare PKG
 // --flow) or are estimated at start-up for the pairs it lacks.
 #include <tbb/parallel_for.h>
 
@@ -35,6 +35,7 @@ class Flow final : public FrameProducer {
       : source_(c), interpolant_(std::move(delaunay)), to_package_(c.to_package) {
     const Camera& cam = source_.camera();
     width_ = cam.width, height_ = cam.height;
+    most_motion_ = 2.0f * float(std::max(width_, height_));
   }
 
   // The fields of every pair of samples the triangulation joins: the package's, else estimated.
@@ -175,9 +176,13 @@ class Flow final : public FrameProducer {
           const float w = inputs_[j].share * e.sign;
           const uint16_t* f = &e.field->pixels[size_t(y) * field_w_ * 3];
           for (int x = 0; x < field_w_; ++x) {
-            const float k = w * half_float(f[3 * x + 2]);
-            d[2 * x] += k * half_float(f[3 * x]);
-            d[2 * x + 1] += k * half_float(f[3 * x + 1]);
+            const float mx = half_float(f[3 * x]), my = half_float(f[3 * x + 1]),
+                        c = half_float(f[3 * x + 2]);
+            // A damaged field (non-finite, or beyond any image) moves nothing (NaN fails too).
+            if (!(std::abs(mx) <= most_motion_ && std::abs(my) <= most_motion_ && c >= 0 && c <= 1))
+              continue;
+            d[2 * x] += w * c * mx;
+            d[2 * x + 1] += w * c * my;
           }
         }
       }
@@ -239,14 +244,16 @@ class Flow final : public FrameProducer {
           const float dx = w00 * d[f00] + w01 * d[f01] + w10 * d[f10] + w11 * d[f11];
           const float dy =
               w00 * d[f00 + 1] + w01 * d[f01 + 1] + w10 * d[f10 + 1] + w11 * d[f11 + 1];
-          const int sx = int(std::clamp(float(x) - dx, 0.0f, float(width_ - 1)) + 0.5f);
-          const int sy = int(std::clamp(float(y) - dy, 0.0f, float(height_ - 1)) + 0.5f);
+          // fmin / fmax: a NaN would give the bound, never an undefined conversion.
+          const int sx = int(std::fmin(std::fmax(float(x) - dx, 0.0f), float(width_ - 1)) + 0.5f);
+          const int sy = int(std::fmin(std::fmax(float(y) - dy, 0.0f), float(height_ - 1)) + 0.5f);
           at = (size_t(sy) * width_ + sx) * 3;
         }
         for (int c = 0; c < 3; ++c) {
           float v = half_float(img[at + c]);
           if (at != here) {  // the moved read, as a ratio to the reference there, times it here
-            v *= ref[here + c] * inverse[at + c];
+            // The ratio in [0, 1] (a negative or non-finite pixel gives 0).
+            v = std::fmin(std::fmax(v * inverse[at + c], 0.0f), 1.0f) * ref[here + c];
           }
           rgb[c] += inputs_[i].weight[c] * v;
         }
@@ -282,6 +289,7 @@ class Flow final : public FrameProducer {
   std::unique_ptr<Interpolant> interpolant_;
   const std::vector<int>& to_package_;
   int width_ = 0, height_ = 0, scale_ = 1, field_w_ = 0, field_h_ = 0;
+  float most_motion_ = 0;                        // pixels; a field's motion beyond it is damage
   std::map<std::pair<int, int>, Field> fields_;  // grid sample pairs (i < j)
   std::deque<HalfImage> computed_;
   std::vector<float> reference_, inverse_reference_;         // RGB, the image's size

@@ -73,6 +73,9 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
                                  int scale) {
   if (a.width != b.width || a.height != b.height || a.channels != 3 || b.channels != 3)
     return Error{"light flow: the two images differ in size"};
+  // DIS needs a few pyramid levels of its patches: a field under kMinFlowSide pixels a side
+  // moves nothing (every pixel delaunay's).
+  if (std::min(width, height) < kMinFlowSide) return Image(width, height, 3);
   const cv::Mat ya = luminance(a, width, height), yb = luminance(b, width, height);
   // Each image over the brighter of the two: 1 where a pixel is lit in both, its share where
   // only the other lights it. Pixels dark in both (1/1000 of the brightest) have no motion.
@@ -114,10 +117,17 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
   cv::GaussianBlur(qa, qa_blur, cv::Size(0, 0), kBlur);
   cv::GaussianBlur(qb, qb_blur, cv::Size(0, 0), kBlur);
   cv::Mat ab[2], ba[2];
-  dis->calc(qa, qb, ab[0]);  // qa(x) ~ qb(x + ab(x))
-  dis->calc(qb, qa, ba[0]);
-  dis->calc(qa_blur, qb_blur, ab[1]);
-  dis->calc(qb_blur, qa_blur, ba[1]);
+  try {
+    dis->calc(qa, qb, ab[0]);  // qa(x) ~ qb(x + ab(x))
+    dis->calc(qb, qa, ba[0]);
+    dis->calc(qa_blur, qb_blur, ab[1]);
+    dis->calc(qb_blur, qa_blur, ba[1]);
+  } catch (const cv::Exception& e) {
+    return Error{"light flow: OpenCV's DIS optical flow failed on a " + std::to_string(width) +
+                 "x" + std::to_string(height) + " field: " + e.what()};
+  }
+  // No motion beyond the field's own size (and none a half float cannot hold).
+  const float most = float(std::max(width, height));
   Image out(width, height, 3);
   for (int r = 0; r < height; ++r)
     for (int x = 0; x < width; ++x) {
@@ -126,7 +136,9 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
       if (dark.at<uint8_t>(r, x)) continue;  // dark in both: nothing to move
       for (int k = 0; k < 2; ++k) {
         const cv::Vec2f f = ab[k].at<cv::Vec2f>(r, x);
-        if (!std::isfinite(f[0]) || !std::isfinite(f[1])) continue;
+        if (!std::isfinite(f[0]) || !std::isfinite(f[1]) || std::abs(f[0]) > most ||
+            std::abs(f[1]) > most)
+          continue;
         const cv::Vec2f back = sample(ba[k], float(x) + f[0], float(r) + f[1]);
         // Consistent within tol (5 pixels of the field and half the motion): reliable; beyond
         // twice that, not at all. Alike in both (the gate): nothing to move.
@@ -141,8 +153,8 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
                     still = std::abs(float(qa.at<uint8_t>(r, x)) - float(qb.at<uint8_t>(r, x)));
         c *= std::clamp(2.0f - 2.0f * moved / std::max(still, 0.25f), 0.0f, 1.0f);
         if (c > o[2]) {
-          o[0] = f[0] * float(scale);
-          o[1] = f[1] * float(scale);
+          o[0] = std::clamp(f[0] * float(scale), -65504.0f, 65504.0f);  // a half float's range
+          o[1] = std::clamp(f[1] * float(scale), -65504.0f, 65504.0f);
           o[2] = c;
         }
       }

@@ -47,8 +47,8 @@ struct Recommendation {
 // Light-space flow fields (the method flow, `vlight prepare PKG --flow`): for a pair of
 // neighbouring lights (a, b: indices into Manifest::lights), a half-float RGB EXR of
 // width x height (the camera's size divided by `scale`, rounded up) holding at each of its pixels
-// the motion of image a's content towards image b, in full-resolution pixels (R: x, G: y), already
-// multiplied by its reliability, and that reliability in [0, 1] (B).
+// the motion of image a's content towards image b, in full-resolution pixels (R: x, G: y), and
+// its reliability in [0, 1] (B; the method moves content by motion x reliability).
 struct FlowEdge {
   int a = 0, b = 0;
   FileEntry entry;
@@ -59,7 +59,7 @@ struct FlowFields {
   std::string created;  // ISO 8601 UTC
   std::vector<FlowEdge> edges;
 };
-inline constexpr int kMaxFlowScale = 64;
+inline constexpr int kMaxFlowScale = 256;  // a 65,536-pixel side at 480 needs 137
 inline constexpr int kMaxFlowEdgesPerLight = 64;
 
 struct Manifest {

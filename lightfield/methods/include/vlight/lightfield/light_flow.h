@@ -20,11 +20,13 @@ namespace vlight::lightfield {
 
 // Fields are estimated and kept at 1/scale of the image size, at most this many pixels a side.
 inline constexpr int kFlowFieldMaxSide = 480;
+inline constexpr int kMinFlowSide = 16;  // smaller fields move nothing (light_flow_field)
 int flow_scale_for(const Camera& camera);
 
 // The field of Manifest::flow's layout (FlowFields): at each of its pixels, the motion from
-// image a's content to image b's in full-resolution pixels times its reliability (channels 0
-// and 1) and that reliability (channel 2). The motion is estimated on each image's luminance
+// image a's content to image b's in full-resolution pixels (channels 0 and 1; 0 where the
+// reliability is) and its reliability in [0, 1] (channel 2). Fields under kMinFlowSide pixels
+// a side are all zero. The motion is estimated on each image's luminance
 // over the brighter of the two at that pixel (1 where a pixel is lit in both, low where only
 // the other lights it), so that shadows and highlights, not texture, are what moves. The
 // reliability is 0 where the two are alike (the darker over half the brighter) or both dark,
