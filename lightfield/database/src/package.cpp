@@ -751,7 +751,7 @@ namespace {
 // Verifies one image file against its manifest entry; appends problems.
 void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
                       uint64_t bytes, const std::string& sha, int width, int height,
-                      std::vector<Problem>* out) {
+                      const char* size_is, std::vector<Problem>* out) {
   fs::path path = root / rel;
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) {
@@ -800,8 +800,8 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
   if (header->width != width || header->height != height) {
     out->push_back({rel, field + ".file",
                     "wrong dimensions " + std::to_string(header->width) + "x" +
-                        std::to_string(header->height) + ", expected " + std::to_string(width) +
-                        "x" + std::to_string(height)});
+                        std::to_string(header->height) + ", " + size_is + " " +
+                        std::to_string(width) + "x" + std::to_string(height)});
     return;
   }
   if (header->channels != 3) {
@@ -899,7 +899,9 @@ std::vector<Problem> check_package(const fs::path& package) {
   std::vector<std::vector<Problem>> per(items.size());
   tbb::parallel_for(size_t(0), items.size(), [&](size_t i) {
     check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha,
-                     items[i].width, items[i].height, &per[i]);
+                     items[i].width, items[i].height,
+                     items[i].field.rfind("flow.", 0) == 0 ? "the flow fields are" : "camera is",
+                     &per[i]);
   });
   for (auto& p : per) problems.insert(problems.end(), p.begin(), p.end());
   return problems;
@@ -1130,9 +1132,10 @@ struct Package::Impl {
     if (!header) return header.error();
     if (header->width != width || header->height != height || header->channels != 3)
       return Error{file.string() + ": is " + std::to_string(header->width) + "x" +
-                   std::to_string(header->height) + "x" + std::to_string(header->channels) + ", " +
-                   field + " should be " + std::to_string(width) + "x" + std::to_string(height) +
-                   "x3"};
+                   std::to_string(header->height) + "x" + std::to_string(header->channels) +
+                   (field.rfind("flow.", 0) == 0 ? ", the package's flow fields are "
+                                                 : ", the package camera is ") +
+                   std::to_string(width) + "x" + std::to_string(height) + "x3"};
     return read_half_image(file, int64_t(width) * height);
   }
 
