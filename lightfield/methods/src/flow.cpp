@@ -29,6 +29,12 @@ inline float half_float(uint16_t h) {
   return std::bit_cast<float>(std::bit_cast<uint32_t>(f) | (uint32_t(h & 0x8000u) << 16));
 }
 
+// v in [0, hi], NaN -> 0 (maxss / minss, no libm call).
+inline float clamp_nan0(float v, float hi) {
+  v = v > 0.0f ? v : 0.0f;
+  return v < hi ? v : hi;
+}
+
 class Flow final : public FrameProducer {
  public:
   Flow(const MethodContext& c, std::unique_ptr<Interpolant> delaunay)
@@ -244,16 +250,16 @@ class Flow final : public FrameProducer {
           const float dx = w00 * d[f00] + w01 * d[f01] + w10 * d[f10] + w11 * d[f11];
           const float dy =
               w00 * d[f00 + 1] + w01 * d[f01 + 1] + w10 * d[f10 + 1] + w11 * d[f11 + 1];
-          // fmin / fmax: a NaN would give the bound, never an undefined conversion.
-          const int sx = int(std::fmin(std::fmax(float(x) - dx, 0.0f), float(width_ - 1)) + 0.5f);
-          const int sy = int(std::fmin(std::fmax(float(y) - dy, 0.0f), float(height_ - 1)) + 0.5f);
+          // A NaN fails the first compare and becomes 0: never an undefined conversion.
+          const int sx = int(clamp_nan0(float(x) - dx, float(width_ - 1)) + 0.5f);
+          const int sy = int(clamp_nan0(float(y) - dy, float(height_ - 1)) + 0.5f);
           at = (size_t(sy) * width_ + sx) * 3;
         }
         for (int c = 0; c < 3; ++c) {
           float v = half_float(img[at + c]);
           if (at != here) {  // the moved read, as a ratio to the reference there, times it here
             // The ratio in [0, 1] (a negative or non-finite pixel gives 0).
-            v = std::fmin(std::fmax(v * inverse[at + c], 0.0f), 1.0f) * ref[here + c];
+            v = clamp_nan0(v * inverse[at + c], 1.0f) * ref[here + c];
           }
           rgb[c] += inputs_[i].weight[c] * v;
         }
