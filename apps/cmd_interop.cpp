@@ -153,7 +153,7 @@ void add_export(CLI::App& root, std::vector<Subcommand>* out) {
                      ->needs(model);
   auto* student =
       app->add_option("--student-hidden", opt->student_hidden,
-                      "neural: width of the distilled student's two hidden layers (0: none)")
+                      "neural: width of the distilled student's hidden layers (0: none)")
           ->check(CLI::Range(0, 256))
           ->capture_default_str()
           ->needs(model);
