@@ -11,8 +11,11 @@
 #include "image_metrics.h"
 #include "test_support.h"
 #include "vlight/capture/plan.h"
+#include "vlight/capture/scene.h"
 #include "vlight/capture/synth.h"
+#include "vlight/eval/evaluate.h"
 #include "vlight/eval/metrics.h"
+#include "vlight/lightfield/light_flow.h"
 #include "vlight/lightfield/relighter.h"
 
 namespace vlight::test {
@@ -29,6 +32,9 @@ constexpr double kNearfieldMarginDb = 5.0;  // measured 7.87 dB (21.50 vs 13.63)
 // flow over nearest at the midpoints, and its ghost share against delaunay's.
 constexpr double kFlowMarginDb = 4.0;    // measured 7.68 dB (30.25 vs 22.57)
 constexpr double kFlowGhostShare = 0.5;  // of delaunay's, at most; measured 0.30 (1.25 vs 4.14 %)
+// flow against delaunay on the glossy relief scene: at most this much under it; measured +0.18
+// dB (31.27 vs 31.09; before highlights were left to the blend, -7.55).
+constexpr double kFlowReliefSlackDb = 0.1;
 // nearfield with the package's depth map over nearfield on the proxy plane.
 constexpr double kDepthMarginDb = 0.3;  // measured 0.80 dB (21.50 vs 20.70)
 
@@ -233,6 +239,42 @@ TEST_F(RelightAccuracy, OffThePlaneNearfieldBeatsTheWholeImageSelection) {
   EXPECT_GT(mean_psnr["nearfield"], mean_psnr["knn:4"] + kNearfieldMarginDb);
   // The synthetic package's depth map puts each pixel's surface point where it is.
   EXPECT_GT(mean_psnr["nearfield"], mean_psnr["nearfield/plane"] + kDepthMarginDb);
+}
+
+// Where flow once failed (issue 13; 23.54 dB against delaunay's 31.09): the relief scene, small
+// glossy caps whose highlights change shape, not place, between dome lights 20-40 degrees
+// apart. Highlights (above 1.5x a pixel's typical value) are left to the blend and a moved
+// read is a ratio to the brightest of the three images, so flow is no worse than delaunay
+// there. The 49-light dome, its 38 held-out directions, 256x256.
+TEST(RelightAccuracyRelief, FlowLeavesGlossyHighlightsToTheBlend) {
+  TempDir dir;
+  auto scene = load_scene(std::filesystem::path(VLIGHT_SOURCE_DIR) / "samples/relief_scene.json");
+  ASSERT_TRUE(scene.ok()) << scene.message();
+  auto lights = preset_plan("dome"), queries = preset_plan("dome-queries");
+  ASSERT_TRUE(lights.ok() && queries.ok());
+  SynthOptions o;
+  o.progress = false;
+  ASSERT_TRUE(synth_package(*scene, *lights, dir / "relief.vlight", o).ok());
+  ASSERT_TRUE(synth_package(*scene, *queries, dir / "truth.vlight", o).ok());
+  auto prepared = prepare_package_flow(dir / "relief.vlight", 0);
+  ASSERT_TRUE(prepared.ok()) << prepared.message();
+  auto package = Package::open(dir / "relief.vlight");
+  ASSERT_TRUE(package.ok()) << package.message();
+  eval::EvalOptions e;
+  e.methods = {"delaunay", "flow"};
+  e.protocol = eval::Protocol::kTruthPackage;
+  e.truth_package = dir / "truth.vlight";
+  e.max_queries = 38;
+  e.timing_runs = 1;
+  e.progress = false;
+  auto report = eval::evaluate(*package, e);
+  ASSERT_TRUE(report.ok()) << report.message();
+  ASSERT_EQ(report->methods.size(), 2u);
+  const double delaunay = report->methods[0].mean.psnr_srgb8_db,
+               flow = report->methods[1].mean.psnr_srgb8_db;
+  std::printf("relief scene (38 held-out, 256x256): delaunay %.2f dB, flow %.2f dB\n", delaunay,
+              flow);
+  EXPECT_GT(flow, delaunay - kFlowReliefSlackDb);
 }
 
 }  // namespace

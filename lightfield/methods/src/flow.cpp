@@ -11,10 +11,12 @@
 #include <algorithm>
 #include <bit>
 #include <cmath>
+#include <cstring>
 #include <deque>
 #include <map>
 
 #include "frame_producer.h"
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/light_flow.h"
 
 namespace vlight::lightfield::methods {
@@ -34,6 +36,16 @@ inline float clamp_nan0(float v, float hi) {
   v = v > 0.0f ? v : 0.0f;
   return v < hi ? v : hi;
 }
+
+#if VLIGHT_X86_SIMD
+// An RGB half-float pixel as 4 floats (the fourth 0), negative and NaN as 0, at most 65504.
+__attribute__((target("avx2,f16c,fma"))) inline __m128 load_rgb_f16c(const uint16_t* p) {
+  uint32_t rg;  // in registers: a 6-byte copy through memory stalls the load that follows
+  std::memcpy(&rg, p, 4);
+  const __m128 v = _mm_cvtph_ps(_mm_insert_epi16(_mm_cvtsi32_si128(int(rg)), p[2], 2));
+  return _mm_min_ps(_mm_max_ps(v, _mm_setzero_ps()), _mm_set1_ps(65504.0f));  // max(NaN, 0) = 0
+}
+#endif
 
 class Flow final : public FrameProducer {
  public:
@@ -68,6 +80,14 @@ class Flow final : public FrameProducer {
         missing.push_back({i, j});
       }
     }
+    std::vector<float> typical;
+    if (!missing.empty()) {
+      auto t = typical_luminance(
+          c.grid.size(), [&](int i) { return c.package.image(to_package_[size_t(i)]); }, field_w_,
+          field_h_);
+      if (!t) return t.error();
+      typical = std::move(*t);
+    }
     computed_.resize(missing.size());
     std::vector<std::string> errors(missing.size());
     tbb::parallel_for(size_t(0), missing.size(), [&](size_t k) {
@@ -77,7 +97,7 @@ class Flow final : public FrameProducer {
         errors[k] = (!ia ? ia : ib).message();
         return;
       }
-      auto f = light_flow_field(**ia, **ib, field_w_, field_h_, scale_);
+      auto f = light_flow_field(**ia, **ib, field_w_, field_h_, scale_, typical);
       if (!f) {
         errors[k] = f.message();
         return;
@@ -113,19 +133,6 @@ class Flow final : public FrameProducer {
                 moving[size_t(ty) * tiles_x_ + tx] = 1;
             }
     }
-    // The reference that keeps texture and outlines in place: each pixel's brightest value
-    // over the images (the images' content is moved as a ratio to it).
-    Image top(width_, height_, 3);
-    for (int i = 0; i < c.grid.size(); ++i) {
-      auto im = c.package.image(to_package_[size_t(i)]);
-      if (!im) return im.error();
-      for (size_t p = 0; p < top.pixels.size(); ++p)
-        top.pixels[p] = std::max(top.pixels[p], half_to_float((*im)->pixels[p]));
-    }
-    reference_ = std::move(top.pixels);
-    inverse_reference_.resize(reference_.size());
-    for (size_t p = 0; p < reference_.size(); ++p)  // 0 where no image is lit (none is there)
-      inverse_reference_[p] = reference_[p] > 1e-6f ? 1.0f / reference_[p] : 0.0f;
     return {};
   }
 
@@ -165,34 +172,52 @@ class Flow final : public FrameProducer {
         e.moving = moving_.at(e.field).data();
       }
     // Each image's displacement at the fields' pixels, d_i = sum_j w_j F_ij (full-resolution
-    // pixels), in parallel over the field's rows.
+    // pixels), in parallel over the field's rows; only on the tiles where one of its fields
+    // moves anything (the rest stays 0: tiles written for the last frame are cleared).
     for (int i = 0; i < count_; ++i) {
       moved_[i] = false;
-      for (int j = 0; j < count_; ++j) moved_[i] = moved_[i] || edges_[i][j].field;
+      std::vector<uint8_t>& tiles = tiles_now_[i];
+      tiles.assign(size_t(tiles_x_) * tiles_y_, 0);
+      for (int j = 0; j < count_; ++j) {
+        if (!edges_[i][j].field) continue;
+        moved_[i] = true;
+        for (size_t t = 0; t < tiles.size(); ++t) tiles[t] |= edges_[i][j].moving[t];
+      }
+      if (tiles_written_[i].size() != tiles.size()) tiles_written_[i].assign(tiles.size(), 1);
     }
     tbb::parallel_for(0, field_h_, [&](int y) {
+      const size_t row = size_t(y / kTile) * tiles_x_;
       for (int i = 0; i < count_; ++i) {
         if (!moved_[i]) continue;
-        float* d = &displacement_[size_t(i)][size_t(y) * field_w_ * 2];
-        std::fill(d, d + size_t(field_w_) * 2, 0.0f);
-        // The motion scaled by its reliability: an unreliable one moves nothing.
-        for (int j = 0; j < count_; ++j) {
-          const Edge& e = edges_[i][j];
-          if (!e.field) continue;
-          const float w = inputs_[j].share * e.sign;
-          const uint16_t* f = &e.field->pixels[size_t(y) * field_w_ * 3];
-          for (int x = 0; x < field_w_; ++x) {
-            const float mx = half_float(f[3 * x]), my = half_float(f[3 * x + 1]),
-                        c = half_float(f[3 * x + 2]);
-            // A damaged field (non-finite, or beyond any image) moves nothing (NaN fails too).
-            if (!(std::abs(mx) <= most_motion_ && std::abs(my) <= most_motion_ && c >= 0 && c <= 1))
-              continue;
-            d[2 * x] += w * c * mx;
-            d[2 * x + 1] += w * c * my;
+        for (int tx = 0; tx < tiles_x_; ++tx) {
+          const bool now = tiles_now_[i][row + tx];
+          if (!now && !tiles_written_[i][row + tx]) continue;
+          const int xa = tx * kTile, xb = std::min(xa + kTile, field_w_);
+          float* d = &displacement_[size_t(i)][(size_t(y) * field_w_ + xa) * 2];
+          std::fill(d, d + size_t(xb - xa) * 2, 0.0f);
+          if (!now) continue;
+          // The motion scaled by its reliability: an unreliable one moves nothing.
+          for (int j = 0; j < count_; ++j) {
+            const Edge& e = edges_[i][j];
+            if (!e.field) continue;
+            const float w = inputs_[j].share * e.sign;
+            const uint16_t* f = &e.field->pixels[(size_t(y) * field_w_ + xa) * 3];
+            for (int x = 0; x < xb - xa; ++x) {
+              const float mx = half_float(f[3 * x]), my = half_float(f[3 * x + 1]),
+                          c = half_float(f[3 * x + 2]);
+              // A damaged field (non-finite, or beyond any image) moves nothing (NaN fails too).
+              if (!(std::abs(mx) <= most_motion_ && std::abs(my) <= most_motion_ && c >= 0 &&
+                    c <= 1))
+                continue;
+              d[2 * x] += w * c * mx;
+              d[2 * x + 1] += w * c * my;
+            }
           }
         }
       }
     });
+    for (int i = 0; i < count_; ++i)
+      if (moved_[i]) tiles_written_[i] = tiles_now_[i];
     return {};
   }
 
@@ -220,53 +245,119 @@ class Flow final : public FrameProducer {
     }
   }
 
+  // Where each selected image is read for pixel x of row y: the nearest pixel to x - d_i(x),
+  // d_i bilinear in the field (field row r0 + ay, the next r1), as offsets into the image;
+  // false when every image is read in place.
+  bool sources(int y, int r0, int r1, float ay, int x, size_t here, size_t at[3]) const {
+    const float cx =
+        std::clamp((float(x) + 0.5f) / float(scale_) - 0.5f, 0.0f, float(field_w_ - 1));
+    const int c0 = int(cx), c1 = std::min(c0 + 1, field_w_ - 1);
+    const float ax = cx - float(c0);
+    const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay), w10 = (1 - ax) * ay, w11 = ax * ay;
+    const size_t f00 = (size_t(r0) * field_w_ + c0) * 2, f01 = (size_t(r0) * field_w_ + c1) * 2;
+    const size_t f10 = (size_t(r1) * field_w_ + c0) * 2, f11 = (size_t(r1) * field_w_ + c1) * 2;
+    bool any = false;
+    for (int i = 0; i < count_; ++i) {
+      at[i] = here;
+      if (!moved_[i]) continue;
+      const float* d = displacement_[size_t(i)].data();
+      const float dx = w00 * d[f00] + w01 * d[f01] + w10 * d[f10] + w11 * d[f11];
+      const float dy = w00 * d[f00 + 1] + w01 * d[f01 + 1] + w10 * d[f10 + 1] + w11 * d[f11 + 1];
+      // A NaN fails the first compare and becomes 0: never an undefined conversion.
+      const int sx = int(clamp_nan0(float(x) - dx, float(width_ - 1)) + 0.5f);
+      const int sy = int(clamp_nan0(float(y) - dy, float(height_ - 1)) + 0.5f);
+      at[i] = (size_t(sy) * width_ + sx) * 3;
+      any = any || at[i] != here;
+    }
+    return any;
+  }
+
   // Pixels [x0, x1) of row y (field row fy), moved: out is the row's first pixel. Each image is
-  // read at the nearest pixel to x - d_i(x) (d_i bilinear in the field), as a ratio to the
-  // reference there, times the reference here.
+  // read where sources() says, as a ratio to the brightest of the selected images there,
+  // times the brightest of them here: what moves is the shadow (how far under lit a pixel
+  // is), while the texture and outlines stay in place. The brightest of these three, not of
+  // every image: another light's highlight is not painted. Negative or non-finite pixels read
+  // as 0.
   void moving_pixels(int y, float fy, int x0, int x1, float* out) const {
-    const float inv = 1.0f / float(scale_);
+#if VLIGHT_X86_SIMD
+    if (detail::have_avx2_fma_f16c()) return moving_pixels_avx2(y, fy, x0, x1, out);
+#endif
     const float cy = std::clamp(fy, 0.0f, float(field_h_ - 1));
     const int r0 = int(cy), r1 = std::min(r0 + 1, field_h_ - 1);
     const float ay = cy - float(r0);
-    const float* ref = reference_.data();
-    const float* inverse = inverse_reference_.data();
+    const uint16_t* img[3] = {nullptr, nullptr, nullptr};
+    for (int i = 0; i < count_; ++i) img[i] = inputs_[i].image->pixels.data();
+    // The selected images' RGB at offset `at`, and their brightest.
+    auto read = [&](size_t at, float rgb[3][3], float lit[3]) {
+      lit[0] = lit[1] = lit[2] = 0.0f;
+      for (int j = 0; j < count_; ++j)
+        for (int c = 0; c < 3; ++c) {
+          rgb[j][c] = clamp_nan0(half_float(img[j][at + c]), 65504.0f);
+          lit[c] = std::max(lit[c], rgb[j][c]);
+        }
+    };
     for (int x = x0; x < x1; ++x) {
-      const float cx = std::clamp((float(x) + 0.5f) * inv - 0.5f, 0.0f, float(field_w_ - 1));
-      const int c0 = int(cx), c1 = std::min(c0 + 1, field_w_ - 1);
-      const float ax = cx - float(c0);
-      const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay), w10 = (1 - ax) * ay,
-                  w11 = ax * ay;
       const size_t here = (size_t(y) * width_ + x) * 3;
+      size_t at[3];
+      const bool any = sources(y, r0, r1, ay, x, here, at);
+      float v[3][3], lit_here[3];
+      read(here, v, lit_here);
       float rgb[3] = {0, 0, 0};
       for (int i = 0; i < count_; ++i) {
-        const uint16_t* img = inputs_[i].image->pixels.data();
-        size_t at = here;
-        if (moved_[i]) {
-          const float* d = displacement_[size_t(i)].data();
-          const size_t f00 = (size_t(r0) * field_w_ + c0) * 2,
-                       f01 = (size_t(r0) * field_w_ + c1) * 2;
-          const size_t f10 = (size_t(r1) * field_w_ + c0) * 2,
-                       f11 = (size_t(r1) * field_w_ + c1) * 2;
-          const float dx = w00 * d[f00] + w01 * d[f01] + w10 * d[f10] + w11 * d[f11];
-          const float dy =
-              w00 * d[f00 + 1] + w01 * d[f01 + 1] + w10 * d[f10 + 1] + w11 * d[f11 + 1];
-          // A NaN fails the first compare and becomes 0: never an undefined conversion.
-          const int sx = int(clamp_nan0(float(x) - dx, float(width_ - 1)) + 0.5f);
-          const int sy = int(clamp_nan0(float(y) - dy, float(height_ - 1)) + 0.5f);
-          at = (size_t(sy) * width_ + sx) * 3;
+        if (any && at[i] != here) {
+          float there[3][3], lit[3];
+          read(at[i], there, lit);
+          for (int c = 0; c < 3; ++c)
+            v[i][c] = lit[c] > 1e-20f ? std::min(there[i][c] / lit[c], 1.0f) * lit_here[c] : 0.0f;
         }
-        for (int c = 0; c < 3; ++c) {
-          float v = half_float(img[at + c]);
-          if (at != here) {  // the moved read, as a ratio to the reference there, times it here
-            // The ratio in [0, 1] (a negative or non-finite pixel gives 0).
-            v = clamp_nan0(v * inverse[at + c], 1.0f) * ref[here + c];
-          }
-          rgb[c] += inputs_[i].weight[c] * v;
-        }
+        for (int c = 0; c < 3; ++c) rgb[c] += inputs_[i].weight[c] * v[i][c];
       }
       for (int c = 0; c < 3; ++c) out[3 * x + c] = rgb[c];
     }
   }
+
+#if VLIGHT_X86_SIMD
+  // moving_pixels with F16C: a pixel's RGB converted and its ratio formed 4 lanes at once.
+  __attribute__((target("avx2,f16c,fma"))) void moving_pixels_avx2(int y, float fy, int x0, int x1,
+                                                                   float* out) const {
+    const float cy = std::clamp(fy, 0.0f, float(field_h_ - 1));
+    const int r0 = int(cy), r1 = std::min(r0 + 1, field_h_ - 1);
+    const float ay = cy - float(r0);
+    const uint16_t* img[3] = {nullptr, nullptr, nullptr};
+    __m128 weight[3];
+    for (int i = 0; i < count_; ++i) {
+      img[i] = inputs_[i].image->pixels.data();
+      weight[i] = _mm_setr_ps(inputs_[i].weight[0], inputs_[i].weight[1], inputs_[i].weight[2], 0);
+    }
+    const __m128 zero = _mm_setzero_ps(), one = _mm_set1_ps(1.0f), tiny = _mm_set1_ps(1e-20f);
+    for (int x = x0; x < x1; ++x) {
+      const size_t here = (size_t(y) * width_ + x) * 3;
+      size_t at[3];
+      const bool any = sources(y, r0, r1, ay, x, here, at);
+      __m128 v[3], lit_here = zero;
+      for (int j = 0; j < count_; ++j)
+        lit_here = _mm_max_ps(lit_here, v[j] = load_rgb_f16c(img[j] + here));
+      __m128 rgb = zero;
+      for (int i = 0; i < count_; ++i) {
+        if (any && at[i] != here) {
+          __m128 lit = zero, mine = zero;
+          for (int j = 0; j < count_; ++j) {
+            const __m128 t = load_rgb_f16c(img[j] + at[i]);
+            lit = _mm_max_ps(lit, t);
+            if (j == i) mine = t;
+          }
+          const __m128 ratio = _mm_and_ps(_mm_min_ps(_mm_div_ps(mine, _mm_max_ps(lit, tiny)), one),
+                                          _mm_cmpgt_ps(lit, tiny));
+          v[i] = _mm_mul_ps(ratio, lit_here);
+        }
+        rgb = _mm_fmadd_ps(weight[i], v[i], rgb);
+      }
+      alignas(16) float o[4];
+      _mm_store_ps(o, rgb);
+      out[3 * x] = o[0], out[3 * x + 1] = o[1], out[3 * x + 2] = o[2];
+    }
+  }
+#endif
 
   size_t bytes_held() const override {
     size_t b = 0;
@@ -298,13 +389,15 @@ class Flow final : public FrameProducer {
   float most_motion_ = 0;                        // pixels; a field's motion beyond it is damage
   std::map<std::pair<int, int>, Field> fields_;  // grid sample pairs (i < j)
   std::deque<HalfImage> computed_;
-  std::vector<float> reference_, inverse_reference_;         // RGB, the image's size
   std::map<const HalfImage*, std::vector<uint8_t>> moving_;  // per field, its moving tiles
   int tiles_x_ = 1, tiles_y_ = 1;
   BlendInput plain_[3];
   // Per selected image, at each field pixel: its displacement (dx, dy).
   std::vector<float> displacement_[3];
   bool moved_[3] = {false, false, false};
+  // Per slot, the tiles of its displacement this frame computes, and those holding non-zero
+  // values from an earlier frame (all, at first: the buffer's content is unknown).
+  std::vector<uint8_t> tiles_now_[3], tiles_written_[3];
   Input inputs_[3];
   Edge edges_[3][3];
   int count_ = 0;

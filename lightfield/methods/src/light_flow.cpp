@@ -70,7 +70,9 @@ float sample8(const cv::Mat& m, float x, float y) {
 }  // namespace
 
 Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int width, int height,
-                                 int scale) {
+                                 int scale, const std::vector<float>& typical) {
+  if (!typical.empty() && typical.size() != size_t(width) * height)
+    return Error{"light flow: the typical luminance is not of the field's size"};
   if (a.width != b.width || a.height != b.height || a.channels != 3 || b.channels != 3)
     return Error{"light flow: the two images differ in size"};
   // DIS needs a few pyramid levels of its patches: a field under kMinFlowSide pixels a side
@@ -105,6 +107,22 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
       gate.at<float>(r, x) = std::clamp((0.5f - lo) / 0.3f, 0.0f, 1.0f);
     }
   cv::dilate(gate, gate, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+  // Not where either image is a highlight: brighter than the pixel's typical value over the
+  // package's lights (a cast shadow darkens a pixel below it; a highlight lifts one above it,
+  // and a glossy highlight changes shape, not place, between lights tens of degrees apart).
+  if (!typical.empty()) {
+    constexpr float kHighlight = 1.5f;  // over typical: from here on less moved, none at 2.25
+    cv::Mat highlight(height, width, CV_32F);
+    for (int r = 0; r < height; ++r)
+      for (int x = 0; x < width; ++x) {
+        const float t = typical[size_t(r) * width + x];
+        const float top = std::max(ya.at<float>(r, x), yb.at<float>(r, x));
+        highlight.at<float>(r, x) =
+            t > 0 ? std::clamp((top / t - kHighlight) / (0.5f * kHighlight), 0.0f, 1.0f) : 0.0f;
+      }
+    cv::dilate(highlight, highlight, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(5, 5)));
+    gate = gate.mul(1.0f - highlight);
+  }
   // DIS's medium preset with 4-pixel patches (8 blur thin shadow slivers; measured on the
   // sample scene's random query set, README "flow").
   cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
@@ -162,6 +180,34 @@ Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int wid
   return out;
 }
 
+Expected<std::vector<float>> typical_luminance(
+    int images, const std::function<Expected<const HalfImage*>(int)>& image, int width,
+    int height) {
+  // At most kTypicalImages of them, evenly spread over the package's order; the value three
+  // quarters of them are under (a highlight lights a pixel in few; a cast shadow may darken
+  // it in half).
+  constexpr int kTypicalImages = 64;
+  constexpr double kTypicalShare = 0.75;
+  const int n = std::min(images, kTypicalImages);
+  std::vector<float> values(size_t(n) * width * height);
+  for (int k = 0; k < n; ++k) {
+    auto im = image(int(int64_t(k) * images / n));
+    if (!im) return im.error();
+    const cv::Mat y = luminance(**im, width, height);
+    for (int r = 0; r < height; ++r)
+      for (int x = 0; x < width; ++x) values[(size_t(r) * width + x) * n + k] = y.at<float>(r, x);
+  }
+  std::vector<float> out(size_t(width) * height, 0.0f);
+  if (n == 0) return out;
+  for (size_t p = 0; p < out.size(); ++p) {
+    float* v = &values[p * n];
+    const int k = std::min(n - 1, int(kTypicalShare * n));
+    std::nth_element(v, v + k, v + n);
+    out[p] = v[k];
+  }
+  return out;
+}
+
 std::vector<std::pair<int, int>> flow_edges(const LightGrid& grid, int neighbours) {
   std::set<std::pair<int, int>> edges;
   auto add = [&](int i, int j) {
@@ -196,6 +242,9 @@ Expected<FlowPreparation> prepare_package_flow(
   r.scale = flow_scale_for(m.camera);
   r.width = flow_field_size(m.camera.width, r.scale);
   r.height = flow_field_size(m.camera.height, r.scale);
+  auto typical = typical_luminance(
+      int(m.lights.size()), [&](int i) { return pkg->image(i); }, r.width, r.height);
+  if (!typical) return typical.error();
   std::atomic<size_t> done{0};
   std::mutex mutex;
   double reliable = 0;
@@ -204,7 +253,7 @@ Expected<FlowPreparation> prepare_package_flow(
     if (!a) return a.error();
     auto b = pkg->image(edges[e].second);
     if (!b) return b.error();
-    auto f = light_flow_field(**a, **b, r.width, r.height, r.scale);
+    auto f = light_flow_field(**a, **b, r.width, r.height, r.scale, *typical);
     if (!f) return f.error();
     double sum = 0;
     for (size_t p = 2; p < f->pixels.size(); p += 3) sum += f->pixels[p];

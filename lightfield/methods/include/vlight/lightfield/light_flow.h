@@ -31,8 +31,17 @@ int flow_scale_for(const Camera& camera);
 // the other lights it), so that shadows and highlights, not texture, are what moves. The
 // reliability is 0 where the two are alike (the darker over half the brighter) or both dark,
 // and falls with the forward-backward inconsistency (from 1 within 5 pixels and half the motion).
+// With `typical` (typical_luminance, the field's size; empty: none), it is also 0 near a
+// pixel where either image is a highlight (above 2.25 x typical; full below 1.5 x): a glossy
+// highlight changes shape between lights rather than moving, and is left to the blend.
 Expected<Image> light_flow_field(const HalfImage& a, const HalfImage& b, int width, int height,
-                                 int scale);
+                                 int scale, const std::vector<float>& typical = {});
+
+// Each field pixel's typical luminance over the package's images (at most 64 of them, evenly
+// spread): the value three quarters of them are under, the level a cast shadow darkens and a
+// highlight lifts (light_flow_field's `typical`).
+Expected<std::vector<float>> typical_luminance(
+    int images, const std::function<Expected<const HalfImage*>(int)>& image, int width, int height);
 
 // The pairs of grid samples (i < j) whose fields a layout needs: its Delaunay triangulation's
 // edges, and with `neighbours` > 0 each sample's that many nearest neighbours too (so that the
