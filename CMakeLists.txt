@@ -28,6 +28,8 @@ list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(Helpers)
 include(Dependencies)
 
+# Run-time modules (libvlight-oiio.so, libvlight-video.so: detail/modules.h) beside bin/ in lib/vlight.
+set(VLIGHT_MODULE_OUTPUT_DIR ${PROJECT_BINARY_DIR}/lib/vlight)
 add_subdirectory(lightfield)
 add_subdirectory(interop)
 add_subdirectory(capture)

@@ -12,3 +12,8 @@ if(TARGET vlight_viewer_window)
   vlight_add_bench(viewer_bench SOURCES viewer_bench.cpp LIBS vlight::viewer_window PkgConfig::LIBLO)
 endif()
 vlight_add_bench(modes_bench SOURCES modes_bench.cpp LIBS vlight::modes)
+# Whole-process start-up of the vlight command itself (issue 14).
+vlight_add_bench(startup_bench SOURCES startup_bench.cpp)
+target_compile_definitions(startup_bench PRIVATE
+  VLIGHT_BINARY="$<TARGET_FILE:vlight>" VLIGHT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
+add_dependencies(startup_bench vlight)

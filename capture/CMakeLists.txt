@@ -36,6 +36,5 @@ vlight_add_library(capture
     TBB::tbb
     nlohmann_json::nlohmann_json
     tinyobjloader::tinyobjloader
-    ${OpenCV_LIBS}
-    OpenImageIO::OpenImageIO)
+    opencv_core opencv_imgproc)
 target_include_directories(vlight_capture PRIVATE ${CMAKE_CURRENT_BINARY_DIR}/generated)

@@ -11,7 +11,9 @@ pkg_check_modules(OCIO REQUIRED IMPORTED_TARGET OpenColorIO)
 # flann::flann_cpp needs liblz4 (its headers include lz4.h).
 pkg_check_modules(LZ4 REQUIRED IMPORTED_TARGET liblz4)
 find_package(flann CONFIG REQUIRED)
-find_package(OpenCV CONFIG REQUIRED COMPONENTS core imgproc video videoio)  # video: optical flow (flow); videoio: filmed frames (modes)
+find_package(OpenCV CONFIG REQUIRED COMPONENTS core imgproc video videoio)  # video: optical flow (flow); videoio: filmed frames (modes' video module only)
+# OpenImageIO and OpenCV's videoio load ~250 shared libraries between them (0.5 s, 130 MB at
+# every start): only the modules lightfield/foreign and modes/video link them (issue 14).
 find_package(glm CONFIG REQUIRED)
 find_package(embree 3 CONFIG REQUIRED)
 find_package(TBB CONFIG REQUIRED)
@@ -20,6 +22,7 @@ find_package(CLI11 CONFIG REQUIRED)
 find_package(tinyobjloader CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # SHA-256 of package files (libcrypto)
 find_package(JPEG REQUIRED)  # libjpeg-turbo: a JPEG's data checked whole before OIIO decodes it
+find_package(PNG REQUIRED)  # render's PNG frames, without OpenImageIO
 # PLplot (C API) draws the eval module's accuracy-against-speed chart; PNGs come from the pngcairo
 # device (plplot-driver-cairo), loaded at run time.
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)

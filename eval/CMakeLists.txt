@@ -11,7 +11,7 @@ vlight_add_library(eval
     vlight::capture
     glm::glm
   PRIVATE_LIBS
-    ${OpenCV_LIBS}
+    opencv_core opencv_imgproc
     TBB::tbb
     nlohmann_json::nlohmann_json
     ${VLIGHT_PLPLOT_TARGET})

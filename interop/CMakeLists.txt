@@ -7,8 +7,6 @@ vlight_add_library(interop
     src/rti_formats.cpp
   PUBLIC_LIBS
     vlight::lightfield
-    glm::glm
-  PRIVATE_LIBS
-    OpenImageIO::OpenImageIO)
+    glm::glm)
 # The OpenCV bridge is header-only; whoever includes it links OpenCV.
 target_include_directories(vlight_interop PUBLIC ${OpenCV_INCLUDE_DIRS})

@@ -11,5 +11,14 @@ vlight_add_library(modes
     vlight::capture
   PRIVATE_LIBS
     nlohmann_json::nlohmann_json
-    ${OpenCV_LIBS}
     TBB::tbb)
+# Video files and camera devices (video_io.h): OpenCV's videoio in a module loaded on first use.
+add_library(vlight-video MODULE video/video_module.cpp)
+target_include_directories(vlight-video PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(vlight-video PRIVATE opencv_core opencv_imgproc opencv_videoio)
+set_target_properties(vlight-video PROPERTIES
+  LIBRARY_OUTPUT_DIRECTORY ${VLIGHT_MODULE_OUTPUT_DIR}
+  CXX_VISIBILITY_PRESET hidden
+  VISIBILITY_INLINES_HIDDEN ON)
+vlight_apply_common(vlight-video)
+add_dependencies(vlight_modes vlight-video)

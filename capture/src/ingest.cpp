@@ -421,7 +421,8 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   m.capture_created = created;
   m.provenance["folder"] = o.folder.string();
   m.provenance["colorspace"] = color->description();
-  if (!o.ambient.empty()) m.provenance["ambient"] = o.ambient.filename().string();
+  m.provenance["ambient"] =
+      o.ambient.empty() ? std::string("the mean of the images") : o.ambient.filename().string();
   if (o.normalize_exposure) m.provenance["exposure"] = "normalised to " + (*sources)[ref].name;
   for (size_t k = 0; k < used.size(); ++k)
     m.provenance["source." + std::to_string(k)] = (*sources)[used[k]].name;
@@ -434,6 +435,18 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
     Image a = *ambient_full;
     if (a.width != out_w || a.height != out_h) a = lightfield::resize(a, out_w, out_h);
     if (Status s = writer->set_ambient(a); !s) return failed(s.message());
+  } else {
+    // No ambient photograph: the mean of the images (the "dim average" Package::ambient() would
+    // otherwise compute from every image at every start), stored once.
+    Image mean(out_w, out_h, 3);
+    for (size_t k = 0; k < used.size(); ++k) {
+      auto img = lightfield::read_image(converted[used[k]]);
+      if (!img) return failed(img.message());
+      for (size_t p = 0; p < mean.pixels.size() && p < img->pixels.size(); ++p)
+        if (std::isfinite(img->pixels[p])) mean.pixels[p] += img->pixels[p];
+    }
+    for (float& v : mean.pixels) v /= float(used.size());
+    if (Status s = writer->set_ambient(mean); !s) return failed(s.message());
   }
   if (Status s = writer->commit(); !s) return failed(s.message());
   fs::remove_all(work, ec);

@@ -1,12 +1,10 @@
 #include "vlight/interop/layers_exr.h"
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
-
 #include <algorithm>
 #include <cmath>
 #include <vector>
 
+#include "vlight/lightfield/exr_file.h"
 #include "vlight/lightfield/file_io.h"
 
 namespace vlight::interop {
@@ -36,22 +34,8 @@ Status write_layers_exr(const std::filesystem::path& file, const lightfield::Fra
   }
   // Within the half range, never inf or NaN (lightfield::write_exr's rule).
   for (float& v : data) v = std::isnan(v) ? 0.0f : std::clamp(v, -65504.0f, 65504.0f);
-  OIIO::ImageSpec spec(w, h, nch, OIIO::TypeDesc::HALF);
-  spec.channelnames = names;
-  spec.attribute("compression", "zip");
-  spec.attribute("DateTime", "");
-  // Encoded in memory, written with every write checked (lightfield::write_bytes_atomic).
-  std::vector<unsigned char> encoded;
-  OIIO::Filesystem::IOVecOutput memory(encoded);
-  auto out = OIIO::ImageOutput::create("openexr");
-  if (!out || !out->set_ioproxy(&memory) || !out->open(file.string(), spec))
-    return make_error(file.string(), "",
-                      "cannot be encoded: " + (out ? out->geterror() : OIIO::geterror()));
-  bool ok = out->write_image(OIIO::TypeDesc::FLOAT, data.data());
-  ok = out->close() && ok;
-  if (!ok || encoded.empty())
-    return make_error(file.string(), "", "cannot be encoded: " + out->geterror());
-  return lightfield::write_bytes_atomic(file, encoded.data(), encoded.size());
+  return lightfield::write_exr_channels(file, w, h, names, lightfield::ExrType::kFloat, data.data(),
+                                        lightfield::ExrType::kHalf);
 }
 
 }  // namespace vlight::interop

@@ -27,8 +27,7 @@ vlight_add_library(lightfield_methods
     vlight::lightfield_compositor
   PRIVATE_LIBS
     nlohmann_json::nlohmann_json
-    OpenImageIO::OpenImageIO
-    ${OpenCV_LIBS}
+    opencv_core opencv_imgproc opencv_video
     TBB::tbb)
 
 # The neural decoder's ELU (a compare-and-select per value) vectorises only when GCC may assume

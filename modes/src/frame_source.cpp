@@ -1,12 +1,12 @@
-// Filmed frames for RV non-rigid: a folder of images through OpenImageIO, or a video file or
-// camera device through OpenCV's VideoCapture.
+// Filmed frames for RV non-rigid: a folder of images (lightfield's read_image), or a video file
+// or camera device through OpenCV's VideoCapture in the video module (video_io.h).
 #include <algorithm>
 #include <cctype>
+#include <cmath>
 #include <filesystem>
-#include <opencv2/core/utils/logger.hpp>
-#include <opencv2/imgproc.hpp>
-#include <opencv2/videoio.hpp>
 
+#include "video_io.h"
+#include "vlight/lightfield/detail/modules.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/modes/modes.h"
 
@@ -19,10 +19,28 @@ struct FrameSource::Impl {
   int width = 0, height = 0;
   std::vector<fs::path> files;  // a folder's frames
   size_t next_file = 0;
-  cv::VideoCapture capture;  // a video file or a device
+  const detail::VideoIO* video = nullptr;  // a video file or a device: the module
+  void* capture = nullptr;                 // and its open capture
   bool device = false;
   int64_t frame_no = 0;
+  ~Impl() {
+    if (capture) video->close(capture);
+  }
 };
+
+namespace {
+
+Expected<const detail::VideoIO*> video_io(const std::string& spec) {
+  auto f = lf::detail::module_function("libvlight-video.so", "vlight_video_io");
+  if (!f) return Error{spec + ": video and cameras need OpenCV's videoio: " + f.message()};
+  using Entry = const detail::VideoIO* (*)();
+  const detail::VideoIO* io = reinterpret_cast<Entry>(*f)();
+  if (!io || io->version != detail::kVideoIOVersion)
+    return Error{spec + ": libvlight-video.so is not this build's module (rebuild vlight)"};
+  return io;
+}
+
+}  // namespace
 
 FrameSource::FrameSource(std::unique_ptr<Impl> impl) : impl_(std::move(impl)) {}
 FrameSource::FrameSource(FrameSource&&) noexcept = default;
@@ -53,27 +71,22 @@ Expected<FrameSource> FrameSource::open(const std::string& spec, int width, int 
       !spec.empty() && spec.size() < 4 && std::all_of(spec.begin(), spec.end(), [](char c) {
         return std::isdigit(static_cast<unsigned char>(c));
       });
-  // OpenCV's backends log their own attempts on stderr: our one-line error says what failed.
-  cv::utils::logging::setLogLevel(cv::utils::logging::LOG_LEVEL_SILENT);
-  try {
-    if (digits) {
-      impl->device = true;
-      impl->capture.open(std::stoi(spec));
-    } else if (fs::is_regular_file(spec, ec)) {
-      impl->capture.open(spec);
-    } else {
-      return Error{spec + ": no such folder, video file or camera device"};
-    }
-  } catch (const cv::Exception& e) {
-    return Error{spec + ": cannot be opened: " + e.what()};
-  }
-  if (!impl->capture.isOpened())
+  if (!digits && !fs::is_regular_file(spec, ec))
+    return Error{spec + ": no such folder, video file or camera device"};
+  auto io = video_io(spec);
+  if (!io) return io.error();
+  impl->video = *io;
+  impl->device = digits;
+  std::string error;
+  impl->capture = impl->video->open(spec, digits ? std::stoi(spec) : -1, &error);
+  if (!error.empty()) return Error{spec + ": cannot be opened: " + error};
+  if (!impl->capture)
     return Error{spec +
                  (digits ? ": camera device cannot be opened" : ": not a video OpenCV can read")};
   return FrameSource(std::move(impl));
 }
 
-int FrameSource::count() const { return impl_->capture.isOpened() ? -1 : int(impl_->files.size()); }
+int FrameSource::count() const { return impl_->capture ? -1 : int(impl_->files.size()); }
 
 Expected<bool> FrameSource::next(lf::Image* frame) {
   Impl& im = *impl_;
@@ -97,25 +110,17 @@ Expected<bool> FrameSource::next(lf::Image* frame) {
     }
     *frame = std::move(*img);
   } else {
-    cv::Mat bgr;
-    try {
-      if (!im.capture.read(bgr) || bgr.empty()) {
-        if (im.device) return Error{name + ": the camera stopped delivering frames"};
-        return false;
-      }
-    } catch (const cv::Exception& e) {
-      return Error{name + ": " + e.what()};
+    std::string error;
+    int w = 0, h = 0;
+    std::vector<float> rgb;
+    const int got = im.video->read(im.capture, &rgb, &w, &h, &error);
+    if (got < 0) return Error{name + ": " + error};
+    if (got == 0) {
+      if (im.device) return Error{name + ": the camera stopped delivering frames"};
+      return false;
     }
-    cv::Mat rgb;
-    if (bgr.channels() == 1)
-      cv::cvtColor(bgr, rgb, cv::COLOR_GRAY2RGB);
-    else
-      cv::cvtColor(bgr, rgb, cv::COLOR_BGR2RGB);
-    cv::Mat f;
-    rgb.convertTo(f, CV_32FC3, bgr.depth() == CV_16U ? 1.0 / 65535 : 1.0 / 255);
-    *frame = lf::Image(f.cols, f.rows, 3);
-    for (int y = 0; y < f.rows; ++y)
-      std::copy_n(f.ptr<float>(y), size_t(f.cols) * 3, frame->row(y));
+    *frame = lf::Image(w, h, 3);
+    frame->pixels = std::move(rgb);
     ++im.frame_no;
   }
   if (frame->width != im.width || frame->height != im.height)

@@ -134,6 +134,47 @@ TEST_F(Cli, CheckAndInfoOnAGoodPackage) {
   EXPECT_EQ(vlight("info " + pkg()).status, 0);
 }
 
+// Issue 14: a command on a package never loads OpenImageIO or OpenCV's videoio (the ~250
+// shared libraries that made every start 0.5 s and 130 MB); reading a PNG loads the OpenImageIO
+// module, and only then. LD_DEBUG=libs makes the loader name every object it maps, dlopen too.
+TEST_F(Cli, CommandsOnPackagesNeverLoadOpenImageIO) {
+  auto loads = [](const CliRun& r, const char* lib) {
+    return r.err.find(lib) != std::string::npos;
+  };
+  const std::string png = path("frame.png").string();
+  for (const std::string& args :
+       {std::string("--help"), "info " + pkg(), "check " + pkg(),
+        "render " + pkg() + " --pos 0.05,0.02,0 -o " + png,
+        "render " + pkg() + " --pos 0.05,0.02,0 -o " + path("frame.exr").string()}) {
+    CliRun r = vlight(args, "LD_DEBUG=libs");
+    EXPECT_EQ(r.status, 0) << args;
+    EXPECT_FALSE(loads(r, "libOpenImageIO")) << args;
+    EXPECT_FALSE(loads(r, "libopencv_videoio")) << args;
+    EXPECT_FALSE(loads(r, "libvlight-oiio")) << args;
+  }
+  // The frame written without OpenImageIO reads back through it (the PNG is a PNG).
+  auto in = OIIO::ImageInput::open(png);
+  ASSERT_TRUE(in) << png;
+  EXPECT_EQ(in->spec().width, 48);
+  EXPECT_EQ(in->spec().height, 36);
+  EXPECT_EQ(in->spec().nchannels, 3);
+  // An import of PNG photographs needs the module: loaded then.
+  const fs::path photos = path("photos");
+  fs::create_directories(photos);
+  fs::copy_file(png, photos / "a.png");
+  fs::copy_file(png, photos / "b.png");
+  {
+    std::ofstream csv(path("photos.csv"));
+    csv << "file,x,y,z\na.png,0.1,0,0\nb.png,-0.1,0,0\n";
+  }
+  CliRun ingest = vlight("capture ingest " + photos.string() + " --csv " +
+                             path("photos.csv").string() + " -o " + path("png.vlight").string(),
+                         "LD_DEBUG=libs");
+  EXPECT_EQ(ingest.status, 0) << ingest.err.substr(
+      ingest.err.size() > 2000 ? ingest.err.size() - 2000 : 0);
+  EXPECT_TRUE(loads(ingest, "libvlight-oiio")) << "the PNGs were read without the module?";
+}
+
 TEST_F(Cli, CheckReportsProblemsWithFileAndField) {
   fs::copy(pkg(), path("broken.vlight"), fs::copy_options::recursive);
   fs::remove(path("broken.vlight/images/0002.exr"));

@@ -1,19 +1,18 @@
 #include "vlight/lightfield/image.h"
 
 #include <Imath/half.h>
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imagebuf.h>
-#include <OpenImageIO/imagebufalgo.h>
-#include <OpenImageIO/imageio.h>
+#include <png.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <fstream>
 #include <limits>
 #include <string>
 
-#include "jpeg_check.h"
 #include "vlight/lightfield/detail/cpu_features.h"
+#include "vlight/lightfield/detail/foreign_images.h"
+#include "vlight/lightfield/exr_file.h"
 #include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
@@ -45,124 +44,158 @@ Image to_float(const HalfImage& image) {
 
 namespace {
 
-std::string oiio_error(const std::unique_ptr<OIIO::ImageInput>& in) {
-  std::string e = in ? in->geterror() : OIIO::geterror();
-  if (e.empty()) e = OIIO::geterror();
-  auto nl = e.find('\n');
-  if (nl != std::string::npos) e.resize(nl);
-  return e.empty() ? "cannot be read" : e;
-}
-
-Expected<std::unique_ptr<OIIO::ImageInput>> open_checked(const fs::path& file, int64_t max_pixels,
-                                                         ImageHeader* header) {
+// The whole of a regular file, refusing one over max_bytes.
+Expected<std::vector<char>> read_file_bytes(const fs::path& file, uint64_t max_bytes) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
-  auto in = OIIO::ImageInput::open(file.string());
-  if (!in) return make_error(file.string(), "", "cannot be read: " + oiio_error(in));
-  const OIIO::ImageSpec& spec = in->spec();
-  if (spec.width <= 0 || spec.height <= 0 || spec.width > kMaxImageDimension ||
-      spec.height > kMaxImageDimension || spec.nchannels <= 0 || spec.nchannels > 16) {
-    return make_error(file.string(), "",
-                      "declared size " + std::to_string(spec.width) + "x" +
-                          std::to_string(spec.height) + "x" + std::to_string(spec.nchannels) +
-                          " is out of range");
-  }
-  if (int64_t(spec.width) * spec.height > max_pixels) {
-    return make_error(file.string(), "",
-                      "declared size " + std::to_string(spec.width) + "x" +
-                          std::to_string(spec.height) + " exceeds the limit of " +
-                          std::to_string(max_pixels) + " pixels");
-  }
-  if (header) {
-    header->width = spec.width;
-    header->height = spec.height;
-    header->channels = spec.nchannels;
-    header->format = in->format_name();
-    header->exposure_time_s = spec.get_float_attribute("ExposureTime", 0.0f);
-    header->f_number = spec.get_float_attribute("FNumber", 0.0f);
-    header->iso = spec.get_int_attribute("Exif:PhotographicSensitivity",
-                                         spec.get_int_attribute("Exif:ISOSpeedRatings", 0));
-  }
-  return in;
+  const uint64_t size = fs::file_size(file, ec);
+  if (ec) return make_error(file.string(), "", "cannot be read: " + ec.message());
+  if (size > max_bytes)
+    return make_error(file.string(), "", "is " + std::to_string(size) + " bytes, over the limit");
+  std::vector<char> bytes(size);
+  std::ifstream in(file, std::ios::binary);
+  if (!in.read(bytes.data(), std::streamsize(size)))
+    return make_error(file.string(), "", "cannot be read");
+  return bytes;
 }
 
-}  // namespace
-
-Expected<ImageHeader> read_image_header(const fs::path& file) {
-  ImageHeader header;
-  auto in = open_checked(file, kMaxImagePixels, &header);
-  if (!in) return in.error();
-  (*in)->close();
-  return header;
-}
-
-template <class Out, class T>
-static Expected<Out> read_as(const fs::path& file, int64_t max_pixels, OIIO::TypeDesc type) {
-  ImageHeader header;
-  auto in = open_checked(file, max_pixels, &header);
-  if (!in) return in.error();
-  Out out;
-  out.width = header.width;
-  out.height = header.height;
-  out.channels = header.channels;
-  out.pixels.resize(size_t(header.width) * header.height * header.channels);
-  bool ok = (*in)->read_image(0, 0, 0, header.channels, type, out.pixels.data());
-  if (!ok) return make_error(file.string(), "", "cannot be decoded: " + oiio_error(*in));
-  (*in)->close();
-  // OIIO's JPEG reader decodes a truncated or scrambled file without a word (jpeg_check.h).
-  if (header.format == "jpeg")
-    if (Status s = check_jpeg_data(file); !s) return s.error();
+ImageHeader image_header(const ExrHeader& h) {
+  ImageHeader out;
+  out.width = h.width;
+  out.height = h.height;
+  out.channels = int(h.channels.size());
+  out.format = "openexr";
+  out.exposure_time_s = h.exposure_time_s;
+  out.f_number = h.f_number;
+  out.iso = h.iso;
   return out;
 }
 
-Expected<Image> read_image(const fs::path& file, int64_t max_pixels) {
-  return read_as<Image, float>(file, max_pixels, OIIO::TypeDesc::FLOAT);
+ImageHeader image_header(const detail::ForeignHeader& h) {
+  ImageHeader out;
+  out.width = h.width;
+  out.height = h.height;
+  out.channels = h.channels;
+  out.format = h.format;
+  out.exposure_time_s = h.exposure_time_s;
+  out.f_number = h.f_number;
+  out.iso = h.iso;
+  return out;
 }
 
-Expected<HalfImage> read_half_image(const fs::path& file, int64_t max_pixels) {
-  return read_as<HalfImage, uint16_t>(file, max_pixels, OIIO::TypeDesc::HALF);
+template <class Out>
+Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t size,
+                               int64_t max_pixels, ExrType type) {
+  auto header = decode_exr_header(name, data, size);
+  if (!header) return header.error();
+  if (header->channels.size() > 16 || int64_t(header->width) * header->height > max_pixels)
+    return make_error(name, "",
+                      "declared size " + std::to_string(header->width) + "x" +
+                          std::to_string(header->height) + "x" +
+                          std::to_string(header->channels.size()) + " is out of range");
+  Out out;
+  out.width = header->width;
+  out.height = header->height;
+  out.channels = int(header->channels.size());
+  out.pixels.resize(size_t(out.width) * out.height * out.channels);
+  if (Status s =
+          decode_exr_pixels(name, data, size, *header, header->channels, type, out.pixels.data());
+      !s)
+    return s.error();
+  return out;
 }
 
-namespace {
-
-// Encodes through OIIO into memory, then writes the bytes with every write checked
-// (write_bytes_atomic): OIIO's writers do not all report a failed write (a full disk left a
-// 0-byte PNG in place of a good one), so the file system is only touched by our own calls.
-Status write_oiio(const fs::path& file, const char* format, int w, int h, int c,
-                  OIIO::TypeDesc file_type, OIIO::TypeDesc data_type, const void* data, bool sync) {
-  if (w <= 0 || h <= 0 || c <= 0) return make_error(file.string(), "", "empty image");
-  // The buffer and its proxy outlive the writer (declared first): its destructor may still close
-  // through the proxy.
-  std::vector<unsigned char> encoded;
-  OIIO::Filesystem::IOVecOutput memory(encoded);
-  auto out = OIIO::ImageOutput::create(format);
-  if (!out) return make_error(file.string(), "", std::string("no ") + format + " writer");
-  if (!out->supports("ioproxy") || !out->set_ioproxy(&memory))
+// An OpenEXR file's RGB(A)/Y/... channels (at most 16, as any image), decoded whole.
+template <class Out>
+Expected<Out> read_exr_as(const fs::path& file, int64_t max_pixels, ExrType type) {
+  // A header says how large the pixels are: refuse before reading a file that cannot be one.
+  auto header = read_exr_header(file);
+  if (!header) return header.error();
+  if (header->channels.size() > 16)
     return make_error(file.string(), "",
-                      std::string("the ") + format + " writer cannot encode to memory");
-  OIIO::ImageSpec spec(w, h, c, file_type);
-  if (std::strcmp(format, "openexr") == 0) spec.attribute("compression", "zip");
-  // No time stamp in the file: identical pixels give identical bytes (and checksums), so a
-  // resumed ingest or a re-run capture reproduces its package exactly.
-  spec.attribute("DateTime", "");
-  if (!out->open(file.string(), spec)) {
-    std::string e = out->geterror();
-    return make_error(file.string(), "", "cannot be encoded: " + e.substr(0, e.find('\n')));
-  }
-  bool ok = out->write_image(data_type, data);
-  ok = out->close() && ok;
-  if (!ok || encoded.empty()) {
-    std::string e = out->geterror();
-    return make_error(file.string(), "", "cannot be encoded: " + e.substr(0, e.find('\n')));
-  }
-  return write_bytes_atomic(file, encoded.data(), encoded.size(), sync);
+                      "declared size " + std::to_string(header->width) + "x" +
+                          std::to_string(header->height) + "x" +
+                          std::to_string(header->channels.size()) + " is out of range");
+  if (int64_t(header->width) * header->height > max_pixels)
+    return make_error(file.string(), "",
+                      "declared size " + std::to_string(header->width) + "x" +
+                          std::to_string(header->height) + " exceeds the limit of " +
+                          std::to_string(max_pixels) + " pixels");
+  auto bytes = read_file_bytes(file, uint64_t(1) << 40);
+  if (!bytes) return bytes.error();
+  return decode_exr_image<Out>(file.string(), bytes->data(), bytes->size(), max_pixels, type);
+}
+
+Expected<const detail::ForeignImageIO*> foreign(const fs::path& file) {
+  auto io = detail::foreign_image_io();
+  if (!io) return make_error(file.string(), "", io.message());
+  return io;
 }
 
 }  // namespace
+
+Expected<Image> decode_exr(const std::string& name, const void* data, size_t size,
+                           int64_t max_pixels) {
+  return decode_exr_image<Image>(name, data, size, max_pixels, ExrType::kFloat);
+}
+
+Expected<HalfImage> decode_exr_half(const std::string& name, const void* data, size_t size,
+                                    int64_t max_pixels) {
+  return decode_exr_image<HalfImage>(name, data, size, max_pixels, ExrType::kHalf);
+}
+
+Expected<ImageHeader> read_image_header(const fs::path& file) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
+  if (is_exr_file(file)) {
+    auto h = read_exr_header(file);
+    if (!h) return h.error();
+    return image_header(*h);
+  }
+  auto io = foreign(file);
+  if (!io) return io.error();
+  detail::ForeignHeader h;
+  if (std::string e = (*io)->read(file.string(), kMaxImagePixels, false, &h, nullptr, nullptr);
+      !e.empty())
+    return make_error(file.string(), "", e);
+  return image_header(h);
+}
+
+Expected<Image> read_image(const fs::path& file, int64_t max_pixels) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
+  if (is_exr_file(file)) return read_exr_as<Image>(file, max_pixels, ExrType::kFloat);
+  auto io = foreign(file);
+  if (!io) return io.error();
+  detail::ForeignHeader h;
+  Image out;
+  if (std::string e = (*io)->read(file.string(), max_pixels, false, &h, &out.pixels, nullptr);
+      !e.empty())
+    return make_error(file.string(), "", e);
+  out.width = h.width, out.height = h.height, out.channels = h.channels;
+  return out;
+}
+
+Expected<HalfImage> read_half_image(const fs::path& file, int64_t max_pixels) {
+  std::error_code ec;
+  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
+  if (is_exr_file(file)) return read_exr_as<HalfImage>(file, max_pixels, ExrType::kHalf);
+  auto io = foreign(file);
+  if (!io) return io.error();
+  detail::ForeignHeader h;
+  HalfImage out;
+  if (std::string e = (*io)->read(file.string(), max_pixels, true, &h, nullptr, &out.pixels);
+      !e.empty())
+    return make_error(file.string(), "", e);
+  out.width = h.width, out.height = h.height, out.channels = h.channels;
+  return out;
+}
 
 Status write_exr(const fs::path& file, const Image& image, ExrPixelType type, bool sync) {
   if (image.pixels.size() != size_t(image.width) * image.height * image.channels)
     return make_error(file.string(), "", "image buffer does not match its size");
+  if (image.width <= 0 || image.height <= 0 || image.channels <= 0)
+    return make_error(file.string(), "", "empty image");
   // Never an infinity or NaN in a file: half floats end at 65504 (render --intensity 1e6 would
   // overflow them), so values beyond the pixel type's range are clamped to it; NaN (none should
   // reach here) is written as 0.
@@ -175,17 +208,60 @@ Status write_exr(const fs::path& file, const Image& image, ExrPixelType type, bo
     for (float& v : clamped) v = std::isnan(v) ? 0.0f : std::clamp(v, -limit, limit);
     data = clamped.data();
   }
-  return write_oiio(file, "openexr", image.width, image.height, image.channels,
-                    type == ExrPixelType::kHalf ? OIIO::TypeDesc::HALF : OIIO::TypeDesc::FLOAT,
-                    OIIO::TypeDesc::FLOAT, data, sync);
+  return write_exr_channels(
+      file, image.width, image.height, default_channel_names(image.channels), ExrType::kFloat, data,
+      type == ExrPixelType::kHalf ? ExrType::kHalf : ExrType::kFloat, {}, sync);
 }
 
 Status write_png8(const fs::path& file, int width, int height, int channels,
                   const std::vector<uint8_t>& data) {
+  if (width <= 0 || height <= 0 || !(channels == 1 || channels == 3 || channels == 4))
+    return make_error(file.string(), "", "empty image");
   if (data.size() != size_t(width) * height * channels)
     return make_error(file.string(), "", "image buffer does not match its size");
-  return write_oiio(file, "png", width, height, channels, OIIO::TypeDesc::UINT8,
-                    OIIO::TypeDesc::UINT8, data.data(), false);
+  // Encoded by libpng into memory, then written with every write checked (write_bytes_atomic).
+  // zlib level 3 with the Sub filter: rti-icon's 402x395 frame in 0.05 s whole-process against
+  // 0.08 s at libpng's default (level 6, adaptive filters), for 10 % more bytes (180 KB against
+  // 163 KB); render writes one per frame.
+  std::vector<uint8_t> encoded;
+  std::string error;
+  png_structp png = png_create_write_struct(
+      PNG_LIBPNG_VER_STRING, &error,
+      [](png_structp p, png_const_charp m) {
+        *static_cast<std::string*>(png_get_error_ptr(p)) = m;
+        png_longjmp(p, 1);
+      },
+      [](png_structp, png_const_charp) {});
+  png_infop info = png ? png_create_info_struct(png) : nullptr;
+  if (!png || !info) {
+    png_destroy_write_struct(&png, nullptr);
+    return make_error(file.string(), "", "cannot be encoded: out of memory");
+  }
+  std::vector<png_const_bytep> rows(static_cast<size_t>(height));
+  for (int y = 0; y < height; ++y) rows[size_t(y)] = data.data() + size_t(y) * width * channels;
+  if (setjmp(png_jmpbuf(png))) {
+    png_destroy_write_struct(&png, &info);
+    return make_error(file.string(), "", "cannot be encoded: " + error);
+  }
+  png_set_write_fn(
+      png, &encoded,
+      [](png_structp p, png_bytep bytes, png_size_t n) {
+        auto* out = static_cast<std::vector<uint8_t>*>(png_get_io_ptr(p));
+        out->insert(out->end(), bytes, bytes + n);
+      },
+      nullptr);
+  png_set_compression_level(png, 3);
+  png_set_filter(png, 0, PNG_FILTER_SUB);
+  png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8,
+               channels == 1   ? PNG_COLOR_TYPE_GRAY
+               : channels == 3 ? PNG_COLOR_TYPE_RGB
+                               : PNG_COLOR_TYPE_RGBA,
+               PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  png_write_info(png, info);
+  png_write_rows(png, const_cast<png_bytepp>(rows.data()), png_uint_32(height));
+  png_write_end(png, info);
+  png_destroy_write_struct(&png, &info);
+  return write_bytes_atomic(file, encoded.data(), encoded.size(), false);
 }
 
 Status write_png_display(const fs::path& file, const Image& display_encoded) {
@@ -199,14 +275,62 @@ Status write_png_display(const fs::path& file, const Image& display_encoded) {
                     bytes);
 }
 
+namespace {
+
+// Per output index along one axis: the input indices it covers and their shares (the overlap of
+// the output pixel's footprint with each input pixel, summing to 1).
+struct Taps {
+  std::vector<int> first, count;
+  std::vector<float> weight;  // count[o] weights from offset[o]
+  std::vector<size_t> offset;
+};
+Taps box_taps(int in, int out) {
+  Taps t;
+  const double scale = double(in) / out;
+  for (int o = 0; o < out; ++o) {
+    // Upscaling: a footprint of one input pixel centred on the output pixel's centre.
+    const double c = (o + 0.5) * scale, half = std::max(scale, 1.0) / 2;
+    const double a = std::max(0.0, c - half), b = std::min(double(in), c + half);
+    const int i0 = std::min(in - 1, int(a)), i1 = std::max(i0 + 1, std::min(in, int(std::ceil(b))));
+    t.first.push_back(i0);
+    t.count.push_back(i1 - i0);
+    t.offset.push_back(t.weight.size());
+    double sum = 0;
+    for (int i = i0; i < i1; ++i)
+      sum += std::max(0.0, std::min(b, i + 1.0) - std::max(a, double(i)));
+    for (int i = i0; i < i1; ++i) {
+      const double w = std::max(0.0, std::min(b, i + 1.0) - std::max(a, double(i)));
+      t.weight.push_back(float(sum > 0 ? w / sum : 1.0 / (i1 - i0)));
+    }
+  }
+  return t;
+}
+
+}  // namespace
+
 Image resize(const Image& image, int width, int height) {
-  OIIO::ImageSpec in_spec(image.width, image.height, image.channels, OIIO::TypeDesc::FLOAT);
-  OIIO::ImageBuf src(in_spec, const_cast<float*>(image.pixels.data()));
-  OIIO::ImageSpec out_spec(width, height, image.channels, OIIO::TypeDesc::FLOAT);
-  OIIO::ImageBuf dst(out_spec);
-  OIIO::ImageBufAlgo::resize(dst, src, "box");
-  Image out(width, height, image.channels);
-  dst.get_pixels(OIIO::ROI::All(), OIIO::TypeDesc::FLOAT, out.pixels.data());
+  const int c = image.channels;
+  if (image.width <= 0 || image.height <= 0 || width <= 0 || height <= 0)
+    return Image(std::max(width, 0), std::max(height, 0), c);
+  const Taps tx = box_taps(image.width, width), ty = box_taps(image.height, height);
+  Image across(width, image.height, c);  // rows resized first, then columns
+  for (int y = 0; y < image.height; ++y)
+    for (int x = 0; x < width; ++x)
+      for (int k = 0; k < c; ++k) {
+        float v = 0;
+        for (int j = 0; j < tx.count[size_t(x)]; ++j)
+          v +=
+              tx.weight[tx.offset[size_t(x)] + size_t(j)] * image.at(tx.first[size_t(x)] + j, y, k);
+        across.at(x, y, k) = v;
+      }
+  Image out(width, height, c);
+  for (int y = 0; y < height; ++y)
+    for (int j = 0; j < ty.count[size_t(y)]; ++j) {
+      const float w = ty.weight[ty.offset[size_t(y)] + size_t(j)];
+      const float* src = across.row(ty.first[size_t(y)] + j);
+      float* dst = out.row(y);
+      for (size_t i = 0; i < size_t(width) * c; ++i) dst[i] += w * src[i];
+    }
   return out;
 }
 

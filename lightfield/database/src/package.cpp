@@ -20,6 +20,7 @@
 #include <unordered_map>
 
 #include "vlight/lightfield/detail/json_reader.h"
+#include "vlight/lightfield/exr_file.h"
 #include "vlight/lightfield/file_io.h"
 
 namespace vlight::lightfield {
@@ -34,6 +35,42 @@ std::string Problem::to_string() const {
 
 // ---------------------------------------------------------------------------------------------
 // SHA-256
+
+std::string sha256_hex(const unsigned char* md, unsigned len) {
+  static const char* kHex = "0123456789abcdef";
+  std::string hex;
+  for (unsigned i = 0; i < len; ++i) {
+    hex += kHex[md[i] >> 4];
+    hex += kHex[md[i] & 15];
+  }
+  return hex;
+}
+
+std::string sha256_bytes(const void* data, size_t size) {
+  unsigned char md[EVP_MAX_MD_SIZE];
+  unsigned int len = 0;
+  EVP_Digest(data, size, md, &len, EVP_sha256(), nullptr);
+  return sha256_hex(md, len);
+}
+
+// The whole of a file expected to hold `bytes`: empty (with *size its size) when it holds
+// another number, so that a wrong file is never read whole.
+Expected<std::vector<char>> read_exactly(const fs::path& file, uint64_t bytes, uint64_t* size) {
+  std::FILE* f = std::fopen(file.c_str(), "rb");
+  if (!f) return make_error(file.string(), "", "cannot be opened");
+  std::error_code ec;
+  *size = fs::file_size(file, ec);
+  std::vector<char> data;
+  if (!ec && *size == bytes) {
+    data.resize(bytes);
+    const bool ok = std::fread(data.data(), 1, bytes, f) == bytes;
+    std::fclose(f);
+    if (!ok) return make_error(file.string(), "", "read error");
+    return data;
+  }
+  std::fclose(f);
+  return data;
+}
 
 Expected<std::string> sha256_file(const fs::path& file) {
   std::FILE* f = std::fopen(file.c_str(), "rb");
@@ -50,13 +87,7 @@ Expected<std::string> sha256_file(const fs::path& file) {
   EVP_DigestFinal_ex(ctx, md, &len);
   EVP_MD_CTX_free(ctx);
   if (read_error) return make_error(file.string(), "", "read error");
-  static const char* kHex = "0123456789abcdef";
-  std::string hex;
-  for (unsigned i = 0; i < len; ++i) {
-    hex += kHex[md[i] >> 4];
-    hex += kHex[md[i] & 15];
-  }
-  return hex;
+  return sha256_hex(md, len);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -748,6 +779,18 @@ Status save_flow_fields(const fs::path& package, int scale,
 
 namespace {
 
+// The header of an OpenEXR file read whole, as read_image_header gives it.
+Expected<ImageHeader> image_header_of(const std::string& name, const std::vector<char>& data) {
+  auto h = decode_exr_header(name, data.data(), data.size());
+  if (!h) return h.error();
+  ImageHeader out;
+  out.width = h->width;
+  out.height = h->height;
+  out.channels = int(h->channels.size());
+  out.format = "openexr";
+  return out;
+}
+
 // Verifies one image file against its manifest entry; appends problems.
 void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
                       uint64_t bytes, const std::string& sha, int width, int height,
@@ -776,13 +819,20 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
       return;
     }
   }
-  uint64_t size = fs::file_size(path, ec);
+  // Read once when it has the manifest's size: hashed and decoded from memory.
+  uint64_t size = 0;
+  auto data = read_exactly(path, bytes, &size);
+  if (!data) {
+    out->push_back({rel, field + ".file", data.message()});
+    return;
+  }
   if (size != bytes) {
     out->push_back({rel, field + ".bytes",
                     "file has " + std::to_string(size) + " bytes, manifest says " +
                         std::to_string(bytes) + (size < bytes ? " (truncated)" : "")});
   }
-  auto digest = sha256_file(path);
+  auto digest = size == bytes ? Expected<std::string>(sha256_bytes(data->data(), data->size()))
+                              : sha256_file(path);
   if (!digest)
     out->push_back({rel, field + ".file", digest.message()});
   else if (*digest != sha)
@@ -792,7 +842,8 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
     return m;
   };
   // The header first: a file of the wrong size or channel count is never decoded.
-  auto header = read_image_header(path);
+  const bool exr = size == bytes && has_exr_magic(data->data(), data->size());
+  auto header = exr ? image_header_of(path.string(), *data) : read_image_header(path);
   if (!header) {
     out->push_back({rel, field + ".file", strip(header.message())});
     return;
@@ -809,7 +860,9 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
         {rel, field + ".file", std::to_string(header->channels) + " channels, expected 3 (RGB)"});
     return;
   }
-  auto img = read_half_image(path, int64_t(width) * height);
+  auto img =
+      exr ? decode_exr_half(path.string(), data->data(), data->size(), int64_t(width) * height)
+          : read_half_image(path, int64_t(width) * height);
   if (!img) {
     out->push_back({rel, field + ".file", strip(img.message())});
     return;
@@ -1122,13 +1175,19 @@ struct Package::Impl {
   // Reads one image of the package: its SHA-256 against the manifest, its header against the
   // camera, and only then decodes it. Corrupt bytes are never used.
   Expected<HalfImage> read_package_image(const fs::path& file, const std::string& sha256,
-                                         const std::string& field, int width, int height) const {
-    auto digest = sha256_file(file);
-    if (!digest) return digest.error();
-    if (*digest != sha256)
+                                         uint64_t expected_bytes, const std::string& field,
+                                         int width, int height) const {
+    // Read once: hashed, then its header checked, then decoded, from memory.
+    uint64_t size = 0;
+    auto data = read_exactly(file, expected_bytes, &size);
+    if (!data) return data.error();
+    // Another size cannot have the manifest's hash either: the file is not the one listed.
+    if (size != expected_bytes || sha256_bytes(data->data(), data->size()) != sha256)
       return make_error(file.string(), field + ".sha256",
                         "does not match the file (run vlight check)");
-    auto header = read_image_header(file);
+    if (!has_exr_magic(data->data(), data->size()))
+      return make_error(file.string(), "", "is not an OpenEXR file (run vlight check)");
+    auto header = image_header_of(file.string(), *data);
     if (!header) return header.error();
     if (header->width != width || header->height != height || header->channels != 3)
       return Error{file.string() + ": is " + std::to_string(header->width) + "x" +
@@ -1136,7 +1195,7 @@ struct Package::Impl {
                    (field.rfind("flow.", 0) == 0 ? ", the package's flow fields are "
                                                  : ", the package camera is ") +
                    std::to_string(width) + "x" + std::to_string(height) + "x3"};
-    return read_half_image(file, int64_t(width) * height);
+    return decode_exr_half(file.string(), data->data(), data->size(), int64_t(width) * height);
   }
 
   // `width` 0: the camera's size.
@@ -1144,7 +1203,7 @@ struct Package::Impl {
                                   int width = 0, int height = 0) {
     Slot& s = *slots[i];
     std::call_once(s.once, [&] {
-      auto img = read_package_image(path / entry.file, entry.sha256, field,
+      auto img = read_package_image(path / entry.file, entry.sha256, entry.bytes, field,
                                     width ? width : manifest.camera.width,
                                     width ? height : manifest.camera.height);
       if (!img) {
@@ -1266,9 +1325,9 @@ Expected<const HalfImage*> Package::ambient() const {
         img = *image(i);
       } else {
         const LightSample& l = im.manifest.lights[i];
-        auto r =
-            im.read_package_image(im.path / l.file, l.sha256, "lights[" + std::to_string(i) + "]",
-                                  im.manifest.camera.width, im.manifest.camera.height);
+        auto r = im.read_package_image(im.path / l.file, l.sha256, l.bytes,
+                                       "lights[" + std::to_string(i) + "]",
+                                       im.manifest.camera.width, im.manifest.camera.height);
         if (!r) {
           s.error = r.message();
           return;

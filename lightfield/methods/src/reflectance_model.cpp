@@ -1,7 +1,5 @@
 #include "vlight/lightfield/reflectance_model.h"
 
-#include <OpenImageIO/filesystem.h>
-#include <OpenImageIO/imageio.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
@@ -21,6 +19,7 @@
 #include "vlight/lightfield/blend.h"
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/detail/srgb_avx2.h"
+#include "vlight/lightfield/exr_file.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/limits.h"
 #include "vlight/lightfield/package.h"
@@ -648,37 +647,24 @@ std::string code_channel(int j) {
   return name;
 }
 
-// For each expected channel, its index in the file. OpenEXR keeps channels sorted by name
-// ("c100.R" before "c11.R"), so they are matched by name, not by position.
-Expected<std::vector<int>> file_channels(const OIIO::ImageSpec& spec,
-                                         const std::vector<std::string>& expected,
-                                         const std::string& f) {
-  std::map<std::string, int> at;
-  for (int i = 0; i < spec.nchannels; ++i) at[spec.channelnames[size_t(i)]] = i;
-  std::vector<int> index(expected.size());
-  for (size_t e = 0; e < expected.size(); ++e) {
-    auto it = at.find(expected[e]);
-    if (it == at.end())
-      return Error{f + ": channels: " + expected[e] + " is missing (the file has " +
-                   spec.channelnames[0] + (spec.nchannels > 1 ? ", ..." : "") + ")"};
-    index[e] = it->second;
-  }
-  return index;
+// Every expected channel is in the file (OpenEXR keeps channels sorted by name, "c100.R"
+// before "c11.R": they are read by name, not by position).
+Status check_channels(const ExrHeader& h, const std::vector<std::string>& expected,
+                      const std::string& f) {
+  for (const std::string& e : expected)
+    if (std::find(h.channels.begin(), h.channels.end(), e) == h.channels.end())
+      return Error{f + ": channels: " + e + " is missing (the file has " + h.channels[0] +
+                   (h.channels.size() > 1 ? ", ..." : "") + ")"};
+  return {};
 }
 
-// Encoded in memory, written with every write checked (write_bytes_atomic).
-Status encode_exr(const fs::path& file, const OIIO::ImageSpec& spec, const uint16_t* data) {
-  std::vector<unsigned char> encoded;
-  OIIO::Filesystem::IOVecOutput memory(encoded);
-  auto out = OIIO::ImageOutput::create("openexr");
-  if (!out || !out->set_ioproxy(&memory)) return Error{file.string() + ": no OpenEXR writer"};
-  bool ok = out->open(file.string(), spec) && out->write_image(OIIO::TypeDesc::HALF, data);
-  ok = out->close() && ok;
-  if (!ok || encoded.empty()) {
-    std::string e = out->geterror();
-    return Error{file.string() + ": cannot be encoded: " + e.substr(0, e.find('\n'))};
-  }
-  return write_bytes_atomic(file, encoded.data(), encoded.size());
+// Half-float channels of a model file, encoded in memory and written with every write checked
+// (write_exr_channels).
+Status encode_exr(const fs::path& file, int width, int height,
+                  const std::vector<std::string>& names,
+                  const std::map<std::string, std::string>& strings, const uint16_t* data) {
+  return write_exr_channels(file, width, height, names, ExrType::kHalf, data, ExrType::kHalf,
+                            strings);
 }
 
 Status write_neural_exr(const fs::path& file, const FittedModel& model) {
@@ -688,18 +674,16 @@ Status write_neural_exr(const fs::path& file, const FittedModel& model) {
   if (std::string p = net.problem(pixels); !p.empty())
     return Error{file.string() + ": vlight:neural: " + p};
   const int k = net.code_size;
-  OIIO::ImageSpec spec(model.width, model.height, k, OIIO::TypeDesc::HALF);
-  spec.channelnames.clear();
-  for (int j = 0; j < k; ++j) spec.channelnames.push_back(code_channel(j));
-  spec.attribute("compression", "zip");
-  spec.attribute("DateTime", "");
-  spec.attribute("vlight:model", "neural");  // the file: the decoder and its student, if any
-  spec.attribute("vlight:fit_space", to_string(model.space));
-  spec.attribute("vlight:direction_frame", "rti: x right, y up, z towards the camera");
-  spec.attribute("vlight:neural", neural_json(net));
+  std::vector<std::string> names;
+  for (int j = 0; j < k; ++j) names.push_back(code_channel(j));
+  const std::map<std::string, std::string> strings = {
+      {"vlight:model", "neural"},  // the file: the decoder and its student, if any
+      {"vlight:fit_space", to_string(model.space)},
+      {"vlight:direction_frame", "rti: x right, y up, z towards the camera"},
+      {"vlight:neural", neural_json(net)}};
   std::vector<uint16_t> data(pixels * size_t(k));
   for (size_t e = 0; e < data.size(); ++e) data[e] = float_to_half(float(net.codes[e]));
-  return encode_exr(file, spec, data.data());
+  return encode_exr(file, model.width, model.height, names, strings, data.data());
 }
 
 }  // namespace
@@ -709,21 +693,19 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
   const int t = model.spec.terms();
   if (int(model.planes.size()) != t || model.width <= 0 || model.height <= 0)
     return Error{file.string() + ": the model is empty"};
-  OIIO::ImageSpec spec(model.width, model.height, 3 * t, OIIO::TypeDesc::HALF);
-  spec.channelnames.clear();
+  std::vector<std::string> names;
   for (int m = 0; m < t; ++m)
-    for (int c = 0; c < 3; ++c) spec.channelnames.push_back(channel_name(m, c));
-  spec.attribute("compression", "zip");
-  spec.attribute("DateTime", "");
-  spec.attribute("vlight:model", model.spec.name());
-  spec.attribute("vlight:fit_space", to_string(model.space));
-  spec.attribute("vlight:direction_frame", "rti: x right, y up, z towards the camera");
+    for (int c = 0; c < 3; ++c) names.push_back(channel_name(m, c));
+  std::map<std::string, std::string> strings = {
+      {"vlight:model", model.spec.name()},
+      {"vlight:fit_space", to_string(model.space)},
+      {"vlight:direction_frame", "rti: x right, y up, z towards the camera"}};
   if (model.spec.basis == ModelSpec::Basis::kKernel) {
     const size_t n = model.kernel.directions.size();
     if (n == 0 || model.kernel.projection.size() != size_t(t) * n ||
         model.kernel.offset.size() != size_t(t))
       return Error{file.string() + ": the kernel model has no basis"};
-    spec.attribute("vlight:kernel", kernel_json(model.kernel, t));
+    strings["vlight:kernel"] = kernel_json(model.kernel, t);
   }
   std::vector<uint16_t> data(size_t(model.width) * model.height * 3 * t);
   const size_t pixels = size_t(model.width) * model.height;
@@ -733,7 +715,7 @@ Status write_model_exr(const fs::path& file, const FittedModel& model) {
       for (int m = 0; m < t; ++m)
         for (int c = 0; c < 3; ++c) data[(p * t + m) * 3 + c] = model.planes[m].pixels[p * 3 + c];
   });
-  return encode_exr(file, spec, data.data());
+  return encode_exr(file, model.width, model.height, names, strings, data.data());
 }
 
 Status use_student(FittedModel* model) {
@@ -749,83 +731,74 @@ Status use_student(FittedModel* model) {
 
 bool is_model_exr(const fs::path& file) {
   std::error_code ec;
-  if (!fs::is_regular_file(file, ec)) return false;
-  auto in = OIIO::ImageInput::open(file.string());
-  if (!in) {
-    OIIO::geterror();  // clear
-    return false;
-  }
-  const bool yes = in->format_name() == std::string("openexr") &&
-                   !in->spec().get_string_attribute("vlight:model").empty();
-  in->close();
-  return yes;
+  if (!fs::is_regular_file(file, ec) || !is_exr_file(file)) return false;
+  auto h = read_exr_header(file);
+  return h && h->strings.count("vlight:model") && !h->strings.at("vlight:model").empty();
 }
 
 Expected<FittedModel> read_model_exr(const fs::path& file) {
   const std::string f = file.string();
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return Error{f + ": no such file"};
-  {  // OpenEXR's magic number first: anything else is not a model, whatever OIIO could read
-    char magic[4] = {};
-    std::ifstream probe(file, std::ios::binary);
-    probe.read(magic, 4);
-    if (!probe || std::memcmp(magic, "\x76\x2f\x31\x01", 4) != 0)
-      return Error{f +
-                   ": not a model file (a PTM_1.2 .ptm, an #HSH1.2 .rti or a vlight model EXR)"};
-  }
-  auto in = OIIO::ImageInput::open(f);
-  if (!in) {
-    std::string e = OIIO::geterror();
-    return Error{f + ": cannot be read: " + e.substr(0, e.find('\n'))};
-  }
-  const OIIO::ImageSpec& spec = in->spec();
+  // OpenEXR's magic number first: anything else is not a model.
+  if (!is_exr_file(file))
+    return Error{f + ": not a model file (a PTM_1.2 .ptm, an #HSH1.2 .rti or a vlight model EXR)"};
+  // Read whole (a model is read once, at start-up): compressed planes, at most 64 GiB.
+  constexpr int64_t kMaxModelFileBytes = int64_t(1) << 36;
+  auto text = read_text_file(file, kMaxModelFileBytes);
+  if (!text) return text.error();
+  const std::string& bytes = *text;
+  auto header = decode_exr_header(f, bytes.data(), bytes.size());
+  if (!header) return header.error();
+  auto attribute = [&](const char* key) {
+    auto it = header->strings.find(key);
+    return it == header->strings.end() ? std::string() : it->second;
+  };
   FittedModel model;
   model.source = f;
-  auto ms = parse_model_spec(spec.get_string_attribute("vlight:model"));
+  auto ms = parse_model_spec(attribute("vlight:model"));
   if (!ms)
     return Error{f + ": vlight:model: " +
-                 (spec.get_string_attribute("vlight:model").empty()
+                 (attribute("vlight:model").empty()
                       ? std::string("missing (not a vlight model file)")
                       : ms.message())};
   model.spec = *ms;
-  auto space = parse_fit_space(spec.get_string_attribute("vlight:fit_space"));
+  auto space = parse_fit_space(attribute("vlight:fit_space"));
   if (!space) return Error{f + ": vlight:fit_space: " + space.message()};
   model.space = *space;
   const int t = model.spec.terms();
-  if (spec.width <= 0 || spec.height <= 0 || spec.width > kMaxImageDimension ||
-      spec.height > kMaxImageDimension || int64_t(spec.width) * spec.height > kMaxImagePixels)
-    return Error{f + ": declared size " + std::to_string(spec.width) + "x" +
-                 std::to_string(spec.height) + " is out of range"};
+  const int channels = int(header->channels.size());
+  if (int64_t(header->width) * header->height > kMaxImagePixels)
+    return Error{f + ": declared size " + std::to_string(header->width) + "x" +
+                 std::to_string(header->height) + " is out of range"};
   if (model.spec.basis == ModelSpec::Basis::kNeural) {
     if (model.spec.order != 0)
       return Error{f +
                    ": vlight:model: a neural model file says \"neural\" (its student is in "
                    "vlight:neural)"};
-    auto net = parse_neural_json(spec.get_string_attribute("vlight:neural"));
+    auto net = parse_neural_json(attribute("vlight:neural"));
     if (!net) return Error{f + ": vlight:neural: " + net.message()};
     const int k = net->code_size;
-    if (spec.nchannels != k)
+    if (channels != k)
       return Error{f + ": channels: the neural model's " + std::to_string(k) +
-                   " codes need as many, the file has " + std::to_string(spec.nchannels)};
+                   " codes need as many, the file has " + std::to_string(channels)};
     if (model.space != FitSpace::kDisplay)
       return Error{f + ": vlight:fit_space: a neural model is trained on display values"};
     std::vector<std::string> names;
     for (int j = 0; j < k; ++j) names.push_back(code_channel(j));
-    auto index = file_channels(spec, names, f);
-    if (!index) return index.error();
-    model.width = spec.width;
-    model.height = spec.height;
+    if (Status s = check_channels(*header, names, f); !s) return s.error();
+    model.width = header->width;
+    model.height = header->height;
     const size_t pixels = size_t(model.width) * model.height;
     std::vector<float> data(pixels * size_t(k));
-    if (!in->read_image(0, 0, 0, k, OIIO::TypeDesc::FLOAT, data.data())) {
-      std::string e = in->geterror();
-      return Error{f + ": cannot be decoded: " + e.substr(0, e.find('\n'))};
-    }
-    in->close();
+    if (Status s = decode_exr_pixels(f, bytes.data(), bytes.size(), *header, names, ExrType::kFloat,
+                                     data.data());
+        !s)
+      return s.error();
     net->codes.resize(data.size());
     for (size_t p = 0; p < pixels; ++p)
       for (int j = 0; j < k; ++j) {
-        const float v = data[p * size_t(k) + size_t((*index)[size_t(j)])];
+        const float v = data[p * size_t(k) + size_t(j)];
         if (!(v >= 0.0f && v <= 255.0f && v == std::floor(v)))
           return Error{f + ": " + code_channel(j) + ": pixel " + std::to_string(p) +
                        " is not an 8-bit code (0 to 255)"};
@@ -834,28 +807,26 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
     model.neural = std::move(*net);
     return model;
   }
-  if (spec.nchannels != 3 * t)
+  if (channels != 3 * t)
     return Error{f + ": channels: " + model.spec.name() + " needs " + std::to_string(3 * t) +
-                 ", the file has " + std::to_string(spec.nchannels)};
+                 ", the file has " + std::to_string(channels)};
   std::vector<std::string> names;
   for (int m = 0; m < t; ++m)
     for (int c = 0; c < 3; ++c) names.push_back(channel_name(m, c));
-  auto index = file_channels(spec, names, f);
-  if (!index) return index.error();
+  if (Status s = check_channels(*header, names, f); !s) return s.error();
   if (model.spec.basis == ModelSpec::Basis::kKernel) {
-    auto k = parse_kernel_json(spec.get_string_attribute("vlight:kernel"), t);
+    auto k = parse_kernel_json(attribute("vlight:kernel"), t);
     if (!k) return Error{f + ": vlight:kernel: " + k.message()};
     model.kernel = std::move(*k);
   }
-  model.width = spec.width;
-  model.height = spec.height;
+  model.width = header->width;
+  model.height = header->height;
   const size_t pixels = size_t(model.width) * model.height;
   std::vector<uint16_t> data(pixels * 3 * t);
-  if (!in->read_image(0, 0, 0, 3 * t, OIIO::TypeDesc::HALF, data.data())) {
-    std::string e = in->geterror();
-    return Error{f + ": cannot be decoded: " + e.substr(0, e.find('\n'))};
-  }
-  in->close();
+  if (Status s = decode_exr_pixels(f, bytes.data(), bytes.size(), *header, names, ExrType::kHalf,
+                                   data.data());
+      !s)
+    return s.error();
   model.planes.resize(t);
   for (HalfImage& p : model.planes) {
     p.width = model.width;
@@ -866,7 +837,7 @@ Expected<FittedModel> read_model_exr(const fs::path& file) {
   for (size_t p = 0; p < pixels; ++p)
     for (int m = 0; m < t; ++m)
       for (int c = 0; c < 3; ++c) {
-        uint16_t h = data[p * 3 * t + size_t((*index)[size_t(m) * 3 + c])];
+        uint16_t h = data[(p * t + m) * 3 + c];
         if ((h & 0x7c00) == 0x7c00) h = 0;  // inf / NaN: no term
         model.planes[m].pixels[p * 3 + c] = h;
       }

@@ -61,8 +61,16 @@ Expected<ImageHeader> read_image_header(const std::filesystem::path& file);
 
 // Reads any format OpenImageIO reads, as float, refusing (before decoding) an image whose
 // declared size exceeds max_pixels. Values are as stored (EXR: linear; PNG: display-encoded).
+// OpenEXR is read by OpenEXR itself; other formats load the OpenImageIO module on first use
+// (detail/foreign_images.h), whose absence is an error naming where it was looked for.
 Expected<Image> read_image(const std::filesystem::path& file, int64_t max_pixels = kMaxImagePixels);
 Expected<HalfImage> read_half_image(const std::filesystem::path& file,
+                                    int64_t max_pixels = kMaxImagePixels);
+// An OpenEXR file's bytes, read whole (to hash them too), decoded as read_image would; `name`
+// names it in errors.
+Expected<Image> decode_exr(const std::string& name, const void* data, size_t size,
+                           int64_t max_pixels = kMaxImagePixels);
+Expected<HalfImage> decode_exr_half(const std::string& name, const void* data, size_t size,
                                     int64_t max_pixels = kMaxImagePixels);
 
 enum class ExrPixelType { kHalf, kFloat };
@@ -79,7 +87,8 @@ Status write_png_display(const std::filesystem::path& file, const Image& display
 Status write_png8(const std::filesystem::path& file, int width, int height, int channels,
                   const std::vector<uint8_t>& data);
 
-// Box-filtered resize (OpenImageIO), any channel count.
+// Box-filtered resize, any channel count: each output pixel the area-weighted mean of the input
+// pixels its footprint covers (upscaling: a one-input-pixel footprint, a linear blend).
 Image resize(const Image& image, int width, int height);
 // Thumbnails (all the same size) tiled row by row, `columns` wide, with `gap` pixels of
 // `background` between and around them.
