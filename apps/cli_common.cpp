@@ -33,6 +33,19 @@ void add_space_option(CLI::App* app, std::string* space) {
                   "space\")");
 }
 
+void add_cache_option(CLI::App* app, double* cache_mb) {
+  app->add_option("--cache-mb", *cache_mb,
+                  "Memory for the package's images, MB: the least recently used are dropped "
+                  "beyond it (default: a quarter of this machine's memory; vlight info says how "
+                  "much)")
+      ->check(finite_number())
+      ->check(CLI::Range(0.001, 1e9));
+}
+
+uint64_t cache_budget_bytes(double cache_mb) {
+  return cache_mb < 0 ? lightfield::default_cache_budget() : uint64_t(cache_mb * 1e6);
+}
+
 CLI::Validator outside_packages(bool not_a_package) {
   return CLI::Validator(
       [not_a_package](std::string& path) -> std::string {

@@ -92,6 +92,10 @@ struct ReportOptions {
 // "display"; empty = each method's own (parse_space_option gives none, or UsageError).
 void add_space_option(CLI::App* app, std::string* space);
 std::optional<lightfield::FitSpace> parse_space_option(const std::string& space);
+// --cache-mb: the image cache's budget (lightfield::Package::set_cache_budget); negative (the
+// default) = lightfield::default_cache_budget().
+void add_cache_option(CLI::App* app, double* cache_mb);
+uint64_t cache_budget_bytes(double cache_mb);
 // CLI11's Range lets NaN through: this validator refuses NaN and infinities.
 CLI::Validator finite_number();
 // An output path: refused inside an existing package (lightfield::check_outside_packages), and

@@ -32,7 +32,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
     std::string package, truth, truth_scene, queries, chart, report, space, model;
     std::vector<std::string> methods, sets = {"midpoints", "off_plane", "path"};
     int max_queries = 32, runs = 7;
-    double tolerance = 0.25, budget_ms = 0;
+    double tolerance = 0.25, budget_ms = 0, cache_mb = -1;
     bool automatic = false, save = false;
     ReportOptions out;
   };
@@ -67,6 +67,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   add_space_option(app, &opt->space);
+  add_cache_option(app, &opt->cache_mb);
   app->add_option("--model", opt->model,
                   "neural, neural-student: the trained model file (vlight export PKG --model "
                   "M.exr --method neural); with --auto, both join the candidates");
@@ -121,6 +122,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
 
          auto pkg = lightfield::Package::open(opt->package);
          if (!pkg) return fail(pkg.error());
+         pkg->set_cache_budget(cache_budget_bytes(opt->cache_mb));
          if (opt->automatic && opt->methods.empty())
            o.methods = eval::auto_candidates(*pkg, o.model_file);
          if (!opt->truth.empty()) {

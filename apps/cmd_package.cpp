@@ -223,6 +223,13 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
            j["flow"] = nullptr;
          }
          j["image_bytes"] = bytes;
+         // In memory a light image is its pixels (half RGB); render, view and eval keep at most
+         // --cache-mb of them.
+         const uint64_t pixels_bytes = uint64_t(m.camera.width) * m.camera.height * 6;
+         const uint64_t budget = default_cache_budget();
+         j["memory"] = {{"image_bytes", pixels_bytes},
+                        {"all_images_bytes", pixels_bytes * m.lights.size()},
+                        {"cache_budget_bytes", budget}};
          j["color"] = {{"space", m.color_space}, {"encoding", m.color_encoding}};
          j["capture"] = {{"plan", m.capture_plan},
                          {"device", m.capture_device},
@@ -254,6 +261,10 @@ void add_info(CLI::App& root, std::vector<Subcommand>* out) {
                m.domain.object_center.x, m.domain.object_center.y, m.domain.object_center.z,
                m.ambient ? m.ambient->file.c_str() : "mean of the images",
                m.capture_created.c_str(), m.capture_device.c_str(), m.capture_plan.c_str());
+           std::printf(
+               "  memory   %.1f MB a decoded image, %.1f MB all; the cache keeps %.0f MB "
+               "(--cache-mb; a quarter of this machine's memory)\n",
+               pixels_bytes / 1e6, pixels_bytes * double(m.lights.size()) / 1e6, budget / 1e6);
            if (m.flow)
              std::printf(
                  "  flow     %zu fields of %dx%d (1/%d), %.1f MB, %s (vlight prepare --flow)\n",

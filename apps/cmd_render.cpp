@@ -1,6 +1,8 @@
 // vlight render PKG --pos X,Y,Z [--dir X,Y,Z] [--cone DEG] ... -o OUT.(exr|png)
 // vlight render PKG --path PATH.csv -o DIR/   (one frame per pose, plus a contact sheet)
 // vlight render MODEL.(ptm|rti|exr) ...      (a fitted model file: no package, no cone)
+#include <tbb/task_group.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -28,7 +30,7 @@ struct RenderCommand {
   bool method_given = false;
   PoseOptions pose;
   ReportOptions report;
-  double falloff = 0.2, ambient = kDefaultAmbientT, intensity = 1.0;
+  double falloff = 0.2, ambient = kDefaultAmbientT, intensity = 1.0, cache_mb = -1;
   bool ambient_given = false;
   int sheet_width = 0;  // contact-sheet thumbnail width, 0 = automatic
   bool layers = false;
@@ -119,6 +121,7 @@ struct RenderCommand {
     auto p = Package::open(package);
     if (!p) return p.error();
     src->package.emplace(std::move(*p));
+    src->package->set_cache_budget(cache_budget_bytes(cache_mb));
     RelightOptions options = ropt;
     if (!method_given && model.empty()) {  // the package's recommendation, when it has one
       if (Status s = apply_recommendation(*src->package, &options); !s) return s.error();
@@ -191,7 +194,21 @@ struct RenderCommand {
                       ": cone_deg: a model file has no camera for a cone (render a package)");
     nlohmann::json frames = nlohmann::json::array();
     const int n = int(poses->size());
+    // Read-ahead (issue 14): while frame i renders, a task reads the images nearest the next
+    // poses' lights, so that a frame waits for none it can be given in time. Outside any frame
+    // they are the cache's most recently used, kept within --cache-mb.
+    tbb::task_group ahead;
+    auto read_ahead = [&](int i) {
+      if (!src.relighter) return;
+      ahead.wait();  // one read-ahead at a time
+      ahead.run([&src, &poses, i, n] {
+        constexpr int kPoses = 2;
+        for (int p = i + 1; p <= std::min(n - 1, i + kPoses); ++p)
+          src.relighter->prefetch((*poses)[p]);
+      });
+    };
     auto render_pose = [&](int i, Image* frame) -> Status {
+      read_ahead(i);
       VirtualLight light = (*poses)[i];
       light.falloff = falloff;
       light.intensity = glm::dvec3(intensity);
@@ -204,6 +221,7 @@ struct RenderCommand {
     };
     auto median = write_frame_sequence(sink, n, src.width, src.height, sheet_width, render_pose,
                                        !report.quiet);
+    ahead.wait();
     if (!median) return fail(median.error());
     const fs::path sheet_file = sink.final_named("contact_sheet.png");
     if (report.json) {
@@ -266,6 +284,7 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
                   "neural, neural-student: the package's trained model file (vlight export "
                   "--model M.exr --method neural); alone, it means --method neural");
   add_space_option(app, &cmd->space);
+  add_cache_option(app, &cmd->cache_mb);
   app->add_option("--ambient", cmd->ambient,
                   "t of Eq. 1: I = (1 - t) K S + t A, in [0, 1] (a model file: 0)")
       ->check(finite_number())

@@ -50,6 +50,7 @@ struct ViewCommand {
   std::string model_at;
   std::vector<std::string> methods;
   bool no_cone = false, preload = false, no_overlay = false;
+  double cache_mb = -1;
   ReportOptions report;
 
   int run() {
@@ -65,6 +66,7 @@ struct ViewCommand {
     }
     o.methods = methods;
     o.background_loading = !preload;
+    o.cache_budget = cache_budget_bytes(cache_mb);
     o.overlay = !no_overlay;
     if (Status s = o.check(); !s) throw UsageError{s.message()};
     auto stats = viewer::run_viewer(o);
@@ -179,6 +181,7 @@ void add_view(CLI::App& root, std::vector<Subcommand>* out) {
                   "neural: while the light moves, show the model's student when the teacher's "
                   "frame takes longer than this (ms; -1: never); the teacher once it is still")
       ->capture_default_str();
+  add_cache_option(app, &cmd->cache_mb);
   cmd->report.add(app, "At the end, print frame statistics as JSON", false);
   out->push_back({app, [cmd]() { return cmd->run(); }});
 }

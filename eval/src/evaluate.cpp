@@ -379,6 +379,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
         t->manifest().camera.height != m.camera.height)
       return Error{o.truth_package.string() + ": camera: not the size of the package's"};
     truth_pkg.emplace(std::move(*t));
+    truth_pkg->set_cache_budget(pkg.cache_budget());  // streamed through the same budget
     std::vector<int> idx;
     for (int i = 0; i < truth_pkg->size(); ++i) idx.push_back(i);
     for (int i : evenly(idx, o.max_queries))
@@ -436,6 +437,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
       auto img = truth_pkg->image(q.held_out);
       if (!img) return img.error();
       reference = to_float(**img);
+      truth_pkg->trim({});  // a copy is kept: the cached image may go
     } else {
       auto img = pkg.image(q.held_out);
       if (!img) return img.error();
@@ -550,12 +552,7 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
     res.ms_per_frame = ms[ms.size() / 2];
     // What an interactive viewer of this method holds: the fitted planes, or every image.
     res.bytes_held = r.bytes_held();
-    if (!r.model())
-      for (int i = 0; i < pkg.size(); ++i) {
-        auto img = pkg.image(i);
-        if (!img) return img.error();
-        res.bytes_held += (*img)->bytes();
-      }
+    if (!r.model()) res.bytes_held += uint64_t(pkg.size()) * pkg.image_bytes();
     res.cases = stability_cases(pkg, o.methods[k], o, r);
   }
 

@@ -3,6 +3,7 @@
 #include <sys/wait.h>
 
 #include <array>
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 #include <functional>
@@ -391,6 +392,39 @@ TEST_F(Cli, RenderPathWritesFramesAndContactSheet) {
   EXPECT_EQ(bad.status, 1);
   EXPECT_NE(bad.err.find("bad.csv:2: pz: not a finite number"), std::string::npos) << bad.err;
   EXPECT_FALSE(fs::exists(path("bad_frames")));
+}
+
+// --cache-mb: a path rendered within a budget of about one image (of 9) gives the frames a path
+// with every image kept gives (images dropped between frames are read again); a bad value is a
+// usage error naming the option.
+TEST_F(Cli, ACacheBudgetChangesNoFrame) {
+  std::ofstream csv(path("walk.csv"));
+  csv << "px,py,pz,dx,dy,dz\n";
+  for (int i = 0; i < 12; ++i)
+    csv << -0.1 + 0.02 * i << "," << 0.08 * std::sin(0.7 * i) << ",0.4,0,0,1\n";
+  csv.close();
+  for (const char* budget : {"", " --cache-mb 0.015"}) {  // 48x36: 10 KB an image
+    CliRun r = vlight("render " + pkg() + " --path " + path("walk.csv").string() + budget +
+                      " -q --format exr -o " + path(*budget ? "small" : "all").string());
+    ASSERT_EQ(r.status, 0) << r.err;
+  }
+  for (int i = 0; i < 12; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "frame_%04d.exr", i);
+    auto a = lightfield::read_image(path("all") / name),
+         b = lightfield::read_image(path("small") / name);
+    ASSERT_TRUE(a.ok() && b.ok()) << name;
+    EXPECT_EQ(a->pixels, b->pixels) << name;
+  }
+  for (const char* bad : {"0", "-3", "nan", "x"}) {
+    CliRun r = vlight("render " + pkg() + " --pos 0,0,0.4 --cache-mb " + bad + " -o " +
+                      path("c.png").string());
+    EXPECT_EQ(r.status, 2) << bad;
+    EXPECT_NE(r.err.find("--cache-mb"), std::string::npos) << r.err;
+  }
+  CliRun info = vlight("info --json " + pkg());
+  ASSERT_EQ(info.status, 0);
+  EXPECT_GT(json::parse(info.out)["memory"]["cache_budget_bytes"].get<double>(), 2.5e8);
 }
 
 TEST_F(Cli, PathThatFailsMidwayWritesNoFrames) {

@@ -80,6 +80,62 @@ TEST_F(PackageTest, RoundTripPreservesManifestAndImages) {
   EXPECT_EQ(read_file(pkg_ / "manifest.json"), manifest_to_json(m));
 }
 
+// Issue 14: the image cache keeps at most its budget of light images between frames, the least
+// recently used dropped first, nothing while a frame is in flight; a dropped image reads back
+// the same; a score picks what goes instead (the viewer: the farthest from the light).
+TEST_F(PackageTest, ACacheBudgetDropsTheLeastRecentlyUsedBetweenFrames) {
+  auto pkg = Package::open(pkg_);
+  ASSERT_TRUE(pkg.ok()) << pkg.message();
+  const uint64_t one = pkg->image_bytes();
+  EXPECT_EQ(one, 16u * 12u * 6u);
+  EXPECT_EQ(pkg->cache_budget(), 0u);  // none: everything kept, as before
+  for (int i = 0; i < 9; ++i) ASSERT_TRUE(pkg->image(i).ok());
+  EXPECT_EQ(pkg->cache_bytes(), 9 * one);
+  {
+    const Package::FrameScope frame(*pkg);
+    pkg->set_cache_budget(2 * one);  // a frame is in flight: nothing goes yet
+    EXPECT_EQ(pkg->cache_bytes(), 9 * one);
+    EXPECT_EQ(pkg->evictions(), 0u);
+    ASSERT_TRUE(pkg->image(4).ok());  // the most recently used, with 8
+    ASSERT_TRUE(pkg->image(8).ok());
+  }
+  EXPECT_EQ(pkg->cache_bytes(), 2 * one);
+  EXPECT_EQ(pkg->evictions(), 7u);
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(pkg->is_loaded(i), i == 4 || i == 8) << i;
+  // A frame that needs three images holds all three until it ends.
+  std::vector<const HalfImage*> held;
+  {
+    const Package::FrameScope frame(*pkg);
+    for (int i : {0, 1, 2}) {
+      auto img = pkg->image(i);
+      ASSERT_TRUE(img.ok());
+      held.push_back(*img);
+    }
+    EXPECT_EQ(pkg->cache_bytes(), 5 * one);
+    for (const HalfImage* h : held) EXPECT_EQ(h->pixels.size(), 16u * 12u * 3u);
+  }
+  EXPECT_EQ(pkg->cache_bytes(), 2 * one);
+  EXPECT_TRUE(pkg->is_loaded(1) && pkg->is_loaded(2));  // the two most recent
+  // Read again after being dropped: the same pixels as a fresh package's.
+  auto fresh = Package::open(pkg_);
+  ASSERT_TRUE(fresh.ok());
+  {
+    const Package::FrameScope frame(*pkg);
+    auto again = pkg->image(4);
+    ASSERT_TRUE(again.ok());
+    EXPECT_EQ((*again)->pixels, (*fresh->image(4))->pixels);
+  }
+  // By score: the lowest first (here the highest index is kept).
+  pkg->set_cache_budget(0);
+  for (int i = 0; i < 9; ++i) ASSERT_TRUE(pkg->image(i).ok());
+  pkg->set_cache_budget(3 * one);  // no frame in flight: trimmed at once, least recent first
+  EXPECT_EQ(pkg->cache_bytes(), 3 * one);
+  for (int i = 0; i < 9; ++i) ASSERT_TRUE(pkg->image(i).ok());
+  pkg->trim([](int i) { return double(i); });
+  for (int i = 0; i < 9; ++i) EXPECT_EQ(pkg->is_loaded(i), i >= 6) << i;
+  EXPECT_GE(default_cache_budget(), uint64_t(256) << 20);
+}
+
 TEST_F(PackageTest, DirectionalDomainRoundTrip) {
   Manifest m = test_manifest(grid_positions(2, 1.0), 8, 8);
   m.domain.kind = DomainKind::kDirectional;

@@ -191,6 +191,59 @@ TEST_F(SessionTest, MethodsAreBuiltOnDemand) {
   EXPECT_NE(s->report().method_error.find("hsh:4"), std::string::npos) << s->report().method_error;
 }
 
+// Issue 14: within a cache budget that holds 8 of 25 images, the loader keeps those nearest the
+// light; once it has them the frame is the complete one (no stand-in), at one corner and, after
+// the light crossed the grid, at the other, with at most the budget's images in memory.
+TEST_F(SessionTest, WithinACacheBudgetTheImagesNearTheLightAreKept) {
+  write_test_package(dir_ / "big.vlight", grid_positions(5, 0.05), 24, 16, true);
+  options_.package = dir_ / "big.vlight";
+  options_.methods = {"delaunay"};
+  const uint64_t one = 24 * 16 * 6;
+  options_.cache_budget = 8 * one;
+  auto pkg = Package::open(options_.package);
+  ASSERT_TRUE(pkg.ok());
+  RelightOptions ro;
+  ro.method = *parse_method("delaunay");
+  ro.ambient_t = 0.25;
+  auto reference = Relighter::create(*pkg, ro);
+  ASSERT_TRUE(reference.ok());
+  for (const glm::dvec3& at : {glm::dvec3(-0.09, -0.08, 0.0), glm::dvec3(0.09, 0.085, 0.0)}) {
+    options_.position = at;
+    auto s = open(options_);
+    ASSERT_TRUE(s);
+    for (int k = 0; k < 3; ++k) {  // frames with stand-ins until the loader has the images
+      ASSERT_TRUE(s->step().ok());
+      s->wait_ready();
+    }
+    ASSERT_TRUE(s->step().ok());
+    EXPECT_TRUE(s->report().info.stand_ins.empty()) << at.x;
+    Image expect;
+    ASSERT_TRUE(reference->render(s->report().light, &expect).ok());
+    EXPECT_EQ(s->frame().pixels, expect.pixels) << at.x;
+    EXPECT_LE(s->report().loaded, 8) << at.x;
+    EXPECT_GE(s->report().loaded, 3) << at.x;
+  }
+  // One session whose light crosses the grid: what it holds follows the light.
+  options_.position = glm::dvec3(-0.09, -0.08, 0.0);
+  auto s = open(options_);
+  ASSERT_TRUE(s);
+  for (int step = 0; step <= 10; ++step) {
+    const double t = step / 10.0;
+    s->controller().set_pose(glm::dvec3(-0.09 + 0.18 * t, -0.08 + 0.165 * t, 0.0),
+                             glm::dvec3(0, 0, 1), std::nullopt);
+    for (int k = 0; k < 3; ++k) {
+      ASSERT_TRUE(s->step().ok());
+      s->wait_ready();
+    }
+    EXPECT_LE(s->report().loaded, 8) << step;
+  }
+  ASSERT_TRUE(s->step().ok());
+  EXPECT_TRUE(s->report().info.stand_ins.empty());
+  Image expect;
+  ASSERT_TRUE(reference->render(s->report().light, &expect).ok());
+  EXPECT_EQ(s->frame().pixels, expect.pixels);
+}
+
 // A package's recommendation (eval --auto --save): the viewer starts on it when no --methods
 // are given, built in the background (a display-space blend reads every image).
 TEST_F(SessionTest, StartsOnThePackagesRecommendedMethod) {

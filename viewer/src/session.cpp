@@ -7,6 +7,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <future>
 #include <map>
 #include <mutex>
@@ -148,8 +149,14 @@ struct ViewerSession::Impl {
   std::thread loader;
   std::atomic<bool> stop{false};
   std::atomic<int> loaded_count{0};
-  std::mutex mutex;  // guards focus and load_error
+  std::mutex mutex;  // guards focus, load_error and loader_idle
   glm::dvec3 focus{0.0};
+  // With a cache budget the package does not fit: the loader keeps the images nearest the
+  // focus and idles (loader_idle) until the focus moves.
+  std::condition_variable loader_cv;
+  bool loader_idle = false, loader_done = false;
+  // focus_gen counts focus changes; idle_gen is the one the loader last finished with.
+  uint64_t focus_gen = 0, idle_gen = 0;
   std::string load_error;
   std::function<void()> wake;  // guarded by mutex
 
@@ -164,43 +171,77 @@ struct ViewerSession::Impl {
 
   ~Impl() {
     stop = true;
+    loader_cv.notify_all();
     if (loader.joinable()) loader.join();
     if (pending.valid()) pending.wait();
   }
 
+  // Images nearest the focus first. Without a budget (or one the package fits in) every image,
+  // then the ambient view, and the thread ends. Within a smaller budget, the nearest ones it
+  // holds: an image nearer the focus than the farthest held is read and the farthest dropped
+  // (Package::trim, by distance); then it idles until the focus moves.
   void load_in_background() {
     const int n = grid->size();
-    std::vector<char> tried(n, 0);
-    for (int done = 0; done < n && !stop; ++done) {
+    const uint64_t budget = package->cache_budget(), one = package->image_bytes();
+    std::vector<char> failed(n, 0);
+    bool ambient_done = false;
+    while (!stop) {
       glm::dvec3 at;
+      uint64_t gen = 0;
       {
         std::lock_guard<std::mutex> lock(mutex);
         at = focus;
+        gen = focus_gen;
       }
-      int best = -1;
-      double best_d = 0;
-      for (int i = 0; i < n; ++i) {
-        if (tried[i]) continue;
+      auto distance = [&](int i) {
         const glm::dvec3 d = grid->index_coord(i) - at;
-        if (best < 0 || glm::dot(d, d) < best_d) best = i, best_d = glm::dot(d, d);
+        return glm::dot(d, d);
+      };
+      int best = -1, loaded = 0;
+      double best_d = 0, far_d = -1;
+      for (int i = 0; i < n; ++i) {
+        if (package->is_loaded(i)) {
+          ++loaded;
+          far_d = std::max(far_d, distance(i));
+        } else if (!failed[i] && (best < 0 || distance(i) < best_d)) {
+          best = i, best_d = distance(i);
+        }
       }
-      tried[best] = 1;
-      auto img = package->image(best);
-      if (img) {
-        ++loaded_count;
-        wake_up();
-      } else {
+      // A full cache takes a nearer image only.
+      if (best >= 0 && budget > 0 && package->cache_bytes() + one > budget && !(best_d < far_d))
+        best = -1;
+      if (best < 0) {
+        if (!ambient_done) {
+          // The ambient view (the mean of the images when the package has no ambient.exr).
+          if (auto a = package->ambient(); !a) {
+            std::lock_guard<std::mutex> lock(mutex);
+            if (load_error.empty()) load_error = a.message();
+          }
+          ambient_done = true;
+          wake_up();
+          continue;
+        }
+        if (budget == 0 || loaded + int(std::count(failed.begin(), failed.end(), 1)) == n)
+          return;  // everything that can be is in memory
+        std::unique_lock<std::mutex> lock(mutex);
+        loader_idle = true;
+        idle_gen = gen;
+        loader_cv.notify_all();
+        loader_cv.wait_for(lock, std::chrono::milliseconds(50),
+                           [&] { return stop.load() || focus_gen != gen; });
+        loader_idle = false;
+        continue;
+      }
+      if (auto img = package->image(best); !img) {
+        failed[best] = 1;
         std::lock_guard<std::mutex> lock(mutex);
         if (load_error.empty()) load_error = img.message();
+        continue;
       }
+      ++loaded_count;
+      if (budget > 0) package->trim([&](int i) { return -distance(i); });
+      wake_up();
     }
-    if (stop) return;
-    // Last, the ambient view (the mean of the images when the package has no ambient.exr).
-    if (auto a = package->ambient(); !a) {
-      std::lock_guard<std::mutex> lock(mutex);
-      if (load_error.empty()) load_error = a.message();
-    }
-    wake_up();
   }
 
   Expected<std::unique_ptr<lf::Relighter>> build(const std::string& name) const {
@@ -404,6 +445,7 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
     auto pkg = lf::Package::open(options.package);
     if (!pkg) return pkg.error();
     im.package = std::make_unique<lf::Package>(std::move(*pkg));
+    im.package->set_cache_budget(options.cache_budget);
     const lf::Manifest& m = im.package->manifest();
     auto grid = lf::LightGrid::build(m.domain, m.lights);
     if (!grid) return Error{options.package.string() + ": " + grid.message()};
@@ -463,7 +505,14 @@ Expected<std::unique_ptr<ViewerSession>> ViewerSession::open(const ViewerOptions
   if (!im.package) return session;
   im.report.total = im.package->size();
   if (options.background_loading) {
-    im.loader = std::thread([&im] { im.load_in_background(); });
+    im.loader = std::thread([&im] {
+      im.load_in_background();
+      {
+        std::lock_guard<std::mutex> lock(im.mutex);
+        im.loader_done = true;
+      }
+      im.loader_cv.notify_all();
+    });
   } else {
     // Everything up front: the first image that cannot be read is the error.
     std::vector<std::string> errors(im.package->size());
@@ -519,7 +568,11 @@ Expected<bool> ViewerSession::step() {
   rep.preparing = im.preparing;
   rep.ambient_t = im.controller->state().ambient_t;
   rep.layers = im.controller->state().layers;
-  rep.loaded = im.loaded_count;
+  // Images in memory now (some may have been dropped for the budget).
+  rep.loaded =
+      im.package && im.package->cache_budget() > 0
+          ? int(im.package->cache_bytes() / std::max<uint64_t>(1, im.package->image_bytes()))
+          : int(im.loaded_count);
   if (im.osc) {
     rep.osc_good = im.osc->good();
     rep.osc_malformed = im.osc->malformed();
@@ -584,7 +637,9 @@ Expected<bool> ViewerSession::step() {
   {
     std::lock_guard<std::mutex> lock(im.mutex);
     im.focus = rep.info.query.index_point;  // the loader reads what this pose needs next
+    ++im.focus_gen;
   }
+  im.loader_cv.notify_all();
   if (!im.options.record.empty() && (im.recorded.empty() || !same_pose(im.recorded.back(), light)))
     im.recorded.push_back(light);
   return true;
@@ -602,8 +657,16 @@ void ViewerSession::wait_ready() {
   if (impl_->mode) return;
   impl_->relighter();         // starts the controller's method's fit if it has not started
   impl_->final_frame = true;  // and the next frame is neural's teacher, not its student
-  if (impl_->loader.joinable()) impl_->loader.join();
-  if (impl_->pending.valid()) impl_->pending.wait();
+  Impl& im = *impl_;
+  if (im.package && im.package->cache_budget() > 0 && im.loader.joinable()) {
+    // The loader may live on (a package larger than the budget): until it has what the focus
+    // needs, or has finished.
+    std::unique_lock<std::mutex> lock(im.mutex);
+    im.loader_cv.wait(
+        lock, [&] { return im.loader_done || (im.loader_idle && im.idle_gen == im.focus_gen); });
+  }
+  if (im.package && im.package->cache_budget() == 0 && im.loader.joinable()) im.loader.join();
+  if (im.pending.valid()) im.pending.wait();
 }
 
 void ViewerSession::stop_path() {

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstdio>
 #include <ctime>
+#include <functional>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
@@ -1165,12 +1166,47 @@ struct Package::Impl {
   fs::path path;
   Manifest manifest;
   struct Slot {
-    std::once_flag once;
-    HalfImage image;
-    std::string error;
+    std::mutex mutex;
+    std::unique_ptr<HalfImage> image;  // null: not loaded, or evicted
+    std::string error;                 // sticky: a file that failed once is not read again
+    std::once_flag once;               // the computed ambient (no ambient.exr) only
+    std::atomic<uint64_t> last_use{0};
   };
   std::vector<std::unique_ptr<Slot>> slots;  // lights, then the ambient view and the depth map
   std::vector<std::atomic<bool>> loaded;
+  // The light images' cache (the ambient view, depth map and flow fields are kept): bytes
+  // held, the budget (0: none), frames in flight (nothing is evicted while one is) and the
+  // use clock.
+  std::atomic<uint64_t> cached_bytes{0}, clock{0};
+  std::atomic<uint64_t> budget{0};
+  std::atomic<int> frames{0};
+  std::atomic<uint64_t> evictions{0};
+  std::mutex evict_mutex;
+
+  // Evicts light images, lowest `score` first (default: least recently used), until the cache
+  // is within the budget; stops as soon as a frame is in flight.
+  void trim(const std::function<double(int)>& score) {
+    const uint64_t b = budget;
+    if (b == 0 || cached_bytes <= b || frames > 0) return;
+    std::lock_guard<std::mutex> lock(evict_mutex);
+    std::vector<std::pair<double, int>> order;
+    for (int i = 0; i < int(manifest.lights.size()); ++i)
+      if (loaded[size_t(i)])
+        order.push_back({score ? score(i) : double(slots[size_t(i)]->last_use.load()), i});
+    std::sort(order.begin(), order.end());
+    for (const auto& [unused, i] : order) {
+      if (cached_bytes <= b) break;
+      Slot& s = *slots[size_t(i)];
+      std::lock_guard<std::mutex> slot_lock(s.mutex);
+      // Checked under the slot's lock: a frame takes `frames` before it asks for any image.
+      if (frames > 0) break;
+      if (!s.image) continue;
+      cached_bytes -= s.image->bytes();
+      s.image.reset();
+      loaded[size_t(i)] = false;
+      ++evictions;
+    }
+  }
 
   // Reads one image of the package: its SHA-256 against the manifest, its header against the
   // camera, and only then decodes it. Corrupt bytes are never used.
@@ -1202,22 +1238,24 @@ struct Package::Impl {
   Expected<const HalfImage*> load(size_t i, const FileEntry& entry, const std::string& field,
                                   int width = 0, int height = 0) {
     Slot& s = *slots[i];
-    std::call_once(s.once, [&] {
-      auto img = read_package_image(path / entry.file, entry.sha256, entry.bytes, field,
-                                    width ? width : manifest.camera.width,
-                                    width ? height : manifest.camera.height);
-      if (!img) {
-        s.error = img.message();
-        return;
-      }
-      // Non-finite pixels would poison the blend: zero them (vlight check reports them).
-      for (auto& h : img->pixels)
-        if ((h & 0x7c00) == 0x7c00) h = 0;
-      s.image = std::move(*img);
-      loaded[i] = true;
-    });
+    s.last_use = ++clock;
+    std::lock_guard<std::mutex> lock(s.mutex);
+    if (s.image) return s.image.get();
     if (!s.error.empty()) return Error{s.error};
-    return &s.image;
+    auto img = read_package_image(path / entry.file, entry.sha256, entry.bytes, field,
+                                  width ? width : manifest.camera.width,
+                                  width ? height : manifest.camera.height);
+    if (!img) {
+      s.error = img.message();
+      return Error{s.error};
+    }
+    // Non-finite pixels would poison the blend: zero them (vlight check reports them).
+    for (auto& h : img->pixels)
+      if ((h & 0x7c00) == 0x7c00) h = 0;
+    s.image = std::make_unique<HalfImage>(std::move(*img));
+    if (i < manifest.lights.size()) cached_bytes += s.image->bytes();
+    loaded[i] = true;
+    return s.image.get();
   }
 };
 
@@ -1315,6 +1353,7 @@ Expected<const HalfImage*> Package::ambient() const {
   // No ambient photograph: the mean of all images ("a dim average", DESIGN.md).
   Impl::Slot& s = *im.slots[slot];
   std::call_once(s.once, [&] {
+    const FrameScope scope(*this);  // the cached images it sums are not evicted meanwhile
     const Camera& c = im.manifest.camera;
     std::vector<float> sum(size_t(c.width) * c.height * 3, 0.0f);
     for (int i = 0; i < size(); ++i) {
@@ -1343,16 +1382,46 @@ Expected<const HalfImage*> Package::ambient() const {
         }
       });
     }
-    s.image.width = c.width;
-    s.image.height = c.height;
-    s.image.channels = 3;
-    s.image.pixels.resize(sum.size());
+    auto mean = std::make_unique<HalfImage>();
+    mean->width = c.width;
+    mean->height = c.height;
+    mean->channels = 3;
+    mean->pixels.resize(sum.size());
     const float inv = 1.0f / float(size());
-    for (size_t j = 0; j < sum.size(); ++j) s.image.pixels[j] = float_to_half(sum[j] * inv);
+    for (size_t j = 0; j < sum.size(); ++j) mean->pixels[j] = float_to_half(sum[j] * inv);
+    s.image = std::move(mean);
     im.loaded[slot] = true;
   });
   if (!s.error.empty()) return Error{s.error};
-  return &s.image;
+  return s.image.get();
+}
+
+Package::FrameScope::FrameScope(const Package& package) : package_(&package) {
+  ++package.impl_->frames;
+}
+
+Package::FrameScope::~FrameScope() {
+  if (--package_->impl_->frames == 0) package_->impl_->trim({});
+}
+
+void Package::set_cache_budget(uint64_t bytes) {
+  impl_->budget = bytes;
+  impl_->trim({});
+}
+uint64_t Package::cache_budget() const { return impl_->budget; }
+uint64_t Package::cache_bytes() const { return impl_->cached_bytes; }
+uint64_t Package::evictions() const { return impl_->evictions; }
+uint64_t Package::image_bytes() const {
+  const Camera& c = impl_->manifest.camera;
+  return uint64_t(c.width) * uint64_t(c.height) * 3 * sizeof(uint16_t);
+}
+void Package::trim(const std::function<double(int)>& score) const { impl_->trim(score); }
+
+uint64_t default_cache_budget() {
+  // A quarter of the machine's memory (sysconf: physical pages), at least 256 MiB.
+  const long pages = sysconf(_SC_PHYS_PAGES), page = sysconf(_SC_PAGESIZE);
+  const uint64_t ram = pages > 0 && page > 0 ? uint64_t(pages) * uint64_t(page) : 0;
+  return std::max<uint64_t>(ram / 4, uint64_t(256) << 20);
 }
 
 }  // namespace vlight::lightfield

@@ -211,6 +211,16 @@ const FittedModel* Relighter::model() const { return impl_->frame->model(); }
 MethodTuning Relighter::tuning() const { return impl_->frame->tuning(); }
 int Relighter::package_index(int grid_index) const { return impl_->to_package[grid_index]; }
 
+void Relighter::prefetch(const VirtualLight& light) const {
+  const Impl& im = *impl_;
+  const LightQuery q = im.grid.query(light);
+  if (!q.lit) return;
+  int idx[kPrefetchImages];
+  double dist[kPrefetchImages];
+  const int k = im.grid.knn(q.index_point, kPrefetchImages, idx, dist);
+  for (int j = 0; j < k; ++j) (void)im.package->image(im.to_package[size_t(idx[j])]);
+}
+
 size_t Relighter::bytes_held() const {
   const Impl& im = *impl_;
   return im.to_package.size() * sizeof(int) + im.frame->bytes_held() + im.driver.bytes_held();
@@ -218,12 +228,14 @@ size_t Relighter::bytes_held() const {
 
 Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   Impl& im = *impl_;
+  const Package::FrameScope scope(*im.package);  // its images stay while the frame uses them
   im.frame->want_ambient(im.options.ambient_t > 0);
   return im.driver.render(*im.frame, light, im.options.ambient_t, out);
 }
 
 Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLayers* out) {
   Impl& im = *impl_;
+  const Package::FrameScope scope(*im.package);
   im.frame->want_ambient(true);  // the ambient layer is shown, whatever t composites it with
   return im.driver.render_layers(*im.frame, light, im.options.ambient_t, out);
 }

@@ -57,7 +57,11 @@ struct ViewerOptions {
   std::optional<double> path_cone_deg;
   std::filesystem::path record;    // CSV of the poses shown, written at the end
   bool background_loading = true;  // false: every image is read before the first frame
-  bool layers = false;             // start in the layers view
+  // Bytes of the package's images kept in memory (Package::set_cache_budget; 0: all). Within a
+  // budget the package does not fit in, the images nearest the light are kept, loaded in the
+  // background as it moves (the others stand in meanwhile).
+  uint64_t cache_budget = 0;
+  bool layers = false;  // start in the layers view
   // neural (issue 18): while the light moves, frames come from the model's student when the
   // teacher's last frame took longer than this many ms; once the light has been still for
   // kStillMs, the teacher renders it again. < 0: never the student.

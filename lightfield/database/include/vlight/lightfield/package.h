@@ -167,9 +167,14 @@ class PackageWriter {
   std::unique_ptr<Impl> impl_;
 };
 
+// The cache budget `--cache-mb` defaults to: a quarter of the machine's memory, at least
+// 256 MiB (`vlight info` states it).
+uint64_t default_cache_budget();
+
 // An opened package: the validated manifest and its images, loaded lazily (thread-safe) and
-// kept. Opening checks the manifest and every image's byte size; loading an image checks its
-// SHA-256 and header before decoding it; check_package verifies everything up front.
+// kept (within a budget: set_cache_budget). Opening checks the manifest and every image's byte
+// size; loading an image checks its SHA-256 and header before decoding it; check_package verifies
+// everything up front.
 class Package {
  public:
   static Expected<Package> open(const std::filesystem::path& package);
@@ -191,6 +196,31 @@ class Package {
   Expected<const HalfImage*> flow_field(int edge) const;
   bool is_loaded(int index) const;
   bool ambient_loaded() const;  // ambient() would return at once
+
+  // The image cache (issue 14). Light images are kept once loaded until the cache holds more
+  // than its budget (0, the default: no budget, everything kept); then the least recently used
+  // are evicted, but only when no FrameScope is alive. A pointer from image() is valid while a
+  // FrameScope on this package is alive, or, without a budget, for the package's life; the
+  // ambient view, depth map and flow fields are never evicted (nor counted).
+  class FrameScope {
+   public:
+    explicit FrameScope(const Package& package);
+    ~FrameScope();  // the last one out trims the cache to its budget
+    FrameScope(const FrameScope&) = delete;
+    FrameScope& operator=(const FrameScope&) = delete;
+
+   private:
+    const Package* package_;
+  };
+  void set_cache_budget(uint64_t bytes);  // trims at once (when no frame is in flight)
+  uint64_t cache_budget() const;
+  uint64_t cache_bytes() const;  // light images held
+  uint64_t evictions() const;    // light images evicted so far
+  uint64_t image_bytes() const;  // one light image's pixels (width x height x 3 halves)
+  // Evicts lowest `score(light)` first (e.g. the farthest from where the light is going) until
+  // within the budget; nothing when a frame is in flight. Safe from any thread holding no
+  // pointer from image() outside a FrameScope.
+  void trim(const std::function<double(int)>& score) const;
 
  private:
   struct Impl;

@@ -78,6 +78,12 @@ class Relighter {
   Expected<FrameInfo> render(const VirtualLight& light, Image* out);
   // The same frame as separate layers into `out`, reusing its buffers. I equals render()'s.
   Expected<FrameInfo> render_layers(const VirtualLight& light, FrameLayers* out);
+  // Reads into the package's cache the images a frame for `light` will likely need: the
+  // kPrefetchImages captured lights nearest its query (issue 14's read-ahead: a path's next
+  // poses while this one renders). Thread-safe with render(); an unreadable image is left for
+  // the frame that needs it to report.
+  static constexpr int kPrefetchImages = 6;
+  void prefetch(const VirtualLight& light) const;
 
  private:
   struct Impl;
