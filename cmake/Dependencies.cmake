@@ -23,6 +23,8 @@ find_package(tinyobjloader CONFIG REQUIRED)
 find_package(OpenSSL REQUIRED)  # SHA-256 of package files (libcrypto)
 find_package(JPEG REQUIRED)  # libjpeg-turbo: a JPEG's data checked whole before OIIO decodes it
 find_package(PNG REQUIRED)  # render's PNG frames, without OpenImageIO
+# libdeflate: the package's ZIP-compressed EXRs inflated about 3x faster than zlib (exr_file.cpp).
+pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
 # PLplot (C API) draws the eval module's accuracy-against-speed chart; PNGs come from the pngcairo
 # device (plplot-driver-cairo), loaded at run time.
 pkg_check_modules(PLPLOT REQUIRED IMPORTED_TARGET plplot)

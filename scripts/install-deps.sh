@@ -13,7 +13,7 @@ packages=(
   libembree-dev libtbb-dev
   nlohmann-json3-dev libcli11-dev libtinyobjloader-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libssl-dev libjpeg-dev
+  libssl-dev libjpeg-dev libpng-dev libdeflate-dev
   libplplot-dev plplot-driver-cairo
   liblo-dev
   libimgui-dev libepoxy-dev

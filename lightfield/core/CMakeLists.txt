@@ -16,6 +16,7 @@ vlight_add_library(lightfield_core
     OpenEXR::OpenEXR
     Imath::Imath
     PNG::PNG
+    PkgConfig::DEFLATE
     ${CMAKE_DL_LIBS})
 # Where image.h's foreign path finds the OpenImageIO module in the build tree (tests, benches;
 # an installed or relocated vlight looks beside its program, ../lib/vlight).

@@ -9,6 +9,11 @@
 #include <OpenEXR/ImfInputFile.h>
 #include <OpenEXR/ImfOutputFile.h>
 #include <OpenEXR/ImfStringAttribute.h>
+#include <libdeflate.h>
+
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 
 #include <algorithm>
 #include <cstring>
@@ -122,6 +127,204 @@ Status check_size(const std::string& name, const ExrHeader& h) {
   return {};
 }
 
+// ---------------------------------------------------------------------------------------------
+// The files vlight writes, decoded without OpenEXR's per-chunk machinery: single-part scanline
+// EXRs, uncompressed, ZIPS or ZIP, whose wanted channels are HALF. The deflate streams go
+// through libdeflate (about 3x zlib's inflate), then OpenEXR's predictor and byte interleave
+// are undone here. Anything else, or anything inconsistent, returns false and OpenEXR decodes
+// it (and names what is wrong).
+
+struct Reader {
+  const unsigned char* p;
+  size_t size, at = 0;
+  bool ok = true;
+  template <class T>
+  T get() {
+    T v{};
+    if (size - at < sizeof(T)) {
+      ok = false;
+      at = size;
+      return v;
+    }
+    std::memcpy(&v, p + at, sizeof(T));
+    at += sizeof(T);
+    return v;
+  }
+  std::string name() {  // NUL-terminated, at most 255 bytes
+    std::string n;
+    while (at < size && p[at] != 0 && n.size() < 256) n += char(p[at++]);
+    if (at >= size || n.size() >= 256) ok = false;
+    ++at;
+    return n;
+  }
+};
+
+struct FastChannel {
+  std::string name;
+  int type = 0;  // 0 UINT, 1 HALF, 2 FLOAT
+};
+
+// x[i] = x[i - 1] + x[i] - 128 (mod 256) for i >= 1: OpenEXR's ZIP predictor undone. A running
+// byte sum, 16 bytes at a time with SSE2 (an in-register prefix sum, then the carry).
+void undo_predictor(unsigned char* x, size_t n) {
+  if (n == 0) return;
+  size_t i = 1;
+#if defined(__SSE2__)
+  const __m128i bias = _mm_set1_epi8(char(-128));
+  unsigned char carry = x[0];
+  for (; i + 16 <= n; i += 16) {
+    __m128i v = _mm_add_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x + i)), bias);
+    v = _mm_add_epi8(v, _mm_slli_si128(v, 1));
+    v = _mm_add_epi8(v, _mm_slli_si128(v, 2));
+    v = _mm_add_epi8(v, _mm_slli_si128(v, 4));
+    v = _mm_add_epi8(v, _mm_slli_si128(v, 8));
+    v = _mm_add_epi8(v, _mm_set1_epi8(char(carry)));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(x + i), v);
+    carry = x[i + 15];
+  }
+#endif
+  for (; i < n; ++i) x[i] = uint8_t(x[i - 1] + x[i] - 128);
+}
+
+// One decompressor per thread, freed with it.
+libdeflate_decompressor* decompressor() {
+  struct Holder {
+    libdeflate_decompressor* d = libdeflate_alloc_decompressor();
+    ~Holder() { libdeflate_free_decompressor(d); }
+  };
+  thread_local Holder h;
+  return h.d;
+}
+
+bool fast_decode(const void* data, size_t size, const ExrHeader& header,
+                 const std::vector<std::string>& names, ExrType type, void* out) {
+  Reader r{static_cast<const unsigned char*>(data), size};
+  if (!has_exr_magic(data, size)) return false;
+  r.at = 4;
+  const uint32_t version = r.get<uint32_t>();
+  if ((version & 0xff) != 2 || (version & ~0x4ffu) != 0) return false;  // tiled, deep, multi-part
+  std::vector<FastChannel> channels;
+  int compression = -1, line_order = 0;
+  int32_t box[4] = {0, 0, -1, -1};
+  while (r.ok) {
+    const std::string attribute = r.name();
+    if (attribute.empty()) break;
+    const std::string kind = r.name();
+    const int32_t bytes = r.get<int32_t>();
+    if (!r.ok || bytes < 0 || size_t(bytes) > r.size - r.at) return false;
+    const size_t end = r.at + size_t(bytes);
+    if (attribute == "channels" && kind == "chlist") {
+      while (r.ok && r.at < end && r.p[r.at] != 0) {
+        FastChannel c;
+        c.name = r.name();
+        c.type = r.get<int32_t>();
+        r.get<int32_t>();  // pLinear and reserved
+        const int32_t xs = r.get<int32_t>(), ys = r.get<int32_t>();
+        if (xs != 1 || ys != 1) return false;
+        channels.push_back(c);
+      }
+    } else if (attribute == "compression" && kind == "compression" && bytes == 1) {
+      compression = r.p[r.at];
+    } else if (attribute == "dataWindow" && kind == "box2i" && bytes == 16) {
+      std::memcpy(box, r.p + r.at, 16);
+    } else if (attribute == "lineOrder" && kind == "lineOrder" && bytes == 1) {
+      line_order = r.p[r.at];
+    } else if (attribute == "tiles") {
+      return false;
+    }
+    r.at = end;
+  }
+  if (!r.ok || channels.empty() || line_order != 0) return false;
+  const int64_t width = int64_t(box[2]) - box[0] + 1, height = int64_t(box[3]) - box[1] + 1;
+  if (width != header.width || height != header.height) return false;
+  int lines;  // per chunk
+  if (compression == 0 || compression == 2)
+    lines = 1;
+  else if (compression == 3)
+    lines = 16;
+  else
+    return false;
+  // Where each file channel goes in the output (-1: not wanted), and the row's layout.
+  std::vector<int> to_out(channels.size(), -1);
+  size_t row_bytes = 0;
+  for (size_t c = 0; c < channels.size(); ++c) {
+    const int bpp = channels[c].type == 1 ? 2 : 4;
+    row_bytes += size_t(width) * size_t(bpp);
+    for (size_t k = 0; k < names.size(); ++k)
+      if (names[k] == channels[c].name) to_out[c] = int(k);
+    if (to_out[c] >= 0 && channels[c].type != 1) return false;
+  }
+  for (size_t k = 0; k < names.size(); ++k)
+    if (std::find(to_out.begin(), to_out.end(), int(k)) == to_out.end()) return false;
+  const int64_t chunks = (height + lines - 1) / lines;
+  if (size - r.at < size_t(chunks) * 8) return false;
+  const unsigned char* table = r.p + r.at;
+  const size_t n = names.size();
+  std::vector<unsigned char> packed;
+  for (int64_t k = 0; k < chunks; ++k) {
+    uint64_t offset;
+    std::memcpy(&offset, table + k * 8, 8);
+    if (offset > size || size - offset < 8) return false;
+    int32_t y, bytes;
+    std::memcpy(&y, r.p + offset, 4);
+    std::memcpy(&bytes, r.p + offset + 4, 4);
+    const int64_t row0 = int64_t(y) - box[1];
+    if (row0 != k * lines || bytes < 0 || size_t(bytes) > size - offset - 8) return false;
+    const int64_t rows = std::min<int64_t>(lines, height - row0);
+    const size_t expected = size_t(rows) * row_bytes;
+    const unsigned char* src = r.p + offset + 8;
+    const unsigned char* chunk = src;
+    if (size_t(bytes) != expected) {  // compressed (a chunk that would not shrink is raw)
+      if (compression == 0) return false;
+      packed.resize(expected);
+      size_t got = 0;
+      if (libdeflate_zlib_decompress(decompressor(), src, size_t(bytes), packed.data(), expected,
+                                     &got) != LIBDEFLATE_SUCCESS ||
+          got != expected)
+        return false;
+      // OpenEXR's predictor (each byte a difference from the one before, + 128), undone. The
+      // bytes were also split, even ones in the first half and odd in the second: the half
+      // value at byte 2m is packed[m] | packed[half + m] << 8, read so below.
+      undo_predictor(packed.data(), expected);
+      chunk = packed.data();
+    }
+    const size_t half = (expected + 1) / 2;
+    const bool split = chunk == packed.data();
+    // Per row, each channel's values in the file's (name) order, into the interleaved output.
+    for (int64_t yy = 0; yy < rows; ++yy) {
+      const unsigned char* line = chunk + size_t(yy) * row_bytes;
+      const size_t out_row = size_t(row0 + yy) * size_t(width) * n;
+      for (size_t c = 0; c < channels.size(); ++c) {
+        const int bpp = channels[c].type == 1 ? 2 : 4;
+        if (to_out[c] >= 0) {
+          const size_t o = size_t(to_out[c]);
+          // Byte offset of this channel's first value in the chunk (even: values are 2 bytes).
+          const size_t m0 = size_t(line - chunk) / 2;
+          auto value = [&](int64_t x) -> uint16_t {
+            if (split) return uint16_t(chunk[m0 + x] | (chunk[half + m0 + x] << 8));
+            uint16_t h;
+            std::memcpy(&h, line + 2 * x, 2);
+            return h;
+          };
+          if (type == ExrType::kHalf) {
+            uint16_t* dst = static_cast<uint16_t*>(out) + out_row + o;
+            for (int64_t x = 0; x < width; ++x) dst[x * int64_t(n)] = value(x);
+          } else {
+            float* dst = static_cast<float*>(out) + out_row + o;
+            for (int64_t x = 0; x < width; ++x) {
+              Imath::half v;
+              v.setBits(value(x));
+              dst[x * int64_t(n)] = float(v);
+            }
+          }
+        }
+        line += size_t(width) * size_t(bpp);
+      }
+    }
+  }
+  return true;
+}
+
 }  // namespace
 
 bool has_exr_magic(const void* data, size_t size) {
@@ -166,6 +369,7 @@ Status decode_exr_pixels(const std::string& name, const void* data, size_t size,
   for (const std::string& n : names)
     if (std::find(header.channels.begin(), header.channels.end(), n) == header.channels.end())
       return make_error(name, "", "has no channel " + n);
+  if (fast_decode(data, size, header, names, type, out)) return {};
   try {
     MemoryIStream stream(name, data, size);
     Imf::InputFile in(stream);

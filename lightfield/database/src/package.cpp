@@ -868,12 +868,9 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
     out->push_back({rel, field + ".file", strip(img.message())});
     return;
   }
-  for (uint16_t h : img->pixels) {
-    if ((h & 0x7c00) == 0x7c00) {
-      out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
-      break;
-    }
-  }
+  bool non_finite = false;  // a reduction without a break: vectorised
+  for (uint16_t h : img->pixels) non_finite |= (h & 0x7c00) == 0x7c00;
+  if (non_finite) out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
 }
 
 // A directory whose manifest.json declares format "vlight.dataset" (whatever else is wrong).

@@ -1,0 +1,118 @@
+// OpenEXR read and written by vlight itself (exr_file.h, issue 14): what it writes reads back
+// the same through OpenImageIO (the reference), and what it reads — its own fast path for the
+// ZIP files it writes, OpenEXR for the rest — matches OpenImageIO's reading, for every size of
+// chunk (1 to 33 rows, ZIP's 16-row chunks cut anywhere), 1 to 9 channels, compressible and
+// incompressible (stored raw) data, float files; damaged files are errors, never a crash.
+#include "vlight/lightfield/exr_file.h"
+
+#include <OpenImageIO/imageio.h>
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <random>
+
+#include "lightfield_fixtures.h"
+#include "vlight/lightfield/image.h"
+
+namespace vlight::test {
+namespace {
+using namespace vlight::lightfield;
+namespace fs = std::filesystem;
+
+std::vector<float> oiio_read(const fs::path& file, int* w, int* h, int* c) {
+  auto in = OIIO::ImageInput::open(file.string());
+  EXPECT_TRUE(in) << file;
+  if (!in) return {};
+  *w = in->spec().width, *h = in->spec().height, *c = in->spec().nchannels;
+  std::vector<float> v(size_t(*w) * *h * *c);
+  EXPECT_TRUE(in->read_image(0, 0, 0, *c, OIIO::TypeDesc::FLOAT, v.data()));
+  return v;
+}
+
+TEST(ExrFile, WhatItWritesAndReadsAgreesWithOpenImageIO) {
+  TempDir dir;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 4.0f);
+  int cases = 0;
+  for (int channels : {1, 3, 4, 9})
+    for (auto [w, h] : {std::pair{1, 1}, {7, 15}, {5, 16}, {13, 17}, {33, 33}})
+      for (bool noise : {false, true})
+        for (ExrPixelType type : {ExrPixelType::kHalf, ExrPixelType::kFloat}) {
+          Image img(w, h, channels);
+          for (int y = 0; y < h; ++y)
+            for (int x = 0; x < w; ++x)
+              for (int c = 0; c < channels; ++c)
+                img.at(x, y, c) = noise ? u(rng) : 0.25f * c + 0.01f * float(x + y);
+          std::string name = std::to_string(cases++);  // not "i" + ...: GCC 12's -Wrestrict
+          name += ".exr";
+          const fs::path f = dir / name;
+          ASSERT_TRUE(write_exr(f, img, type).ok());
+          int ow = 0, oh = 0, oc = 0;
+          const std::vector<float> ref = oiio_read(f, &ow, &oh, &oc);
+          ASSERT_EQ(ow, w);
+          ASSERT_EQ(oh, h);
+          ASSERT_EQ(oc, channels);
+          auto back = read_image(f);
+          ASSERT_TRUE(back.ok()) << back.message();
+          EXPECT_EQ(back->pixels, ref) << f;
+          // Half-float reads, from memory (as the package reads its files), agree too.
+          std::ifstream in(f, std::ios::binary);
+          const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+          auto half = decode_exr_half(f.string(), bytes.data(), bytes.size());
+          ASSERT_TRUE(half.ok()) << half.message();
+          ASSERT_EQ(half->pixels.size(), ref.size());
+          for (size_t i = 0; i < ref.size(); ++i)
+            ASSERT_EQ(half->pixels[i], float_to_half(ref[i])) << f << " " << i;
+        }
+  // The named channels of a model file, read in any order asked.
+  const fs::path named = dir / "named.exr";
+  std::vector<uint16_t> data(4 * 3 * 3);
+  for (size_t i = 0; i < data.size(); ++i) data[i] = float_to_half(float(i));
+  ASSERT_TRUE(write_exr_channels(named, 4, 3, {"q01", "q00", "b.R"}, ExrType::kHalf, data.data(),
+                                 ExrType::kHalf, {{"vlight:model", "x"}})
+                  .ok());
+  auto header = read_exr_header(named);
+  ASSERT_TRUE(header.ok());
+  EXPECT_EQ(header->strings.at("vlight:model"), "x");
+  std::ifstream in(named, std::ios::binary);
+  const std::string bytes((std::istreambuf_iterator<char>(in)), {});
+  std::vector<uint16_t> got(data.size());
+  ASSERT_TRUE(decode_exr_pixels("named", bytes.data(), bytes.size(), *header, {"b.R", "q00", "q01"},
+                                ExrType::kHalf, got.data())
+                  .ok());
+  for (size_t p = 0; p < 12; ++p) {
+    EXPECT_EQ(got[p * 3 + 0], data[p * 3 + 2]);
+    EXPECT_EQ(got[p * 3 + 1], data[p * 3 + 1]);
+    EXPECT_EQ(got[p * 3 + 2], data[p * 3 + 0]);
+  }
+  EXPECT_FALSE(decode_exr_pixels("named", bytes.data(), bytes.size(), *header, {"nope"},
+                                 ExrType::kHalf, got.data())
+                   .ok());
+}
+
+TEST(ExrFile, DamagedFilesAreErrorsNamingTheFile) {
+  TempDir dir;
+  Image img(40, 37, 3);
+  for (size_t i = 0; i < img.pixels.size(); ++i) img.pixels[i] = float(i % 97) / 97.0f;
+  const fs::path f = dir / "a.exr";
+  ASSERT_TRUE(write_exr(f, img).ok());
+  std::ifstream in(f, std::ios::binary);
+  const std::vector<char> good((std::istreambuf_iterator<char>(in)), {});
+  std::mt19937 rng(9);
+  for (int k = 0; k < 300; ++k) {
+    std::vector<char> bad = good;
+    if (k % 3 == 0) {
+      bad.resize(size_t(rng() % good.size()));  // truncated
+    } else {
+      for (int j = 0; j < 1 + k % 5; ++j) bad[rng() % bad.size()] = char(rng());  // flipped bytes
+    }
+    auto r = decode_exr("a.exr", bad.data(), bad.size());
+    if (!r.ok()) {
+      EXPECT_EQ(r.message().rfind("a.exr: ", 0), 0u) << r.message();
+    }
+  }
+  EXPECT_FALSE(decode_exr("a.exr", good.data(), 3).ok());
+}
+
+}  // namespace
+}  // namespace vlight::test
