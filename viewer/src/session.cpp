@@ -11,6 +11,7 @@
 #include <future>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <thread>
 
 #include "vlight/lightfield/package.h"
@@ -157,6 +158,7 @@ struct ViewerSession::Impl {
   bool loader_idle = false, loader_done = false;
   // focus_gen counts focus changes; idle_gen is the one the loader last finished with.
   uint64_t focus_gen = 0, idle_gen = 0;
+  std::optional<glm::dvec3> last_query;  // the previous frame's query (the motion's estimate)
   std::string load_error;
   std::function<void()> wake;  // guarded by mutex
 
@@ -636,7 +638,11 @@ Expected<bool> ViewerSession::step() {
   im.last_key = key;
   {
     std::lock_guard<std::mutex> lock(im.mutex);
-    im.focus = rep.info.query.index_point;  // the loader reads what this pose needs next
+    // The loader reads what the light will need next: where its query is going, two frames
+    // ahead at the speed it moved since the last frame (where it is, when still).
+    const glm::dvec3 now = rep.info.query.index_point;
+    im.focus = im.last_query ? now + 2.0 * (now - *im.last_query) : now;
+    im.last_query = now;
     ++im.focus_gen;
   }
   im.loader_cv.notify_all();
