@@ -18,4 +18,4 @@ target_compile_definitions(startup_bench PRIVATE
   VLIGHT_BINARY="$<TARGET_FILE:vlight>" VLIGHT_SHARED_DIR="${PROJECT_SOURCE_DIR}/../shared")
 add_dependencies(startup_bench vlight)
 # Packages of 128 to 10,000 lights: open, first frame, path, memory, check (issue 14).
-vlight_add_bench(scale_bench SOURCES scale_bench.cpp LIBS vlight::lightfield TBB::tbb)
+vlight_add_bench(scale_bench SOURCES scale_bench.cpp LIBS vlight::lightfield vlight::viewer TBB::tbb)

@@ -17,6 +17,7 @@
 #include <tbb/task_group.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -31,6 +32,7 @@
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/package.h"
 #include "vlight/lightfield/relighter.h"
+#include "vlight/viewer/session.h"
 
 namespace {
 using namespace vlight::lightfield;
@@ -79,6 +81,9 @@ struct ScalePackage {
     }
     auto writer = PackageWriter::begin(dir / "p.vlight", m);
     if (!writer) return;
+    // An ambient view, as ingest and synth store (without one, the ambient term is the mean of
+    // every image, read once: minutes at 10^4 lights of 1920x1080).
+    if (!writer->set_ambient(Image(w, h, 3, 0.05f))) return;
     for (int i = 0; i < n; ++i)
       if (!writer->add_image_file(i, dir / "src" / (std::to_string(i % kDistinct) + ".exr")))
         return;
@@ -175,6 +180,62 @@ BENCHMARK(BM_Scale)
     ->ArgsProduct({{128, 1024, 4096, 10000}, {160, 640}, {0}})
     ->Args({4096, 640, 32})
     ->Args({10000, 640, 32})
+    ->Iterations(1)
+    ->UseRealTime()
+    ->Unit(benchmark::kMillisecond);
+
+// vlight view on 10^4 lights at 1920x1080 (12 MB an image, 124 GB in all) within a 4 GB
+// budget, window-free (ViewerSession, as the window drives it): the session's open, then 300
+// frames at 60 Hz (one every 16.7 ms, as a display paces them) of a light crossing the grid at
+// 2 mm a frame (12 cm/s); frame times (median, 95th percentile, worst), frames that used
+// stand-ins, the images held and RSS at the end.
+void BM_ScaleView(benchmark::State& state) {
+  const int n = int(state.range(0)), w = int(state.range(1)), h = int(state.range(2));
+  static std::unique_ptr<ScalePackage> sp;
+  if (!sp) sp = std::make_unique<ScalePackage>(n, w, h);
+  if (!sp->ok) {
+    state.SkipWithError("the package could not be made");
+    return;
+  }
+  for (auto _ : state) {
+    vlight::viewer::ViewerOptions o;
+    o.package = sp->dir / "p.vlight";
+    o.methods = {"delaunay"};
+    o.cache_budget = uint64_t(state.range(3)) * 1000000;
+    o.position = glm::dvec3(-0.3, -0.3, 0.0);
+    auto t0 = Clock::now();
+    auto session = vlight::viewer::ViewerSession::open(o);
+    if (!session) return state.SkipWithError(session.message().c_str());
+    const double open_ms = ms_since(t0);
+    std::vector<double> ms;
+    int with_stand_ins = 0;
+    constexpr int kFrames = 300;
+    const auto start = Clock::now();
+    for (int i = 0; i < kFrames; ++i) {
+      std::this_thread::sleep_until(start + std::chrono::microseconds(16667 * i));
+      const double t = double(i) / (kFrames - 1);
+      (*session)->controller().set_pose(glm::dvec3(-0.3 + 0.6 * t, -0.3 + 0.5 * t, 0.0),
+                                        glm::dvec3(0, 0, 1), std::nullopt);
+      t0 = Clock::now();
+      auto changed = (*session)->step();
+      if (!changed) return state.SkipWithError(changed.message().c_str());
+      ms.push_back(ms_since(t0));
+      with_stand_ins += !(*session)->report().info.stand_ins.empty();
+    }
+    std::sort(ms.begin(), ms.end());
+    state.counters["open_ms"] = open_ms;
+    state.counters["frame_p50_ms"] = ms[ms.size() / 2];
+    state.counters["frame_p95_ms"] = ms[ms.size() * 95 / 100];
+    state.counters["frame_max_ms"] = ms.back();
+    state.counters["stand_in_frames"] = with_stand_ins;
+    state.counters["held"] = (*session)->report().loaded;
+    state.counters["rss_MB"] = rss_mb();
+  }
+  state.SetLabel(std::to_string(n) + " lights, " + std::to_string(w) + "x" + std::to_string(h) +
+                 ", vlight view, cache " + std::to_string(state.range(3)) + " MB");
+}
+BENCHMARK(BM_ScaleView)
+    ->Args({10000, 1920, 1080, 4000})
     ->Iterations(1)
     ->UseRealTime()
     ->Unit(benchmark::kMillisecond);

@@ -186,7 +186,16 @@ struct ViewerSession::Impl {
     const int n = grid->size();
     const uint64_t budget = package->cache_budget(), one = package->image_bytes();
     std::vector<char> failed(n, 0);
+    // Every frame's ambient term: an ambient.exr first (one image); the mean of the images,
+    // which reads them all, last.
     bool ambient_done = false;
+    if (package->manifest().ambient) {
+      if (auto a = package->ambient(); !a) {
+        std::lock_guard<std::mutex> lock(mutex);
+        if (load_error.empty()) load_error = a.message();
+      }
+      ambient_done = true;
+    }
     while (!stop) {
       glm::dvec3 at;
       uint64_t gen = 0;
@@ -199,19 +208,28 @@ struct ViewerSession::Impl {
         const glm::dvec3 d = grid->index_coord(i) - at;
         return glm::dot(d, d);
       };
-      int best = -1, loaded = 0;
-      double best_d = 0, far_d = -1;
+      // The kBatch nearest images not in memory, read together on the pool's threads.
+      constexpr int kBatch = 4;
+      std::vector<std::pair<double, int>> missing;
+      int loaded = 0;
+      double far_d = -1;
       for (int i = 0; i < n; ++i) {
         if (package->is_loaded(i)) {
           ++loaded;
           far_d = std::max(far_d, distance(i));
-        } else if (!failed[i] && (best < 0 || distance(i) < best_d)) {
-          best = i, best_d = distance(i);
+        } else if (!failed[i]) {
+          missing.push_back({distance(i), i});
         }
       }
-      // A full cache takes a nearer image only.
-      if (best >= 0 && budget > 0 && package->cache_bytes() + one > budget && !(best_d < far_d))
-        best = -1;
+      const size_t batch = std::min<size_t>(kBatch, missing.size());
+      std::partial_sort(missing.begin(), missing.begin() + batch, missing.end());
+      missing.resize(batch);
+      // A full cache takes nearer images only.
+      if (budget > 0 && package->cache_bytes() + one > budget)
+        missing.erase(std::remove_if(missing.begin(), missing.end(),
+                                     [&](const auto& m) { return !(m.first < far_d); }),
+                      missing.end());
+      const int best = missing.empty() ? -1 : missing[0].second;
       if (best < 0) {
         if (!ambient_done) {
           // The ambient view (the mean of the images when the package has no ambient.exr).
@@ -234,13 +252,19 @@ struct ViewerSession::Impl {
         loader_idle = false;
         continue;
       }
-      if (auto img = package->image(best); !img) {
-        failed[best] = 1;
+      std::vector<std::string> errors(missing.size());
+      tbb::parallel_for(size_t(0), missing.size(), [&](size_t k) {
+        if (auto img = package->image(missing[k].second); !img) errors[k] = img.message();
+      });
+      for (size_t k = 0; k < missing.size(); ++k) {
+        if (errors[k].empty()) {
+          ++loaded_count;
+          continue;
+        }
+        failed[missing[k].second] = 1;
         std::lock_guard<std::mutex> lock(mutex);
-        if (load_error.empty()) load_error = img.message();
-        continue;
+        if (load_error.empty()) load_error = errors[k];
       }
-      ++loaded_count;
       if (budget > 0) package->trim([&](int i) { return -distance(i); });
       wake_up();
     }
@@ -638,10 +662,12 @@ Expected<bool> ViewerSession::step() {
   im.last_key = key;
   {
     std::lock_guard<std::mutex> lock(im.mutex);
-    // The loader reads what the light will need next: where its query is going, two frames
-    // ahead at the speed it moved since the last frame (where it is, when still).
+    // The loader reads what the light will need next: where its query is going, kAheadFrames
+    // ahead at the speed it moved since the last frame (where it is, when still): about the
+    // time a batch of 1920x1080 images takes to read.
+    constexpr double kAheadFrames = 6.0;
     const glm::dvec3 now = rep.info.query.index_point;
-    im.focus = im.last_query ? now + 2.0 * (now - *im.last_query) : now;
+    im.focus = im.last_query ? now + kAheadFrames * (now - *im.last_query) : now;
     im.last_query = now;
     ++im.focus_gen;
   }
