@@ -23,6 +23,9 @@ struct FrameSource::Impl {
   void* capture = nullptr;                 // and its open capture
   bool device = false;
   int64_t frame_no = 0;
+  Impl() = default;
+  Impl(const Impl&) = delete;  // owns the capture
+  Impl& operator=(const Impl&) = delete;
   ~Impl() {
     if (capture) video->close(capture);
   }

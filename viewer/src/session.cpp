@@ -231,6 +231,10 @@ struct ViewerSession::Impl {
                       missing.end());
       const int best = missing.empty() ? -1 : missing[0].second;
       if (best < 0) {
+        // The mean of the images, when the package has no ambient.exr and does not fit the
+        // budget, would read every image once more (minutes at 10^4 lights of 1920x1080, deaf to
+        // the window closing): left out, the frames' ambient term stays pending.
+        if (!ambient_done && budget > 0 && uint64_t(n) * one > budget) ambient_done = true;
         if (!ambient_done) {
           // The ambient view (the mean of the images when the package has no ambient.exr).
           if (auto a = package->ambient(); !a) {

@@ -141,7 +141,7 @@ struct Reader {
   template <class T>
   T get() {
     T v{};
-    if (size - at < sizeof(T)) {
+    if (at > size || size - at < sizeof(T)) {
       ok = false;
       at = size;
       return v;
@@ -153,7 +153,11 @@ struct Reader {
   std::string name() {  // NUL-terminated, at most 255 bytes
     std::string n;
     while (at < size && p[at] != 0 && n.size() < 256) n += char(p[at++]);
-    if (at >= size || n.size() >= 256) ok = false;
+    if (at >= size || n.size() >= 256) {
+      ok = false;
+      at = size;
+      return n;
+    }
     ++at;
     return n;
   }
@@ -369,7 +373,10 @@ Status decode_exr_pixels(const std::string& name, const void* data, size_t size,
   for (const std::string& n : names)
     if (std::find(header.channels.begin(), header.channels.end(), n) == header.channels.end())
       return make_error(name, "", "has no channel " + n);
-  if (fast_decode(data, size, header, names, type, out)) return {};
+  try {
+    if (fast_decode(data, size, header, names, type, out)) return {};
+  } catch (const std::exception&) {  // out of memory: OpenEXR's path says so, or manages
+  }
   try {
     MemoryIStream stream(name, data, size);
     Imf::InputFile in(stream);

@@ -52,11 +52,15 @@ Expected<std::vector<char>> read_file_bytes(const fs::path& file, uint64_t max_b
   if (ec) return make_error(file.string(), "", "cannot be read: " + ec.message());
   if (size > max_bytes)
     return make_error(file.string(), "", "is " + std::to_string(size) + " bytes, over the limit");
-  std::vector<char> bytes(size);
-  std::ifstream in(file, std::ios::binary);
-  if (!in.read(bytes.data(), std::streamsize(size)))
-    return make_error(file.string(), "", "cannot be read");
-  return bytes;
+  try {
+    std::vector<char> bytes(size);
+    std::ifstream in(file, std::ios::binary);
+    if (!in.read(bytes.data(), std::streamsize(size)))
+      return make_error(file.string(), "", "cannot be read");
+    return bytes;
+  } catch (const std::bad_alloc&) {
+    return make_error(file.string(), "", "is " + std::to_string(size) + " bytes: out of memory");
+  }
 }
 
 ImageHeader image_header(const ExrHeader& h) {
@@ -121,7 +125,11 @@ Expected<Out> read_exr_as(const fs::path& file, int64_t max_pixels, ExrType type
                       "declared size " + std::to_string(header->width) + "x" +
                           std::to_string(header->height) + " exceeds the limit of " +
                           std::to_string(max_pixels) + " pixels");
-  auto bytes = read_file_bytes(file, uint64_t(1) << 40);
+  // No larger than its pixels stored raw (4 bytes a value at most; a chunk that does not
+  // compress is kept raw) plus the header and offsets: a file padded with gigabytes is refused.
+  const uint64_t raw =
+      uint64_t(header->width) * uint64_t(header->height) * uint64_t(header->channels.size()) * 4;
+  auto bytes = read_file_bytes(file, raw + raw / 8 + (uint64_t(64) << 20));
   if (!bytes) return bytes.error();
   return decode_exr_image<Out>(file.string(), bytes->data(), bytes->size(), max_pixels, type);
 }
@@ -247,9 +255,13 @@ Status write_png8(const fs::path& file, int width, int height, int channels,
       png, &encoded,
       [](png_structp p, png_bytep bytes, png_size_t n) {
         auto* out = static_cast<std::vector<uint8_t>*>(png_get_io_ptr(p));
-        out->insert(out->end(), bytes, bytes + n);
+        try {  // no C++ exception through libpng's C frames
+          out->insert(out->end(), bytes, bytes + n);
+        } catch (const std::bad_alloc&) {
+          png_error(p, "out of memory");
+        }
       },
-      nullptr);
+      [](png_structp) {});  // memory: nothing to flush (null would fflush the vector)
   png_set_compression_level(png, 3);
   png_set_filter(png, 0, PNG_FILTER_SUB);
   png_set_IHDR(png, info, png_uint_32(width), png_uint_32(height), 8,

@@ -39,7 +39,10 @@ Expected<void*> load(const std::string& name, const std::string& symbol) {
       return Error{file.string() + ": cannot be loaded: " + (e ? e : "unknown error")};
     }
     void* f = dlsym(handle, symbol.c_str());
-    if (!f) return Error{file.string() + ": has no " + symbol + " (not this build's module)"};
+    if (!f) {
+      dlclose(handle);
+      return Error{file.string() + ": has no " + symbol + " (not this build's module)"};
+    }
     return f;  // never unloaded
   }
   return Error{"vlight's module " + name + " is not in " + tried};
@@ -49,10 +52,11 @@ Expected<void*> load(const std::string& name, const std::string& symbol) {
 
 Expected<void*> module_function(const char* file_name, const char* symbol) {
   static std::mutex mutex;
-  static std::map<std::string, Expected<void*>> loaded;
+  static std::map<std::pair<std::string, std::string>, Expected<void*>> loaded;
   std::lock_guard<std::mutex> lock(mutex);
-  auto it = loaded.find(file_name);
-  if (it == loaded.end()) it = loaded.emplace(file_name, load(file_name, symbol)).first;
+  const std::pair<std::string, std::string> key{file_name, symbol};
+  auto it = loaded.find(key);
+  if (it == loaded.end()) it = loaded.emplace(key, load(file_name, symbol)).first;
   return it->second;
 }
 

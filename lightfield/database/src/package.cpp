@@ -61,6 +61,10 @@ Expected<std::vector<char>> read_exactly(const fs::path& file, uint64_t bytes, u
   if (!f) return make_error(file.string(), "", "cannot be opened");
   std::error_code ec;
   *size = fs::file_size(file, ec);
+  if (ec) {
+    std::fclose(f);
+    return make_error(file.string(), "", "cannot be read: " + ec.message());
+  }
   std::vector<char> data;
   if (!ec && *size == bytes) {
     data.resize(bytes);
@@ -1357,8 +1361,15 @@ Expected<const HalfImage*> Package::ambient() const {
       // Images not loaded yet are read, summed and dropped, not kept in the cache.
       HalfImage streamed;
       const HalfImage* img = nullptr;
-      if (is_loaded(i)) {
-        img = *image(i);
+      Expected<const HalfImage*> cached =
+          is_loaded(i) ? image(i)
+                       : Expected<const HalfImage*>(static_cast<const HalfImage*>(nullptr));
+      if (!cached) {
+        s.error = cached.message();
+        return;
+      }
+      if (*cached) {
+        img = *cached;
       } else {
         const LightSample& l = im.manifest.lights[i];
         auto r = im.read_package_image(im.path / l.file, l.sha256, l.bytes,

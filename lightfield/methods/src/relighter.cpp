@@ -187,6 +187,10 @@ Expected<FittedModel> build_model(const Package& package, const RelightOptions& 
 }
 
 Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
+  // A fit, the flow fields' estimate and a display-space blend's planes read many images and
+  // hold them while they build: nothing is evicted meanwhile (a frame on another thread, the
+  // viewer's loader), whatever the budget.
+  const Package::FrameScope building(package);
   auto setup = method_setup(package, options);
   if (!setup) return setup.error();
   auto impl = std::make_unique<Impl>(std::move(setup->grid));
