@@ -19,7 +19,7 @@ export LSAN_OPTIONS="suppressions=$root/tests/lsan.supp:print_suppressions=0"
 
 if [ "${VLIGHT_NO_FUZZ:-0}" != 1 ] && command -v clang++ >/dev/null; then
   echo "test.sh: fuzz targets (clang, ASan + UBSan)" >&2
-  CC=clang CXX=clang++ BUILD_DIR="$root/build-fuzz" TARGETS="fuzz_manifest fuzz_lp fuzz_pose_path fuzz_rti_model fuzz_osc fuzz_modes_input" \
+  CC=clang CXX=clang++ BUILD_DIR="$root/build-fuzz" TARGETS="fuzz_manifest fuzz_lp fuzz_pose_path fuzz_rti_model fuzz_osc fuzz_modes_input fuzz_exr" \
     CMAKE_ARGS="-DCMAKE_BUILD_TYPE=RelWithDebInfo -DVLIGHT_BUILD_FUZZ=ON -DVLIGHT_BUILD_TESTS=OFF -DVLIGHT_BUILD_BENCH=OFF -DVLIGHT_SANITIZE=address,undefined" \
     bash "$root/scripts/build.sh"
   (cd "$root/build-fuzz" && ctest --output-on-failure -L fuzz)

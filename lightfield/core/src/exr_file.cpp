@@ -329,6 +329,46 @@ bool fast_decode(const void* data, size_t size, const ExrHeader& header,
   return true;
 }
 
+// Before OpenEXR sees a header (the first `size` bytes of a file of `total`): every attribute
+// within the file, its data window (and tiles) within vlight's limits, since OpenEXR allocates
+// what they claim before it reads (a 1 KB file claiming a 2 GB string or 2^30 rows). "" when
+// fine or when the header runs past the bytes given (OpenEXR then reads it).
+std::string preflight(const void* data, size_t size, size_t total) {
+  Reader r{static_cast<const unsigned char*>(data), size};
+  if (!has_exr_magic(data, size)) return "";
+  r.at = 8;
+  int64_t w = -1, h = -1;
+  uint32_t tile_x = 0, tile_y = 0;
+  while (r.ok) {
+    const std::string attribute = r.name();
+    if (!r.ok || attribute.empty()) break;
+    const std::string kind = r.name();
+    const int32_t bytes = r.get<int32_t>();
+    if (!r.ok) return "";
+    if (bytes < 0 || size_t(bytes) > total - r.at)
+      return "header attribute " + attribute + " claims " + std::to_string(bytes) +
+             " bytes, more than the file holds";
+    if (size_t(bytes) > r.size - r.at) return "";
+    if (attribute == "dataWindow" && kind == "box2i" && bytes == 16) {
+      int32_t box[4];
+      std::memcpy(box, r.p + r.at, 16);
+      w = int64_t(box[2]) - box[0] + 1, h = int64_t(box[3]) - box[1] + 1;
+    } else if (attribute == "tiles" && kind == "tiledesc" && bytes >= 8) {
+      std::memcpy(&tile_x, r.p + r.at, 4);
+      std::memcpy(&tile_y, r.p + r.at + 4, 4);
+    }
+    r.at += size_t(bytes);
+  }
+  if (w == -1 && h == -1) return "";
+  if (w <= 0 || h <= 0 || w > kMaxImageDimension || h > kMaxImageDimension)
+    return "declared size " + std::to_string(w) + "x" + std::to_string(h) + " is out of range";
+  if ((tile_x || tile_y) && (tile_x == 0 || tile_y == 0 ||
+                             ((w + tile_x - 1) / tile_x) * ((h + tile_y - 1) / tile_y) > (1 << 22)))
+    return "declared tiles " + std::to_string(tile_x) + "x" + std::to_string(tile_y) +
+           " are out of range";
+  return "";
+}
+
 }  // namespace
 
 bool has_exr_magic(const void* data, size_t size) {
@@ -343,6 +383,7 @@ bool is_exr_file(const fs::path& file) {
 }
 
 Expected<ExrHeader> decode_exr_header(const std::string& name, const void* data, size_t size) {
+  if (std::string e = preflight(data, size, size); !e.empty()) return make_error(name, "", e);
   try {
     MemoryIStream stream(name, data, size);
     Imf::InputFile in(stream);
@@ -357,6 +398,16 @@ Expected<ExrHeader> decode_exr_header(const std::string& name, const void* data,
 Expected<ExrHeader> read_exr_header(const fs::path& file) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
+  {  // the first 256 KB, for the preflight (a header longer than that goes to OpenEXR as is)
+    std::vector<char> head(size_t(256) << 10);
+    std::ifstream in(file, std::ios::binary);
+    in.read(head.data(), std::streamsize(head.size()));
+    const uint64_t total = fs::file_size(file, ec);
+    if (std::string e =
+            preflight(head.data(), size_t(in.gcount()), ec ? size_t(in.gcount()) : total);
+        !e.empty())
+      return make_error(file.string(), "", e);
+  }
   try {
     Imf::InputFile in(file.c_str());
     ExrHeader h = header_of(in.header());
