@@ -169,22 +169,25 @@ struct FastChannel {
 };
 
 // x[i] = x[i - 1] + x[i] - 128 (mod 256) for i >= 1: OpenEXR's ZIP predictor undone. A running
-// byte sum, 16 bytes at a time with SSE2 (an in-register prefix sum, then the carry).
+// byte sum, 16 bytes at a time with SSE2: an in-register prefix sum, then the carry, kept in a
+// register (its last byte broadcast) rather than read back from the store.
 void undo_predictor(unsigned char* x, size_t n) {
   if (n == 0) return;
   size_t i = 1;
 #if defined(__SSE2__)
   const __m128i bias = _mm_set1_epi8(char(-128));
-  unsigned char carry = x[0];
+  __m128i carry = _mm_set1_epi8(char(x[0]));
   for (; i + 16 <= n; i += 16) {
     __m128i v = _mm_add_epi8(_mm_loadu_si128(reinterpret_cast<const __m128i*>(x + i)), bias);
     v = _mm_add_epi8(v, _mm_slli_si128(v, 1));
     v = _mm_add_epi8(v, _mm_slli_si128(v, 2));
     v = _mm_add_epi8(v, _mm_slli_si128(v, 4));
     v = _mm_add_epi8(v, _mm_slli_si128(v, 8));
-    v = _mm_add_epi8(v, _mm_set1_epi8(char(carry)));
-    _mm_storeu_si128(reinterpret_cast<__m128i*>(x + i), v);
-    carry = x[i + 15];
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(x + i), _mm_add_epi8(v, carry));
+    // The block's own total (its byte 15 broadcast) joins the carry: one add on the chain.
+    const __m128i last = _mm_srli_si128(v, 15);
+    const __m128i two = _mm_unpacklo_epi8(last, last);
+    carry = _mm_add_epi8(carry, _mm_shuffle_epi32(_mm_unpacklo_epi16(two, two), 0));
   }
 #endif
   for (; i < n; ++i) x[i] = uint8_t(x[i - 1] + x[i] - 128);

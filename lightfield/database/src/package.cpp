@@ -6,6 +6,10 @@
 #include <tbb/parallel_for.h>
 #include <unistd.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
 #include <cctype>
 #include <cerrno>
@@ -36,6 +40,24 @@ std::string Problem::to_string() const {
 
 // ---------------------------------------------------------------------------------------------
 // SHA-256
+
+// Whether any of n half floats is an infinity or NaN (exponent all ones), 8 at a time with SSE2.
+bool any_non_finite(const uint16_t* p, size_t n) {
+  size_t i = 0;
+  bool bad = false;
+#if defined(__SSE2__)
+  const __m128i exponent = _mm_set1_epi16(0x7c00);
+  __m128i acc = _mm_setzero_si128();
+  for (; i + 8 <= n; i += 8) {
+    const __m128i v =
+        _mm_and_si128(_mm_loadu_si128(reinterpret_cast<const __m128i*>(p + i)), exponent);
+    acc = _mm_or_si128(acc, _mm_cmpeq_epi16(v, exponent));
+  }
+  bad = _mm_movemask_epi8(acc) != 0;
+#endif
+  for (; i < n; ++i) bad |= (p[i] & 0x7c00) == 0x7c00;
+  return bad;
+}
 
 std::string sha256_hex(const unsigned char* md, unsigned len) {
   static const char* kHex = "0123456789abcdef";
@@ -872,9 +894,8 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
     out->push_back({rel, field + ".file", strip(img.message())});
     return;
   }
-  bool non_finite = false;  // a reduction without a break: vectorised
-  for (uint16_t h : img->pixels) non_finite |= (h & 0x7c00) == 0x7c00;
-  if (non_finite) out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
+  if (any_non_finite(img->pixels.data(), img->pixels.size()))
+    out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
 }
 
 // A directory whose manifest.json declares format "vlight.dataset" (whatever else is wrong).
@@ -1251,8 +1272,9 @@ struct Package::Impl {
       return Error{s.error};
     }
     // Non-finite pixels would poison the blend: zero them (vlight check reports them).
-    for (auto& h : img->pixels)
-      if ((h & 0x7c00) == 0x7c00) h = 0;
+    if (any_non_finite(img->pixels.data(), img->pixels.size()))
+      for (auto& h : img->pixels)
+        if ((h & 0x7c00) == 0x7c00) h = 0;
     s.image = std::make_unique<HalfImage>(std::move(*img));
     if (i < manifest.lights.size()) cached_bytes += s.image->bytes();
     loaded[i] = true;
