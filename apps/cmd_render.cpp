@@ -265,8 +265,9 @@ void add_render(CLI::App& root, std::vector<Subcommand>* out) {
       ->required();
   cmd->pose.add(
       app,
-      "Light position X,Y,Z (m, rig frame); in a directional package or a model file, the light's "
-      "direction from the object",
+      "Light position X,Y,Z (m, rig frame; a directional package is lit from the object centre's "
+      "direction to it: centre + d for direction d); for a model file, the light's direction "
+      "from the object",
       "Light direction X,Y,Z (default: towards the object centre)",
       "Cone half-angle in degrees, (0, 90); none = omnidirectional point light");
   app->add_option("--falloff", cmd->falloff, "Fraction of the cone over which its edge fades")
