@@ -509,6 +509,18 @@ Status write_exr_channels(const fs::path& file, int width, int height,
   }
 }
 
+ImageHeader to_image_header(const ExrHeader& h) {
+  ImageHeader out;
+  out.width = h.width;
+  out.height = h.height;
+  out.channels = int(h.channels.size());
+  out.format = "openexr";
+  out.exposure_time_s = h.exposure_time_s;
+  out.f_number = h.f_number;
+  out.iso = h.iso;
+  return out;
+}
+
 std::vector<std::string> default_channel_names(int channels) {
   if (channels == 1) return {"Y"};
   std::vector<std::string> names;

@@ -9,6 +9,7 @@
 #include <fstream>
 #include <limits>
 #include <string>
+#include <type_traits>
 
 #include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/detail/foreign_images.h"
@@ -63,18 +64,6 @@ Expected<std::vector<char>> read_file_bytes(const fs::path& file, uint64_t max_b
   }
 }
 
-ImageHeader image_header(const ExrHeader& h) {
-  ImageHeader out;
-  out.width = h.width;
-  out.height = h.height;
-  out.channels = int(h.channels.size());
-  out.format = "openexr";
-  out.exposure_time_s = h.exposure_time_s;
-  out.f_number = h.f_number;
-  out.iso = h.iso;
-  return out;
-}
-
 ImageHeader image_header(const detail::ForeignHeader& h) {
   ImageHeader out;
   out.width = h.width;
@@ -92,11 +81,16 @@ Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t
                                int64_t max_pixels, ExrType type) {
   auto header = decode_exr_header(name, data, size);
   if (!header) return header.error();
-  if (header->channels.size() > 16 || int64_t(header->width) * header->height > max_pixels)
+  if (header->channels.size() > 16)
     return make_error(name, "",
                       "declared size " + std::to_string(header->width) + "x" +
                           std::to_string(header->height) + "x" +
                           std::to_string(header->channels.size()) + " is out of range");
+  if (int64_t(header->width) * header->height > max_pixels)
+    return make_error(name, "",
+                      "declared size " + std::to_string(header->width) + "x" +
+                          std::to_string(header->height) + " exceeds the limit of " +
+                          std::to_string(max_pixels) + " pixels");
   Out out;
   out.width = header->width;
   out.height = header->height;
@@ -109,26 +103,13 @@ Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t
   return out;
 }
 
-// An OpenEXR file's RGB(A)/Y/... channels (at most 16, as any image), decoded whole.
+// An OpenEXR file's RGB(A)/Y/... channels (at most 16, as any image), read whole and decoded
+// (its header parsed once). The read is bounded by what max_pixels allows stored raw (16
+// channels of 4 bytes; a chunk that does not compress is kept raw) plus header and offsets, so
+// a file padded with gigabytes is refused unread.
 template <class Out>
 Expected<Out> read_exr_as(const fs::path& file, int64_t max_pixels, ExrType type) {
-  // A header says how large the pixels are: refuse before reading a file that cannot be one.
-  auto header = read_exr_header(file);
-  if (!header) return header.error();
-  if (header->channels.size() > 16)
-    return make_error(file.string(), "",
-                      "declared size " + std::to_string(header->width) + "x" +
-                          std::to_string(header->height) + "x" +
-                          std::to_string(header->channels.size()) + " is out of range");
-  if (int64_t(header->width) * header->height > max_pixels)
-    return make_error(file.string(), "",
-                      "declared size " + std::to_string(header->width) + "x" +
-                          std::to_string(header->height) + " exceeds the limit of " +
-                          std::to_string(max_pixels) + " pixels");
-  // No larger than its pixels stored raw (4 bytes a value at most; a chunk that does not
-  // compress is kept raw) plus the header and offsets: a file padded with gigabytes is refused.
-  const uint64_t raw =
-      uint64_t(header->width) * uint64_t(header->height) * uint64_t(header->channels.size()) * 4;
+  const uint64_t raw = uint64_t(std::max<int64_t>(max_pixels, 0)) * 16 * 4;
   auto bytes = read_file_bytes(file, raw + raw / 8 + (uint64_t(64) << 20));
   if (!bytes) return bytes.error();
   return decode_exr_image<Out>(file.string(), bytes->data(), bytes->size(), max_pixels, type);
@@ -158,7 +139,7 @@ Expected<ImageHeader> read_image_header(const fs::path& file) {
   if (is_exr_file(file)) {
     auto h = read_exr_header(file);
     if (!h) return h.error();
-    return image_header(*h);
+    return to_image_header(*h);
   }
   auto io = foreign(file);
   if (!io) return io.error();
@@ -169,34 +150,40 @@ Expected<ImageHeader> read_image_header(const fs::path& file) {
   return image_header(h);
 }
 
-Expected<Image> read_image(const fs::path& file, int64_t max_pixels) {
+namespace {
+
+// read_image and read_half_image: OpenEXR by OpenEXR, anything else by the module.
+template <class Out>
+Expected<Out> read_any(const fs::path& file, int64_t max_pixels) {
+  constexpr bool half = std::is_same_v<Out, HalfImage>;
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
-  if (is_exr_file(file)) return read_exr_as<Image>(file, max_pixels, ExrType::kFloat);
+  if (is_exr_file(file))
+    return read_exr_as<Out>(file, max_pixels, half ? ExrType::kHalf : ExrType::kFloat);
   auto io = foreign(file);
   if (!io) return io.error();
   detail::ForeignHeader h;
-  Image out;
-  if (std::string e = (*io)->read(file.string(), max_pixels, false, &h, &out.pixels, nullptr);
-      !e.empty())
+  Out out;
+  std::vector<float>* floats = nullptr;
+  std::vector<uint16_t>* halves = nullptr;
+  if constexpr (half)
+    halves = &out.pixels;
+  else
+    floats = &out.pixels;
+  if (std::string e = (*io)->read(file.string(), max_pixels, half, &h, floats, halves); !e.empty())
     return make_error(file.string(), "", e);
   out.width = h.width, out.height = h.height, out.channels = h.channels;
   return out;
 }
 
+}  // namespace
+
+Expected<Image> read_image(const fs::path& file, int64_t max_pixels) {
+  return read_any<Image>(file, max_pixels);
+}
+
 Expected<HalfImage> read_half_image(const fs::path& file, int64_t max_pixels) {
-  std::error_code ec;
-  if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
-  if (is_exr_file(file)) return read_exr_as<HalfImage>(file, max_pixels, ExrType::kHalf);
-  auto io = foreign(file);
-  if (!io) return io.error();
-  detail::ForeignHeader h;
-  HalfImage out;
-  if (std::string e = (*io)->read(file.string(), max_pixels, true, &h, nullptr, &out.pixels);
-      !e.empty())
-    return make_error(file.string(), "", e);
-  out.width = h.width, out.height = h.height, out.channels = h.channels;
-  return out;
+  return read_any<HalfImage>(file, max_pixels);
 }
 
 Status write_exr(const fs::path& file, const Image& image, ExrPixelType type, bool sync) {

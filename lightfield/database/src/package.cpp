@@ -806,16 +806,20 @@ Status save_flow_fields(const fs::path& package, int scale,
 
 namespace {
 
-// The header of an OpenEXR file read whole, as read_image_header gives it.
-Expected<ImageHeader> image_header_of(const std::string& name, const std::vector<char>& data) {
-  auto h = decode_exr_header(name, data.data(), data.size());
-  if (!h) return h.error();
-  ImageHeader out;
-  out.width = h->width;
-  out.height = h->height;
-  out.channels = int(h->channels.size());
-  out.format = "openexr";
-  return out;
+// The half-float pixels of an OpenEXR file read whole, whose header `h` was parsed from the
+// same bytes (once: decode_exr_half would parse it again).
+Expected<HalfImage> decode_half(const std::string& name, const std::vector<char>& data,
+                                const ExrHeader& h) {
+  HalfImage img;
+  img.width = h.width;
+  img.height = h.height;
+  img.channels = int(h.channels.size());
+  img.pixels.resize(size_t(img.width) * img.height * img.channels);
+  if (Status s = decode_exr_pixels(name, data.data(), data.size(), h, h.channels, ExrType::kHalf,
+                                   img.pixels.data());
+      !s)
+    return s.error();
+  return img;
 }
 
 // Verifies one image file against its manifest entry; appends problems.
@@ -870,7 +874,11 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
   };
   // The header first: a file of the wrong size or channel count is never decoded.
   const bool exr = size == bytes && has_exr_magic(data->data(), data->size());
-  auto header = exr ? image_header_of(path.string(), *data) : read_image_header(path);
+  Expected<ExrHeader> exr_header = Error{"not read"};
+  if (exr) exr_header = decode_exr_header(path.string(), data->data(), data->size());
+  auto header = !exr         ? read_image_header(path)
+                : exr_header ? Expected<ImageHeader>(to_image_header(*exr_header))
+                             : Expected<ImageHeader>(exr_header.error());
   if (!header) {
     out->push_back({rel, field + ".file", strip(header.message())});
     return;
@@ -887,9 +895,8 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
         {rel, field + ".file", std::to_string(header->channels) + " channels, expected 3 (RGB)"});
     return;
   }
-  auto img =
-      exr ? decode_exr_half(path.string(), data->data(), data->size(), int64_t(width) * height)
-          : read_half_image(path, int64_t(width) * height);
+  auto img = exr ? decode_half(path.string(), *data, *exr_header)
+                 : read_half_image(path, int64_t(width) * height);
   if (!img) {
     out->push_back({rel, field + ".file", strip(img.message())});
     return;
@@ -1245,15 +1252,16 @@ struct Package::Impl {
                         "does not match the file (run vlight check)");
     if (!has_exr_magic(data->data(), data->size()))
       return make_error(file.string(), "", "is not an OpenEXR file (run vlight check)");
-    auto header = image_header_of(file.string(), *data);
+    auto header = decode_exr_header(file.string(), data->data(), data->size());
     if (!header) return header.error();
-    if (header->width != width || header->height != height || header->channels != 3)
+    const int channels = int(header->channels.size());
+    if (header->width != width || header->height != height || channels != 3)
       return Error{file.string() + ": is " + std::to_string(header->width) + "x" +
-                   std::to_string(header->height) + "x" + std::to_string(header->channels) +
+                   std::to_string(header->height) + "x" + std::to_string(channels) +
                    (field.rfind("flow.", 0) == 0 ? ", the package's flow fields are "
                                                  : ", the package camera is ") +
                    std::to_string(width) + "x" + std::to_string(height) + "x3"};
-    return decode_exr_half(file.string(), data->data(), data->size(), int64_t(width) * height);
+    return decode_half(file.string(), *data, *header);
   }
 
   // `width` 0: the camera's size.

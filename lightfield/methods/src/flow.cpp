@@ -65,6 +65,7 @@ class Flow final : public FrameProducer {
         stored[{m.flow->edges[e].a, m.flow->edges[e].b}] = int(e);
     scale_ = m.flow ? m.flow->scale : flow_scale_for(m.camera);
     field_w_ = flow_field_size(width_, scale_), field_h_ = flow_field_size(height_, scale_);
+    inv_scale_ = 1.0f / float(scale_);
     std::vector<std::pair<int, int>> missing;
     for (auto [i, j] : flow_edges(c.grid)) {
       const int a = to_package_[size_t(i)], b = to_package_[size_t(j)];
@@ -249,8 +250,7 @@ class Flow final : public FrameProducer {
   // d_i bilinear in the field (field row r0 + ay, the next r1), as offsets into the image;
   // false when every image is read in place.
   bool sources(int y, int r0, int r1, float ay, int x, size_t here, size_t at[3]) const {
-    const float cx =
-        std::clamp((float(x) + 0.5f) / float(scale_) - 0.5f, 0.0f, float(field_w_ - 1));
+    const float cx = std::clamp((float(x) + 0.5f) * inv_scale_ - 0.5f, 0.0f, float(field_w_ - 1));
     const int c0 = int(cx), c1 = std::min(c0 + 1, field_w_ - 1);
     const float ax = cx - float(c0);
     const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay), w10 = (1 - ax) * ay, w11 = ax * ay;
@@ -386,6 +386,7 @@ class Flow final : public FrameProducer {
   std::unique_ptr<Interpolant> interpolant_;
   const std::vector<int>& to_package_;
   int width_ = 0, height_ = 0, scale_ = 1, field_w_ = 0, field_h_ = 0;
+  float inv_scale_ = 1.0f;
   float most_motion_ = 0;                        // pixels; a field's motion beyond it is damage
   std::map<std::pair<int, int>, Field> fields_;  // grid sample pairs (i < j)
   std::deque<HalfImage> computed_;

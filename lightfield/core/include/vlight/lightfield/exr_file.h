@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "vlight/lightfield/expected.h"
+#include "vlight/lightfield/image.h"
 
 namespace vlight::lightfield {
 
@@ -49,6 +50,9 @@ Status write_exr_channels(const std::filesystem::path& file, int width, int heig
                           const void* data, ExrType file_type,
                           const std::map<std::string, std::string>& strings = {},
                           bool sync = false);
+
+// The header as read_image_header gives it (format "openexr").
+ImageHeader to_image_header(const ExrHeader& header);
 
 // OpenImageIO's names for n interleaved channels: Y; R G; R G B; R G B A; then channel4, ...
 std::vector<std::string> default_channel_names(int channels);
