@@ -13,6 +13,7 @@ option(VLIGHT_BUILD_TESTS "Build the GoogleTest suites" ON)
 option(VLIGHT_BUILD_BENCH "Build the Google Benchmark programs" ON)
 option(VLIGHT_BUILD_VIEWER "Build the viewer's window (GLFW, OpenGL, Dear ImGui): vlight view" ON)
 option(VLIGHT_BUILD_FUZZ "Build the libFuzzer targets (clang; see tests/fuzz)" OFF)
+option(VLIGHT_BUILD_PYTHON "Build the Python module vlight (pybind11, numpy; not with sanitizers or fuzzing)" ON)
 option(VLIGHT_SIMD "Compile the x86-64 AVX2 + F16C kernels (chosen at run time by cpuid); OFF = portable code only" ON)
 set(VLIGHT_SANITIZE "" CACHE STRING "Sanitizers, e.g. address,undefined")
 
@@ -23,6 +24,10 @@ endif()
 if(NOT VLIGHT_SIMD)
   add_compile_definitions(VLIGHT_NO_SIMD)
 endif()
+
+# Every library is position-independent: they are linked whole into libvlight.so (sdk/: the
+# installed library other CMake projects and the Python module use) as well as into the program.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
 include(Helpers)
@@ -37,6 +42,10 @@ add_subdirectory(eval)
 add_subdirectory(modes)
 add_subdirectory(viewer)
 add_subdirectory(apps)
+add_subdirectory(sdk)
+if(VLIGHT_BUILD_PYTHON AND NOT VLIGHT_SANITIZE AND NOT VLIGHT_BUILD_FUZZ)
+  add_subdirectory(python)
+endif()
 
 if(VLIGHT_BUILD_TESTS)
   enable_testing()

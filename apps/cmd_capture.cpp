@@ -82,11 +82,7 @@ struct SynthCommand {
         throw UsageError{"--size: " + size + " is " + std::to_string(int64_t(w) * h) +
                          " pixels, more than the limit of " + std::to_string(max_pixels) +
                          " (--max-pixels raises it)"};
-      // Same field of view, new size.
-      double fov_y = 2.0 * std::atan(0.5 * s->camera.height / s->camera.fy) * 180.0 / M_PI;
-      glm::dmat4 extr = s->camera.rig_to_camera;
-      s->camera = lightfield::Camera::from_fov(w, h, fov_y);
-      s->camera.rig_to_camera = extr;
+      *s = resized(std::move(*s), w, h);  // same field of view, new size
     }
     // A scene file's own size is held to the same limit (a data error: it names the file).
     if (const int64_t px = int64_t(s->camera.width) * s->camera.height; px > max_pixels)

@@ -62,3 +62,15 @@ endif()
 if(VLIGHT_BUILD_BENCH)
   find_package(benchmark CONFIG REQUIRED)
 endif()
+
+# The Python module (python/): Debian's interpreter, its headers, numpy and pybind11 (python3-dev,
+# python3-numpy, pybind11-dev). Debian's /usr/bin/python3 is the one with python3-numpy, so it is
+# preferred over whatever python3 comes first on PATH (a pyenv shim, a virtual environment).
+if(VLIGHT_BUILD_PYTHON AND NOT VLIGHT_SANITIZE AND NOT VLIGHT_BUILD_FUZZ)
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python3 REQUIRED COMPONENTS Interpreter Development.Module NumPy)
+  set(PYBIND11_FINDPYTHON ON)
+  find_package(pybind11 CONFIG REQUIRED)
+endif()

@@ -4,6 +4,12 @@ set(VLIGHT_WARNINGS -Wall -Wextra)
 
 function(vlight_apply_common target)
   target_compile_options(${target} PRIVATE ${VLIGHT_WARNINGS})
+  if(CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # Position-independent code (CMAKE_POSITION_INDEPENDENT_CODE) without GCC's assumption that a
+    # function may be replaced at load time: calls within a library stay inlinable, as in an
+    # executable. vlight never interposes its own functions.
+    target_compile_options(${target} PRIVATE -fno-semantic-interposition)
+  endif()
   if(VLIGHT_BUILD_FUZZ)
     # Coverage instrumentation for libFuzzer in every library the fuzz targets link.
     target_compile_options(${target} PRIVATE -fsanitize=fuzzer-no-link)

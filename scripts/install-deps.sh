@@ -21,6 +21,7 @@ packages=(
   clang libclang-rt-14-dev clang-format-14
   e2fsprogs mount
   libtorch-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib
 )
 
 missing=()

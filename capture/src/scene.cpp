@@ -329,6 +329,14 @@ Scene dome_scene(int width, int height) {
   return embedded_scene(detail::kDomeSceneJson, "dome", width, height);
 }
 
+Scene resized(Scene scene, int width, int height) {
+  const double fov_y = 2.0 * std::atan(0.5 * scene.camera.height / scene.camera.fy) * 180.0 / M_PI;
+  const glm::dmat4 rig_to_camera = scene.camera.rig_to_camera;
+  scene.camera = lightfield::Camera::from_fov(width, height, fov_y);
+  scene.camera.rig_to_camera = rig_to_camera;
+  return scene;
+}
+
 Expected<Scene> load_scene_or_embedded(const std::string& name_or_file) {
   if (name_or_file == "sample") return sample_scene();
   if (name_or_file == "dome") return dome_scene();

@@ -18,6 +18,14 @@ std::vector<fs::path> module_dirs() {
   std::vector<fs::path> dirs;
   if (const char* env = std::getenv("VLIGHT_MODULE_DIR"); env && *env) dirs.emplace_back(env);
   std::error_code ec;
+  // The shared library this code is in (libvlight.so: another project's program, the Python
+  // module), whose modules are beside it in vlight/.
+  Dl_info self{};
+  if (dladdr(reinterpret_cast<void*>(&module_function), &self) && self.dli_fname) {
+    const fs::path object = fs::weakly_canonical(self.dli_fname, ec);
+    const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+    if (!object.empty() && object != exe) dirs.push_back(object.parent_path() / "vlight");
+  }
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) dirs.push_back(exe.parent_path().parent_path() / "lib" / "vlight");
 #ifdef VLIGHT_MODULE_BUILD_DIR

@@ -6,9 +6,24 @@
 
 namespace vlight {
 
+namespace {
+thread_local std::shared_ptr<const ProgressCallback> t_listener;
+}  // namespace
+
+ProgressListener::ProgressListener(ProgressCallback callback) : previous_(std::move(t_listener)) {
+  t_listener = std::make_shared<const ProgressCallback>(std::move(callback));
+}
+
+ProgressListener::~ProgressListener() { t_listener = std::move(previous_); }
+
 Progress::Progress(std::string label, int64_t total, bool enabled)
-    : label_(std::move(label)), total_(total), enabled_(enabled), tty_(::isatty(2) != 0) {
-  start_ = last_ = std::chrono::steady_clock::now();
+    : label_(std::move(label)),
+      total_(total),
+      enabled_(enabled),
+      tty_(::isatty(2) != 0),
+      listener_(t_listener) {
+  start_ = last_ = last_told_ = std::chrono::steady_clock::now();
+  if (listener_) (*listener_)(label_, 0, total_);
 }
 
 Progress::~Progress() { finish(); }
@@ -16,8 +31,13 @@ Progress::~Progress() { finish(); }
 void Progress::advance(int64_t n) {
   std::lock_guard<std::mutex> lock(mutex_);
   done_ += n;
-  if (!enabled_ || finished_) return;
+  if (finished_) return;
   auto now = std::chrono::steady_clock::now();
+  if (listener_ && std::chrono::duration<double>(now - last_told_).count() > 0.1) {
+    last_told_ = now;
+    (*listener_)(label_, done_, total_);
+  }
+  if (!enabled_) return;
   auto since = std::chrono::duration<double>(now - last_).count();
   if ((tty_ && since > 0.1) || (!tty_ && since > 5.0)) {
     last_ = now;
@@ -27,9 +47,10 @@ void Progress::advance(int64_t n) {
 
 void Progress::finish() {
   std::lock_guard<std::mutex> lock(mutex_);
-  if (!enabled_ || finished_) return;
+  if (finished_) return;
   finished_ = true;
-  draw(true);
+  if (listener_) (*listener_)(label_, done_, total_);
+  if (enabled_) draw(true);
 }
 
 void Progress::draw(bool final) {

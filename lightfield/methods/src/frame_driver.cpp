@@ -37,18 +37,37 @@ size_t FrameDriver::bytes_held() const {
 }
 
 Expected<FrameInfo> FrameDriver::render(FrameProducer& producer, const VirtualLight& light,
-                                        double t_in, Image* out) {
+                                        double t, Image* out) {
+  FrameInfo info;
+  if (Status s = producer.prepare(light, &info); !s) return s.error();
+  ensure(out, info.layout.width, info.layout.height, 3);
+  fill(producer, info.layout, t, out->pixels.data());
+  return info;
+}
+
+Expected<FrameInfo> FrameDriver::render(FrameProducer& producer, const VirtualLight& light,
+                                        double t, std::span<float> I) {
   FrameInfo info;
   if (Status s = producer.prepare(light, &info); !s) return s.error();
   const FrameLayout& L = info.layout;
+  if (I.size() != size_t(L.width) * L.height * 3)
+    return Error{"render: the output holds " + std::to_string(I.size()) + " floats, a " +
+                 std::to_string(L.width) + "x" + std::to_string(L.height) + " RGB frame " +
+                 std::to_string(size_t(L.width) * L.height * 3)};
+  fill(producer, L, t, I.data());
+  return info;
+}
+
+// Eq. 1 over the prepared frame, bands of kRows rows in parallel, into `out` (the layout's
+// width x height x 3 floats).
+void FrameDriver::fill(FrameProducer& producer, const FrameLayout& L, double t_in, float* out) {
   const float t = float(std::clamp(t_in, 0.0, 1.0));
-  ensure(out, L.width, L.height, 3);
   const size_t row = size_t(L.width) * 3;
   const bool ambient = t > 0 && (L.A_half || L.A);
   tbb::parallel_for(tbb::blocked_range<int>(0, L.height, kRows), [&](auto r) {
     const int y0 = r.begin(), y1 = r.end();
     const size_t n = size_t(y1 - y0) * L.width;
-    float* S = out->pixels.data();
+    float* S = out;
     float *M = nullptr, *K = nullptr;
     if (L.M || L.K) {
       auto& rows = impl_->mask_rows.local();
@@ -69,7 +88,6 @@ Expected<FrameInfo> FrameDriver::render(FrameProducer& producer, const VirtualLi
     else
       composite_span(I, M, K, A_half, t, n, I);
   });
-  return info;
 }
 
 Expected<FrameInfo> FrameDriver::render_layers(FrameProducer& producer, const VirtualLight& light,

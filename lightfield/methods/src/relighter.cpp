@@ -237,6 +237,13 @@ Expected<FrameInfo> Relighter::render(const VirtualLight& light, Image* out) {
   return im.driver.render(*im.frame, light, im.options.ambient_t, out);
 }
 
+Expected<FrameInfo> Relighter::render(const VirtualLight& light, std::span<float> out) {
+  Impl& im = *impl_;
+  const Package::FrameScope scope(*im.package);
+  im.frame->want_ambient(im.options.ambient_t > 0);
+  return im.driver.render(*im.frame, light, im.options.ambient_t, out);
+}
+
 Expected<FrameInfo> Relighter::render_layers(const VirtualLight& light, FrameLayers* out) {
   Impl& im = *impl_;
   const Package::FrameScope scope(*im.package);

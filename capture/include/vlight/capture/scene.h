@@ -74,6 +74,8 @@ Scene sample_scene(int width, int height);
 Scene dome_scene();
 // The dome scene resized to width x height (same field of view).
 Scene dome_scene(int width, int height);
+// `scene` with its camera resized to width x height: the same vertical field of view and pose.
+Scene resized(Scene scene, int width, int height);
 // A command line's scene: "sample" or "dome" (the embedded scenes), else a scene file (a file
 // named like them: give a path, ./dome).
 Expected<Scene> load_scene_or_embedded(const std::string& name_or_file);

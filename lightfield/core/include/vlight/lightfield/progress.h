@@ -3,10 +3,30 @@
 
 #include <chrono>
 #include <cstdint>
+#include <functional>
+#include <memory>
 #include <mutex>
 #include <string>
 
 namespace vlight {
+
+// A caller's view of long work (the Python module's progress callbacks): (label, done, total),
+// called from whichever thread advances the work, one call at a time per Progress, at most every
+// 0.1 s and once at its end.
+using ProgressCallback = std::function<void(const std::string& label, int64_t done, int64_t total)>;
+
+// While one lives, every Progress constructed on this thread also reports to its callback
+// (whether or not it draws on stderr). Nests: the innermost listener of the thread is used.
+class ProgressListener {
+ public:
+  explicit ProgressListener(ProgressCallback callback);
+  ~ProgressListener();
+  ProgressListener(const ProgressListener&) = delete;
+  ProgressListener& operator=(const ProgressListener&) = delete;
+
+ private:
+  std::shared_ptr<const ProgressCallback> previous_;
+};
 
 class Progress {
  public:
@@ -23,6 +43,8 @@ class Progress {
   bool enabled_;
   bool tty_;
   bool finished_ = false;
+  std::shared_ptr<const ProgressCallback> listener_;  // the thread's at construction, or null
+  std::chrono::steady_clock::time_point last_told_;
   std::chrono::steady_clock::time_point start_, last_;
   std::mutex mutex_;
 };

@@ -7,6 +7,7 @@
 
 #include <glm/glm.hpp>
 #include <memory>
+#include <span>
 #include <vector>
 
 #include "vlight/lightfield/compositor.h"
@@ -103,6 +104,10 @@ class FrameDriver {
   // I = (1 - t) M K S + t A (Eq. 1), t in [0, 1], into `I` (resized on first use).
   Expected<FrameInfo> render(FrameProducer& producer, const VirtualLight& light, double t,
                              Image* I);
+  // The same into caller memory (a numpy array): `I` holds the frame's width x height x 3 floats
+  // (interleaved RGB, rows top first); a frame of another size is an error, and `I` untouched.
+  Expected<FrameInfo> render(FrameProducer& producer, const VirtualLight& light, double t,
+                             std::span<float> I);
   // The same frame as its separate layers into `out` (its buffers reused: the driver's own
   // while it runs; M and K 1 where the layout has none); out->I equals render()'s I.
   Expected<FrameInfo> render_layers(FrameProducer& producer, const VirtualLight& light, double t,
@@ -110,6 +115,7 @@ class FrameDriver {
   size_t bytes_held() const;  // the per-thread mask rows
 
  private:
+  void fill(FrameProducer& producer, const FrameLayout& layout, double t, float* I);
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };

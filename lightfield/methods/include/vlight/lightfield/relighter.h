@@ -5,6 +5,7 @@
 
 #include <memory>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "vlight/lightfield/expected.h"
@@ -76,6 +77,9 @@ class Relighter {
   // Renders one frame, scene-linear RGB, into `out` (resized on first use). Fails only when a
   // needed image cannot be read.
   Expected<FrameInfo> render(const VirtualLight& light, Image* out);
+  // The same frame into caller memory (the Python module's numpy arrays): `out` holds the
+  // camera's width x height x 3 floats; another size is an error.
+  Expected<FrameInfo> render(const VirtualLight& light, std::span<float> out);
   // The same frame as separate layers into `out`, reusing its buffers. I equals render()'s.
   Expected<FrameInfo> render_layers(const VirtualLight& light, FrameLayers* out);
   // Reads into the package's cache the images a frame for `light` will likely need: the

@@ -1,0 +1,7 @@
+#include "vlight/version.h"
+
+namespace vlight {
+
+const char* version() { return VLIGHT_VERSION; }
+
+}  // namespace vlight
