@@ -12,10 +12,11 @@ vlight_add_test(lightfield_tests
     nearfield_test.cpp
     package_test.cpp
     pose_path_test.cpp
+    progress_test.cpp
     reflectance_model_test.cpp
     relighter_test.cpp
     spot_test.cpp
-  LIBS vlight::lightfield OpenImageIO::OpenImageIO
+  LIBS vlight::lightfield OpenImageIO::OpenImageIO TBB::tbb
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <span>
 
 #include "lightfield_fixtures.h"
 #include "vlight/lightfield/interpolants.h"
@@ -50,6 +52,26 @@ TEST_F(RelighterTest, AtACapturedLightReproducesItsImage) {
       for (size_t j = 0; j < out.pixels.size(); ++j)
         ASSERT_EQ(out.pixels[j], half_to_float((*img)->pixels[j])) << m << " light " << i;
     }
+  }
+}
+
+// Into caller memory (the Python module's arrays): the same frame as into an Image, with the
+// ambient term and a cone; a buffer of another size is refused and left untouched.
+TEST_F(RelighterTest, RendersIntoCallerMemoryTheFrameItRendersIntoAnImage) {
+  for (const char* m : {"delaunay", "ptm"}) {
+    Relighter r = make(m, 0.25);
+    const VirtualLight light = at({0.03, -0.02, 0.4}, 30.0);
+    Image image;
+    ASSERT_TRUE(r.render(light, &image).ok());
+    std::vector<float> mine(size_t(24) * 16 * 3, -1.0f);
+    auto info = r.render(light, std::span<float>(mine));
+    ASSERT_TRUE(info.ok()) << info.message();
+    EXPECT_EQ(mine, image.pixels) << m;
+    std::vector<float> small(mine.size() - 3, -1.0f);
+    auto bad = r.render(light, std::span<float>(small));
+    ASSERT_FALSE(bad.ok());
+    EXPECT_NE(bad.message().find("24x16"), std::string::npos) << bad.message();
+    EXPECT_TRUE(std::all_of(small.begin(), small.end(), [](float v) { return v == -1.0f; }));
   }
 }
 
