@@ -14,9 +14,13 @@
 #include <pybind11/stl.h>
 #include <pybind11/stl/filesystem.h>
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <string>
+#include <type_traits>
+#include <utility>
+#include <vector>
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/image.h"
@@ -39,6 +43,36 @@ T value_or_raise(Expected<T>&& result) {
 }
 // ValueError for a bad argument: "NAME: what".
 [[noreturn]] void raise_value(const std::string& argument, const std::string& what);
+
+// `value` as a T, or TypeError "NAME: expected ..." (pybind11's own cast error names neither).
+template <class T>
+const char* expected_type() {
+  if constexpr (std::is_same_v<T, std::filesystem::path>)
+    return "a path (str or os.PathLike)";
+  else if constexpr (std::is_same_v<T, std::string>)
+    return "a string";
+  else if constexpr (std::is_integral_v<T>)
+    return "an integer";
+  else if constexpr (std::is_floating_point_v<T>)
+    return "a number";
+  else if constexpr (std::is_same_v<T, std::vector<std::string>>)
+    return "a list of strings";
+  else if constexpr (std::is_same_v<T, std::pair<int, int>>)
+    return "(width, height)";
+  else if constexpr (std::is_same_v<T, std::array<int, 4>>)
+    return "(x, y, width, height)";
+  else
+    return "an iterable";
+}
+template <class T>
+T cast_argument(const py::handle& value, const char* name) {
+  try {
+    return py::cast<T>(value);
+  } catch (const py::cast_error&) {
+    throw py::type_error(std::string(name) + ": expected " + expected_type<T>() + ", got " +
+                         std::string(py::str(py::type::handle_of(value).attr("__name__"))));
+  }
+}
 
 // Three finite numbers from any sequence (tuple, list, numpy array), or ValueError naming it.
 glm::dvec3 vec3_argument(const py::handle& value, const char* name);

@@ -31,18 +31,18 @@ py::array_t<double> points_array(const std::vector<glm::dvec3>& points) {
 // (width, height) or 'WxH'; `spp` samples per pixel.
 Scene scene_argument(const py::object& scene, const py::object& size, const py::object& spp,
                      int64_t max_pixels) {
-  Scene s = scene.is_none()
-                ? sample_scene()
-                : value_or_raise(load_scene_or_embedded(py::cast<fs::path>(scene).string()));
+  Scene s = scene.is_none() ? sample_scene()
+                            : value_or_raise(load_scene_or_embedded(
+                                  cast_argument<fs::path>(scene, "scene").string()));
   if (!size.is_none()) {
     int w = 0, h = 0;
     if (py::isinstance<py::str>(size)) {
-      const std::string text = py::cast<std::string>(size);
+      const std::string text = cast_argument<std::string>(size, "size");
       char x = 0;
       if (std::sscanf(text.c_str(), "%d%c%d", &w, &x, &h) != 3 || x != 'x')
         raise_value("size", "expected (width, height) or 'WIDTHxHEIGHT', got '" + text + "'");
     } else {
-      auto t = py::cast<std::pair<int, int>>(size);
+      auto t = cast_argument<std::pair<int, int>>(size, "size");
       w = t.first, h = t.second;
     }
     if (w < 1 || h < 1 || w > vlight::kMaxImageDimension || h > vlight::kMaxImageDimension)
@@ -56,7 +56,7 @@ Scene scene_argument(const py::object& scene, const py::object& size, const py::
     raise_error(scene_file_name(s) + ": camera: " + std::to_string(px) +
                 " pixels, more than max_pixels (" + std::to_string(max_pixels) + ")");
   if (!spp.is_none()) {
-    const int n = py::cast<int>(spp);
+    const int n = cast_argument<int>(spp, "spp");
     if (n < 1 || n > 64) raise_value("spp", "samples per pixel in [1, 64]");
     s.samples_per_pixel = n;
   }
@@ -64,8 +64,8 @@ Scene scene_argument(const py::object& scene, const py::object& size, const py::
 }
 
 CapturePlan plan_argument(const py::object& plan) {
-  if (py::isinstance<CapturePlan>(plan)) return py::cast<CapturePlan>(plan);
-  const fs::path file = py::cast<fs::path>(plan);
+  if (py::isinstance<CapturePlan>(plan)) return cast_argument<CapturePlan>(plan, "plan");
+  const fs::path file = cast_argument<fs::path>(plan, "plan");
   return value_or_raise(read_plan(file));
 }
 
@@ -105,14 +105,15 @@ void bind_capture(py::module_& m) {
       [](const py::object& preset, const py::object& levels, double z, const py::object& file) {
         const int given = int(!preset.is_none()) + int(!levels.is_none()) + int(!file.is_none());
         if (given != 1) raise_value("plan", "give one of preset, levels or file");
-        if (!file.is_none()) return value_or_raise(read_plan(py::cast<fs::path>(file)));
+        if (!file.is_none())
+          return value_or_raise(read_plan(cast_argument<fs::path>(file, "file")));
         if (!preset.is_none()) {
-          auto p = preset_plan(py::cast<std::string>(preset));
+          auto p = preset_plan(cast_argument<std::string>(preset, "preset"));
           if (!p) raise_value("preset", p.message());
           return std::move(*p);
         }
         if (!(std::abs(z) <= vlight::kMaxCoordinateM)) raise_value("z", "out of range");
-        auto lv = parse_levels(py::cast<std::string>(levels));
+        auto lv = parse_levels(cast_argument<std::string>(levels, "levels"));
         if (!lv) raise_value("levels", lv.message());
         return value_or_raise(make_grid_plan(*lv, z));
       },
@@ -136,7 +137,7 @@ void bind_capture(py::module_& m) {
         ProgressArgument bars(progress);
         if (!plan.is_none()) {
           if (output.is_none()) raise_value("output", "the package to write (NAME.vlight)");
-          const fs::path destination = py::cast<fs::path>(output);
+          const fs::path destination = cast_argument<fs::path>(output, "output");
           CapturePlan p = plan_argument(plan);
           raise_if(lightfield::check_outside_packages(destination));
           SynthOptions o;
@@ -160,13 +161,14 @@ void bind_capture(py::module_& m) {
             dir.is_none() ? s.object_center - light.position : vec3_argument(dir, "dir");
         if (!(glm::length(light.direction) > 0)) raise_value("dir", "zero-length direction");
         if (!cone.is_none()) {
-          const double c = py::cast<double>(cone);
+          const double c = cast_argument<double>(cone, "cone");
           if (!(c > 0 && c < 90)) raise_value("cone", "a half-angle in degrees, in (0, 90)");
           light.cone_half_angle_deg = c;
         }
         if (!(falloff >= 0 && falloff <= 1)) raise_value("falloff", "in [0, 1]");
         light.falloff = falloff;
-        const fs::path file = output.is_none() ? fs::path() : py::cast<fs::path>(output);
+        const fs::path file =
+            output.is_none() ? fs::path() : cast_argument<fs::path>(output, "output");
         if (!file.empty() && file.extension() != ".exr" && file.extension() != ".png")
           raise_value("output", "'" + file.string() + "' must end in .exr or .png");
         if (!file.empty()) raise_if(lightfield::check_outside_packages(file, true));
@@ -205,14 +207,14 @@ void bind_capture(py::module_& m) {
          const py::object& crop, int max_size, bool skip_bad, const py::object& progress) {
         IngestOptions o;
         o.folder = folder;
-        if (!plan.is_none()) o.plan = py::cast<fs::path>(plan);
-        if (!lp.is_none()) o.lp = py::cast<fs::path>(lp);
-        if (!csv.is_none()) o.csv = py::cast<fs::path>(csv);
+        if (!plan.is_none()) o.plan = cast_argument<fs::path>(plan, "plan");
+        if (!lp.is_none()) o.lp = cast_argument<fs::path>(lp, "lp");
+        if (!csv.is_none()) o.csv = cast_argument<fs::path>(csv, "csv");
         o.colorspace = colorspace;
-        if (!ocio.is_none()) o.ocio_config = py::cast<fs::path>(ocio);
-        if (!ambient.is_none()) o.ambient = py::cast<fs::path>(ambient);
+        if (!ocio.is_none()) o.ocio_config = cast_argument<fs::path>(ocio, "ocio");
+        if (!ambient.is_none()) o.ambient = cast_argument<fs::path>(ambient, "ambient");
         o.normalize_exposure = normalize_exposure;
-        if (!crop.is_none()) o.crop = py::cast<std::array<int, 4>>(crop);
+        if (!crop.is_none()) o.crop = cast_argument<std::array<int, 4>>(crop, "crop");
         if (max_size < 0 || max_size > vlight::kMaxImageDimension)
           raise_value("max_size", "in [0, " + std::to_string(vlight::kMaxImageDimension) + "]");
         o.max_size = max_size;

@@ -21,9 +21,9 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
                                double budget_ms, const py::object& space, const py::object& model,
                                const py::object& held_out, bool automatic) {
   eval::EvalOptions o;
-  if (!model.is_none()) o.model_file = py::cast<fs::path>(model);
+  if (!model.is_none()) o.model_file = cast_argument<fs::path>(model, "model");
   if (!methods.is_none()) {
-    o.methods = py::cast<std::vector<std::string>>(methods);
+    o.methods = cast_argument<std::vector<std::string>>(methods, "methods");
     for (const auto& name : o.methods)
       if (auto s = parse_method(name); !s) raise_value("methods", s.message());
     if (o.methods.empty()) raise_value("methods", "empty (None = the default set)");
@@ -39,20 +39,20 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
   o.auto_tolerance_db = tolerance;
   o.budget_ms = budget_ms;
   if (!space.is_none()) {
-    auto s = parse_fit_space(py::cast<std::string>(space));
+    auto s = parse_fit_space(cast_argument<std::string>(space, "space"));
     if (!s) raise_value("space", s.message());
     o.space = *s;
   }
   if (!held_out.is_none()) {
-    for (const py::handle& i : py::cast<py::iterable>(held_out)) {
-      const int index = py::cast<int>(i);
+    for (const py::handle& i : cast_argument<py::iterable>(held_out, "held_out")) {
+      const int index = cast_argument<int>(i, "held_out");
       if (index < 0 || index >= package.size())
         raise_value("held_out", std::to_string(index) + " is not a light of the package");
       o.held_out.push_back(index);
     }
   }
   // The protocol: named, or what truth / truth_scene imply (the command line's rule).
-  std::string p = protocol.is_none() ? "" : py::cast<std::string>(protocol);
+  std::string p = protocol.is_none() ? "" : cast_argument<std::string>(protocol, "protocol");
   if (p.empty())
     p = !truth.is_none()         ? "truth_package"
         : !truth_scene.is_none() ? "truth_scene"
@@ -64,12 +64,12 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
   } else if (p == "truth_package") {
     if (truth.is_none()) raise_value("truth", "truth_package needs the ground-truth package");
     o.protocol = eval::Protocol::kTruthPackage;
-    o.truth_package = py::cast<fs::path>(truth);
+    o.truth_package = cast_argument<fs::path>(truth, "truth");
   } else if (p == "truth_scene") {
     if (truth_scene.is_none())
       raise_value("truth_scene", "truth_scene needs a scene: 'sample', 'dome' or a scene file");
     o.protocol = eval::Protocol::kTruthScene;
-    const std::string scene = py::cast<fs::path>(truth_scene).string();
+    const std::string scene = cast_argument<fs::path>(truth_scene, "truth_scene").string();
     const Camera& c = package.manifest().camera;
     if (scene == "sample") {
       o.truth_scene = capture::sample_scene(c.width, c.height);
@@ -77,7 +77,7 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
       o.truth_scene = value_or_raise(capture::load_scene_or_embedded(scene));
     }
     if (!queries.is_none()) {
-      const fs::path file = py::cast<fs::path>(queries);
+      const fs::path file = cast_argument<fs::path>(queries, "queries");
       o.custom_queries = value_or_raise(read_pose_path(file, std::nullopt));
     }
   } else {
@@ -89,7 +89,7 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
     if (o.protocol != eval::Protocol::kTruthScene)
       raise_value("sets", "for the truth_scene protocol");
     o.sets.clear();
-    for (const auto& s : py::cast<std::vector<std::string>>(sets)) {
+    for (const auto& s : cast_argument<std::vector<std::string>>(sets, "sets")) {
       auto q = eval::parse_query_set(s);
       if (!q) raise_value("sets", q.message());
       o.sets.push_back(*q);

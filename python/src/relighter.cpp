@@ -34,8 +34,9 @@ RelightOptions relight_options(const Package& package, const py::object& method,
                                const py::object& model, const py::object& lights,
                                bool nearfield_depth, bool progress) {
   const bool method_given = !method.is_none();
-  const std::string model_file = model.is_none() ? "" : py::cast<fs::path>(model).string();
-  const std::string name = method_given          ? py::cast<std::string>(method)
+  const std::string model_file =
+      model.is_none() ? "" : cast_argument<fs::path>(model, "model").string();
+  const std::string name = method_given          ? cast_argument<std::string>(method, "method")
                            : !model_file.empty() ? "neural"
                                                  : std::string(kDefaultMethod);
   auto spec = parse_method(name);
@@ -49,13 +50,13 @@ RelightOptions relight_options(const Package& package, const py::object& method,
   o.progress = progress;
   o.model_file = model_file;
   if (!space.is_none()) {
-    auto s = parse_fit_space(py::cast<std::string>(space));
+    auto s = parse_fit_space(cast_argument<std::string>(space, "space"));
     if (!s) raise_value("space", s.message());
     o.space = *s;
   }
   if (!lights.is_none()) {
-    for (const py::handle& i : py::cast<py::iterable>(lights)) {
-      const int index = py::cast<int>(i);
+    for (const py::handle& i : cast_argument<py::iterable>(lights, "lights")) {
+      const int index = cast_argument<int>(i, "lights");
       if (index < 0 || index >= package.size())
         raise_value("lights", std::to_string(index) + " is not a light of the package (0.." +
                                   std::to_string(package.size() - 1) + ")");
@@ -82,16 +83,16 @@ VirtualLight light_argument(const RelighterHandle& r, const py::handle& pos, con
     if (!(glm::length(light.direction) > 0)) raise_value("dir", "zero-length direction");
   }
   if (!cone.is_none()) {
-    const double c = py::cast<double>(cone);
+    const double c = cast_argument<double>(cone, "cone");
     if (!(c > 0 && c < 90)) raise_value("cone", "a half-angle in degrees, in (0, 90)");
     light.cone_half_angle_deg = c;
   }
   if (!(falloff >= 0 && falloff <= 1)) raise_value("falloff", "in [0, 1]");
   light.falloff = falloff;
-  if (py::isinstance<py::float_>(intensity) || py::isinstance<py::int_>(intensity))
-    light.intensity = glm::dvec3(py::cast<double>(intensity));
-  else
+  if (py::isinstance<py::sequence>(intensity))
     light.intensity = vec3_argument(intensity, "intensity");
+  else  // a number (numpy's scalars too)
+    light.intensity = glm::dvec3(cast_argument<double>(intensity, "intensity"));
   for (int c = 0; c < 3; ++c)
     if (!(light.intensity[c] >= 0 && light.intensity[c] <= 1e6))
       raise_value("intensity", "in [0, 1e6]");
@@ -136,7 +137,7 @@ py::array_t<float> output_array(const RelighterHandle& r, const py::object& out)
 std::vector<VirtualLight> poses_argument(const py::object& poses, std::optional<double> cone) {
   if (py::isinstance<py::str>(poses) || py::hasattr(poses, "__fspath__")) {
     Expected<std::vector<VirtualLight>> p = Error{};
-    const fs::path file = py::cast<fs::path>(poses);
+    const fs::path file = cast_argument<fs::path>(poses, "poses");
     {
       py::gil_scoped_release nogil;
       p = read_pose_path(file, cone);
@@ -320,7 +321,7 @@ void bind_relighter(py::module_& m) {
              const py::object& intensity, const py::object& progress) {
             std::optional<double> default_cone;
             if (!cone.is_none()) {
-              default_cone = py::cast<double>(cone);
+              default_cone = cast_argument<double>(cone, "cone");
               if (!(*default_cone > 0 && *default_cone < 90))
                 raise_value("cone", "a half-angle in degrees, in (0, 90)");
             }

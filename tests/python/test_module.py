@@ -121,6 +121,11 @@ def test_bad_arguments_raise_value_errors(planar):
         r.render((0, 0, 0.3), out=np.zeros((48, 64, 3), np.float64))
     with pytest.raises(TypeError):
         vlight.Relighter(pkg, no_such_option=1)
+    with pytest.raises(TypeError, match="method: expected a string, got int"):
+        vlight.Relighter(pkg, method=3)
+    with pytest.raises(TypeError, match="methods: expected a list of strings"):
+        vlight.evaluate(pkg, methods="delaunay")
+    assert r.render((0, 0, 0.3), intensity=np.float32(2))[1]["lit"]
     with pytest.raises(ValueError, match="protocol"):
         vlight.evaluate(pkg, protocol="nope")
 
