@@ -223,7 +223,7 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   // 2. The output size.
   const int in_w = headers[ref].width, in_h = headers[ref].height;
   std::array<int, 4> crop = o.crop.value_or(std::array<int, 4>{0, 0, in_w, in_h});
-  if (crop[0] + crop[2] > in_w || crop[1] + crop[3] > in_h)
+  if (int64_t(crop[0]) + crop[2] > in_w || int64_t(crop[1]) + crop[3] > in_h)  // no overflow
     return Error{"crop: " + std::to_string(crop[0]) + "," + std::to_string(crop[1]) + "," +
                  std::to_string(crop[2]) + "," + std::to_string(crop[3]) + " leaves the " +
                  std::to_string(in_w) + "x" + std::to_string(in_h) + " photographs"};

@@ -2,7 +2,9 @@
 // capture: a package, or one ground-truth frame; capture/synth.h), vlight.ingest (real
 // photographs; capture/ingest.h), and image files (lightfield/image.h).
 #include <algorithm>
+#include <atomic>
 #include <cstdio>
+#include <thread>
 
 #include "bindings.h"
 #include "vlight/capture/ingest.h"
@@ -87,12 +89,22 @@ void bind_capture(py::module_& m) {
       .def_property_readonly("travel_m", &travel_length_m,
                              "The light's travel from first to last, m (a dome: on 1 m).")
       .def(
-          "save", [](const CapturePlan& p, const fs::path& file) { raise_if(write_plan(file, p)); },
+          "save",
+          [](const CapturePlan& p, const fs::path& file) {
+            raise_if(lightfield::check_outside_packages(file, true));
+            raise_if(write_plan(file, p));
+          },
           py::arg("file"), "Writes the plan's JSON (vlight.plan format).")
       .def(
           "draw",
           [](const CapturePlan& p, const fs::path& png, int size_px) {
-            raise_if(draw_plan(png, p, size_px));
+            raise_if(lightfield::check_outside_packages(png, true));
+            Status st;
+            {
+              py::gil_scoped_release nogil;
+              st = draw_plan(png, p, size_px);
+            }
+            raise_if(st);
           },
           py::arg("png"), py::arg("size_px") = 800, "Draws the plan to a PNG.")
       .def("__repr__", [](const CapturePlan& p) {
@@ -226,12 +238,31 @@ void bind_capture(py::module_& m) {
         raise_if(lightfield::check_outside_packages(output));
         ProgressArgument bars(progress);
         o.progress = bars.on_stderr();
+        // Ctrl-C stops after the photographs in hand, as on the command line (an ingest run again
+        // reuses them): seen when a photograph is done on the calling thread, which takes part
+        // in the conversion (Python handles signals on the main thread only).
+        struct Interrupt {
+          std::thread::id caller = std::this_thread::get_id();
+          std::atomic<bool> stop{false};
+          std::optional<py::error_already_set> error;
+        };
+        auto interrupt = std::make_shared<Interrupt>();
+        o.on_image = [interrupt](int, int) {
+          if (interrupt->stop) return false;
+          if (std::this_thread::get_id() != interrupt->caller) return true;
+          py::gil_scoped_acquire gil;
+          if (PyErr_CheckSignals() == 0) return true;
+          interrupt->error.emplace();  // takes the KeyboardInterrupt
+          interrupt->stop = true;
+          return false;
+        };
         Expected<IngestReport> done = Error{};
         {
           py::gil_scoped_release nogil;
           done = ingest(o, output);
         }
         bars.rethrow();
+        if (interrupt->error) throw *interrupt->error;
         const IngestReport r = value_or_raise(std::move(done));
         py::dict d;
         d["package"] = output.string();
@@ -272,6 +303,7 @@ void bind_capture(py::module_& m) {
         auto a = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(image);
         if (!a || (a.ndim() != 2 && a.ndim() != 3) || a.size() == 0)
           raise_value("image", "a non-empty (H, W) or (H, W, C) array");
+        raise_if(lightfield::check_outside_packages(file, true));
         Image img(int(a.shape(1)), int(a.shape(0)), a.ndim() == 3 ? int(a.shape(2)) : 1);
         std::copy(a.data(), a.data() + a.size(), img.pixels.begin());
         Status st;

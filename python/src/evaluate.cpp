@@ -45,6 +45,8 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
   }
   if (!held_out.is_none()) {
     for (const py::handle& i : cast_argument<py::iterable>(held_out, "held_out")) {
+      if (o.held_out.size() >= size_t(kMaxLights))
+        raise_value("held_out", "more than " + std::to_string(kMaxLights) + " lights");
       const int index = cast_argument<int>(i, "held_out");
       if (index < 0 || index >= package.size())
         raise_value("held_out", std::to_string(index) + " is not a light of the package");
@@ -71,8 +73,10 @@ eval::EvalOptions eval_options(const Package& package, const py::object& methods
     o.protocol = eval::Protocol::kTruthScene;
     const std::string scene = cast_argument<fs::path>(truth_scene, "truth_scene").string();
     const Camera& c = package.manifest().camera;
-    if (scene == "sample") {
+    if (scene == "sample") {  // the embedded scenes at the package's size, as it was made
       o.truth_scene = capture::sample_scene(c.width, c.height);
+    } else if (scene == "dome") {
+      o.truth_scene = capture::dome_scene(c.width, c.height);
     } else {
       o.truth_scene = value_or_raise(capture::load_scene_or_embedded(scene));
     }

@@ -76,7 +76,10 @@ ProgressArgument::ProgressArgument(const py::object& progress) {
     py::gil_scoped_acquire gil;
     if (state->failed) return;
     try {
-      state->callback(label, done, total);
+      // A label may hold a file name that is not UTF-8: replaced, never an error.
+      auto text = py::reinterpret_steal<py::str>(
+          PyUnicode_DecodeUTF8(label.data(), py::ssize_t(label.size()), "replace"));
+      state->callback(text, done, total);
     } catch (py::error_already_set& e) {
       state->failed = true;
       state->error.emplace(std::move(e));

@@ -12,13 +12,15 @@ namespace {
 
 const Package& pkg(const PackageHandle& h) { return *h.package; }
 
-// The package's cache budget from `cache_mb`: None = the command line's default, 0 = none.
+// The package's cache budget from `cache_mb`, in MB (10^6 bytes) as the command line's
+// --cache-mb: None = its default (a quarter of the memory), 0 = no budget, else 0.001 to 10^9.
 uint64_t cache_budget(const py::object& cache_mb) {
   if (cache_mb.is_none()) return default_cache_budget();
-  const double mb = cache_mb.cast<double>();
-  if (!std::isfinite(mb) || mb < 0)
-    raise_value("cache_mb", "expected a number >= 0 (0 = no budget)");
-  return uint64_t(mb * 1024 * 1024);
+  const double mb = cast_argument<double>(cache_mb, "cache_mb");
+  if (mb == 0) return 0;
+  if (!(mb >= 0.001 && mb <= 1e9))
+    raise_value("cache_mb", "MB in [0.001, 1e9], or 0 for no budget (None: the default)");
+  return uint64_t(mb * 1e6);
 }
 
 py::array_t<double> matrix(const glm::dmat4& m) {
@@ -75,9 +77,9 @@ void bind_package(py::module_& m) {
            }),
            py::arg("path"), py::arg("cache_mb") = py::none(),
            "Opens the package at `path` (its manifest and every image's size are checked; the "
-           "images are read when first used). cache_mb: the image cache's budget in MiB "
-           "(None: the command line's default, a quarter of the memory; 0: no budget, every "
-           "image read is kept).")
+           "images are read when first used). cache_mb: the image cache's budget in MB, as "
+           "--cache-mb (None: the command line's default, a quarter of the memory; 0: no "
+           "budget, every image read is kept).")
       .def_property_readonly(
           "path", [](const PackageHandle& h) { return pkg(h).path().string(); },
           "The package's folder.")
@@ -166,19 +168,24 @@ void bind_package(py::module_& m) {
             if (!half && !py::dtype::from_args(dtype).is(py::dtype::of<float>()))
               raise_value("dtype", "float32 or float16");
             const Package& p = pkg(h);
+            // A view only without a budget (decided, and the budget then refused, before the
+            // GIL is let go: the cache_mb setter holds it).
+            const bool as_view = half && p.cache_budget() == 0;
+            if (as_view) *h.views_given = true;
             Expected<const HalfImage*> img = Error{};
             Image f;
             std::shared_ptr<HalfImage> copy;  // float16 under a budget: the image may be evicted
+            std::vector<py::ssize_t> shape;
             {
               py::gil_scoped_release nogil;
-              const Package::FrameScope scope(p);  // the image stays while it is converted
+              const Package::FrameScope scope(p);  // the image stays while it is read here
               img = p.image(index);
+              if (img) shape = {(*img)->height, (*img)->width, (*img)->channels};
               if (img && !half) f = to_float(**img);
-              if (img && half && p.cache_budget() != 0) copy = std::make_shared<HalfImage>(**img);
+              if (img && half && !as_view) copy = std::make_shared<HalfImage>(**img);
             }
             const HalfImage* hi = value_or_raise(std::move(img));
             if (!half) return to_numpy(std::move(f));
-            const std::vector<py::ssize_t> shape{hi->height, hi->width, hi->channels};
             if (copy)
               return py::array(py::dtype("float16"), shape, copy->pixels.data(),
                                py::capsule(new std::shared_ptr<HalfImage>(copy), [](void* q) {
@@ -186,7 +193,6 @@ void bind_package(py::module_& m) {
                                }));
             // No budget: the package keeps the image for its life (and refuses a budget from now
             // on), so the array is a read-only view of it that keeps the package alive.
-            *h.views_given = true;
             py::array view(py::dtype("float16"), shape, hi->pixels.data(),
                            py::capsule(new std::shared_ptr<Package>(h.package), [](void* q) {
                              delete static_cast<std::shared_ptr<Package>*>(q);
@@ -228,8 +234,7 @@ void bind_package(py::module_& m) {
           "Verifies the whole package (manifest, every file's size, SHA-256, header, pixels): "
           "the problems found, one 'FILE: FIELD: what' line each; empty when it is good.")
       .def_property(
-          "cache_mb",
-          [](const PackageHandle& h) { return double(pkg(h).cache_budget()) / (1024 * 1024); },
+          "cache_mb", [](const PackageHandle& h) { return double(pkg(h).cache_budget()) / 1e6; },
           [](PackageHandle& h, const py::object& mb) {
             const uint64_t budget = cache_budget(mb);
             if (budget != 0 && *h.views_given)
@@ -238,7 +243,7 @@ void bind_package(py::module_& m) {
                           "dtype='float16') without a budget): a budget could evict them");
             h.package->set_cache_budget(budget);
           },
-          "The image cache's budget in MiB (0: none); setting it trims the cache.")
+          "The image cache's budget in MB (0: none); setting it trims the cache.")
       .def_property_readonly(
           "cache_bytes", [](const PackageHandle& h) { return pkg(h).cache_bytes(); },
           "Bytes of light images the cache holds now.")

@@ -56,6 +56,8 @@ RelightOptions relight_options(const Package& package, const py::object& method,
   }
   if (!lights.is_none()) {
     for (const py::handle& i : cast_argument<py::iterable>(lights, "lights")) {
+      if (o.lights.size() >= size_t(kMaxLights))
+        raise_value("lights", "more than " + std::to_string(kMaxLights) + " lights");
       const int index = cast_argument<int>(i, "lights");
       if (index < 0 || index >= package.size())
         raise_value("lights", std::to_string(index) + " is not a light of the package (0.." +
@@ -126,8 +128,9 @@ py::array_t<float> output_array(const RelighterHandle& r, const py::object& out)
   if (!py::isinstance<py::array_t<float>>(out)) raise_value("out", "a float32 numpy array");
   auto a = py::reinterpret_borrow<py::array_t<float>>(out);
   if (a.ndim() != 3 || a.shape(0) != c.height || a.shape(1) != c.width || a.shape(2) != 3 ||
-      !(a.flags() & py::array::c_style) || !a.writeable())
-    raise_value("out", "a writable C-contiguous float32 array of shape (" +
+      !(a.flags() & py::array::c_style) || !(a.flags() & py::detail::npy_api::NPY_ARRAY_ALIGNED_) ||
+      !a.writeable())
+    raise_value("out", "a writable, aligned, C-contiguous float32 array of shape (" +
                            std::to_string(c.height) + ", " + std::to_string(c.width) + ", 3)");
   return a;
 }
@@ -192,6 +195,8 @@ void bind_relighter(py::module_& m) {
                Status s;
                if (method.is_none() && model.is_none()) {  // the package's recommendation
                  s = apply_recommendation(*p.package, &o);
+                 if (kernel_width > 0) o.kernel_width = kernel_width;  // the caller's own win
+                 if (kernel_lambda > 0) o.kernel_lambda = kernel_lambda;
                  const MethodSpec& ms = o.method;
                  if (o.space && *o.space != ms.space.value_or(ms.traits().default_space))
                    o.kernel_width = o.kernel_lambda = 0;  // chosen again in another space
@@ -236,6 +241,7 @@ void bind_relighter(py::module_& m) {
           "ambient", [](const RelighterHandle& r) { return r.ambient; },
           [](RelighterHandle& r, double t) {
             if (!(t >= 0 && t <= 1)) raise_value("ambient", "t of Eq. 1, in [0, 1]");
+            py::gil_scoped_release nogil;  // a frame in flight ends first, without the GIL
             std::lock_guard<std::mutex> lock(r.mutex);
             r.ambient = t;
             r.relighter->set_ambient_t(t);
@@ -338,33 +344,49 @@ void bind_relighter(py::module_& m) {
                 {n, py::ssize_t(c.height), py::ssize_t(c.width), py::ssize_t(3)});
             const size_t frame_floats = size_t(c.width) * c.height * 3;
             float* base = frames.mutable_data();
+            if (n == 0) raise_value("poses", "no poses");
             ProgressArgument bars(progress);
             std::vector<FrameInfo> infos;
             Status status;
+            bool interrupted = false;
             {
               py::gil_scoped_release nogil;
-              std::lock_guard<std::mutex> lock(r.mutex);
               Progress bar("render", n, bars.on_stderr());
               // As `vlight render --path`: while frame i renders, the images nearest the next
-              // two poses are read.
+              // two poses are read. The relighter is locked a frame at a time, and progress and
+              // Ctrl-C are seen between frames, outside the lock (a callback may use it).
               tbb::task_group ahead;
+              auto last_check = std::chrono::steady_clock::now();
               for (py::ssize_t i = 0; i < n && status.ok(); ++i) {
                 ahead.wait();
                 ahead.run([&r, &lights, i, n] {
                   for (py::ssize_t p = i + 1; p <= std::min(n - 1, i + 2); ++p)
                     r.relighter->prefetch(lights[size_t(p)]);
                 });
-                auto info = r.relighter->render(
-                    lights[size_t(i)],
-                    std::span<float>(base + size_t(i) * frame_floats, frame_floats));
-                if (!info)
-                  status = info.error();
-                else
-                  infos.push_back(std::move(*info));
+                {
+                  std::lock_guard<std::mutex> lock(r.mutex);
+                  auto info = r.relighter->render(
+                      lights[size_t(i)],
+                      std::span<float>(base + size_t(i) * frame_floats, frame_floats));
+                  if (!info)
+                    status = info.error();
+                  else
+                    infos.push_back(std::move(*info));
+                }
                 bar.advance();
+                // Ctrl-C, every 0.1 s (taking the GIL each frame would wait on other threads).
+                const auto now = std::chrono::steady_clock::now();
+                if (now - last_check < std::chrono::milliseconds(100)) continue;
+                last_check = now;
+                py::gil_scoped_acquire gil;
+                if (PyErr_CheckSignals() != 0) {  // the KeyboardInterrupt is raised
+                  interrupted = true;
+                  break;
+                }
               }
               ahead.wait();
             }
+            if (interrupted) throw py::error_already_set();
             bars.rethrow();
             raise_if(status);
             py::list out;
@@ -381,7 +403,7 @@ void bind_relighter(py::module_& m) {
           "time_native",
           [](RelighterHandle& r, const py::object& pos, const py::object& dir,
              const py::object& cone, int runs) {
-            if (runs < 1) raise_value("runs", "at least 1");
+            if (runs < 1 || runs > 10000) raise_value("runs", "in [1, 10000]");
             const VirtualLight light = light_argument(r, pos, dir, cone, 0.2, py::float_(1.0));
             std::vector<double> ms;
             Status status;

@@ -4,6 +4,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 
 #include "test_support.h"
 #include "vlight/interop/lp.h"
@@ -164,6 +165,11 @@ TEST(Ingest, CsvPlanAmbientCropAndResize) {
   // A crop outside the photographs is refused.
   o.crop = std::array<int, 4>{10, 0, 10, 4};
   EXPECT_FALSE(ingest(o, dir / "d.vlight").ok());
+  // ... also when X + W overflows an int (it once passed the check and read out of bounds).
+  o.crop = std::array<int, 4>{std::numeric_limits<int>::max(), 0, 2, 1};
+  auto overflow = ingest(o, dir / "d.vlight");
+  ASSERT_FALSE(overflow.ok());
+  EXPECT_NE(overflow.message().find("crop"), std::string::npos) << overflow.message();
   // A plan: photographs in file-name order.
   std::ofstream(dir / "plan.json") << R"({"format": "vlight.plan", "version": 1, "lights": [
       {"id": 0, "position": [0, 0, 0]}, {"id": 1, "position": [0.2, 0, 0]},

@@ -19,7 +19,7 @@ cmake -S "$source/samples/cpp_consumer" -B "$work/consumer" -DCMAKE_PREFIX_PATH=
 cmake --build "$work/consumer" -j2 >/dev/null
 needed="$(readelf -d "$work/consumer/relight" | grep NEEDED)"
 echo "$needed" | grep -q "libvlight.so" || { echo "relight does not link libvlight.so" >&2; exit 1; }
-if echo "$needed" | grep -Eq "flann|opencv|embree|tbb|OpenColorIO|OpenImageIO|plplot"; then
+if echo "$needed" | grep -Eiq "flann|opencv|embree|tbb|OpenColorIO|OpenImageIO|OpenEXR|Imath|plplot|liblo|libpng|deflate|crypto|lz4|tinyobj"; then
   echo "a private dependency of vlight leaked into the consumer's link:" >&2
   echo "$needed" >&2
   exit 1

@@ -13,15 +13,21 @@ namespace {
 
 struct Seen {
   std::mutex mutex;
-  std::vector<std::tuple<std::string, int64_t, int64_t>> calls;
+  struct Call {
+    std::string label;
+    int64_t done, total;
+    std::thread::id thread;
+  };
+  std::vector<Call> calls;
   ProgressCallback callback() {
     return [this](const std::string& label, int64_t done, int64_t total) {
       std::lock_guard<std::mutex> lock(mutex);
-      calls.emplace_back(label, done, total);
+      calls.push_back({label, done, total, std::this_thread::get_id()});
     };
   }
 };
 
+// Workers advance the work; only the calling thread hears of it.
 TEST(ProgressListener, HearsTheStartAndTheEndOfWorkOnItsThread) {
   Seen seen;
   {
@@ -30,8 +36,11 @@ TEST(ProgressListener, HearsTheStartAndTheEndOfWorkOnItsThread) {
     tbb::parallel_for(0, 1000, [&](int) { p.advance(); });
   }
   ASSERT_GE(seen.calls.size(), 2u);
-  EXPECT_EQ(seen.calls.front(), std::make_tuple(std::string("fit"), int64_t{0}, int64_t{1000}));
-  EXPECT_EQ(seen.calls.back(), std::make_tuple(std::string("fit"), int64_t{1000}, int64_t{1000}));
+  for (const auto& c : seen.calls) EXPECT_EQ(std::this_thread::get_id(), c.thread);
+  EXPECT_EQ(seen.calls.front().label, "fit");
+  EXPECT_EQ(seen.calls.front().done, 0);
+  EXPECT_EQ(seen.calls.back().done, 1000);
+  EXPECT_EQ(seen.calls.back().total, 1000);
 }
 
 TEST(ProgressListener, NestsAndStaysOnItsOwnThread) {
@@ -45,9 +54,9 @@ TEST(ProgressListener, NestsAndStaysOnItsOwnThread) {
   { Progress p("outer", 1, false); }
   std::thread([] { Progress other("elsewhere", 1, false); }).join();  // no listener there
   ASSERT_FALSE(inner.calls.empty());
-  for (const auto& c : inner.calls) EXPECT_EQ(std::get<0>(c), "inner");
+  for (const auto& c : inner.calls) EXPECT_EQ(c.label, "inner");
   ASSERT_FALSE(outer.calls.empty());
-  for (const auto& c : outer.calls) EXPECT_EQ(std::get<0>(c), "outer");
+  for (const auto& c : outer.calls) EXPECT_EQ(c.label, "outer");
 }
 
 }  // namespace

@@ -36,13 +36,17 @@ def test_image_arrays_have_the_documented_layout(planar):
     half = nobudget.image(3, dtype="float16")
     assert half.dtype == np.float16 and not half.flags.writeable
     assert np.array_equal(half.astype(np.float32), img)
-    assert not half.flags.owndata  # a view, no copy
+    assert np.shares_memory(half, nobudget.image(3, dtype="float16"))  # views of one cache
     with pytest.raises(ValueError, match="cache_mb"):
         nobudget.cache_mb = 64  # a budget could evict the viewed image
     del nobudget
     assert float(half[0, 0, 0]) == float(img[0, 0, 0])  # the view keeps the package alive
     budget = vlight.Package(planar, cache_mb=1)
-    assert budget.image(3, dtype="float16").flags.writeable  # a copy under a budget
+    assert budget.cache_mb == 1.0
+    copy = budget.image(3, dtype="float16")
+    assert copy.flags.writeable and not np.shares_memory(copy, budget.image(3, dtype="float16"))
+    with pytest.raises(ValueError, match="cache_mb"):
+        vlight.Package(planar, cache_mb=1e-9)  # would round to no budget at all
 
 
 def test_render_and_layers(planar):
@@ -131,36 +135,54 @@ def test_bad_arguments_raise_value_errors(planar):
 
 
 def test_a_render_releases_the_gil(planar):
-    """While one thread renders a long path, Python code runs in another, and two relighters
-    render at once with the frames they render alone."""
+    """While one thread renders paths, Python code runs in another, and a second relighter
+    renders there (before the paths end) the frames it renders alone."""
     pkg = vlight.Package(planar)
     r1 = vlight.Relighter(pkg, method="delaunay")
     r2 = vlight.Relighter(pkg, method="kernel")
+    alone = [r2.render((0.01 * i, 0, 0.3))[0] for i in range(3)]
     poses = np.array([[0.001 * (i % 50), 0.0, 0.3, 0.0, 0.0, 1.0] for i in range(3000)])
-    ticks = 0
     started, done = threading.Event(), threading.Event()
 
     def work():
         started.set()
-        r1.render_path(poses)
+        for _ in range(10):
+            r1.render_path(poses)
         done.set()
 
     t = threading.Thread(target=work)
     t.start()
     started.wait()
+    meanwhile = [r2.render((0.01 * i, 0, 0.3))[0] for i in range(3)]
+    rendered_during = not done.is_set()
+    ticks = 0
     while not done.is_set():
-        ticks += 1  # runs only while the render holds no GIL (a held GIL would stop it cold)
+        ticks += 1  # runs only while the renders hold no GIL (a held GIL would stop it cold)
     t.join()
-    assert ticks > 20000
-    alone = [r.render((0.01 * i, 0, 0.3))[0] for i, r in enumerate([r1, r2])]
-    got = [None, None]
-    threads = [threading.Thread(target=lambda i=i, r=r: got.__setitem__(i, r.render((0.01 * i, 0, 0.3))[0]))
-               for i, r in enumerate([r1, r2])]
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join()
-    assert all(np.array_equal(a, b) for a, b in zip(alone, got))
+    assert rendered_during and ticks > 20000
+    assert all(np.array_equal(a, b) for a, b in zip(alone, meanwhile))
+
+
+def test_a_path_callback_may_use_its_relighter(planar):
+    """render_path's progress callback runs outside the relighter's lock: it can render and
+    change the ambient term (it used to deadlock)."""
+    r = vlight.Relighter(vlight.Package(planar), method="delaunay")
+    poses = np.array([[0.01 * i, 0.0, 0.3, 0.0, 0.0, 1.0] for i in range(4)])
+    calls = []
+
+    def callback(label, done, total):
+        calls.append(done)
+        r.render((0.0, 0.0, 0.3))
+        r.ambient = 0.25
+
+    result = []
+    t = threading.Thread(target=lambda: result.append(r.render_path(poses, progress=callback)))
+    t.start()
+    t.join(timeout=60)
+    assert not t.is_alive(), "render_path deadlocked"
+    assert result and calls and calls[-1] == 4
+    with pytest.raises(ValueError, match="poses: no poses"):
+        r.render_path(np.zeros((0, 6)))
 
 
 def test_progress_reaches_a_callback(planar):
@@ -191,6 +213,13 @@ def test_evaluate_gives_the_numbers_of_vlight_eval(planar):
     truth = vlight.evaluate(pkg, methods=["delaunay"], truth_scene="sample", sets=["midpoints"],
                             max_queries=3, runs=1)
     assert truth["protocol"] == "truth_scene" and len(truth["queries"]) == 3
+
+
+def test_evaluate_against_the_dome_scene(dome):
+    """truth_scene='dome': the embedded dome scene at the package's size, as it was captured."""
+    report = vlight.evaluate(vlight.Package(dome), methods=["delaunay"], truth_scene="dome",
+                             sets=["midpoints"], max_queries=3, runs=1)
+    assert "error" not in report["methods"][0] and report["methods"][0]["mean"]["psnr_srgb8_db"] > 20
 
 
 def test_auto_saves_its_choice(planar, workdir):
@@ -243,6 +272,12 @@ def test_capture_plan_synth_and_ingest(workdir):
     assert np.array_equal(again.image(4), pkg.image(4))
     with pytest.raises(vlight.Error):
         vlight.ingest(workdir / "no-photos", workdir / "x.vlight", plan=workdir / "plan.json")
+    # Writers never write inside a package (their files are its writers' alone).
+    with pytest.raises(vlight.Error, match="package"):
+        vlight.write_image(workdir / "small.vlight" / "images" / "extra.exr", pkg.image(0))
+    with pytest.raises(vlight.Error, match="package"):
+        plan.save(workdir / "small.vlight" / "manifest.json")
+    assert vlight.Package(workdir / "small.vlight").check() == []
 
 
 def test_help_explains_every_argument():

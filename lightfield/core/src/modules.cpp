@@ -1,6 +1,7 @@
 #include "vlight/lightfield/detail/modules.h"
 
 #include <dlfcn.h>
+#include <link.h>
 
 #include <cstdlib>
 #include <filesystem>
@@ -14,18 +15,39 @@ namespace fs = std::filesystem;
 
 namespace {
 
+// Whether `address` is in the main program's loaded segments (dl_iterate_phdr's first object).
+bool in_main_program(const void* address) {
+  struct Query {
+    uintptr_t address;
+    bool inside = false;
+  } q{reinterpret_cast<uintptr_t>(address)};
+  dl_iterate_phdr(
+      [](dl_phdr_info* info, size_t, void* data) {
+        auto* q = static_cast<Query*>(data);
+        for (int i = 0; i < info->dlpi_phnum; ++i) {
+          const ElfW(Phdr)& ph = info->dlpi_phdr[i];
+          const uintptr_t lo = info->dlpi_addr + ph.p_vaddr;
+          if (ph.p_type == PT_LOAD && q->address >= lo && q->address < lo + ph.p_memsz)
+            q->inside = true;
+        }
+        return 1;  // the first object only
+      },
+      &q);
+  return q.inside;
+}
+
 std::vector<fs::path> module_dirs() {
   std::vector<fs::path> dirs;
   if (const char* env = std::getenv("VLIGHT_MODULE_DIR"); env && *env) dirs.emplace_back(env);
   std::error_code ec;
   // The shared library this code is in (libvlight.so: another project's program, the Python
-  // module), whose modules are beside it in vlight/.
+  // module), whose modules are beside it in vlight/; not when it is the program itself (whose
+  // dladdr name is argv[0], maybe relative to the working directory).
   Dl_info self{};
-  if (dladdr(reinterpret_cast<void*>(&module_function), &self) && self.dli_fname) {
-    const fs::path object = fs::weakly_canonical(self.dli_fname, ec);
-    const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-    if (!object.empty() && object != exe) dirs.push_back(object.parent_path() / "vlight");
-  }
+  const void* here = reinterpret_cast<const void*>(&module_function);
+  if (!in_main_program(here) && dladdr(here, &self) && self.dli_fname &&
+      fs::path(self.dli_fname).is_absolute())
+    dirs.push_back(fs::path(self.dli_fname).parent_path() / "vlight");
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec) dirs.push_back(exe.parent_path().parent_path() / "lib" / "vlight");
 #ifdef VLIGHT_MODULE_BUILD_DIR

@@ -21,7 +21,8 @@ Progress::Progress(std::string label, int64_t total, bool enabled)
       total_(total),
       enabled_(enabled),
       tty_(::isatty(2) != 0),
-      listener_(t_listener) {
+      listener_(t_listener),
+      owner_(std::this_thread::get_id()) {
   start_ = last_ = last_told_ = std::chrono::steady_clock::now();
   if (listener_) (*listener_)(label_, 0, total_);
 }
@@ -33,7 +34,8 @@ void Progress::advance(int64_t n) {
   done_ += n;
   if (finished_) return;
   auto now = std::chrono::steady_clock::now();
-  if (listener_ && std::chrono::duration<double>(now - last_told_).count() > 0.1) {
+  if (listener_ && std::this_thread::get_id() == owner_ &&
+      std::chrono::duration<double>(now - last_told_).count() > 0.1) {
     last_told_ = now;
     (*listener_)(label_, done_, total_);
   }
@@ -49,7 +51,7 @@ void Progress::finish() {
   std::lock_guard<std::mutex> lock(mutex_);
   if (finished_) return;
   finished_ = true;
-  if (listener_) (*listener_)(label_, done_, total_);
+  if (listener_ && std::this_thread::get_id() == owner_) (*listener_)(label_, done_, total_);
   if (enabled_) draw(true);
 }
 

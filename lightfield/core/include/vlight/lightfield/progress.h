@@ -7,12 +7,14 @@
 #include <memory>
 #include <mutex>
 #include <string>
+#include <thread>
 
 namespace vlight {
 
 // A caller's view of long work (the Python module's progress callbacks): (label, done, total),
-// called from whichever thread advances the work, one call at a time per Progress, at most every
-// 0.1 s and once at its end.
+// called only on the thread that constructed the Progress (the caller's: never a worker's, so a
+// callback that takes a lock its caller holds, such as Python's GIL, cannot deadlock a parallel
+// loop), at most every 0.1 s, at the start and at the end.
 using ProgressCallback = std::function<void(const std::string& label, int64_t done, int64_t total)>;
 
 // While one lives, every Progress constructed on this thread also reports to its callback
@@ -45,6 +47,7 @@ class Progress {
   bool finished_ = false;
   std::shared_ptr<const ProgressCallback> listener_;  // the thread's at construction, or null
   std::chrono::steady_clock::time_point last_told_;
+  std::thread::id owner_;  // the constructing thread: the only one that calls listener_
   std::chrono::steady_clock::time_point start_, last_;
   std::mutex mutex_;
 };
