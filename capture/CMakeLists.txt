@@ -23,6 +23,7 @@ vlight_embed_scene(dome kDomeSceneJson)
 
 vlight_add_library(capture
   SOURCES
+    src/calibrate.cpp
     src/ingest.cpp
     src/plan.cpp
     src/scene.cpp

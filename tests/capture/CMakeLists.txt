@@ -16,3 +16,7 @@ vlight_add_test(rti_icon_tests
   SOURCES rti_icon_test.cpp
   LIBS vlight::capture vlight::eval
   LABELS integration)
+vlight_add_test(calibrate_tests
+  SOURCES calibrate_test.cpp
+  LIBS vlight::capture vlight::eval
+  LABELS integration)
