@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "cli_common.h"
+#include "vlight/capture/calibrate.h"
 #include "vlight/capture/ingest.h"
 #include "vlight/capture/plan.h"
 #include "vlight/capture/scene.h"
@@ -11,6 +12,7 @@
 #include "vlight/lightfield/display.h"
 #include "vlight/lightfield/image.h"
 #include "vlight/lightfield/limits.h"
+#include "vlight/modes/modes.h"
 
 namespace vlight::cli {
 namespace fs = std::filesystem;
@@ -142,10 +144,109 @@ struct SynthCommand {
   }
 };
 
+// The sphere options of `capture calibrate` and `capture ingest --calibrate`.
+struct SphereOptions {
+  std::vector<std::string> spheres;  // "auto" or CX,CY,R each
+  double radius_m = 0;
+  std::string camera;
+
+  void add(CLI::App* app) {
+    app->add_option("--sphere", spheres,
+                    "A calibration sphere's outline CX,CY,R in pixels (repeat for each), or auto "
+                    "(the default: found in the photographs)");
+    app->add_option("--sphere-radius", radius_m,
+                    "The spheres' radius in metres: with --camera and two spheres or more, each "
+                    "light's position (a near light), not only its direction")
+        ->check(finite_number())
+        ->check(CLI::Range(1e-4, 100.0));
+    app->add_option("--camera", camera,
+                    "The camera's intrinsics (JSON: width, height and fov_y_deg or fx, fy[, cx, "
+                    "cy]): perspective rays; without it an orthographic model")
+        ->check(CLI::ExistingFile);
+  }
+  CalibrateOptions options(bool quiet, bool skip_bad) const {
+    CalibrateOptions o;
+    for (const std::string& s : spheres) {
+      if (s == "auto") continue;
+      const std::vector<double> v = parse_numbers("--sphere", s, "CX,CY,R (pixels) or auto");
+      if (v.size() != 3 || !(v[2] > 0))
+        throw UsageError{"--sphere: expected CX,CY,R in pixels (R > 0) or auto, got '" + s + "'"};
+      o.spheres.push_back({{v[0], v[1]}, v[2]});
+    }
+    if (!o.spheres.empty() && o.spheres.size() != spheres.size())
+      throw UsageError{"--sphere: either auto or outlines, not both"};
+    o.sphere_radius_m = radius_m;
+    o.progress = !quiet;
+    o.skip_bad = skip_bad;
+    return o;
+  }
+  // The camera, read (a data error names the file).
+  Status read_camera(CalibrateOptions* o) const {
+    if (camera.empty()) return {};
+    auto c = modes::read_intrinsics(camera);
+    if (!c) return c.error();
+    o->camera = *c;
+    return {};
+  }
+};
+
+struct CalibrateCommand {
+  std::string photos, output, draw;
+  SphereOptions sphere;
+  bool skip_bad = false;
+  ReportOptions report;
+
+  int run() {
+    const std::string ext = fs::path(output).extension().string();
+    if (ext != ".lp" && ext != ".csv")
+      throw UsageError{"-o: '" + output + "' must end in .lp (directions) or .csv (positions)"};
+    if (!draw.empty() && fs::path(draw).extension() != ".png")
+      throw UsageError{"--draw: '" + draw + "' must end in .png"};
+    CalibrateOptions o = sphere.options(report.quiet, skip_bad);
+    if (ext == ".csv" && (sphere.radius_m <= 0 || sphere.camera.empty()))
+      throw UsageError{"-o " + output +
+                       ": positions need --sphere-radius, --camera and two spheres or more "
+                       "(directions: write a .lp)"};
+    if (Status s = sphere.read_camera(&o); !s) return fail(s.error());
+    auto files = list_photographs(photos);
+    if (!files) return fail(files.error());
+    auto cal = calibrate(*files, o);
+    if (!cal) return fail(cal.error());
+    if (ext == ".csv" && !cal->positions())
+      return fail(output + ": positions need two spheres or more; " +
+                  std::to_string(cal->spheres.size()) + " found (give them with --sphere)");
+    // The drawing first: if it fails, no light file is written either.
+    if (!draw.empty())
+      if (Status s = draw_calibration(draw, *cal); !s) return fail(s.error());
+    if (Status s = write_calibration(output, *cal); !s) return fail(s.error());
+    for (const auto& r : cal->rejected)
+      std::fprintf(stderr, "vlight: skipped: %s: %s\n", r.file.c_str(), r.reason.c_str());
+    if (report.json) {
+      auto j = nlohmann::json::parse(calibration_json(*cal));
+      j["output"] = output;
+      if (!draw.empty()) j["drawing"] = draw;
+      print_json(j);
+      return kExitOk;
+    }
+    std::printf("wrote %s: %zu lights from %zu sphere%s (%zu photographs skipped)\n",
+                output.c_str(), cal->lights.size(), cal->spheres.size(),
+                cal->spheres.size() == 1 ? "" : "s", cal->rejected.size());
+    if (cal->plane)
+      std::printf(
+          "the lights' plane: normal %.4f,%.4f,%.4f at %.4f m, RMS %.4f m, largest %.4f m\n",
+          cal->plane->normal.x, cal->plane->normal.y, cal->plane->normal.z, cal->plane->distance_m,
+          cal->plane->rms_m, cal->plane->max_m);
+    if (!draw.empty()) std::printf("drawing: %s\n", draw.c_str());
+    return kExitOk;
+  }
+};
+
 struct IngestCommand {
   IngestOptions options;
   std::string output, crop;
   ReportOptions report;
+  bool calibrate_lights = false;
+  SphereOptions sphere;
 
   int run() {
     if (!crop.empty()) {
@@ -156,6 +257,28 @@ struct IngestCommand {
       options.crop = r;
     }
     options.progress = !report.quiet;
+    if (calibrate_lights && (!options.plan.empty() || !options.lp.empty() || !options.csv.empty()))
+      throw UsageError{
+          "--calibrate: the lights come from the spheres, not from --plan, --lp or --csv"};
+    if (!calibrate_lights &&
+        (!sphere.spheres.empty() || sphere.radius_m > 0 || !sphere.camera.empty()))
+      throw UsageError{"--sphere, --sphere-radius and --camera need --calibrate"};
+    if (calibrate_lights) {  // the lights from the spheres in the photographs themselves
+      CalibrateOptions co = sphere.options(report.quiet, options.skip_bad);
+      if (Status s = sphere.read_camera(&co); !s) return fail(s.error());
+      auto files = list_photographs(options.folder);
+      if (!files) return fail(files.error());
+      auto cal = calibrate(*files, co);
+      if (!cal) return fail(cal.error());
+      for (const auto& r : cal->rejected)
+        std::fprintf(stderr, "vlight: skipped: %s: %s\n", r.file.c_str(), r.reason.c_str());
+      options.lights_directional = !cal->positions();
+      for (const auto& l : cal->lights)
+        options.lights.push_back({l.file, cal->positions() ? *l.position : l.direction});
+      options.lights_source = std::string("calibrated from ") +
+                              std::to_string(cal->spheres.size()) +
+                              (cal->spheres.size() == 1 ? " sphere" : " spheres");
+    }
     // Option errors (which light file, crop, sizes) are usage errors; a missing folder is data.
     if (Status s = options.check(); !s) {
       if (s.message().rfind(options.folder.string(), 0) == 0) return fail(s.error());
@@ -268,9 +391,35 @@ void add_capture(CLI::App& root, std::vector<Subcommand>* out) {
       ->check(CLI::Range(0, kMaxImageDimension));
   g->add_flag("--skip-bad", ing->options.skip_bad,
               "Leave out bad photographs (reported) instead of stopping");
+  g->add_flag("--calibrate", ing->calibrate_lights,
+              "Find each light from the calibration spheres in the photographs (as capture "
+              "calibrate: positions with --sphere-radius, --camera and two spheres, else "
+              "directions)");
+  ing->sphere.add(g);
   g->add_option("-o,--output", ing->output, "PKG.vlight")->required()->check(outside_packages());
   ing->report.add(g);
   out->push_back({g, [ing]() { return ing->run(); }});
+
+  auto cal = std::make_shared<CalibrateCommand>();
+  CLI::App* c = capture->add_subcommand(
+      "calibrate",
+      "Each photograph's light from the highlights on glossy spheres beside the object: an RTI "
+      ".lp of directions, or a file,x,y,z CSV of positions (two spheres or more)");
+  c->add_option("photos", cal->photos, "Folder of photographs (in file-name order)")->required();
+  cal->sphere.add(c);
+  c->add_option("-o,--output", cal->output, "LIGHTS.lp (directions) or LIGHTS.csv (positions)")
+      ->required()
+      ->check(outside_packages());
+  c->add_option("--draw", cal->draw,
+                "Also draw the check: the photographs' mean with each sphere, each highlight "
+                "and its number (PNG)")
+      ->check(outside_packages());
+  c->add_flag("--skip-bad", cal->skip_bad,
+              "Leave out photographs without a clear highlight (reported) instead of stopping");
+  cal->report.add(c,
+                  "Print every figure as JSON on stdout: spheres, lights with residuals, "
+                  "skipped photographs and why, the lights' plane");
+  out->push_back({c, [cal]() { return cal->run(); }});
 }
 
 }  // namespace vlight::cli

@@ -140,6 +140,25 @@ std::vector<glm::dvec2> edge_points(const Plane& mean, const SphereOutline& gues
   return kept;
 }
 
+// The radius about `center` (between `r0` and `r1`) of the strongest circular edge of one sign:
+// Hough gives one circle per centre, and may give the ring of highlights inside a sphere rather
+// than its outline; the outline is the edge that is darker (or brighter) inside all round.
+double strongest_circle(const Plane& mean, const glm::dvec2& center, double r0, double r1) {
+  constexpr int kDirs = 90;
+  double best = 0, best_r = 0;
+  for (double r = r0; r <= r1; r += 0.5) {
+    double sum = 0;
+    for (int k = 0; k < kDirs; ++k) {
+      const double a = 2 * M_PI * (k + 0.5) / kDirs;
+      const glm::dvec2 d(std::cos(a), std::sin(a));
+      const glm::dvec2 out = center + d * (r + 1.0), in = center + d * (r - 1.0);
+      sum += mean.sample(out.x, out.y) - mean.sample(in.x, in.y);
+    }
+    if (std::abs(sum) > best) best = std::abs(sum), best_r = r;
+  }
+  return best_r;
+}
+
 // The outline refined from `guess`: edges of the mean image in a wide band, then of the maximum
 // in a narrow one. The maximum has no halo: every background pixel is lit unshadowed in some
 // photograph, where the mean's edge is widened by the sphere's shadows around it (a bias of a
@@ -429,9 +448,24 @@ Expected<std::vector<SphereFit>> find_spheres(const Plane& mean, const Plane& ma
   std::vector<SphereFit> found;
   for (const cv::Vec3f& c : circles) {
     if (int(found.size()) >= limit || found.size() >= 32) break;
+    // Hough's radius, and the strongest circular edge about its centre: each refined, the
+    // clearer outline kept (the larger when both are clear: an outline holds its highlights).
     SphereFit fit;
     std::vector<glm::dvec2> e;
-    if (!refine_outline(mean, max, {{c[0], c[1]}, c[2]}, &fit, &e)) continue;
+    const glm::dvec2 center(c[0], c[1]);
+    bool any = false;
+    for (double r : {double(c[2]), strongest_circle(mean, center, std::max(4.0, 0.5 * c[2]),
+                                                    std::min(double(side) / 2, 3.0 * c[2]))}) {
+      SphereFit f;
+      std::vector<glm::dvec2> fe;
+      if (!(r > 0) || !refine_outline(mean, max, {center, r}, &f, &fe)) continue;
+      const bool clear = f.edge_points >= kProfiles * 2 / 5 && f.edge_rms_px <= 0.5;
+      const bool was_clear = any && fit.edge_points >= kProfiles * 2 / 5 && fit.edge_rms_px <= 0.5;
+      if (!any || (clear && (!was_clear || f.outline.radius > fit.outline.radius))) {
+        fit = f, e = std::move(fe), any = true;
+      }
+    }
+    if (!any) continue;
     const SphereOutline& o = fit.outline;
     if (std::getenv("VLIGHT_CALIBRATE_DEBUG"))
       std::fprintf(stderr,

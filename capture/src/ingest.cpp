@@ -26,8 +26,9 @@ using lightfield::Image;
 Status IngestOptions::check() const {
   std::error_code ec;
   if (!fs::is_directory(folder, ec)) return make_error(folder.string(), "", "is not a folder");
-  const int sources = int(!plan.empty()) + int(!lp.empty()) + int(!csv.empty());
-  if (sources != 1) return Error{"lights: give exactly one of --plan, --lp, --csv"};
+  const int sources =
+      int(!plan.empty()) + int(!lp.empty()) + int(!csv.empty()) + int(!lights.empty());
+  if (sources != 1) return Error{"lights: give exactly one of --plan, --lp, --csv, --calibrate"};
   if (crop && ((*crop)[0] < 0 || (*crop)[1] < 0 || (*crop)[2] < 1 || (*crop)[3] < 1))
     return Error{"crop: X,Y must be >= 0 and W,H >= 1"};
   if (max_size < 0 || max_size > kMaxImageDimension)
@@ -95,6 +96,12 @@ Expected<std::vector<Source>> csv_sources(const IngestOptions& o) {
 Expected<std::vector<Source>> list_sources(const IngestOptions& o, bool* directional,
                                            std::vector<std::string>* warnings) {
   *directional = false;
+  if (!o.lights.empty()) {
+    *directional = o.lights_directional;
+    std::vector<Source> out;
+    for (const auto& l : o.lights) out.push_back({l.file, resolve(o.folder, l.file), l.coord});
+    return out;
+  }
   if (!o.lp.empty()) {
     auto lp = interop::read_lp(o.lp, /*check_files=*/false);
     if (!lp) return lp.error();
@@ -416,7 +423,12 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   }
   if (used.empty()) return failed(o.folder.string() + ": no usable photographs");
   if (!directional) m.domain.origin = {0.0, 0.0, mean_z / double(used.size())};
-  m.capture_plan = (!o.lp.empty() ? o.lp : !o.csv.empty() ? o.csv : o.plan).filename().string();
+  m.capture_plan = !o.lights.empty() ? o.lights_source
+                                     : (!o.lp.empty()    ? o.lp
+                                        : !o.csv.empty() ? o.csv
+                                                         : o.plan)
+                                           .filename()
+                                           .string();
   m.capture_device = "vlight capture ingest";
   m.capture_created = created;
   m.provenance["folder"] = o.folder.string();

@@ -1,7 +1,8 @@
 # Capture module tests: planning (grids, domes), scene parsing and the synthetic renderer (point
 # and distant lights) (unit), and synthesis into a package checked by lightfield (integration).
 vlight_add_test(capture_tests
-  SOURCES dome_test.cpp ingest_test.cpp plan_test.cpp scene_test.cpp synth_test.cpp
+  SOURCES calibrate_unit_test.cpp dome_test.cpp ingest_test.cpp plan_test.cpp scene_test.cpp
+          synth_test.cpp
   LIBS vlight::capture nlohmann_json::nlohmann_json
   LABELS unit)
 vlight_add_test(capture_integration_tests

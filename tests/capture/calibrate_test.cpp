@@ -14,6 +14,7 @@
 #include "vlight/capture/scene.h"
 #include "vlight/capture/synth.h"
 #include "vlight/eval/evaluate.h"
+#include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/package.h"
 
 namespace vlight::capture {
@@ -119,36 +120,49 @@ TEST(Calibrate, PositionsFromTwoSpheresUnderThePapersPlan) {
     ASSERT_TRUE(l.position);
     err.push_back(glm::length(*l.position - plan.positions[size_t(i)]));
   }
-  {  // debug: the true mirror points' pixels against the highlights found
-    const glm::dvec3 C[2] = {{-0.27, -0.12, 1.75}, {0.27, -0.12, 1.75}};
-    std::vector<double> px_err[2], dir_err;
-    for (const auto& l : cal->lights) {
-      const int i = std::stoi(l.file.substr(0, 3));
-      const glm::dvec3 X = plan.positions[size_t(i)];
-      for (int k = 0; k < 2; ++k) {
-        glm::dvec3 n = glm::normalize(-C[k]);
-        glm::dvec3 P;
-        for (int it = 0; it < 50; ++it) {
-          P = C[k] + 0.04 * n;
-          n = glm::normalize(glm::normalize(X - P) + glm::normalize(-P));
-        }
-        glm::dvec2 px;
-        s.camera.project(P, &px);
-        px_err[k].push_back(glm::length(px - *l.highlights[size_t(k)]));
-        if (i == 5 || i == 70)
-          std::printf("light %d sphere %d true %.3f %.3f found %.3f %.3f\n", i, k, px.x, px.y,
-                      l.highlights[size_t(k)]->x, l.highlights[size_t(k)]->y);
-      }
-    }
-    std::printf("highlight px error: median %.3f %.3f, worst %.3f %.3f\n", median(px_err[0]),
-                median(px_err[1]), *std::max_element(px_err[0].begin(), px_err[0].end()),
-                *std::max_element(px_err[1].begin(), px_err[1].end()));
-  }
   const double med = median(err), worst = *std::max_element(err.begin(), err.end());
   std::printf("planar: %zu lights, median %.4f m, worst %.4f m; plane z %.4f, rms %.4f\n",
               err.size(), med, worst, cal->plane->distance_m, cal->plane->rms_m);
   EXPECT_LE(med, 0.01);
   EXPECT_LE(worst, 0.03);
+  EXPECT_LE(std::abs(cal->plane->distance_m), 0.01);  // the plan's plane is Z = 0
+  EXPECT_GT(cal->plane->normal.z, 0.9999);
+
+  // End to end: the photographs ingested with the calibrated lights relight (leave-one-out,
+  // delaunay) as they do with the true ones.
+  std::string csv = "file,x,y,z\n";
+  for (size_t i = 0; i < files.size(); ++i) {
+    char row[160];
+    std::snprintf(row, sizeof row, "%s,%.9g,%.9g,%.9g\n", files[i].filename().c_str(),
+                  plan.positions[i].x, plan.positions[i].y, plan.positions[i].z);
+    csv += row;
+  }
+  ASSERT_TRUE(lightfield::write_file_atomic(dir / "true.csv", csv).ok());
+  IngestOptions in;
+  in.folder = dir / "photos";
+  in.colorspace = "linear";
+  in.progress = false;
+  IngestOptions with_true = in, with_calibrated = in;
+  with_true.csv = dir / "true.csv";
+  for (const auto& l : cal->lights) with_calibrated.lights.push_back({l.file, *l.position});
+  ASSERT_TRUE(ingest(with_true, dir / "true.vlight").ok());
+  auto done = ingest(with_calibrated, dir / "calibrated.vlight");
+  ASSERT_TRUE(done.ok()) << done.message();
+  double psnr[2];
+  for (int k = 0; k < 2; ++k) {
+    auto pkg = lightfield::Package::open(dir / (k == 0 ? "true.vlight" : "calibrated.vlight"));
+    ASSERT_TRUE(pkg.ok()) << pkg.message();
+    eval::EvalOptions eo;
+    eo.methods = {"delaunay"};
+    eo.progress = false;
+    eo.timing_runs = 1;
+    auto report = eval::evaluate(*pkg, eo);
+    ASSERT_TRUE(report.ok()) << report.message();
+    psnr[k] = report->methods[0].mean.psnr_srgb8_db;
+  }
+  std::printf("leave-one-out delaunay: true lights %.2f dB, calibrated %.2f dB\n", psnr[0],
+              psnr[1]);
+  EXPECT_LE(std::abs(psnr[1] - psnr[0]), 0.5);
 }
 
 }  // namespace

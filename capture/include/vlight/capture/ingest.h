@@ -10,6 +10,7 @@
 #include <array>
 #include <filesystem>
 #include <functional>
+#include <glm/glm.hpp>
 #include <optional>
 #include <string>
 #include <vector>
@@ -25,12 +26,22 @@ struct IngestOptions {
   // directional package), an RTI .lp (directional), a CSV of `file,x,y,z` rows (planar, metres,
   // rig frame).
   std::filesystem::path plan, lp, csv;
-  std::string colorspace = "srgb";         // of the photographs: srgb, linear, or an OCIO space
-  std::filesystem::path ocio_config;       // for other spaces; empty = $OCIO
-  std::filesystem::path ambient;           // dark frame / ambient photograph: subtracted and kept
-  bool normalize_exposure = false;         // scale by EXIF exposure time x ISO / f-number^2
-  std::optional<std::array<int, 4>> crop;  // x, y, width, height in photograph pixels
-  int max_size = 0;                        // longest side after cropping; 0 = keep
+  // ... or the lights given here (`capture ingest --calibrate`: capture calibrate's): each
+  // photograph's file name in `folder` and its light, a position (rig frame, metres) or, with
+  // `lights_directional`, a unit direction towards the light.
+  struct Light {
+    std::string file;
+    glm::dvec3 coord{0.0};
+  };
+  std::vector<Light> lights;
+  bool lights_directional = false;
+  std::string lights_source = "calibrated";  // what the manifest names as the capture plan
+  std::string colorspace = "srgb";           // of the photographs: srgb, linear, or an OCIO space
+  std::filesystem::path ocio_config;         // for other spaces; empty = $OCIO
+  std::filesystem::path ambient;             // dark frame / ambient photograph: subtracted and kept
+  bool normalize_exposure = false;           // scale by EXIF exposure time x ISO / f-number^2
+  std::optional<std::array<int, 4>> crop;    // x, y, width, height in photograph pixels
+  int max_size = 0;                          // longest side after cropping; 0 = keep
   bool skip_bad = false;
   int64_t max_pixels = kMaxImagePixels;  // declared size limit, checked before decoding
   bool progress = true;
