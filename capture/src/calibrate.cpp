@@ -2,6 +2,7 @@
 #include "vlight/capture/calibrate.h"
 
 #include <tbb/combinable.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -54,6 +55,20 @@ Plane luminance_plane(const Image& img) {
     p.v[i] = std::isfinite(y) ? std::max(y, 0.0f) : 0.0f;
   }
   return p;
+}
+
+// The luminance of `img` in the bounding box of the sphere `o` into `plane` (of its size).
+void fill_luminance(const Image& img, const SphereOutline& o, Plane* plane) {
+  const int x0 = std::max(0, int(std::floor(o.center.x - o.radius)) - 1),
+            x1 = std::min(img.width - 1, int(std::ceil(o.center.x + o.radius)) + 1);
+  const int y0 = std::max(0, int(std::floor(o.center.y - o.radius)) - 1),
+            y1 = std::min(img.height - 1, int(std::ceil(o.center.y + o.radius)) + 1);
+  for (int j = y0; j <= y1; ++j)
+    for (int i = x0; i <= x1; ++i) {
+      const float y =
+          luminance(&img.pixels[(size_t(j) * img.width + i) * img.channels], img.channels);
+      plane->v[size_t(j) * img.width + i] = std::isfinite(y) ? std::max(y, 0.0f) : 0.0f;
+    }
 }
 
 // Kasa's algebraic circle fit, then the points farther than 3 robust deviations dropped and
@@ -425,7 +440,8 @@ double angle_deg(const glm::dvec3& a, const glm::dvec3& b) {
   return std::atan2(glm::length(glm::cross(a, b)), glm::dot(a, b)) * kRadToDeg;
 }
 
-using Loader = std::function<Expected<Image>(size_t)>;
+// Photograph i: read into `storage` (files), or the caller's own image (memory), not copied.
+using Loader = std::function<Expected<const Image*>(size_t i, Image* storage)>;
 
 // Finds the calibration spheres: Hough circles in the mean image, each refined from its edges,
 // kept when its outline is clear and the photographs' maximum shows a sharp highlight in it.
@@ -531,15 +547,27 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     return Error{"sphere-radius: must be a length in metres (> 0)"};
   Calibration cal;
   // The first photograph gives the size every other must have.
-  auto first = load(0);
-  if (!first) return first.error();
+  Image first_storage;
+  auto first_read = load(0, &first_storage);
+  if (!first_read) return first_read.error();
+  const Image* first = *first_read;
   cal.width = first->width;
   cal.height = first->height;
+  // Photograph i (the first is kept: it is read once).
+  auto photo = [&](size_t i, Image* storage) -> Expected<const Image*> {
+    return i == 0 ? Expected<const Image*>(first) : load(i, storage);
+  };
   const int W = cal.width, H = cal.height;
 
-  // Pass 1: the mean (RGB) and the maximum (luminance) over every photograph of that size.
+  // Pass 1, the survey: the mean (RGB) and the maximum (luminance) of up to kSurvey photographs
+  // evenly spaced (all when there are few), where the spheres are found: a photograph is then
+  // read about once, not twice, and the spheres need no more.
+  constexpr size_t kSurvey = 64;
+  std::vector<size_t> survey;
+  for (size_t k = 0; k < std::min(count, kSurvey); ++k)
+    survey.push_back(count <= kSurvey ? k : k * (count - 1) / (kSurvey - 1));
   struct Sums {
-    std::vector<double> rgb;
+    std::vector<float> rgb;
     std::vector<float> max;
     int n = 0;
   };
@@ -569,14 +597,16 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   };
   tbb::combinable<Sums> sums([&] {
     Sums s;
-    s.rgb.assign(size_t(W) * H * 3, 0.0);
+    s.rgb.assign(size_t(W) * H * 3, 0.0f);
     s.max.assign(size_t(W) * H, 0.0f);
     return s;
   });
   {
-    Progress progress("calibrate: mean", int64_t(count), o.progress);
-    tbb::parallel_for(size_t(0), count, [&](size_t i) {
-      Expected<Image> img = i == 0 ? Expected<Image>(*first) : load(i);
+    Progress progress("calibrate: spheres", int64_t(survey.size()), o.progress);
+    tbb::parallel_for(size_t(0), survey.size(), [&](size_t si) {
+      const size_t i = survey[si];
+      Image storage;
+      Expected<const Image*> img = photo(i, &storage);
       progress.advance();
       if (!img) {
         if (o.skip_bad)
@@ -585,12 +615,13 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
           fail(img.error());
         return;
       }
-      if (!same_size(i, *img)) return;
+      if (!same_size(i, **img)) return;
       Sums& s = sums.local();
       ++s.n;
-      const int c = img->channels;
+      const int c = (*img)->channels;
+      const float* pixels = (*img)->pixels.data();
       for (size_t p = 0; p < size_t(W) * H; ++p) {
-        const float* px = &img->pixels[p * c];
+        const float* px = pixels + p * c;
         for (int k = 0; k < 3; ++k) {
           const float v = px[std::min(k, c - 1)];
           s.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
@@ -610,19 +641,23 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     total.n += s.n;
   });
   if (total.n == 0) return Error{"no usable photograph"};
-  cal.mean = Image(W, H, 3);
-  for (size_t p = 0; p < total.rgb.size(); ++p) cal.mean.pixels[p] = float(total.rgb[p] / total.n);
-  const Plane mean = luminance_plane(cal.mean);
+  Image survey_mean(W, H, 3);
+  for (size_t p = 0; p < total.rgb.size(); ++p)
+    survey_mean.pixels[p] = float(total.rgb[p] / total.n);
+  const Plane mean = luminance_plane(survey_mean);
   const Plane max{W, H, std::move(total.max)};
 
   // The spheres.
   std::vector<std::vector<glm::dvec2>> edges;
   if (o.spheres.empty()) {
     std::vector<Plane> samples;  // a few photographs, to see their highlights' sizes
-    for (size_t i : {size_t(0), count / 3, 2 * count / 3, count - 1}) {
+    for (size_t i :
+         {survey[0], survey[survey.size() / 3], survey[2 * survey.size() / 3], survey.back()}) {
       if (bad[i] || (!samples.empty() && i == 0)) continue;
-      auto img = i == 0 ? Expected<Image>(*first) : load(i);
-      if (img && img->width == W && img->height == H) samples.push_back(luminance_plane(*img));
+      Image storage;
+      auto img = photo(i, &storage);
+      if (img && (*img)->width == W && (*img)->height == H)
+        samples.push_back(luminance_plane(**img));
     }
     auto found = find_spheres(mean, max, samples, std::max(1, o.max_spheres), &edges);
     if (!found) return found.error();
@@ -667,11 +702,20 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
 
   // Pass 2: each photograph's highlights, direction and position.
   std::vector<std::optional<CalibratedLight>> lights(count);
+  tbb::enumerable_thread_specific<Plane> planes;
+  struct MeanSums {
+    std::vector<float> rgb;
+    int n = 0;
+  };
+  tbb::combinable<MeanSums> mean_sums([&] {
+    return MeanSums{std::vector<float>(size_t(W) * H * 3, 0.0f), 0};
+  });
   {
     Progress progress("calibrate: highlights", int64_t(count), o.progress);
     tbb::parallel_for(size_t(0), count, [&](size_t i) {
       if (bad[i]) return progress.advance();
-      Expected<Image> img = i == 0 ? Expected<Image>(*first) : load(i);
+      Image storage;
+      Expected<const Image*> img = photo(i, &storage);
       progress.advance();
       if (!img) {
         if (o.skip_bad)
@@ -680,8 +724,22 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
           fail(img.error());
         return;
       }
-      if (!same_size(i, *img)) return;
-      const Plane y = luminance_plane(*img);
+      if (!same_size(i, **img)) return;
+      {  // the mean of every photograph, for the check drawing
+        MeanSums& m = mean_sums.local();
+        ++m.n;
+        const int c = (*img)->channels;
+        const float* pixels = (*img)->pixels.data();
+        for (size_t p = 0; p < size_t(W) * H; ++p)
+          for (int k = 0; k < 3; ++k) {
+            const float v = pixels[p * c + std::min(k, c - 1)];
+            m.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+          }
+      }
+      // The luminance around the spheres only, into this thread's plane.
+      Plane& y = planes.local();
+      if (y.v.empty()) y = Plane{W, H, std::vector<float>(size_t(W) * H)};
+      for (const SphereFit& sf : cal.spheres) fill_luminance(**img, sf.outline, &y);
       CalibratedLight light;
       light.file = names[i];
       glm::dvec3 sum(0.0);
@@ -745,6 +803,16 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     });
   }
   if (!failure) return failure.error();
+  {
+    std::vector<double> sum(size_t(W) * H * 3, 0.0);
+    int n = 0;
+    mean_sums.combine_each([&](const MeanSums& m) {
+      for (size_t p = 0; p < sum.size(); ++p) sum[p] += m.rgb[p];
+      n += m.n;
+    });
+    cal.mean = Image(W, H, 3);
+    for (size_t p = 0; p < sum.size(); ++p) cal.mean.pixels[p] = n ? float(sum[p] / n) : 0.0f;
+  }
   // A highlight of another size than the sphere's usual one is not the light's mirror image: a
   // sphere partly in shadow (the mirror point dark, a lit rim or terminator found instead).
   for (size_t k = 0; k < cal.spheres.size(); ++k) {
@@ -827,7 +895,13 @@ Expected<Calibration> calibrate(const std::vector<fs::path>& photos, const Calib
   for (const auto& p : photos) names.push_back(p.filename().string());
   return run(
       photos.size(), names,
-      [&](size_t i) { return lightfield::read_image(photos[i], o.max_pixels); }, o);
+      [&](size_t i, Image* storage) -> Expected<const Image*> {
+        auto img = lightfield::read_image(photos[i], o.max_pixels);
+        if (!img) return img.error();
+        *storage = std::move(*img);
+        return storage;
+      },
+      o);
 }
 
 Expected<Calibration> calibrate_images(const std::vector<Image>& images,
@@ -835,7 +909,8 @@ Expected<Calibration> calibrate_images(const std::vector<Image>& images,
                                        const CalibrateOptions& o) {
   if (names.size() != images.size()) return Error{"calibrate: one name per image"};
   return run(
-      images.size(), names, [&](size_t i) -> Expected<Image> { return images[i]; }, o);
+      images.size(), names, [&](size_t i, Image*) -> Expected<const Image*> { return &images[i]; },
+      o);
 }
 
 Status write_calibration(const fs::path& file, const Calibration& cal) {

@@ -93,6 +93,71 @@ TEST_F(Cli, CapturePlanPresetAndDrawing) {
   EXPECT_EQ(h->format, "png");
 }
 
+// capture calibrate on drawn photographs (a dark disc, a highlight at 0.4 of its radius on a
+// ring): a .lp ingest reads, the drawing, --json; positions without their options are a usage
+// error; a photograph without a highlight is named, or skipped.
+TEST_F(Cli, CaptureCalibrateWritesLightsIngestReads) {
+  fs::create_directories(path("cal"));
+  for (int k = 0; k < 6; ++k) {
+    lightfield::Image img(96, 80, 3);
+    const double hx = 47.3 + 8 * std::cos(2 * M_PI * k / 6),
+                 hy = 39.6 + 8 * std::sin(2 * M_PI * k / 6);
+    for (int j = 0; j < 80; ++j)
+      for (int i = 0; i < 96; ++i) {
+        double inside = 0;
+        for (int q = 0; q < 16; ++q) {
+          const double x = i + (q % 4 + 0.5) / 4 - 47.3, y = j + (q / 4 + 0.5) / 4 - 39.6;
+          inside += x * x + y * y < 400 ? 1.0 / 16 : 0.0;
+        }
+        const double dx = i + 0.5 - hx, dy = j + 0.5 - hy;
+        const double v =
+            0.5 * (1 - inside) + inside * (0.01 + 4.0 * std::exp(-(dx * dx + dy * dy) / 2.88));
+        for (int c = 0; c < 3; ++c) img.at(i, j, c) = float(v);
+      }
+    ASSERT_TRUE(lightfield::write_exr(path("cal") / ("p" + std::to_string(k) + ".exr"), img).ok());
+  }
+  const std::string photos = path("cal").string();
+  CliRun r = vlight("capture calibrate " + photos + " -o " + path("l.lp").string() + " --draw " +
+                    path("check.png").string() + " --json -q");
+  ASSERT_EQ(r.status, 0) << r.err;
+  json j = json::parse(r.out);
+  EXPECT_EQ(j["lights"].size(), 6u);
+  EXPECT_EQ(j["spheres"].size(), 1u);
+  EXPECT_TRUE(fs::exists(path("check.png")));
+  CliRun in = vlight("capture ingest " + photos + " --lp " + path("l.lp").string() +
+                     " --colorspace linear -q -o " + path("cal.vlight").string());
+  ASSERT_EQ(in.status, 0) << in.err;
+  CliRun both = vlight("capture ingest " + photos + " --calibrate --colorspace linear -q -o " +
+                       path("cal2.vlight").string());
+  ASSERT_EQ(both.status, 0) << both.err;
+  auto pkg = lightfield::Package::open(path("cal2.vlight"));
+  ASSERT_TRUE(pkg.ok()) << pkg.message();
+  EXPECT_EQ(pkg->manifest().domain.kind, lightfield::DomainKind::kDirectional);
+  // Positions need the sphere's radius, a camera and two spheres: said before any work.
+  CliRun csv = vlight("capture calibrate " + photos + " -o " + path("l.csv").string());
+  EXPECT_EQ(csv.status, 2);
+  EXPECT_NE(csv.err.find("positions need --sphere-radius"), std::string::npos) << csv.err;
+  CliRun bad =
+      vlight("capture calibrate " + photos + " --sphere 47,40 -o " + path("x.lp").string());
+  EXPECT_EQ(bad.status, 2);
+  EXPECT_NE(bad.err.find("--sphere"), std::string::npos) << bad.err;
+  // A photograph without a highlight: named (exit 1), or with --skip-bad left out.
+  lightfield::Image dark(96, 80, 3, 0.5f);
+  for (int jj = 0; jj < 80; ++jj)
+    for (int ii = 0; ii < 96; ++ii)
+      if ((ii + 0.5 - 47.3) * (ii + 0.5 - 47.3) + (jj + 0.5 - 39.6) * (jj + 0.5 - 39.6) < 400)
+        for (int c = 0; c < 3; ++c) dark.at(ii, jj, c) = 0.01f;
+  ASSERT_TRUE(lightfield::write_exr(path("cal") / "p9.exr", dark).ok());
+  CliRun missing = vlight("capture calibrate " + photos + " -q -o " + path("m.lp").string());
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.err.find("p9.exr: sphere 1: no highlight"), std::string::npos) << missing.err;
+  EXPECT_FALSE(fs::exists(path("m.lp")));
+  CliRun skip =
+      vlight("capture calibrate " + photos + " --skip-bad -q -o " + path("m.lp").string());
+  ASSERT_EQ(skip.status, 0) << skip.err;
+  EXPECT_NE(skip.err.find("skipped: p9.exr"), std::string::npos) << skip.err;
+}
+
 TEST_F(Cli, CaptureDomePlanAndSynthMakeADirectionalPackage) {
   CliRun r = vlight("capture plan --preset dome --json -o " + path("dome.json").string() +
                     " --draw " + path("dome.png").string());
