@@ -1,4 +1,5 @@
 // vlight capture plan | synth
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -153,7 +154,8 @@ struct SphereOptions {
   void add(CLI::App* app) {
     app->add_option("--sphere", spheres,
                     "A calibration sphere's outline CX,CY,R in pixels (repeat for each), or auto "
-                    "(the default: found in the photographs)");
+                    "(the default: found in the photographs)")
+        ->allow_extra_args(false);  // one value each: a folder after it stays the folder
     app->add_option("--sphere-radius", radius_m,
                     "The spheres' radius in metres: with --camera and two spheres or more, each "
                     "light's position (a near light), not only its direction")
@@ -169,8 +171,9 @@ struct SphereOptions {
     for (const std::string& s : spheres) {
       if (s == "auto") continue;
       const std::vector<double> v = parse_numbers("--sphere", s, "CX,CY,R (pixels) or auto");
-      if (v.size() != 3 || !(v[2] > 0))
-        throw UsageError{"--sphere: expected CX,CY,R in pixels (R > 0) or auto, got '" + s + "'"};
+      if (v.size() != 3 || !(v[2] >= 4) || !(std::abs(v[0]) <= 1e6) || !(std::abs(v[1]) <= 1e6) ||
+          !(v[2] <= 1e6))
+        throw UsageError{"--sphere: expected CX,CY,R in pixels (R >= 4) or auto, got '" + s + "'"};
       o.spheres.push_back({{v[0], v[1]}, v[2]});
     }
     if (!o.spheres.empty() && o.spheres.size() != spheres.size())
@@ -197,7 +200,8 @@ struct CalibrateCommand {
   ReportOptions report;
 
   int run() {
-    const std::string ext = fs::path(output).extension().string();
+    std::string ext = fs::path(output).extension().string();
+    std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
     if (ext != ".lp" && ext != ".csv")
       throw UsageError{"-o: '" + output + "' must end in .lp (directions) or .csv (positions)"};
     if (!draw.empty() && fs::path(draw).extension() != ".png")
@@ -207,18 +211,32 @@ struct CalibrateCommand {
       throw UsageError{"-o " + output +
                        ": positions need --sphere-radius, --camera and two spheres or more "
                        "(directions: write a .lp)"};
+    // Nothing is written among the photographs (the next run would take it for one).
+    std::error_code ec;
+    const fs::path folder = fs::weakly_canonical(photos, ec);
+    for (const std::string* f : {&output, &draw})
+      if (!f->empty() && fs::weakly_canonical(fs::absolute(*f).parent_path(), ec) == folder)
+        throw UsageError{"'" + *f + "' is in the photographs' folder: write it elsewhere"};
     if (Status s = sphere.read_camera(&o); !s) return fail(s.error());
     auto files = list_photographs(photos);
     if (!files) return fail(files.error());
+    // File names the light file cannot hold, before any work: a CSV's comma or leading '#', an
+    // .lp's whitespace.
+    for (const auto& f : *files) {
+      const std::string n = f.filename().string();
+      if (ext == ".csv" ? (n.find(',') != std::string::npos || n[0] == '#')
+                        : n.find_first_of(" \t") != std::string::npos)
+        return fail(f.string() + ": its name cannot be written in a " + ext + " file (rename it)");
+    }
     auto cal = calibrate(*files, o);
     if (!cal) return fail(cal.error());
     if (ext == ".csv" && !cal->positions())
       return fail(output + ": positions need two spheres or more; " +
                   std::to_string(cal->spheres.size()) + " found (give them with --sphere)");
-    // The drawing first: if it fails, no light file is written either.
+    // The light file, then the drawing (a light file without its drawing is still of use).
+    if (Status s = write_calibration(output, *cal); !s) return fail(s.error());
     if (!draw.empty())
       if (Status s = draw_calibration(draw, *cal); !s) return fail(s.error());
-    if (Status s = write_calibration(output, *cal); !s) return fail(s.error());
     for (const auto& r : cal->rejected)
       std::fprintf(stderr, "vlight: skipped: %s: %s\n", r.file.c_str(), r.reason.c_str());
     if (report.json) {
@@ -247,6 +265,7 @@ struct IngestCommand {
   ReportOptions report;
   bool calibrate_lights = false;
   SphereOptions sphere;
+  std::vector<std::string> calibration_skipped;  // "file: why", from the calibration
 
   int run() {
     if (!crop.empty()) {
@@ -270,8 +289,13 @@ struct IngestCommand {
       if (!files) return fail(files.error());
       auto cal = calibrate(*files, co);
       if (!cal) return fail(cal.error());
-      for (const auto& r : cal->rejected)
-        std::fprintf(stderr, "vlight: skipped: %s: %s\n", r.file.c_str(), r.reason.c_str());
+      if (sphere.radius_m > 0 && co.camera && !cal->positions())
+        return fail(options.folder.string() + ": positions need two spheres or more; " +
+                    std::to_string(cal->spheres.size()) +
+                    " found (give them with --sphere, or leave out --sphere-radius for "
+                    "directions)");
+      for (const auto& r : cal->rejected) calibration_skipped.push_back(r.file + ": " + r.reason);
+      options.camera = co.camera;
       options.lights_directional = !cal->positions();
       for (const auto& l : cal->lights)
         options.lights.push_back({l.file, cal->positions() ? *l.position : l.direction});
@@ -294,6 +318,8 @@ struct IngestCommand {
     }
     if (!done) return fail(done.error());
     for (const auto& w : done->warnings) std::fprintf(stderr, "vlight: warning: %s\n", w.c_str());
+    done->skipped.insert(done->skipped.begin(), calibration_skipped.begin(),
+                         calibration_skipped.end());
     for (const auto& s : done->skipped) std::fprintf(stderr, "vlight: skipped: %s\n", s.c_str());
     if (report.json) {
       print_json({{"package", output},

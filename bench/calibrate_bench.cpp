@@ -1,7 +1,7 @@
 // capture calibrate's time per photograph at 1920 x 1080 (issue 16; target <= 20 ms on 2 cores):
-// 128 photographs (the paper's plan) of two black spheres (radius 90 px) on a lit background with a highlight each,
-// from half-float EXR files (reading included, as the command runs) and from memory (the
-// calibration's own work: mean and maximum, outlines, highlights, rays).
+// 128 photographs (the paper's plan) of two black spheres (radius 90 px) on a lit background with a
+// highlight each, from half-float EXR files (reading included, as the command runs) and from memory
+// (the calibration's own work: mean and maximum, outlines, highlights, rays).
 #include <benchmark/benchmark.h>
 #include <unistd.h>
 
@@ -64,7 +64,7 @@ vlight::capture::CalibrateOptions options() {
   vlight::capture::CalibrateOptions o;
   o.progress = false;
   o.camera = vlight::lightfield::Camera::from_fov(kWidth, kHeight, 40.0);
-  o.sphere_radius_m = 0.05;
+  // Directions: the drawn highlights are not one light's mirror images on both spheres.
   return o;
 }
 
@@ -73,7 +73,11 @@ void BM_CalibrateFiles(benchmark::State& state) {
   Photos& p = photos();
   for (auto _ : state) {
     auto cal = vlight::capture::calibrate(p.files, options());
-    if (!cal || cal->lights.size() != size_t(kPhotos)) state.SkipWithError("calibration failed");
+    if (!cal || cal->lights.size() != size_t(kPhotos)) {
+      state.SkipWithError(
+          (cal ? std::to_string(cal->lights.size()) + " lights" : cal.message()).c_str());
+      break;
+    }
   }
   state.counters["photo"] = benchmark::Counter(
       kPhotos, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);
@@ -84,7 +88,11 @@ void BM_CalibrateImages(benchmark::State& state) {
   Photos& p = photos();
   for (auto _ : state) {
     auto cal = vlight::capture::calibrate_images(p.images, p.names, options());
-    if (!cal || cal->lights.size() != size_t(kPhotos)) state.SkipWithError("calibration failed");
+    if (!cal || cal->lights.size() != size_t(kPhotos)) {
+      state.SkipWithError(
+          (cal ? std::to_string(cal->lights.size()) + " lights" : cal.message()).c_str());
+      break;
+    }
   }
   state.counters["photo"] = benchmark::Counter(
       kPhotos, benchmark::Counter::kIsIterationInvariantRate | benchmark::Counter::kInvert);

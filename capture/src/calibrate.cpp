@@ -4,11 +4,14 @@
 #include <tbb/combinable.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
+#include <tbb/task_arena.h>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -124,7 +127,7 @@ std::vector<glm::dvec2> edge_points(const Plane& mean, const SphereOutline& gues
   for (int k = 0; k < kProfiles; ++k) {
     const double a = 2 * M_PI * (k + 0.5) / kProfiles;
     const glm::dvec2 dir(std::cos(a), std::sin(a));
-    const int n = int((to - from) * guess.radius / kStep) + 1;
+    const int n = std::min(int((to - from) * guess.radius / kStep) + 1, 1 << 16);
     prof.resize(size_t(n));
     for (int i = 0; i < n; ++i) {
       const glm::dvec2 p = guess.center + dir * (from * guess.radius + i * kStep);
@@ -471,7 +474,7 @@ Expected<std::vector<SphereFit>> find_spheres(const Plane& mean, const Plane& ma
     const glm::dvec2 center(c[0], c[1]);
     bool any = false;
     for (double r : {double(c[2]), strongest_circle(mean, center, std::max(4.0, 0.5 * c[2]),
-                                                    std::min(double(side) / 2, 3.0 * c[2]))}) {
+                                                    std::min(double(side) / 2, 4.0 * c[2]))}) {
       SphereFit f;
       std::vector<glm::dvec2> fe;
       if (!(r > 0) || !refine_outline(mean, max, {center, r}, &f, &fe)) continue;
@@ -527,7 +530,7 @@ Expected<std::vector<SphereFit>> find_spheres(const Plane& mean, const Plane& ma
     return Error{
         "no sphere found (no clear circular outline with sharp highlights in the "
         "photographs' mean and maximum): give --sphere CX,CY,R"};
-  // Left to right, then top to bottom: a stable order.
+  // Left to right: a stable order.
   std::vector<size_t> order(found.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) {
@@ -540,22 +543,69 @@ Expected<std::vector<SphereFit>> find_spheres(const Plane& mean, const Plane& ma
   return out;
 }
 
+// Photograph i's size from its header, without decoding it.
+using Sizer = std::function<Expected<std::pair<int, int>>(size_t i)>;
+
 Expected<Calibration> run(size_t count, const std::vector<std::string>& names, const Loader& load,
-                          const CalibrateOptions& o) {
+                          const Sizer& size_of, const CalibrateOptions& o) {
   if (count == 0) return Error{"no photographs"};
   if (o.sphere_radius_m < 0 || !std::isfinite(o.sphere_radius_m))
     return Error{"sphere-radius: must be a length in metres (> 0)"};
   Calibration cal;
-  // The first photograph gives the size every other must have.
+  std::mutex mutex;
+  std::vector<RejectedPhoto> rejected;
+  std::vector<char> bad(count, 0);
+  auto reject = [&](size_t i, const std::string& why) {
+    std::lock_guard<std::mutex> lock(mutex);
+    bad[i] = 1;
+    rejected.push_back({names[i], why});
+  };
+  // The first failure in name order is the one reported (whichever thread meets it first), and
+  // the work still queued stops.
+  Status failure;
+  std::atomic<size_t> failed_at{count};  // photographs after it need not be read
+  auto fail = [&](size_t i, const Error& e) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (i < failed_at) failed_at = i, failure = e;
+  };
+
+  // The photographs' size: the first's; with skip_bad, the size most of them have (a
+  // photograph of another size, or unreadable, is then left out wherever it sorts).
+  size_t first_index = 0;
+  std::optional<std::pair<int, int>> reference;
+  if (o.skip_bad) {
+    std::vector<std::optional<std::pair<int, int>>> sizes(count);
+    tbb::parallel_for(size_t(0), count, [&](size_t i) {
+      if (auto sz = size_of(i)) sizes[i] = *sz;
+    });
+    std::map<std::pair<int, int>, size_t> votes;
+    for (const auto& sz : sizes)
+      if (sz) ++votes[*sz];
+    size_t best = 0;
+    for (const auto& sz : sizes)  // ties: the size that comes first
+      if (sz && votes[*sz] > best) best = votes[*sz], reference = *sz;
+    if (!reference) return Error{names[0] + ": no photograph is readable"};
+    while (!sizes[first_index] || *sizes[first_index] != *reference) ++first_index;
+  }
   Image first_storage;
-  auto first_read = load(0, &first_storage);
-  if (!first_read) return first_read.error();
-  const Image* first = *first_read;
+  const Image* first = nullptr;
+  for (; first_index < count && !first; ++first_index) {
+    auto read = load(first_index, &first_storage);
+    if (read && (!reference ||
+                 ((*read)->width == reference->first && (*read)->height == reference->second))) {
+      first = *read;
+      break;
+    }
+    if (!o.skip_bad) return read ? Error{"unreachable"} : read.error();
+    reject(first_index, read ? "not of the photographs' size" : read.message());
+  }
+  if (!first) return Error{"no usable photograph"};
   cal.width = first->width;
   cal.height = first->height;
+  const std::string size_name = o.skip_bad ? "the photographs' " : "the first photograph's ";
   // Photograph i (the first is kept: it is read once).
   auto photo = [&](size_t i, Image* storage) -> Expected<const Image*> {
-    return i == 0 ? Expected<const Image*>(first) : load(i, storage);
+    return i == first_index ? Expected<const Image*>(first) : load(i, storage);
   };
   const int W = cal.width, H = cal.height;
 
@@ -571,30 +621,29 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     std::vector<float> max;
     int n = 0;
   };
-  std::mutex mutex;
-  std::vector<RejectedPhoto> rejected;
-  std::vector<char> bad(count, 0);
-  auto reject = [&](size_t i, const std::string& why) {
-    std::lock_guard<std::mutex> lock(mutex);
-    bad[i] = 1;
-    rejected.push_back({names[i], why});
-  };
-  Status failure;
-  auto fail = [&](const Error& e) {
-    std::lock_guard<std::mutex> lock(mutex);
-    if (failure.ok()) failure = e;
-  };
   auto same_size = [&](size_t i, const Image& img) -> bool {
     if (img.width == W && img.height == H) return true;
     const std::string why = std::to_string(img.width) + "x" + std::to_string(img.height) +
-                            ", not the first photograph's " + std::to_string(W) + "x" +
-                            std::to_string(H);
+                            ", not " + size_name + std::to_string(W) + "x" + std::to_string(H);
     if (o.skip_bad)
       reject(i, why);
     else
-      fail(make_error(names[i], "", why));
+      fail(i, make_error(names[i], "", why));
     return false;
   };
+  // Each thread holds accumulators of the photographs' size and a photograph: as many threads
+  // as fit in 4 GiB.
+  const size_t per_thread = size_t(W) * H * 44;
+  tbb::task_arena arena(
+      int(std::clamp<size_t>((size_t(4) << 30) / std::max<size_t>(per_thread, 1), 1,
+                             size_t(tbb::this_task_arena::max_concurrency()))));
+  // The survey's luminance is kept for pass 2 (which then reads only the other photographs) when
+  // it fits in 1 GiB.
+  const bool keep_survey = survey.size() * size_t(W) * H * sizeof(float) <= (size_t(1) << 30);
+  std::vector<Plane> survey_planes(keep_survey ? survey.size() : 0);
+  std::vector<int> survey_slot(count, -1);
+  if (keep_survey)
+    for (size_t si = 0; si < survey.size(); ++si) survey_slot[survey[si]] = int(si);
   tbb::combinable<Sums> sums([&] {
     Sums s;
     s.rgb.assign(size_t(W) * H * 3, 0.0f);
@@ -603,32 +652,36 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   });
   {
     Progress progress("calibrate: spheres", int64_t(survey.size()), o.progress);
-    tbb::parallel_for(size_t(0), survey.size(), [&](size_t si) {
-      const size_t i = survey[si];
-      Image storage;
-      Expected<const Image*> img = photo(i, &storage);
-      progress.advance();
-      if (!img) {
-        if (o.skip_bad)
-          reject(i, img.message());
-        else
-          fail(img.error());
-        return;
-      }
-      if (!same_size(i, **img)) return;
-      Sums& s = sums.local();
-      ++s.n;
-      const int c = (*img)->channels;
-      const float* pixels = (*img)->pixels.data();
-      for (size_t p = 0; p < size_t(W) * H; ++p) {
-        const float* px = pixels + p * c;
-        for (int k = 0; k < 3; ++k) {
-          const float v = px[std::min(k, c - 1)];
-          s.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+    arena.execute([&] {
+      tbb::parallel_for(size_t(0), survey.size(), [&](size_t si) {
+        const size_t i = survey[si];
+        if (i > failed_at || bad[i]) return progress.advance();
+        Image storage;
+        Expected<const Image*> img = photo(i, &storage);
+        progress.advance();
+        if (!img) {
+          if (o.skip_bad)
+            reject(i, img.message());
+          else
+            fail(i, img.error());
+          return;
         }
-        const float y = luminance(px, c);
-        if (std::isfinite(y)) s.max[p] = std::max(s.max[p], y);
-      }
+        if (!same_size(i, **img)) return;
+        if (keep_survey) survey_planes[si] = luminance_plane(**img);
+        Sums& s = sums.local();
+        ++s.n;
+        const int c = (*img)->channels;
+        const float* pixels = (*img)->pixels.data();
+        for (size_t p = 0; p < size_t(W) * H; ++p) {
+          const float* px = pixels + p * c;
+          for (int k = 0; k < 3; ++k) {
+            const float v = px[std::min(k, c - 1)];
+            s.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+          }
+          const float y = luminance(px, c);
+          if (std::isfinite(y)) s.max[p] = std::max(s.max[p], y);
+        }
+      });
     });
   }
   if (!failure) return failure.error();
@@ -666,13 +719,29 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     for (size_t k = 0; k < o.spheres.size(); ++k) {
       const SphereOutline& g = o.spheres[k];
       const std::string name = "sphere " + std::to_string(k + 1);
-      if (!(g.radius >= 4) || !std::isfinite(g.center.x) || !std::isfinite(g.center.y))
-        return Error{name + ": a radius of 4 pixels or more, and a finite centre"};
+      if (!(g.radius >= 4) || !(g.radius <= std::min(W, H) / 2.0))
+        return Error{name + ": a radius of 4 pixels to half the photograph's side"};
+      if (!(g.center.x - g.radius >= 1) || !(g.center.y - g.radius >= 1) ||
+          !(g.center.x + g.radius <= W - 1) || !(g.center.y + g.radius <= H - 1)) {
+        char msg[160];
+        std::snprintf(msg, sizeof msg,
+                      "%s at (%.1f, %.1f): touches the photograph's edge (its "
+                      "outline is cut)",
+                      name.c_str(), g.center.x, g.center.y);
+        return Error{msg};
+      }
       SphereFit fit;
       std::vector<glm::dvec2> e;
-      if (!refine_outline(mean, max, g, &fit, &e))
-        return Error{name + ": no outline near (" + std::to_string(g.center.x) + ", " +
-                     std::to_string(g.center.y) + ") radius " + std::to_string(g.radius)};
+      const bool refined = refine_outline(mean, max, g, &fit, &e);
+      // The outline found must be the one given, give or take a fifth of its radius.
+      if (!refined || glm::length(fit.outline.center - g.center) > 0.2 * g.radius ||
+          std::abs(fit.outline.radius - g.radius) > 0.2 * g.radius || fit.outline.radius < 4 ||
+          fit.edge_points < kProfiles * 2 / 5 || fit.edge_rms_px > 0.5) {
+        char msg[160];
+        std::snprintf(msg, sizeof msg, "%s: no clear outline near (%.1f, %.1f) radius %.1f",
+                      name.c_str(), g.center.x, g.center.y, g.radius);
+        return Error{msg};
+      }
       cal.spheres.push_back(fit);
       edges.push_back(e);
     }
@@ -712,100 +781,124 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   });
   {
     Progress progress("calibrate: highlights", int64_t(count), o.progress);
-    tbb::parallel_for(size_t(0), count, [&](size_t i) {
-      if (bad[i]) return progress.advance();
-      Image storage;
-      Expected<const Image*> img = photo(i, &storage);
-      progress.advance();
-      if (!img) {
-        if (o.skip_bad)
-          reject(i, img.message());
-        else
-          fail(img.error());
-        return;
-      }
-      if (!same_size(i, **img)) return;
-      {  // the mean of every photograph, for the check drawing
-        MeanSums& m = mean_sums.local();
-        ++m.n;
-        const int c = (*img)->channels;
-        const float* pixels = (*img)->pixels.data();
-        for (size_t p = 0; p < size_t(W) * H; ++p)
-          for (int k = 0; k < 3; ++k) {
-            const float v = pixels[p * c + std::min(k, c - 1)];
-            m.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+    arena.execute([&] {
+      tbb::parallel_for(size_t(0), count, [&](size_t i) {
+        if (i > failed_at || bad[i]) return progress.advance();
+        const Plane* y = nullptr;
+        if (survey_slot[i] >= 0) {  // surveyed: its luminance is at hand, its mean counted
+          y = &survey_planes[size_t(survey_slot[i])];
+          progress.advance();
+        } else {
+          Image storage;
+          Expected<const Image*> img = photo(i, &storage);
+          progress.advance();
+          if (!img) {
+            if (o.skip_bad)
+              reject(i, img.message());
+            else
+              fail(i, img.error());
+            return;
           }
-      }
-      // The luminance around the spheres only, into this thread's plane.
-      Plane& y = planes.local();
-      if (y.v.empty()) y = Plane{W, H, std::vector<float>(size_t(W) * H)};
-      for (const SphereFit& sf : cal.spheres) fill_luminance(**img, sf.outline, &y);
-      CalibratedLight light;
-      light.file = names[i];
-      glm::dvec3 sum(0.0);
-      std::vector<glm::dvec3> dirs, points;
-      for (size_t k = 0; k < cal.spheres.size(); ++k) {
-        const Highlight h = find_highlight(y, cal.spheres[k].outline);
-        if (!h.problem.empty()) {
-          const std::string why = "sphere " + std::to_string(k + 1) + ": " + h.problem;
+          if (!same_size(i, **img)) return;
+          {  // the mean of every photograph, for the check drawing
+            MeanSums& m = mean_sums.local();
+            ++m.n;
+            const int c = (*img)->channels;
+            const float* pixels = (*img)->pixels.data();
+            for (size_t p = 0; p < size_t(W) * H; ++p)
+              for (int k = 0; k < 3; ++k) {
+                const float v = pixels[p * c + std::min(k, c - 1)];
+                m.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+              }
+          }
+          // The luminance around the spheres only, into this thread's plane.
+          Plane& local = planes.local();
+          if (local.v.empty()) local = Plane{W, H, std::vector<float>(size_t(W) * H)};
+          for (const SphereFit& sf : cal.spheres) fill_luminance(**img, sf.outline, &local);
+          y = &local;
+        }
+        CalibratedLight light;
+        light.file = names[i];
+        glm::dvec3 sum(0.0);
+        std::vector<glm::dvec3> dirs, points;
+        std::string first_problem;
+        for (size_t k = 0; k < cal.spheres.size(); ++k) {
+          const Highlight h = find_highlight(*y, cal.spheres[k].outline);
+          if (!h.problem.empty()) {  // this sphere gives nothing; the others may
+            if (first_problem.empty())
+              first_problem = "sphere " + std::to_string(k + 1) + ": " + h.problem;
+            light.highlights.push_back(std::nullopt);
+            light.highlight_pixels.push_back(0);
+            continue;
+          }
+          light.highlights.push_back(h.at);
+          light.highlight_pixels.push_back(h.pixels);
+          glm::dvec3 P;
+          const glm::dvec3 L = reflect_at(camera, spheres3[k], cal.spheres[k].outline, h.at, &P);
+          dirs.push_back(L);
+          points.push_back(P);
+          sum += L;
+        }
+        // A direction needs one sphere's highlight; a position two.
+        if (dirs.size() < (positions ? size_t(2) : size_t(1))) {
+          const std::string why =
+              dirs.empty() ? first_problem : first_problem + " (a position needs two spheres)";
           if (o.skip_bad)
             reject(i, why);
           else
-            fail(make_error(names[i], "", why));
+            fail(i, make_error(names[i], "", why));
           return;
         }
-        light.highlights.push_back(h.at);
-        light.highlight_pixels.push_back(h.pixels);
-        glm::dvec3 P;
-        const glm::dvec3 L = reflect_at(camera, spheres3[k], cal.spheres[k].outline, h.at, &P);
-        dirs.push_back(L);
-        points.push_back(P);
-        sum += L;
-      }
-      light.direction = glm::normalize(sum);
-      for (size_t a = 0; a < dirs.size(); ++a)
-        for (size_t b = a + 1; b < dirs.size(); ++b)
-          light.direction_spread_deg =
-              std::max(light.direction_spread_deg, angle_deg(dirs[a], dirs[b]));
-      if (positions) {
-        // Least squares: the point nearest every ray P + s L.
-        glm::dmat3 A(0.0);
-        glm::dvec3 b(0.0);
-        for (size_t k = 0; k < dirs.size(); ++k) {
-          const glm::dmat3 M = glm::dmat3(1.0) - glm::outerProduct(dirs[k], dirs[k]);
-          A += M;
-          b += M * points[k];
-        }
-        double spread = 0;
+        light.direction = glm::normalize(sum);
         for (size_t a = 0; a < dirs.size(); ++a)
-          for (size_t c = a + 1; c < dirs.size(); ++c)
-            spread = std::max(spread, angle_deg(dirs[a], dirs[c]));
-        if (spread < 0.5) {
-          const std::string why = "the spheres' reflected rays are parallel (" +
-                                  std::to_string(spread) + " degrees apart): no position";
-          if (o.skip_bad)
-            reject(i, why);
-          else
-            fail(make_error(names[i], "", why));
-          return;
+          for (size_t b = a + 1; b < dirs.size(); ++b)
+            light.direction_spread_deg =
+                std::max(light.direction_spread_deg, angle_deg(dirs[a], dirs[b]));
+        if (positions) {
+          // Least squares: the point nearest every ray P + s L.
+          glm::dmat3 A(0.0);
+          glm::dvec3 b(0.0);
+          for (size_t k = 0; k < dirs.size(); ++k) {
+            const glm::dmat3 M = glm::dmat3(1.0) - glm::outerProduct(dirs[k], dirs[k]);
+            A += M;
+            b += M * points[k];
+          }
+          double spread = 0;
+          for (size_t a = 0; a < dirs.size(); ++a)
+            for (size_t c = a + 1; c < dirs.size(); ++c)
+              spread = std::max(spread, angle_deg(dirs[a], dirs[c]));
+          if (spread < 0.5) {
+            const std::string why = "the spheres' reflected rays are parallel (" +
+                                    std::to_string(spread) + " degrees apart): no position";
+            if (o.skip_bad)
+              reject(i, why);
+            else
+              fail(i, make_error(names[i], "", why));
+            return;
+          }
+          const glm::dvec3 X = glm::inverse(A) * b;
+          double ss = 0;
+          for (size_t k = 0; k < dirs.size(); ++k) {
+            const glm::dvec3 d =
+                (glm::dmat3(1.0) - glm::outerProduct(dirs[k], dirs[k])) * (X - points[k]);
+            ss += glm::dot(d, d);
+          }
+          light.position = X;
+          light.residual_m = std::sqrt(ss / double(dirs.size()));
         }
-        const glm::dvec3 X = glm::inverse(A) * b;
-        double ss = 0;
-        for (size_t k = 0; k < dirs.size(); ++k) {
-          const glm::dvec3 d =
-              (glm::dmat3(1.0) - glm::outerProduct(dirs[k], dirs[k])) * (X - points[k]);
-          ss += glm::dot(d, d);
-        }
-        light.position = X;
-        light.residual_m = std::sqrt(ss / double(dirs.size()));
-      }
-      lights[i] = std::move(light);
+        lights[i] = std::move(light);
+      });
     });
   }
   if (!failure) return failure.error();
   {
+    // The survey's sums (kept: its photographs were not read again), and pass 2's.
     std::vector<double> sum(size_t(W) * H * 3, 0.0);
     int n = 0;
+    if (keep_survey) {
+      for (size_t p = 0; p < sum.size(); ++p) sum[p] = total.rgb[p];
+      n = total.n;
+    }
     mean_sums.combine_each([&](const MeanSums& m) {
       for (size_t p = 0; p < sum.size(); ++p) sum[p] += m.rgb[p];
       n += m.n;
@@ -818,11 +911,11 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   for (size_t k = 0; k < cal.spheres.size(); ++k) {
     std::vector<double> sizes;
     for (const auto& l : lights)
-      if (l) sizes.push_back(l->highlight_pixels[k]);
+      if (l && l->highlights[k]) sizes.push_back(l->highlight_pixels[k]);
     if (sizes.size() < 5) continue;
     const double typical = median(sizes);
     for (size_t i = 0; i < count; ++i) {
-      if (!lights[i]) continue;
+      if (!lights[i] || !lights[i]->highlights[k]) continue;
       const int px = lights[i]->highlight_pixels[k];
       if (px <= 2.5 * typical && px >= typical / 2.5) continue;
       const std::string why = "sphere " + std::to_string(k + 1) + ": the highlight covers " +
@@ -901,6 +994,11 @@ Expected<Calibration> calibrate(const std::vector<fs::path>& photos, const Calib
         *storage = std::move(*img);
         return storage;
       },
+      [&](size_t i) -> Expected<std::pair<int, int>> {
+        auto h = lightfield::read_image_header(photos[i]);
+        if (!h) return h.error();
+        return std::pair{h->width, h->height};
+      },
       o);
 }
 
@@ -910,6 +1008,9 @@ Expected<Calibration> calibrate_images(const std::vector<Image>& images,
   if (names.size() != images.size()) return Error{"calibrate: one name per image"};
   return run(
       images.size(), names, [&](size_t i, Image*) -> Expected<const Image*> { return &images[i]; },
+      [&](size_t i) -> Expected<std::pair<int, int>> {
+        return std::pair{images[i].width, images[i].height};
+      },
       o);
 }
 

@@ -9,6 +9,7 @@
 #include <ctime>
 #include <map>
 #include <mutex>
+#include <set>
 #include <sstream>
 
 #include "vlight/capture/plan.h"
@@ -34,6 +35,22 @@ Status IngestOptions::check() const {
   if (max_size < 0 || max_size > kMaxImageDimension)
     return Error{"max-size: must be in 0.." + std::to_string(kMaxImageDimension)};
   if (max_pixels < 1) return Error{"max-pixels: must be >= 1"};
+  // Lights given in code get the checks a light file's rows get.
+  if (lights.size() > size_t(kMaxLights))
+    return Error{"lights: more than " + std::to_string(kMaxLights)};
+  std::set<std::string> files;
+  for (size_t i = 0; i < lights.size(); ++i) {
+    const std::string where = "lights[" + std::to_string(i) + "]";
+    const glm::dvec3& c = lights[i].coord;
+    if (!std::isfinite(c.x) || !std::isfinite(c.y) || !std::isfinite(c.z) ||
+        std::abs(c.x) > kMaxCoordinateM || std::abs(c.y) > kMaxCoordinateM ||
+        std::abs(c.z) > kMaxCoordinateM)
+      return Error{where + ": not a finite coordinate within the limit"};
+    if (lights_directional && std::abs(glm::length(c) - 1) > 1e-6)
+      return Error{where + ": not a unit direction"};
+    if (lights[i].file.empty() || !files.insert(lights[i].file).second)
+      return Error{where + ": file '" + lights[i].file + "' empty or given twice"};
+  }
   return {};
 }
 
@@ -401,10 +418,20 @@ Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destinatio
   // 6. The package.
   lightfield::Manifest m;
   m.camera = lightfield::Camera::from_fov(out_w, out_h, 30.0);
+  if (o.camera) {  // the camera the lights were found with
+    if (o.camera->width != out_w || o.camera->height != out_h)
+      return failed("camera: " + std::to_string(o.camera->width) + "x" +
+                    std::to_string(o.camera->height) + ", the package's images are " +
+                    std::to_string(out_w) + "x" + std::to_string(out_h) +
+                    " (--crop and --max-size change their size)");
+    m.camera = *o.camera;
+  }
   if (directional) {
     m.domain.kind = lightfield::DomainKind::kDirectional;
-    m.domain.object_center = glm::dvec3(0.0);
-    m.camera.rig_to_camera[3][2] = 1.0;  // camera 1 m in front of the object, looking at it
+    if (!o.camera) {
+      m.domain.object_center = glm::dvec3(0.0);
+      m.camera.rig_to_camera[3][2] = 1.0;  // camera 1 m in front of the object, looking at it
+    }
   }
   std::vector<int> used;
   double mean_z = 0;

@@ -133,6 +133,17 @@ TEST_F(Cli, CaptureCalibrateWritesLightsIngestReads) {
   auto pkg = lightfield::Package::open(path("cal2.vlight"));
   ASSERT_TRUE(pkg.ok()) << pkg.message();
   EXPECT_EQ(pkg->manifest().domain.kind, lightfield::DomainKind::kDirectional);
+  auto lp_pkg = lightfield::Package::open(path("cal.vlight"));  // the same lights as via the .lp
+  ASSERT_TRUE(lp_pkg.ok()) << lp_pkg.message();
+  ASSERT_EQ(pkg->size(), 6);
+  for (int i = 0; i < 6; ++i)
+    EXPECT_LT(glm::length(pkg->manifest().lights[size_t(i)].direction -
+                          lp_pkg->manifest().lights[size_t(i)].direction),
+              1e-9);
+  // --sphere takes one value: the folder after it stays the folder.
+  CliRun given = vlight("capture calibrate --sphere 47.3,39.6,20 " + photos + " -q -o " +
+                        path("g.lp").string());
+  EXPECT_EQ(given.status, 0) << given.err;
   // Positions need the sphere's radius, a camera and two spheres: said before any work.
   CliRun csv = vlight("capture calibrate " + photos + " -o " + path("l.csv").string());
   EXPECT_EQ(csv.status, 2);

@@ -93,6 +93,8 @@ TEST(Calibrate, DirectionsFromOneSphereOnTheDome) {
       cal->spheres[0].outline.radius, cal->spheres[0].edge_rms_px, err.size(), med, worst);
   EXPECT_LE(med, 0.3);
   EXPECT_LE(worst, 1.0);
+  EXPECT_GE(cal->lights.size(), 45u);  // 4 of 49 shadowed by the relief, each with its reason
+  EXPECT_EQ(cal->lights.size() + cal->rejected.size(), 49u);
 }
 
 TEST(Calibrate, PositionsFromTwoSpheresUnderThePapersPlan) {
@@ -123,6 +125,7 @@ TEST(Calibrate, PositionsFromTwoSpheresUnderThePapersPlan) {
   const double med = median(err), worst = *std::max_element(err.begin(), err.end());
   std::printf("planar: %zu lights, median %.4f m, worst %.4f m; plane z %.4f, rms %.4f\n",
               err.size(), med, worst, cal->plane->distance_m, cal->plane->rms_m);
+  EXPECT_EQ(cal->lights.size(), 128u);  // none rejected
   EXPECT_LE(med, 0.01);
   EXPECT_LE(worst, 0.03);
   EXPECT_LE(std::abs(cal->plane->distance_m), 0.01);  // the plan's plane is Z = 0

@@ -6,6 +6,7 @@
 
 #include "test_support.h"
 #include "vlight/capture/calibrate.h"
+#include "vlight/interop/lp.h"
 #include "vlight/lightfield/image.h"
 
 namespace vlight::capture {
@@ -70,9 +71,11 @@ TEST(CalibrateUnit, FindsTheSphereAndItsHighlights) {
     const glm::dvec2 h = *cal->lights[size_t(k)].highlights[0];
     EXPECT_NEAR(h.x, 47.3 + 8 * std::cos(a), 0.02) << k;
     EXPECT_NEAR(h.y, 39.6 + 8 * std::sin(a), 0.02) << k;
-    // Orthographic: the normal at 0.4 r from the centre, the light twice as far from the view.
-    const double tilt = std::asin(0.4), light = 2 * tilt;
-    EXPECT_NEAR(std::acos(-cal->lights[size_t(k)].direction.z), light, 0.01) << k;
+    // Orthographic: the normal at 0.4 r from the centre, the light its mirror image of the view
+    // (towards the camera, -z).
+    const glm::dvec3 n(0.4 * std::cos(a), 0.4 * std::sin(a), -std::sqrt(1 - 0.16)), v(0, 0, -1);
+    const glm::dvec3 want = 2 * glm::dot(n, v) * n - v, got = cal->lights[size_t(k)].direction;
+    EXPECT_LT(glm::length(got - want), 0.01) << k;  // the drawn radius to 0.1 px: 0.4-0.6 degrees
   }
 }
 
@@ -118,6 +121,28 @@ TEST(CalibrateUnit, BadInputIsNamed) {
   cal = calibrate_images(images, names(6), quiet());
   ASSERT_FALSE(cal.ok());
   EXPECT_EQ(cal.message(), "p4.png: sphere 1: two highlights (ambiguous)");
+  // With skip_bad, a bad photograph first in name order is left out too (and the others keep
+  // their size, the most common one).
+  images = ring(6, 96, 80, 47.3, 39.6, 20.0);
+  images[0] = photo(90, 80, 47.3, 39.6, 20.0, 50, 40);
+  cal = calibrate_images(images, names(6), skip);
+  ASSERT_TRUE(cal.ok()) << cal.message();
+  EXPECT_EQ(cal->lights.size(), 5u);
+  ASSERT_EQ(cal->rejected.size(), 1u);
+  EXPECT_EQ(cal->rejected[0].file, "p0.png");
+  // Of two bad photographs, the first in name order is the one named, every time.
+  images = ring(8, 96, 80, 47.3, 39.6, 20.0);
+  images[3] = images[6] = photo(96, 80, 47.3, 39.6, 20.0, -1, -1);
+  for (int run = 0; run < 4; ++run) {
+    cal = calibrate_images(images, names(8), quiet());
+    ASSERT_FALSE(cal.ok());
+    EXPECT_EQ(cal.message(), "p3.png: sphere 1: no highlight");
+  }
+  // A given outline far from any sphere is refused, not "refined" somewhere else.
+  given.spheres = {{{30.0, 30.0}, 8.0}};
+  cal = calibrate_images(ring(6, 96, 80, 60.0, 40.0, 20.0), names(6), given);
+  ASSERT_FALSE(cal.ok());
+  EXPECT_NE(cal.message().find("no clear outline near"), std::string::npos) << cal.message();
   // No photographs; a folder without any.
   EXPECT_FALSE(calibrate_images({}, {}, quiet()).ok());
   test::TempDir dir;
@@ -132,6 +157,14 @@ TEST(CalibrateUnit, WritesWhatIngestReads) {
   ASSERT_TRUE(cal.ok()) << cal.message();
   test::TempDir dir;
   ASSERT_TRUE(write_calibration(dir / "l.lp", *cal).ok());
+  auto lp = interop::read_lp(dir / "l.lp", false);  // what ingest --lp reads
+  ASSERT_TRUE(lp.ok()) << lp.message();
+  ASSERT_EQ(lp->entries.size(), 6u);
+  for (size_t i = 0; i < 6; ++i) {
+    EXPECT_EQ(lp->entries[i].file, cal->lights[i].file);
+    EXPECT_LT(glm::length(interop::rti_to_rig(lp->entries[i].direction) - cal->lights[i].direction),
+              1e-9);
+  }
   auto csv = write_calibration(dir / "l.csv", *cal);  // directions only: no positions
   ASSERT_FALSE(csv.ok());
   EXPECT_NE(csv.message().find("positions need two spheres"), std::string::npos);

@@ -17,6 +17,7 @@
 
 #include "vlight/lightfield/expected.h"
 #include "vlight/lightfield/limits.h"
+#include "vlight/lightfield/types.h"
 
 namespace vlight::capture {
 
@@ -36,12 +37,15 @@ struct IngestOptions {
   std::vector<Light> lights;
   bool lights_directional = false;
   std::string lights_source = "calibrated";  // what the manifest names as the capture plan
-  std::string colorspace = "srgb";           // of the photographs: srgb, linear, or an OCIO space
-  std::filesystem::path ocio_config;         // for other spaces; empty = $OCIO
-  std::filesystem::path ambient;             // dark frame / ambient photograph: subtracted and kept
-  bool normalize_exposure = false;           // scale by EXIF exposure time x ISO / f-number^2
-  std::optional<std::array<int, 4>> crop;    // x, y, width, height in photograph pixels
-  int max_size = 0;                          // longest side after cropping; 0 = keep
+  // The camera (intrinsics, rig_to_camera) the lights were found with, for the manifest (and the
+  // photographs' size after cropping and resizing must be its); none = a 30-degree default.
+  std::optional<lightfield::Camera> camera;
+  std::string colorspace = "srgb";         // of the photographs: srgb, linear, or an OCIO space
+  std::filesystem::path ocio_config;       // for other spaces; empty = $OCIO
+  std::filesystem::path ambient;           // dark frame / ambient photograph: subtracted and kept
+  bool normalize_exposure = false;         // scale by EXIF exposure time x ISO / f-number^2
+  std::optional<std::array<int, 4>> crop;  // x, y, width, height in photograph pixels
+  int max_size = 0;                        // longest side after cropping; 0 = keep
   bool skip_bad = false;
   int64_t max_pixels = kMaxImagePixels;  // declared size limit, checked before decoding
   bool progress = true;
