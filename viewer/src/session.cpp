@@ -621,8 +621,10 @@ Expected<bool> ViewerSession::step() {
   relighter->set_ambient_t(rep.ambient_t);
   // Loads matter only to a last frame that used stand-ins or waited for the ambient view.
   const bool filling_in = !rep.info.stand_ins.empty() || rep.info.ambient_pending;
-  FrameKey key{light,      im.shown_method, rep.ambient_t,
-               rep.layers, rep.loaded,      im.package->ambient_loaded()};
+  // Loads so far (not the images held: within a budget a load evicts one, and a frame with
+  // stand-ins must be redrawn when the image it lacked arrives though the count stays).
+  FrameKey key{light,      im.shown_method,      rep.ambient_t,
+               rep.layers, int(im.loaded_count), im.package->ambient_loaded()};
   const auto now = std::chrono::steady_clock::now();
   const bool same = im.last_key && im.last_key->same(key, filling_in);
   if (same) {  // nothing new, unless a student's frame of a light now still for kStillMs
