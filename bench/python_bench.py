@@ -13,6 +13,7 @@ it synthesises the sample package at 1920 x 1080 into --cache (once; about a min
 import argparse
 import os
 import statistics
+import tempfile
 import time
 
 import numpy as np
@@ -32,7 +33,8 @@ def median_ms(fn, runs):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--package")
-    ap.add_argument("--cache", default="/tmp/vlight-bench/sample-1080p.vlight")
+    ap.add_argument("--cache",
+                    default=os.path.join(tempfile.gettempdir(), "vlight-bench", "sample-1080p.vlight"))
     ap.add_argument("--methods", default="nearest,delaunay,knn:4,kernel:24,ptm")
     ap.add_argument("--runs", type=int, default=60)
     args = ap.parse_args()

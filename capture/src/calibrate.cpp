@@ -16,6 +16,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "vlight/capture/ingest.h"
 #include "vlight/interop/lp.h"
 #include "vlight/lightfield/file_io.h"
 #include "vlight/lightfield/progress.h"
@@ -637,6 +638,18 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   tbb::task_arena arena(
       int(std::clamp<size_t>((size_t(4) << 30) / std::max<size_t>(per_thread, 1), 1,
                              size_t(tbb::this_task_arena::max_concurrency()))));
+  // Photograph i, read and of the photographs' size; null when it is rejected or the run fails.
+  auto usable = [&](size_t i, Image* storage) -> const Image* {
+    Expected<const Image*> img = photo(i, storage);
+    if (!img) {
+      if (o.skip_bad)
+        reject(i, img.message());
+      else
+        fail(i, img.error());
+      return nullptr;
+    }
+    return same_size(i, **img) ? *img : nullptr;
+  };
   // The survey's luminance is kept for pass 2 (which then reads only the other photographs) when
   // it fits in 1 GiB.
   const bool keep_survey = survey.size() * size_t(W) * H * sizeof(float) <= (size_t(1) << 30);
@@ -657,21 +670,14 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
         const size_t i = survey[si];
         if (i > failed_at || bad[i]) return progress.advance();
         Image storage;
-        Expected<const Image*> img = photo(i, &storage);
+        const Image* img = usable(i, &storage);
         progress.advance();
-        if (!img) {
-          if (o.skip_bad)
-            reject(i, img.message());
-          else
-            fail(i, img.error());
-          return;
-        }
-        if (!same_size(i, **img)) return;
-        if (keep_survey) survey_planes[si] = luminance_plane(**img);
+        if (!img) return;
+        if (keep_survey) survey_planes[si] = luminance_plane(*img);
         Sums& s = sums.local();
         ++s.n;
-        const int c = (*img)->channels;
-        const float* pixels = (*img)->pixels.data();
+        const int c = img->channels;
+        const float* pixels = img->pixels.data();
         for (size_t p = 0; p < size_t(W) * H; ++p) {
           const float* px = pixels + p * c;
           for (int k = 0; k < 3; ++k) {
@@ -790,21 +796,14 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
           progress.advance();
         } else {
           Image storage;
-          Expected<const Image*> img = photo(i, &storage);
+          const Image* img = usable(i, &storage);
           progress.advance();
-          if (!img) {
-            if (o.skip_bad)
-              reject(i, img.message());
-            else
-              fail(i, img.error());
-            return;
-          }
-          if (!same_size(i, **img)) return;
+          if (!img) return;
           {  // the mean of every photograph, for the check drawing
             MeanSums& m = mean_sums.local();
             ++m.n;
-            const int c = (*img)->channels;
-            const float* pixels = (*img)->pixels.data();
+            const int c = img->channels;
+            const float* pixels = img->pixels.data();
             for (size_t p = 0; p < size_t(W) * H; ++p)
               for (int k = 0; k < 3; ++k) {
                 const float v = pixels[p * c + std::min(k, c - 1)];
@@ -814,7 +813,7 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
           // The luminance around the spheres only, into this thread's plane.
           Plane& local = planes.local();
           if (local.v.empty()) local = Plane{W, H, std::vector<float>(size_t(W) * H)};
-          for (const SphereFit& sf : cal.spheres) fill_luminance(**img, sf.outline, &local);
+          for (const SphereFit& sf : cal.spheres) fill_luminance(*img, sf.outline, &local);
           y = &local;
         }
         CalibratedLight light;
@@ -960,15 +959,6 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   return cal;
 }
 
-bool is_image(const fs::path& p) {
-  static const char* kExt[] = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".exr", ".hdr", ".bmp",
-                               ".tga", ".webp", ".ppm", ".pgm", ".dpx",  ".jp2", ".cr2", ".cr3",
-                               ".nef", ".arw",  ".dng", ".raf", ".orf",  ".rw2", ".pef", ".srw"};
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), ::tolower);
-  return std::find(std::begin(kExt), std::end(kExt), e) != std::end(kExt);
-}
-
 }  // namespace
 
 Expected<std::vector<fs::path>> list_photographs(const fs::path& folder) {
@@ -976,7 +966,7 @@ Expected<std::vector<fs::path>> list_photographs(const fs::path& folder) {
   if (!fs::is_directory(folder, ec)) return make_error(folder.string(), "", "is not a folder");
   std::vector<fs::path> files;
   for (const auto& e : fs::directory_iterator(folder, ec))
-    if (e.is_regular_file() && is_image(e.path())) files.push_back(e.path());
+    if (e.is_regular_file() && is_image_file(e.path())) files.push_back(e.path());
   if (ec) return make_error(folder.string(), "", ec.message());
   std::sort(files.begin(), files.end());
   if (files.empty()) return make_error(folder.string(), "", "holds no photographs");

@@ -62,15 +62,6 @@ struct Source {
   glm::dvec3 coord;  // rig frame: a position (planar) or a unit direction (directional)
 };
 
-bool is_image_file(const fs::path& p) {
-  static const char* kExt[] = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".exr", ".hdr", ".bmp",
-                               ".tga", ".webp", ".ppm", ".pgm", ".dpx",  ".jp2", ".cr2", ".cr3",
-                               ".nef", ".arw",  ".dng", ".raf", ".orf",  ".rw2", ".pef", ".srw"};
-  std::string e = p.extension().string();
-  std::transform(e.begin(), e.end(), e.begin(), ::tolower);
-  return std::find(std::begin(kExt), std::end(kExt), e) != std::end(kExt);
-}
-
 fs::path resolve(const fs::path& folder, const std::string& name) {
   fs::path p(name);
   return p.is_absolute() ? p : folder / p;
@@ -191,6 +182,15 @@ std::string source_key(const fs::path& p, const std::string& signature) {
 }
 
 }  // namespace
+
+bool is_image_file(const fs::path& p) {
+  static const char* kExt[] = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".exr", ".hdr", ".bmp",
+                               ".tga", ".webp", ".ppm", ".pgm", ".dpx",  ".jp2", ".cr2", ".cr3",
+                               ".nef", ".arw",  ".dng", ".raf", ".orf",  ".rw2", ".pef", ".srw"};
+  std::string e = p.extension().string();
+  std::transform(e.begin(), e.end(), e.begin(), ::tolower);
+  return std::find(std::begin(kExt), std::end(kExt), e) != std::end(kExt);
+}
 
 Expected<IngestReport> ingest(const IngestOptions& o, const fs::path& destination) {
   if (Status s = o.check(); !s) return s.error();

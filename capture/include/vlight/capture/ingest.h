@@ -63,6 +63,10 @@ struct IngestReport {
   std::vector<std::string> warnings;  // from the light file, EXIF, ...
 };
 
+// Whether a file is a photograph ingest and calibrate read, by its extension (the formats
+// OpenImageIO reads: JPEG, PNG, TIFF, EXR, camera raw, ...).
+bool is_image_file(const std::filesystem::path& file);
+
 Expected<IngestReport> ingest(const IngestOptions& options,
                               const std::filesystem::path& destination);
 
