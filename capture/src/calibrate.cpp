@@ -1,6 +1,7 @@
 // Light calibration from reflective spheres (calibrate.h).
 #include "vlight/capture/calibrate.h"
 
+#include <sys/mman.h>
 #include <tbb/combinable.h>
 #include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
@@ -12,6 +13,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -61,18 +63,36 @@ Plane luminance_plane(const Image& img) {
   return p;
 }
 
+// The pixels of a plane of `width` x `height` in the bounding box of the sphere `o`, and a
+// pixel around: x0..x1, y0..y1 inclusive.
+struct Box {
+  int x0, x1, y0, y1;
+};
+Box sphere_box(const SphereOutline& o, int width, int height) {
+  return {std::max(0, int(std::floor(o.center.x - o.radius)) - 1),
+          std::min(width - 1, int(std::ceil(o.center.x + o.radius)) + 1),
+          std::max(0, int(std::floor(o.center.y - o.radius)) - 1),
+          std::min(height - 1, int(std::ceil(o.center.y + o.radius)) + 1)};
+}
+
 // The luminance of `img` in the bounding box of the sphere `o` into `plane` (of its size).
 void fill_luminance(const Image& img, const SphereOutline& o, Plane* plane) {
-  const int x0 = std::max(0, int(std::floor(o.center.x - o.radius)) - 1),
-            x1 = std::min(img.width - 1, int(std::ceil(o.center.x + o.radius)) + 1);
-  const int y0 = std::max(0, int(std::floor(o.center.y - o.radius)) - 1),
-            y1 = std::min(img.height - 1, int(std::ceil(o.center.y + o.radius)) + 1);
-  for (int j = y0; j <= y1; ++j)
-    for (int i = x0; i <= x1; ++i) {
+  const Box b = sphere_box(o, img.width, img.height);
+  for (int j = b.y0; j <= b.y1; ++j)
+    for (int i = b.x0; i <= b.x1; ++i) {
       const float y =
           luminance(&img.pixels[(size_t(j) * img.width + i) * img.channels], img.channels);
       plane->v[size_t(j) * img.width + i] = std::isfinite(y) ? std::max(y, 0.0f) : 0.0f;
     }
+}
+
+// The same from a kept half-float luminance plane of `plane`'s size.
+void fill_luminance(const uint16_t* kept, const SphereOutline& o, Plane* plane) {
+  const Box b = sphere_box(o, plane->width, plane->height);
+  for (int j = b.y0; j <= b.y1; ++j) {
+    const size_t at = size_t(j) * plane->width + size_t(b.x0);
+    lightfield::half_to_float(kept + at, size_t(b.x1 - b.x0 + 1), plane->v.data() + at);
+  }
 }
 
 // Kasa's algebraic circle fit, then the points farther than 3 robust deviations dropped and
@@ -314,7 +334,7 @@ Highlight find_highlight(const Plane& y, const SphereOutline& o) {
   for (int j = y0; j <= y1; ++j)
     for (int i = x0; i <= x1; ++i)
       if (inside[size_t(j - y0) * bw + (i - x0)] && y.at(i, j) >= 0.998f * peak) ++at_peak;
-  if (at_peak > std::max<size_t>(25, values.size() / 100))
+  if (size_t(at_peak) > std::max<size_t>(25, values.size() / 100))
     return fail_with("the highlight is saturated over " + std::to_string(at_peak) + " pixels");
   // Blobs above the threshold (8-connected), by their weighted mass.
   std::vector<int> label(size_t(bw) * bh, -1);
@@ -444,8 +464,44 @@ double angle_deg(const glm::dvec3& a, const glm::dvec3& b) {
   return std::atan2(glm::length(glm::cross(a, b)), glm::dot(a, b)) * kRadToDeg;
 }
 
+// Memory for a large buffer written once (the kept survey): an anonymous mapping in huge pages
+// where the kernel gives them (madvise), so that writing it faults once per 2 MB rather than
+// per 4 KB page (65,000 faults for 64 photographs at 1920 x 1080: a tenth of a run, as much
+// again as writing it). Null data() when it cannot be had.
+class HugePages {
+ public:
+  explicit HugePages(size_t bytes) {
+    if (bytes == 0) return;
+    size_ = (bytes + kHuge - 1) / kHuge * kHuge;
+    void* p = ::mmap(nullptr, size_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+    if (p == MAP_FAILED) return;
+    ::madvise(p, size_, MADV_HUGEPAGE);  // advice: 4 KB pages when it is not taken
+    data_ = p;
+  }
+  ~HugePages() {
+    if (data_) ::munmap(data_, size_);
+  }
+  HugePages(const HugePages&) = delete;
+  HugePages& operator=(const HugePages&) = delete;
+  void* data() const { return data_; }
+
+ private:
+  static constexpr size_t kHuge = size_t(2) << 20;
+  void* data_ = nullptr;
+  size_t size_ = 0;
+};
+
+// Where a photograph read from a file goes: one per thread, reused from photograph to photograph
+// (at 1920 x 1080 a fresh 25 MB image and its file's bytes, page-faulted in and zeroed, cost a
+// third of the time per photograph). The loops that use them call nothing parallel, so a thread
+// never takes up another photograph while one is in its storage.
+struct PhotoStorage {
+  Image image;
+  std::vector<char> file_bytes;
+};
+
 // Photograph i: read into `storage` (files), or the caller's own image (memory), not copied.
-using Loader = std::function<Expected<const Image*>(size_t i, Image* storage)>;
+using Loader = std::function<Expected<const Image*>(size_t i, PhotoStorage* storage)>;
 
 // Finds the calibration spheres: Hough circles in the mean image, each refined from its edges,
 // kept when its outline is clear and the photographs' maximum shows a sharp highlight in it.
@@ -588,7 +644,7 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     if (!reference) return Error{names[0] + ": no photograph is readable"};
     while (!sizes[first_index] || *sizes[first_index] != *reference) ++first_index;
   }
-  Image first_storage;
+  PhotoStorage first_storage;
   const Image* first = nullptr;
   for (; first_index < count && !first; ++first_index) {
     auto read = load(first_index, &first_storage);
@@ -605,7 +661,7 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   cal.height = first->height;
   const std::string size_name = o.skip_bad ? "the photographs' " : "the first photograph's ";
   // Photograph i (the first is kept: it is read once).
-  auto photo = [&](size_t i, Image* storage) -> Expected<const Image*> {
+  auto photo = [&](size_t i, PhotoStorage* storage) -> Expected<const Image*> {
     return i == first_index ? Expected<const Image*>(first) : load(i, storage);
   };
   const int W = cal.width, H = cal.height;
@@ -620,6 +676,7 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   struct Sums {
     std::vector<float> rgb;
     std::vector<float> max;
+    std::vector<float> row;  // a row's luminance, on its way to the kept survey
     int n = 0;
   };
   auto same_size = [&](size_t i, const Image& img) -> bool {
@@ -639,7 +696,8 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
       int(std::clamp<size_t>((size_t(4) << 30) / std::max<size_t>(per_thread, 1), 1,
                              size_t(tbb::this_task_arena::max_concurrency()))));
   // Photograph i, read and of the photographs' size; null when it is rejected or the run fails.
-  auto usable = [&](size_t i, Image* storage) -> const Image* {
+  tbb::enumerable_thread_specific<PhotoStorage> storages;
+  auto usable = [&](size_t i, PhotoStorage* storage) -> const Image* {
     Expected<const Image*> img = photo(i, storage);
     if (!img) {
       if (o.skip_bad)
@@ -650,10 +708,14 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     }
     return same_size(i, **img) ? *img : nullptr;
   };
-  // The survey's luminance is kept for pass 2 (which then reads only the other photographs) when
-  // it fits in 1 GiB.
-  const bool keep_survey = survey.size() * size_t(W) * H * sizeof(float) <= (size_t(1) << 30);
-  std::vector<Plane> survey_planes(keep_survey ? survey.size() : 0);
+  // The survey's luminance is kept for pass 2 (which then reads only the other photographs), as
+  // half floats (no wider than the photographs, most often), when it fits in 1 GiB and every
+  // value fits a half; else pass 2 reads the surveyed photographs again.
+  bool keep_survey = survey.size() * size_t(W) * H * sizeof(uint16_t) <= (size_t(1) << 30);
+  HugePages survey_memory(keep_survey ? survey.size() * size_t(W) * H * sizeof(uint16_t) : 0);
+  keep_survey = keep_survey && survey_memory.data();
+  std::vector<uint16_t*> survey_luminance(survey.size(), nullptr);  // set once written
+  std::atomic<bool> survey_beyond_half{false};
   std::vector<int> survey_slot(count, -1);
   if (keep_survey)
     for (size_t si = 0; si < survey.size(); ++si) survey_slot[survey[si]] = int(si);
@@ -661,6 +723,7 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     Sums s;
     s.rgb.assign(size_t(W) * H * 3, 0.0f);
     s.max.assign(size_t(W) * H, 0.0f);
+    s.row.resize(size_t(W));
     return s;
   });
   {
@@ -669,26 +732,44 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
       tbb::parallel_for(size_t(0), survey.size(), [&](size_t si) {
         const size_t i = survey[si];
         if (i > failed_at || bad[i]) return progress.advance();
-        Image storage;
-        const Image* img = usable(i, &storage);
+        const Image* img = usable(i, &storages.local());
         progress.advance();
         if (!img) return;
-        if (keep_survey) survey_planes[si] = luminance_plane(*img);
+        uint16_t* kept = nullptr;
+        if (keep_survey)  // every value is written below
+          kept = survey_luminance[si] =
+              static_cast<uint16_t*>(survey_memory.data()) + si * size_t(W) * H;
         Sums& s = sums.local();
         ++s.n;
         const int c = img->channels;
-        const float* pixels = img->pixels.data();
-        for (size_t p = 0; p < size_t(W) * H; ++p) {
-          const float* px = pixels + p * c;
-          for (int k = 0; k < 3; ++k) {
-            const float v = px[std::min(k, c - 1)];
-            s.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+        for (int y = 0; y < H; ++y) {
+          const size_t row = size_t(y) * W;
+          const float* pixels = img->pixels.data() + row * c;
+          float brightest = 0.0f;
+          for (int x = 0; x < W; ++x) {
+            const float* px = pixels + size_t(x) * c;
+            const size_t p = row + size_t(x);
+            for (int k = 0; k < 3; ++k) {
+              const float v = px[std::min(k, c - 1)];
+              s.rgb[p * 3 + k] += std::isfinite(v) ? v : 0.0f;
+            }
+            const float lum = luminance(px, c);
+            const float clean = std::isfinite(lum) ? std::max(lum, 0.0f) : 0.0f;
+            s.max[p] = std::max(s.max[p], clean);
+            s.row[size_t(x)] = clean;
+            brightest = std::max(brightest, clean);
           }
-          const float y = luminance(px, c);
-          if (std::isfinite(y)) s.max[p] = std::max(s.max[p], y);
+          if (!kept) continue;
+          if (brightest > 65504.0f) survey_beyond_half = true;
+          lightfield::float_to_half(s.row.data(), size_t(W), kept + row);
         }
       });
     });
+  }
+  if (survey_beyond_half) {
+    keep_survey = false;
+    survey_luminance.assign(survey.size(), nullptr);
+    std::fill(survey_slot.begin(), survey_slot.end(), -1);
   }
   if (!failure) return failure.error();
   Sums total;
@@ -713,8 +794,7 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     for (size_t i :
          {survey[0], survey[survey.size() / 3], survey[2 * survey.size() / 3], survey.back()}) {
       if (bad[i] || (!samples.empty() && i == 0)) continue;
-      Image storage;
-      auto img = photo(i, &storage);
+      auto img = photo(i, &storages.local());
       if (img && (*img)->width == W && (*img)->height == H)
         samples.push_back(luminance_plane(**img));
     }
@@ -791,12 +871,16 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
       tbb::parallel_for(size_t(0), count, [&](size_t i) {
         if (i > failed_at || bad[i]) return progress.advance();
         const Plane* y = nullptr;
-        if (survey_slot[i] >= 0) {  // surveyed: its luminance is at hand, its mean counted
-          y = &survey_planes[size_t(survey_slot[i])];
+        Plane& local = planes.local();
+        if (local.v.empty()) local = Plane{W, H, std::vector<float>(size_t(W) * H)};
+        const uint16_t* kept =
+            survey_slot[i] >= 0 ? survey_luminance[size_t(survey_slot[i])] : nullptr;
+        if (kept) {  // surveyed: its luminance is at hand, its mean counted
+          for (const SphereFit& sf : cal.spheres) fill_luminance(kept, sf.outline, &local);
+          y = &local;
           progress.advance();
         } else {
-          Image storage;
-          const Image* img = usable(i, &storage);
+          const Image* img = usable(i, &storages.local());
           progress.advance();
           if (!img) return;
           {  // the mean of every photograph, for the check drawing
@@ -811,8 +895,6 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
               }
           }
           // The luminance around the spheres only, into this thread's plane.
-          Plane& local = planes.local();
-          if (local.v.empty()) local = Plane{W, H, std::vector<float>(size_t(W) * H)};
           for (const SphereFit& sf : cal.spheres) fill_luminance(*img, sf.outline, &local);
           y = &local;
         }
@@ -978,11 +1060,12 @@ Expected<Calibration> calibrate(const std::vector<fs::path>& photos, const Calib
   for (const auto& p : photos) names.push_back(p.filename().string());
   return run(
       photos.size(), names,
-      [&](size_t i, Image* storage) -> Expected<const Image*> {
-        auto img = lightfield::read_image(photos[i], o.max_pixels);
-        if (!img) return img.error();
-        *storage = std::move(*img);
-        return storage;
+      [&](size_t i, PhotoStorage* storage) -> Expected<const Image*> {
+        if (Status s = lightfield::read_image_into(photos[i], o.max_pixels, &storage->image,
+                                                   &storage->file_bytes);
+            !s)
+          return s.error();
+        return &storage->image;
       },
       [&](size_t i) -> Expected<std::pair<int, int>> {
         auto h = lightfield::read_image_header(photos[i]);
@@ -997,7 +1080,8 @@ Expected<Calibration> calibrate_images(const std::vector<Image>& images,
                                        const CalibrateOptions& o) {
   if (names.size() != images.size()) return Error{"calibrate: one name per image"};
   return run(
-      images.size(), names, [&](size_t i, Image*) -> Expected<const Image*> { return &images[i]; },
+      images.size(), names,
+      [&](size_t i, PhotoStorage*) -> Expected<const Image*> { return &images[i]; },
       [&](size_t i) -> Expected<std::pair<int, int>> {
         return std::pair{images[i].width, images[i].height};
       },

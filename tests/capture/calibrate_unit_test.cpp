@@ -79,6 +79,27 @@ TEST(CalibrateUnit, FindsTheSphereAndItsHighlights) {
   }
 }
 
+// The survey keeps its photographs' luminance as half floats; photographs brighter than a half
+// holds (a float EXR scaled by 10^5) are read again instead: the same highlights, as accurate.
+TEST(CalibrateUnit, PhotographsBeyondTheHalfRangeGiveTheSameHighlights) {
+  const auto images = ring(8, 96, 80, 47.3, 39.6, 20.0);
+  auto bright = images;
+  for (Image& img : bright)
+    for (float& v : img.pixels) v *= 1e5f;
+  auto a = calibrate_images(images, names(8), quiet());
+  auto b = calibrate_images(bright, names(8), quiet());
+  ASSERT_TRUE(a.ok()) << a.message();
+  ASSERT_TRUE(b.ok()) << b.message();
+  ASSERT_EQ(b->lights.size(), 8u);
+  for (size_t k = 0; k < 8; ++k) {
+    const double an = 2 * M_PI * double(k) / 8;
+    const glm::dvec2 want(47.3 + 8 * std::cos(an), 39.6 + 8 * std::sin(an));
+    EXPECT_LT(glm::length(*b->lights[k].highlights[0] - want), 0.02) << k;
+    EXPECT_LT(glm::length(*a->lights[k].highlights[0] - *b->lights[k].highlights[0]), 1e-3) << k;
+  }
+  EXPECT_NEAR(b->mean.pixels[0], 1e5f * a->mean.pixels[0], 1e5f * a->mean.pixels[0] * 1e-4f);
+}
+
 TEST(CalibrateUnit, BadInputIsNamed) {
   auto images = ring(6, 96, 80, 47.3, 39.6, 20.0);
   // A photograph without a highlight: an error naming it, or with skip_bad, left out.

@@ -20,6 +20,6 @@ vlight_add_test(lightfield_tests
   LABELS unit)
 # The same kernel tests on the portable (non-AVX2) code paths.
 add_test(NAME lightfield_portable_kernels
-  COMMAND lightfield_tests --gtest_filter=Blend*:FrameDriver*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*:LightSpace*:NeuralModel*:DisplayTransform.Rgba8*)
+  COMMAND lightfield_tests --gtest_filter=Blend*:ExrFile*:FrameDriver*:Spot*:Relighter*:Half*:ReflectanceModel*:Nearfield*:LightSpace*:NeuralModel*:DisplayTransform.Rgba8*)
 set_tests_properties(lightfield_portable_kernels PROPERTIES
   ENVIRONMENT VLIGHT_PORTABLE_KERNELS=1 LABELS unit TIMEOUT 300)

@@ -8,7 +8,9 @@
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <fstream>
+#include <limits>
 #include <random>
 
 #include "lightfield_fixtures.h"
@@ -88,6 +90,47 @@ TEST(ExrFile, WhatItWritesAndReadsAgreesWithOpenImageIO) {
   EXPECT_FALSE(decode_exr_pixels("named", bytes.data(), bytes.size(), *header, {"nope"},
                                  ExrType::kHalf, got.data())
                    .ok());
+}
+
+// The span conversions (F16C where the CPU has it; the test runs again under
+// VLIGHT_PORTABLE_KERNELS) agree with the scalar ones bit for bit: every half, and floats around
+// every rounding boundary, beyond the half range, subnormal, infinite and NaN.
+TEST(ExrFile, SpanConversionsAgreeWithTheScalarOnes) {
+  std::vector<uint16_t> halves(65536);
+  for (size_t i = 0; i < halves.size(); ++i) halves[i] = uint16_t(i);
+  std::vector<float> floats(halves.size() + 3);  // a tail that is not a multiple of 8
+  half_to_float(halves.data(), halves.size(), floats.data());
+  for (size_t i = 0; i < halves.size(); ++i) {
+    const float want = half_to_float(halves[i]);
+    if (std::isnan(want))
+      ASSERT_TRUE(std::isnan(floats[i])) << i;
+    else
+      ASSERT_EQ(floats[i], want) << i;
+  }
+  std::vector<float> in;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
+  for (uint32_t h = 0; h < 0x7c00; h += 7) {  // each half, halfway to the next, and just off
+    const float a = half_to_float(uint16_t(h)), b = half_to_float(uint16_t(h + 1));
+    for (float f :
+         {a, 0.5f * (a + b), std::nextafter(0.5f * (a + b), a), std::nextafter(0.5f * (a + b), b)})
+      in.insert(in.end(), {f, -f});
+  }
+  for (int i = 0; i < 1000; ++i) in.push_back(u(rng) * 70000.0f);
+  for (float f :
+       {65504.0f, 65519.0f, 65520.0f, 1e9f, 1e-9f, 1e-30f, std::numeric_limits<float>::infinity(),
+        std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::denorm_min()})
+    in.insert(in.end(), {f, -f});
+  in.push_back(1.0f);  // a tail
+  std::vector<uint16_t> out(in.size());
+  float_to_half(in.data(), in.size(), out.data());
+  for (size_t i = 0; i < in.size(); ++i) {
+    const uint16_t want = float_to_half(in[i]);
+    if (std::isnan(in[i]))
+      ASSERT_TRUE((out[i] & 0x7c00) == 0x7c00 && (out[i] & 0x3ff) != 0) << i;
+    else
+      ASSERT_EQ(out[i], want) << in[i];
+  }
 }
 
 TEST(ExrFile, DamagedFilesAreErrorsNamingTheFile) {

@@ -21,7 +21,9 @@
 #include <stdexcept>
 #include <tuple>
 
+#include "vlight/lightfield/detail/cpu_features.h"
 #include "vlight/lightfield/file_io.h"
+#include "vlight/lightfield/image.h"
 #include "vlight/lightfield/limits.h"
 
 namespace vlight::lightfield {
@@ -193,6 +195,74 @@ void undo_predictor(unsigned char* x, size_t n) {
   for (; i < n; ++i) x[i] = uint8_t(x[i - 1] + x[i] - 128);
 }
 
+// out[x] = lo[x] | hi[x] << 8 for x < n: the half values of a ZIP chunk whose bytes OpenEXR
+// split into a low half and a high half, rejoined 16 at a time with SSE2.
+void join_split_halves(const unsigned char* lo, const unsigned char* hi, size_t n, uint16_t* out) {
+  size_t x = 0;
+#if defined(__SSE2__)
+  for (; x + 16 <= n; x += 16) {
+    const __m128i a = _mm_loadu_si128(reinterpret_cast<const __m128i*>(lo + x));
+    const __m128i b = _mm_loadu_si128(reinterpret_cast<const __m128i*>(hi + x));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + x), _mm_unpacklo_epi8(a, b));
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + x + 8), _mm_unpackhi_epi8(a, b));
+  }
+#endif
+  for (; x < n; ++x) out[x] = uint16_t(lo[x] | (hi[x] << 8));
+}
+
+// out[x * n + k] = planes[k * width + x]: n planes of a row's halves, interleaved.
+void interleave(const uint16_t* planes, size_t width, size_t n, uint16_t* out) {
+  for (size_t k = 0; k < n; ++k)
+    for (size_t x = 0; x < width; ++x) out[x * n + k] = planes[k * width + x];
+}
+
+#if VLIGHT_X86_SIMD
+// interleave_to_float for three planes, 8 pixels at a time: output vector v (of 3) element j
+// is value 8v + j of the row, pixel (8v + j) / 3, channel (8v + j) % 3; one permute per plane
+// puts each pixel's value in place, blends pick the channel.
+__attribute__((target("avx2,f16c"))) size_t rgb_to_float_avx2(const uint16_t* planes, size_t width,
+                                                              float* out) {
+  const __m256i pixel[3] = {_mm256_setr_epi32(0, 0, 0, 1, 1, 1, 2, 2),
+                            _mm256_setr_epi32(2, 3, 3, 3, 4, 4, 4, 5),
+                            _mm256_setr_epi32(5, 5, 6, 6, 6, 7, 7, 7)};
+  // All ones where the element is channel 1 (g) or 2 (b).
+  const __m256 is_g[3] = {_mm256_castsi256_ps(_mm256_setr_epi32(0, -1, 0, 0, -1, 0, 0, -1)),
+                          _mm256_castsi256_ps(_mm256_setr_epi32(0, 0, -1, 0, 0, -1, 0, 0)),
+                          _mm256_castsi256_ps(_mm256_setr_epi32(-1, 0, 0, -1, 0, 0, -1, 0))};
+  const __m256 is_b[3] = {_mm256_castsi256_ps(_mm256_setr_epi32(0, 0, -1, 0, 0, -1, 0, 0)),
+                          _mm256_castsi256_ps(_mm256_setr_epi32(-1, 0, 0, -1, 0, 0, -1, 0)),
+                          _mm256_castsi256_ps(_mm256_setr_epi32(0, -1, 0, 0, -1, 0, 0, -1))};
+  const uint16_t *rs = planes, *gs = planes + width, *bs = planes + 2 * width;
+  size_t x = 0;
+  for (; x + 8 <= width; x += 8) {
+    const __m256 r = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(rs + x)));
+    const __m256 g = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(gs + x)));
+    const __m256 b = _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(bs + x)));
+    for (int v = 0; v < 3; ++v) {
+      __m256 o = _mm256_permutevar8x32_ps(r, pixel[v]);
+      o = _mm256_blendv_ps(o, _mm256_permutevar8x32_ps(g, pixel[v]), is_g[v]);
+      o = _mm256_blendv_ps(o, _mm256_permutevar8x32_ps(b, pixel[v]), is_b[v]);
+      _mm256_storeu_ps(out + 3 * x + 8 * size_t(v), o);
+    }
+  }
+  return x;
+}
+#endif
+
+// out[x * n + k] = float(planes[k * width + x]); `row` holds width floats of scratch.
+void interleave_to_float(const uint16_t* planes, size_t width, size_t n, float* row, float* out) {
+  size_t x0 = 0;
+#if VLIGHT_X86_SIMD
+  if (n == 3 && detail::have_avx2_fma_f16c()) x0 = rgb_to_float_avx2(planes, width, out);
+#endif
+  if (x0 == width) return;
+  if (n == 1) return half_to_float(planes + x0, width - x0, out + x0);
+  for (size_t k = 0; k < n; ++k) {
+    half_to_float(planes + k * width + x0, width - x0, row);
+    for (size_t x = x0; x < width; ++x) out[x * n + k] = row[x - x0];
+  }
+}
+
 // One decompressor per thread, freed with it.
 libdeflate_decompressor* decompressor() {
   struct Holder {
@@ -268,6 +338,8 @@ bool fast_decode(const void* data, size_t size, const ExrHeader& header,
   const unsigned char* table = r.p + r.at;
   const size_t n = names.size();
   std::vector<unsigned char> packed;
+  std::vector<uint16_t> planes(size_t(width) * n);
+  std::vector<float> row_floats(static_cast<size_t>(width));
   for (int64_t k = 0; k < chunks; ++k) {
     uint64_t offset;
     std::memcpy(&offset, table + k * 8, 8);
@@ -297,36 +369,29 @@ bool fast_decode(const void* data, size_t size, const ExrHeader& header,
     }
     const size_t half = (expected + 1) / 2;
     const bool split = chunk == packed.data();
-    // Per row, each channel's values in the file's (name) order, into the interleaved output.
+    // Per row, each wanted channel's values (the file's name order) gathered into its plane of
+    // halves (output order), then the planes interleaved into the output, as halves or as floats.
     for (int64_t yy = 0; yy < rows; ++yy) {
       const unsigned char* line = chunk + size_t(yy) * row_bytes;
-      const size_t out_row = size_t(row0 + yy) * size_t(width) * n;
       for (size_t c = 0; c < channels.size(); ++c) {
         const int bpp = channels[c].type == 1 ? 2 : 4;
         if (to_out[c] >= 0) {
-          const size_t o = size_t(to_out[c]);
-          // Byte offset of this channel's first value in the chunk (even: values are 2 bytes).
-          const size_t m0 = size_t(line - chunk) / 2;
-          auto value = [&](int64_t x) -> uint16_t {
-            if (split) return uint16_t(chunk[m0 + x] | (chunk[half + m0 + x] << 8));
-            uint16_t h;
-            std::memcpy(&h, line + 2 * x, 2);
-            return h;
-          };
-          if (type == ExrType::kHalf) {
-            uint16_t* dst = static_cast<uint16_t*>(out) + out_row + o;
-            for (int64_t x = 0; x < width; ++x) dst[x * int64_t(n)] = value(x);
+          uint16_t* values = planes.data() + size_t(to_out[c]) * size_t(width);
+          if (split) {  // byte offset 2m of the chunk is packed[m] | packed[half + m] << 8
+            const size_t m0 = size_t(line - chunk) / 2;
+            join_split_halves(chunk + m0, chunk + half + m0, size_t(width), values);
           } else {
-            float* dst = static_cast<float*>(out) + out_row + o;
-            for (int64_t x = 0; x < width; ++x) {
-              Imath::half v;
-              v.setBits(value(x));
-              dst[x * int64_t(n)] = float(v);
-            }
+            std::memcpy(values, line, size_t(width) * 2);
           }
         }
         line += size_t(width) * size_t(bpp);
       }
+      const size_t at = size_t(row0 + yy) * size_t(width) * n;
+      if (type == ExrType::kHalf)
+        interleave(planes.data(), size_t(width), n, static_cast<uint16_t*>(out) + at);
+      else
+        interleave_to_float(planes.data(), size_t(width), n, row_floats.data(),
+                            static_cast<float*>(out) + at);
     }
   }
   return true;

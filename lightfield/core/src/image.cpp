@@ -27,6 +27,42 @@ float half_to_float(uint16_t h) {
 
 uint16_t float_to_half(float f) { return Imath::half(f).bits(); }
 
+#if VLIGHT_X86_SIMD
+namespace {
+__attribute__((target("avx2,f16c"))) void half_to_float_f16c(const uint16_t* in, size_t n,
+                                                             float* out) {
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8)
+    _mm256_storeu_ps(out + i,
+                     _mm256_cvtph_ps(_mm_loadu_si128(reinterpret_cast<const __m128i*>(in + i))));
+  for (; i < n; ++i) out[i] = half_to_float(in[i]);
+}
+__attribute__((target("avx2,f16c"))) void float_to_half_f16c(const float* in, size_t n,
+                                                             uint16_t* out) {
+  size_t i = 0;
+  for (; i + 8 <= n; i += 8)
+    _mm_storeu_si128(reinterpret_cast<__m128i*>(out + i),
+                     _mm256_cvtps_ph(_mm256_loadu_ps(in + i), _MM_FROUND_TO_NEAREST_INT));
+  for (; i < n; ++i) out[i] = float_to_half(in[i]);
+}
+}  // namespace
+#endif
+
+void half_to_float(const uint16_t* in, size_t n, float* out) {
+#if VLIGHT_X86_SIMD
+  if (detail::have_avx2_fma_f16c()) return half_to_float_f16c(in, n, out);
+#endif
+  const float* table = detail::half_to_float_table();
+  for (size_t i = 0; i < n; ++i) out[i] = table[in[i]];
+}
+
+void float_to_half(const float* in, size_t n, uint16_t* out) {
+#if VLIGHT_X86_SIMD
+  if (detail::have_avx2_fma_f16c()) return float_to_half_f16c(in, n, out);
+#endif
+  for (size_t i = 0; i < n; ++i) out[i] = float_to_half(in[i]);
+}
+
 HalfImage to_half(const Image& image) {
   HalfImage out;
   out.width = image.width;
@@ -46,7 +82,8 @@ Image to_float(const HalfImage& image) {
 namespace {
 
 // The whole of a regular file, refusing one over max_bytes.
-Expected<std::vector<char>> read_file_bytes(const fs::path& file, uint64_t max_bytes) {
+// The file's bytes into *bytes (its memory reused), refusing a file over max_bytes.
+Status read_file_bytes_into(const fs::path& file, uint64_t max_bytes, std::vector<char>* bytes) {
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
   const uint64_t size = fs::file_size(file, ec);
@@ -54,11 +91,11 @@ Expected<std::vector<char>> read_file_bytes(const fs::path& file, uint64_t max_b
   if (size > max_bytes)
     return make_error(file.string(), "", "is " + std::to_string(size) + " bytes, over the limit");
   try {
-    std::vector<char> bytes(size);
+    bytes->resize(size);
     std::ifstream in(file, std::ios::binary);
-    if (!in.read(bytes.data(), std::streamsize(size)))
+    if (!in.read(bytes->data(), std::streamsize(size)))
       return make_error(file.string(), "", "cannot be read");
-    return bytes;
+    return {};
   } catch (const std::bad_alloc&) {
     return make_error(file.string(), "", "is " + std::to_string(size) + " bytes: out of memory");
   }
@@ -76,9 +113,10 @@ ImageHeader image_header(const detail::ForeignHeader& h) {
   return out;
 }
 
+// Decodes into *out (its memory reused when large enough).
 template <class Out>
-Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t size,
-                               int64_t max_pixels, ExrType type) {
+Status decode_exr_into(const std::string& name, const void* data, size_t size, int64_t max_pixels,
+                       ExrType type, Out* out) {
   auto header = decode_exr_header(name, data, size);
   if (!header) return header.error();
   if (header->channels.size() > 16)
@@ -91,15 +129,18 @@ Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t
                       "declared size " + std::to_string(header->width) + "x" +
                           std::to_string(header->height) + " exceeds the limit of " +
                           std::to_string(max_pixels) + " pixels");
+  out->width = header->width;
+  out->height = header->height;
+  out->channels = int(header->channels.size());
+  out->pixels.resize(size_t(out->width) * out->height * out->channels);
+  return decode_exr_pixels(name, data, size, *header, header->channels, type, out->pixels.data());
+}
+
+template <class Out>
+Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t size,
+                               int64_t max_pixels, ExrType type) {
   Out out;
-  out.width = header->width;
-  out.height = header->height;
-  out.channels = int(header->channels.size());
-  out.pixels.resize(size_t(out.width) * out.height * out.channels);
-  if (Status s =
-          decode_exr_pixels(name, data, size, *header, header->channels, type, out.pixels.data());
-      !s)
-    return s.error();
+  if (Status s = decode_exr_into(name, data, size, max_pixels, type, &out); !s) return s.error();
   return out;
 }
 
@@ -108,11 +149,12 @@ Expected<Out> decode_exr_image(const std::string& name, const void* data, size_t
 // channels of 4 bytes; a chunk that does not compress is kept raw) plus header and offsets, so
 // a file padded with gigabytes is refused unread.
 template <class Out>
-Expected<Out> read_exr_as(const fs::path& file, int64_t max_pixels, ExrType type) {
+Status read_exr_into(const fs::path& file, int64_t max_pixels, ExrType type, Out* out,
+                     std::vector<char>* bytes) {
   const uint64_t raw = uint64_t(std::max<int64_t>(max_pixels, 0)) * 16 * 4;
-  auto bytes = read_file_bytes(file, raw + raw / 8 + (uint64_t(64) << 20));
-  if (!bytes) return bytes.error();
-  return decode_exr_image<Out>(file.string(), bytes->data(), bytes->size(), max_pixels, type);
+  if (Status s = read_file_bytes_into(file, raw + raw / 8 + (uint64_t(64) << 20), bytes); !s)
+    return s;
+  return decode_exr_into(file.string(), bytes->data(), bytes->size(), max_pixels, type, out);
 }
 
 Expected<const detail::ForeignImageIO*> foreign(const fs::path& file) {
@@ -152,27 +194,35 @@ Expected<ImageHeader> read_image_header(const fs::path& file) {
 
 namespace {
 
-// read_image and read_half_image: OpenEXR by OpenEXR, anything else by the module.
+// read_image and read_half_image: OpenEXR by OpenEXR, anything else by the module; into *out,
+// its memory (and *bytes', an EXR's) reused.
 template <class Out>
-Expected<Out> read_any(const fs::path& file, int64_t max_pixels) {
+Status read_any(const fs::path& file, int64_t max_pixels, Out* out, std::vector<char>* bytes) {
   constexpr bool half = std::is_same_v<Out, HalfImage>;
   std::error_code ec;
   if (!fs::is_regular_file(file, ec)) return make_error(file.string(), "", "no such file");
   if (is_exr_file(file))
-    return read_exr_as<Out>(file, max_pixels, half ? ExrType::kHalf : ExrType::kFloat);
+    return read_exr_into(file, max_pixels, half ? ExrType::kHalf : ExrType::kFloat, out, bytes);
   auto io = foreign(file);
   if (!io) return io.error();
   detail::ForeignHeader h;
-  Out out;
   std::vector<float>* floats = nullptr;
   std::vector<uint16_t>* halves = nullptr;
   if constexpr (half)
-    halves = &out.pixels;
+    halves = &out->pixels;
   else
-    floats = &out.pixels;
+    floats = &out->pixels;
   if (std::string e = (*io)->read(file.string(), max_pixels, half, &h, floats, halves); !e.empty())
     return make_error(file.string(), "", e);
-  out.width = h.width, out.height = h.height, out.channels = h.channels;
+  out->width = h.width, out->height = h.height, out->channels = h.channels;
+  return {};
+}
+
+template <class Out>
+Expected<Out> read_any(const fs::path& file, int64_t max_pixels) {
+  Out out;
+  std::vector<char> bytes;
+  if (Status s = read_any(file, max_pixels, &out, &bytes); !s) return s.error();
   return out;
 }
 
@@ -184,6 +234,11 @@ Expected<Image> read_image(const fs::path& file, int64_t max_pixels) {
 
 Expected<HalfImage> read_half_image(const fs::path& file, int64_t max_pixels) {
   return read_any<HalfImage>(file, max_pixels);
+}
+
+Status read_image_into(const fs::path& file, int64_t max_pixels, Image* out,
+                       std::vector<char>* file_bytes) {
+  return read_any(file, max_pixels, out, file_bytes);
 }
 
 Status write_exr(const fs::path& file, const Image& image, ExrPixelType type, bool sync) {

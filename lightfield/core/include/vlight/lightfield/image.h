@@ -42,6 +42,10 @@ struct HalfImage {
 
 float half_to_float(uint16_t h);
 uint16_t float_to_half(float f);
+// The same over n values (F16C, 8 at a time, where the CPU has it): out[i] = convert(in[i]).
+// float_to_half rounds to nearest even and keeps infinities and NaN, as float_to_half does.
+void half_to_float(const uint16_t* in, size_t n, float* out);
+void float_to_half(const float* in, size_t n, uint16_t* out);
 HalfImage to_half(const Image& image);
 Image to_float(const HalfImage& image);
 
@@ -66,6 +70,11 @@ Expected<ImageHeader> read_image_header(const std::filesystem::path& file);
 Expected<Image> read_image(const std::filesystem::path& file, int64_t max_pixels = kMaxImagePixels);
 Expected<HalfImage> read_half_image(const std::filesystem::path& file,
                                     int64_t max_pixels = kMaxImagePixels);
+// read_image into *out, reusing its memory and *file_bytes' (an EXR's bytes) when they are large
+// enough: a loop over many photographs of one size then allocates (and page-faults) nothing
+// after the first. *out is unspecified after a failure.
+Status read_image_into(const std::filesystem::path& file, int64_t max_pixels, Image* out,
+                       std::vector<char>* file_bytes);
 // An OpenEXR file's bytes, read whole (to hash them too), decoded as read_image would; `name`
 // names it in errors.
 Expected<Image> decode_exr(const std::string& name, const void* data, size_t size,
