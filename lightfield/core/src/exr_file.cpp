@@ -210,10 +210,56 @@ void join_split_halves(const unsigned char* lo, const unsigned char* hi, size_t 
   for (; x < n; ++x) out[x] = uint16_t(lo[x] | (hi[x] << 8));
 }
 
+#if VLIGHT_X86_SIMD
+struct alignas(16) RgbShuffles {
+  uint8_t m[3][3][16];  // [output vector][channel][byte]
+};
+
+RgbShuffles rgb_shuffles() {
+  RgbShuffles t{};
+  for (int v = 0; v < 3; ++v)
+    for (int c = 0; c < 3; ++c)
+      for (int j = 0; j < 8; ++j) {
+        const int q = 8 * v + j, pixel = q / 3;
+        const bool mine = q % 3 == c;
+        t.m[v][c][2 * j] = mine ? uint8_t(2 * pixel) : 0x80;
+        t.m[v][c][2 * j + 1] = mine ? uint8_t(2 * pixel + 1) : 0x80;
+      }
+  return t;
+}
+
+// Three planes of halves interleaved, 8 pixels at a time: output vector v (of 3) value j is
+// value 8v + j of the row, pixel (8v + j) / 3 of channel (8v + j) % 3; each plane's bytes
+// shuffled into place (0x80: zero) and OR-ed. Returns the pixels done.
+__attribute__((target("ssse3"))) size_t interleave_rgb_ssse3(const uint16_t* planes, size_t width,
+                                                             uint16_t* out) {
+  static const RgbShuffles shuffles = rgb_shuffles();
+  size_t x = 0;
+  for (; x + 8 <= width; x += 8) {
+    __m128i in[3];
+    for (int c = 0; c < 3; ++c)
+      in[c] = _mm_loadu_si128(reinterpret_cast<const __m128i*>(planes + size_t(c) * width + x));
+    for (int v = 0; v < 3; ++v) {
+      __m128i o = _mm_setzero_si128();
+      for (int c = 0; c < 3; ++c) {
+        const __m128i m = _mm_load_si128(reinterpret_cast<const __m128i*>(shuffles.m[v][c]));
+        o = _mm_or_si128(o, _mm_shuffle_epi8(in[c], m));
+      }
+      _mm_storeu_si128(reinterpret_cast<__m128i*>(out + 3 * x + 8 * size_t(v)), o);
+    }
+  }
+  return x;
+}
+#endif
+
 // out[x * n + k] = planes[k * width + x]: n planes of a row's halves, interleaved.
 void interleave(const uint16_t* planes, size_t width, size_t n, uint16_t* out) {
+  size_t x0 = 0;
+#if VLIGHT_X86_SIMD
+  if (n == 3 && detail::have_avx2_fma_f16c()) x0 = interleave_rgb_ssse3(planes, width, out);
+#endif
   for (size_t k = 0; k < n; ++k)
-    for (size_t x = 0; x < width; ++x) out[x * n + k] = planes[k * width + x];
+    for (size_t x = x0; x < width; ++x) out[x * n + k] = planes[k * width + x];
 }
 
 #if VLIGHT_X86_SIMD

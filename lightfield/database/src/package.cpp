@@ -3,6 +3,7 @@
 #include <fcntl.h>  // AT_FDCWD, renameat2
 #include <openssl/evp.h>
 #include <stdio.h>
+#include <tbb/enumerable_thread_specific.h>
 #include <tbb/parallel_for.h>
 #include <unistd.h>
 
@@ -78,7 +79,11 @@ std::string sha256_bytes(const void* data, size_t size) {
 
 // The whole of a file expected to hold `bytes`: empty (with *size its size) when it holds
 // another number, so that a wrong file is never read whole.
-Expected<std::vector<char>> read_exactly(const fs::path& file, uint64_t bytes, uint64_t* size) {
+// The whole of a file expected to hold `bytes`, into *data (its memory reused): empty (with
+// *size its size) when it holds another number, so that a wrong file is never read whole.
+Status read_exactly_into(const fs::path& file, uint64_t bytes, uint64_t* size,
+                         std::vector<char>* data) {
+  data->clear();
   std::FILE* f = std::fopen(file.c_str(), "rb");
   if (!f) return make_error(file.string(), "", "cannot be opened");
   std::error_code ec;
@@ -87,15 +92,20 @@ Expected<std::vector<char>> read_exactly(const fs::path& file, uint64_t bytes, u
     std::fclose(f);
     return make_error(file.string(), "", "cannot be read: " + ec.message());
   }
-  std::vector<char> data;
-  if (!ec && *size == bytes) {
-    data.resize(bytes);
-    const bool ok = std::fread(data.data(), 1, bytes, f) == bytes;
+  if (*size == bytes) {
+    data->resize(bytes);
+    const bool ok = std::fread(data->data(), 1, bytes, f) == bytes;
     std::fclose(f);
     if (!ok) return make_error(file.string(), "", "read error");
-    return data;
+    return {};
   }
   std::fclose(f);
+  return {};
+}
+
+Expected<std::vector<char>> read_exactly(const fs::path& file, uint64_t bytes, uint64_t* size) {
+  std::vector<char> data;
+  if (Status s = read_exactly_into(file, bytes, size, &data); !s) return s.error();
   return data;
 }
 
@@ -807,25 +817,35 @@ Status save_flow_fields(const fs::path& package, int scale,
 namespace {
 
 // The half-float pixels of an OpenEXR file read whole, whose header `h` was parsed from the
-// same bytes (once: decode_exr_half would parse it again).
+// same bytes (once: decode_exr_half would parse it again), into *img (its memory reused).
+Status decode_half_into(const std::string& name, const std::vector<char>& data, const ExrHeader& h,
+                        HalfImage* img) {
+  img->width = h.width;
+  img->height = h.height;
+  img->channels = int(h.channels.size());
+  img->pixels.resize(size_t(img->width) * img->height * img->channels);
+  return decode_exr_pixels(name, data.data(), data.size(), h, h.channels, ExrType::kHalf,
+                           img->pixels.data());
+}
+
 Expected<HalfImage> decode_half(const std::string& name, const std::vector<char>& data,
                                 const ExrHeader& h) {
   HalfImage img;
-  img.width = h.width;
-  img.height = h.height;
-  img.channels = int(h.channels.size());
-  img.pixels.resize(size_t(img.width) * img.height * img.channels);
-  if (Status s = decode_exr_pixels(name, data.data(), data.size(), h, h.channels, ExrType::kHalf,
-                                   img.pixels.data());
-      !s)
-    return s.error();
+  if (Status s = decode_half_into(name, data, h, &img); !s) return s.error();
   return img;
 }
+
+// What check_image_file reads into, one per thread, reused from file to file (a fresh image
+// and file buffer each were a quarter of check's time: zeroed, then page-faulted in).
+struct CheckScratch {
+  std::vector<char> bytes;
+  HalfImage image;
+};
 
 // Verifies one image file against its manifest entry; appends problems.
 void check_image_file(const fs::path& root, const std::string& rel, const std::string& field,
                       uint64_t bytes, const std::string& sha, int width, int height,
-                      const char* size_is, std::vector<Problem>* out) {
+                      const char* size_is, CheckScratch* scratch, std::vector<Problem>* out) {
   fs::path path = root / rel;
   std::error_code ec;
   if (!fs::is_regular_file(path, ec)) {
@@ -852,9 +872,9 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
   }
   // Read once when it has the manifest's size: hashed and decoded from memory.
   uint64_t size = 0;
-  auto data = read_exactly(path, bytes, &size);
-  if (!data) {
-    out->push_back({rel, field + ".file", data.message()});
+  std::vector<char>* data = &scratch->bytes;
+  if (Status s = read_exactly_into(path, bytes, &size, data); !s) {
+    out->push_back({rel, field + ".file", s.message()});
     return;
   }
   if (size != bytes) {
@@ -895,11 +915,19 @@ void check_image_file(const fs::path& root, const std::string& rel, const std::s
         {rel, field + ".file", std::to_string(header->channels) + " channels, expected 3 (RGB)"});
     return;
   }
-  auto img = exr ? decode_half(path.string(), *data, *exr_header)
-                 : read_half_image(path, int64_t(width) * height);
-  if (!img) {
-    out->push_back({rel, field + ".file", strip(img.message())});
-    return;
+  HalfImage* img = &scratch->image;
+  if (exr) {
+    if (Status s = decode_half_into(path.string(), *data, *exr_header, img); !s) {
+      out->push_back({rel, field + ".file", strip(s.message())});
+      return;
+    }
+  } else {
+    auto read = read_half_image(path, int64_t(width) * height);
+    if (!read) {
+      out->push_back({rel, field + ".file", strip(read.message())});
+      return;
+    }
+    *img = std::move(*read);
   }
   if (any_non_finite(img->pixels.data(), img->pixels.size()))
     out->push_back({rel, field + ".file", "contains NaN or infinite pixels"});
@@ -980,11 +1008,12 @@ std::vector<Problem> check_package(const fs::path& package) {
                        m.flow->width, m.flow->height});
     }
   std::vector<std::vector<Problem>> per(items.size());
+  tbb::enumerable_thread_specific<CheckScratch> scratch;
   tbb::parallel_for(size_t(0), items.size(), [&](size_t i) {
     check_image_file(package, items[i].rel, items[i].field, items[i].bytes, items[i].sha,
                      items[i].width, items[i].height,
                      items[i].field.rfind("flow.", 0) == 0 ? "the flow fields are" : "camera is",
-                     &per[i]);
+                     &scratch.local(), &per[i]);
   });
   for (auto& p : per) problems.insert(problems.end(), p.begin(), p.end());
   return problems;
