@@ -86,12 +86,12 @@ void fill_luminance(const Image& img, const SphereOutline& o, Plane* plane) {
     }
 }
 
-// The same from a kept half-float luminance plane of `plane`'s size.
-void fill_luminance(const uint16_t* kept, const SphereOutline& o, Plane* plane) {
+// The same from a kept luminance plane of `plane`'s size.
+void fill_luminance(const float* kept, const SphereOutline& o, Plane* plane) {
   const Box b = sphere_box(o, plane->width, plane->height);
   for (int j = b.y0; j <= b.y1; ++j) {
     const size_t at = size_t(j) * plane->width + size_t(b.x0);
-    lightfield::half_to_float(kept + at, size_t(b.x1 - b.x0 + 1), plane->v.data() + at);
+    std::copy(kept + at, kept + at + size_t(b.x1 - b.x0 + 1), plane->v.data() + at);
   }
 }
 
@@ -464,22 +464,23 @@ double angle_deg(const glm::dvec3& a, const glm::dvec3& b) {
   return std::atan2(glm::length(glm::cross(a, b)), glm::dot(a, b)) * kRadToDeg;
 }
 
-// Memory for a large buffer written once (the kept survey): an anonymous mapping in huge pages
-// where the kernel gives them (madvise), so that writing it faults once per 2 MB rather than
-// per 4 KB page (65,000 faults for 64 photographs at 1920 x 1080: a tenth of a run, as much
-// again as writing it). Null data() when it cannot be had.
+// Memory for a large buffer written once (the kept survey): an anonymous mapping, 2 MB
+// aligned, in huge pages where the kernel gives them (madvise), so that writing it faults once
+// per 2 MB rather than per 4 KB page (130,000 faults for 64 photographs at 1920 x 1080: a
+// tenth of a run, as much again as writing it). Null data() when it cannot be had.
 class HugePages {
  public:
   explicit HugePages(size_t bytes) {
     if (bytes == 0) return;
-    size_ = (bytes + kHuge - 1) / kHuge * kHuge;
+    size_ = (bytes + kHuge - 1) / kHuge * kHuge + kHuge;  // room to align
     void* p = ::mmap(nullptr, size_, PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
     if (p == MAP_FAILED) return;
-    ::madvise(p, size_, MADV_HUGEPAGE);  // advice: 4 KB pages when it is not taken
-    data_ = p;
+    base_ = p;
+    data_ = reinterpret_cast<void*>((reinterpret_cast<uintptr_t>(p) + kHuge - 1) / kHuge * kHuge);
+    ::madvise(data_, size_ - kHuge, MADV_HUGEPAGE);  // advice: 4 KB pages when it is not taken
   }
   ~HugePages() {
-    if (data_) ::munmap(data_, size_);
+    if (base_) ::munmap(base_, size_);
   }
   HugePages(const HugePages&) = delete;
   HugePages& operator=(const HugePages&) = delete;
@@ -487,14 +488,24 @@ class HugePages {
 
  private:
   static constexpr size_t kHuge = size_t(2) << 20;
+  void* base_ = nullptr;
   void* data_ = nullptr;
   size_t size_ = 0;
 };
 
+// progress.advance() at the end of a photograph's work, once its storage is done with (an
+// advance may run a caller's callback, which may run parallel work on this thread and so take
+// up another photograph into the same storage).
+struct AdvanceAtEnd {
+  Progress& progress;
+  ~AdvanceAtEnd() { progress.advance(); }
+};
+
 // Where a photograph read from a file goes: one per thread, reused from photograph to photograph
 // (at 1920 x 1080 a fresh 25 MB image and its file's bytes, page-faulted in and zeroed, cost a
-// third of the time per photograph). The loops that use them call nothing parallel, so a thread
-// never takes up another photograph while one is in its storage.
+// third of the time per photograph). The loops that use them call nothing parallel (progress
+// advances at the end: AdvanceAtEnd), so a thread never takes up another photograph while one
+// is in its storage.
 struct PhotoStorage {
   Image image;
   std::vector<char> file_bytes;
@@ -676,7 +687,6 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   struct Sums {
     std::vector<float> rgb;
     std::vector<float> max;
-    std::vector<float> row;  // a row's luminance, on its way to the kept survey
     int n = 0;
   };
   auto same_size = [&](size_t i, const Image& img) -> bool {
@@ -691,7 +701,9 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
   };
   // Each thread holds accumulators of the photographs' size and a photograph: as many threads
   // as fit in 4 GiB.
-  const size_t per_thread = size_t(W) * H * 44;
+  // (Sums 16 bytes a pixel, MeanSums 12, the luminance plane 4, the photograph and its file's
+  // bytes about 20 for half-float RGB.)
+  const size_t per_thread = size_t(W) * H * 52;
   tbb::task_arena arena(
       int(std::clamp<size_t>((size_t(4) << 30) / std::max<size_t>(per_thread, 1), 1,
                              size_t(tbb::this_task_arena::max_concurrency()))));
@@ -708,14 +720,12 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     }
     return same_size(i, **img) ? *img : nullptr;
   };
-  // The survey's luminance is kept for pass 2 (which then reads only the other photographs), as
-  // half floats (no wider than the photographs, most often), when it fits in 1 GiB and every
-  // value fits a half; else pass 2 reads the surveyed photographs again.
-  bool keep_survey = survey.size() * size_t(W) * H * sizeof(uint16_t) <= (size_t(1) << 30);
-  HugePages survey_memory(keep_survey ? survey.size() * size_t(W) * H * sizeof(uint16_t) : 0);
-  keep_survey = keep_survey && survey_memory.data();
-  std::vector<uint16_t*> survey_luminance(survey.size(), nullptr);  // set once written
-  std::atomic<bool> survey_beyond_half{false};
+  // The survey's luminance is kept for pass 2 (which then reads only the other photographs) when
+  // it fits in 1 GiB; else pass 2 reads the surveyed photographs again.
+  const size_t survey_bytes = survey.size() * size_t(W) * H * sizeof(float);
+  HugePages survey_memory(survey_bytes <= (size_t(1) << 30) ? survey_bytes : 0);
+  const bool keep_survey = survey_memory.data() != nullptr;
+  std::vector<float*> survey_luminance(survey.size(), nullptr);  // set once written
   std::vector<int> survey_slot(count, -1);
   if (keep_survey)
     for (size_t si = 0; si < survey.size(); ++si) survey_slot[survey[si]] = int(si);
@@ -723,7 +733,6 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     Sums s;
     s.rgb.assign(size_t(W) * H * 3, 0.0f);
     s.max.assign(size_t(W) * H, 0.0f);
-    s.row.resize(size_t(W));
     return s;
   });
   {
@@ -731,21 +740,20 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     arena.execute([&] {
       tbb::parallel_for(size_t(0), survey.size(), [&](size_t si) {
         const size_t i = survey[si];
-        if (i > failed_at || bad[i]) return progress.advance();
+        const AdvanceAtEnd advance{progress};
+        if (i > failed_at || bad[i]) return;
         const Image* img = usable(i, &storages.local());
-        progress.advance();
         if (!img) return;
-        uint16_t* kept = nullptr;
+        float* kept = nullptr;
         if (keep_survey)  // every value is written below
           kept = survey_luminance[si] =
-              static_cast<uint16_t*>(survey_memory.data()) + si * size_t(W) * H;
+              static_cast<float*>(survey_memory.data()) + si * size_t(W) * H;
         Sums& s = sums.local();
         ++s.n;
         const int c = img->channels;
         for (int y = 0; y < H; ++y) {
           const size_t row = size_t(y) * W;
           const float* pixels = img->pixels.data() + row * c;
-          float brightest = 0.0f;
           for (int x = 0; x < W; ++x) {
             const float* px = pixels + size_t(x) * c;
             const size_t p = row + size_t(x);
@@ -756,20 +764,11 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
             const float lum = luminance(px, c);
             const float clean = std::isfinite(lum) ? std::max(lum, 0.0f) : 0.0f;
             s.max[p] = std::max(s.max[p], clean);
-            s.row[size_t(x)] = clean;
-            brightest = std::max(brightest, clean);
+            if (kept) kept[p] = clean;
           }
-          if (!kept) continue;
-          if (brightest > 65504.0f) survey_beyond_half = true;
-          lightfield::float_to_half(s.row.data(), size_t(W), kept + row);
         }
       });
     });
-  }
-  if (survey_beyond_half) {
-    keep_survey = false;
-    survey_luminance.assign(survey.size(), nullptr);
-    std::fill(survey_slot.begin(), survey_slot.end(), -1);
   }
   if (!failure) return failure.error();
   Sums total;
@@ -869,19 +868,18 @@ Expected<Calibration> run(size_t count, const std::vector<std::string>& names, c
     Progress progress("calibrate: highlights", int64_t(count), o.progress);
     arena.execute([&] {
       tbb::parallel_for(size_t(0), count, [&](size_t i) {
-        if (i > failed_at || bad[i]) return progress.advance();
+        const AdvanceAtEnd advance{progress};
+        if (i > failed_at || bad[i]) return;
         const Plane* y = nullptr;
         Plane& local = planes.local();
         if (local.v.empty()) local = Plane{W, H, std::vector<float>(size_t(W) * H)};
-        const uint16_t* kept =
+        const float* kept =
             survey_slot[i] >= 0 ? survey_luminance[size_t(survey_slot[i])] : nullptr;
         if (kept) {  // surveyed: its luminance is at hand, its mean counted
           for (const SphereFit& sf : cal.spheres) fill_luminance(kept, sf.outline, &local);
           y = &local;
-          progress.advance();
         } else {
           const Image* img = usable(i, &storages.local());
-          progress.advance();
           if (!img) return;
           {  // the mean of every photograph, for the check drawing
             MeanSums& m = mean_sums.local();

@@ -79,8 +79,8 @@ TEST(CalibrateUnit, FindsTheSphereAndItsHighlights) {
   }
 }
 
-// The survey keeps its photographs' luminance as half floats; photographs brighter than a half
-// holds (a float EXR scaled by 10^5) are read again instead: the same highlights, as accurate.
+// Photographs far brighter than a half float holds (a float EXR scaled by 10^5) give the same
+// highlights, as accurately: nothing on the way (the kept survey included) is stored as halves.
 TEST(CalibrateUnit, PhotographsBeyondTheHalfRangeGiveTheSameHighlights) {
   const auto images = ring(8, 96, 80, 47.3, 39.6, 20.0);
   auto bright = images;

@@ -93,12 +93,12 @@ TEST(ExrFile, WhatItWritesAndReadsAgreesWithOpenImageIO) {
 }
 
 // The span conversions (F16C where the CPU has it; the test runs again under
-// VLIGHT_PORTABLE_KERNELS) agree with the scalar ones bit for bit: every half, and floats around
-// every rounding boundary, beyond the half range, subnormal, infinite and NaN.
+// VLIGHT_PORTABLE_KERNELS) agree with the scalar ones bit for bit (NaN: a NaN): every half, and
+// floats around every rounding boundary, beyond the half range, subnormal, infinite and NaN.
 TEST(ExrFile, SpanConversionsAgreeWithTheScalarOnes) {
-  std::vector<uint16_t> halves(65536);
-  for (size_t i = 0; i < halves.size(); ++i) halves[i] = uint16_t(i);
-  std::vector<float> floats(halves.size() + 3);  // a tail that is not a multiple of 8
+  std::vector<uint16_t> halves(65536 + 3);  // every half, and a tail that is not 8 long
+  for (size_t i = 0; i < halves.size(); ++i) halves[i] = uint16_t(i * 40503u);
+  std::vector<float> floats(halves.size());
   half_to_float(halves.data(), halves.size(), floats.data());
   for (size_t i = 0; i < halves.size(); ++i) {
     const float want = half_to_float(halves[i]);

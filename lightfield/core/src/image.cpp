@@ -81,7 +81,6 @@ Image to_float(const HalfImage& image) {
 
 namespace {
 
-// The whole of a regular file, refusing one over max_bytes.
 // The file's bytes into *bytes (its memory reused), refusing a file over max_bytes.
 Status read_file_bytes_into(const fs::path& file, uint64_t max_bytes, std::vector<char>* bytes) {
   std::error_code ec;

@@ -77,13 +77,10 @@ std::string sha256_bytes(const void* data, size_t size) {
   return sha256_hex(md, len);
 }
 
-// The whole of a file expected to hold `bytes`: empty (with *size its size) when it holds
-// another number, so that a wrong file is never read whole.
 // The whole of a file expected to hold `bytes`, into *data (its memory reused): empty (with
 // *size its size) when it holds another number, so that a wrong file is never read whole.
 Status read_exactly_into(const fs::path& file, uint64_t bytes, uint64_t* size,
                          std::vector<char>* data) {
-  data->clear();
   std::FILE* f = std::fopen(file.c_str(), "rb");
   if (!f) return make_error(file.string(), "", "cannot be opened");
   std::error_code ec;
@@ -93,13 +90,14 @@ Status read_exactly_into(const fs::path& file, uint64_t bytes, uint64_t* size,
     return make_error(file.string(), "", "cannot be read: " + ec.message());
   }
   if (*size == bytes) {
-    data->resize(bytes);
+    data->resize(bytes);  // its memory reused: only growth beyond the last file is zeroed
     const bool ok = std::fread(data->data(), 1, bytes, f) == bytes;
     std::fclose(f);
     if (!ok) return make_error(file.string(), "", "read error");
     return {};
   }
   std::fclose(f);
+  data->clear();
   return {};
 }
 

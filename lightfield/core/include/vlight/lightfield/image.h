@@ -42,8 +42,8 @@ struct HalfImage {
 
 float half_to_float(uint16_t h);
 uint16_t float_to_half(float f);
-// The same over n values (F16C, 8 at a time, where the CPU has it): out[i] = convert(in[i]).
-// float_to_half rounds to nearest even and keeps infinities and NaN, as float_to_half does.
+// The same over n values (F16C, 8 at a time, where the CPU has it): out[i] = convert(in[i]),
+// bit for bit as the scalar ones but for NaN payloads (F16C quiets a signalling NaN).
 void half_to_float(const uint16_t* in, size_t n, float* out);
 void float_to_half(const float* in, size_t n, uint16_t* out);
 HalfImage to_half(const Image& image);
