@@ -79,7 +79,7 @@ void add_eval(CLI::App& root, std::vector<Subcommand>* out) {
       "--auto", opt->automatic,
       "Name the cheapest method within the tolerance of the best, and why (without --methods: "
       "the default set, kernel, kernel:24, delaunay@display and knn:4@display; flow when the "
-      "package has its fields, vlight prepare --flow)");
+      "package has its fields, vlight prepare --flow; depth-shadows when it has a depth map)");
   app->add_option("--budget-ms", opt->budget_ms,
                   "--auto: choose only among methods within this many ms per frame (at the "
                   "package's resolution, here)")

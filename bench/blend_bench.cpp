@@ -153,8 +153,11 @@ void BM_StreamReadWriteBound(benchmark::State& state) {
 struct FramePackage {
   std::filesystem::path dir;
   std::unique_ptr<Package> package;
-  FramePackage() {
-    dir = std::filesystem::temp_directory_path() / ("vlight-bench-" + std::to_string(::getpid()));
+  // With `depth`: a depth map of a ground 1.8 m away with a block 0.4 m tall on it (a fifth of
+  // the frame across), for depth-shadows.
+  explicit FramePackage(bool depth = false) {
+    dir = std::filesystem::temp_directory_path() /
+          ("vlight-bench-" + std::string(depth ? "depth-" : "") + std::to_string(::getpid()));
     Manifest m;
     m.camera = Camera::from_fov(kWidth, kHeight, 20.0);
     for (int y = 0; y < 3; ++y)
@@ -172,6 +175,17 @@ struct FramePackage {
             img.at(x, y, c) =
                 0.5f + 0.4f * std::sin(0.01f * (x + i * 37) + c) * std::cos(0.013f * y);
       (void)w->add_image(i, img);
+    }
+    if (depth) {
+      Image d(kWidth, kHeight, 1);
+      for (int y = 0; y < kHeight; ++y)
+        for (int x = 0; x < kWidth; ++x) {
+          const glm::dvec3 r = m.camera.ray_direction_rig(x + 0.5, y + 0.5);
+          const glm::dvec3 top = r * (1.4 / r.z);
+          const bool block = std::abs(top.x) < 0.1 && std::abs(top.y) < 0.1;
+          d.pixels[size_t(y) * kWidth + x] = float(glm::length(r * ((block ? 1.4 : 1.8) / r.z)));
+        }
+      (void)w->set_depth(d);
     }
     (void)w->commit();
     package = std::make_unique<Package>(std::move(*Package::open(dir)));
@@ -231,6 +245,32 @@ void BM_RenderMethod(benchmark::State& state) {
   state.SetLabel(std::string(method) + ", 1920x1080, cone, t=0.25");
 }
 BENCHMARK(BM_RenderMethod)->DenseRange(0, 7)->UseRealTime()->Unit(benchmark::kMillisecond);
+
+// depth-shadows on the same frame, with a depth map (a block on the ground), against delaunay on
+// the same package: each frame marches the query's visibility on a 480 x 270 lattice (the
+// captured lights' are made once, on first use).
+void BM_RenderDepthShadows(benchmark::State& state) {
+  static FramePackage fp(true);
+  const char* method = state.range(0) ? "depth-shadows" : "delaunay";
+  RelightOptions o;
+  o.method = *parse_method(method);
+  o.ambient_t = 0.25;
+  auto r = Relighter::create(*fp.package, o);
+  if (!r) return state.SkipWithError(r.message().c_str());
+  VirtualLight l;
+  l.position = {0.03, -0.05, 0.6};
+  l.direction = glm::dvec3(0.0, 0.0, 1.8) - l.position;
+  l.cone_half_angle_deg = 30.0;
+  Image out;
+  (void)r->render(l, &out);  // loads the images, makes their visibility
+  for (auto _ : state) {
+    l.position.x += 1e-6;
+    auto info = r->render(l, &out);
+    benchmark::DoNotOptimize(out.pixels.data());
+  }
+  state.SetLabel(std::string(method) + ", 1920x1080, cone, t=0.25");
+}
+BENCHMARK(BM_RenderDepthShadows)->Arg(0)->Arg(1)->UseRealTime()->Unit(benchmark::kMillisecond);
 
 // A directional package of `n` lights on the upper hemisphere (a spiral), w x h, smooth images
 // that differ per light: the light-space benchmarks' input.

@@ -622,6 +622,8 @@ std::vector<std::string> auto_candidates(const Package& package,
   // flow when the package keeps its fields (vlight prepare --flow): estimating them for every
   // leave-one-out layout would take minutes.
   if (package.manifest().flow) names.push_back("flow");
+  // depth-shadows when the package has a depth map (synthetic ones do).
+  if (package.manifest().depth) names.push_back("depth-shadows");
   if (!model_file.empty()) {
     names.push_back("neural");
     auto model = read_model_exr(model_file);  // unreadable: neural reports why

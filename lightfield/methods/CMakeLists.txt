@@ -3,6 +3,7 @@ vlight_add_library(lightfield_methods
   SOURCES
     src/delaunay.cpp
     src/fitted.cpp
+    src/depth_shadows.cpp
     src/flow.cpp
     src/frame_driver.cpp
     src/frame_producer.cpp

@@ -191,7 +191,8 @@ void bind_evaluate(py::module_& m) {
       py::arg("held_out") = py::none(), py::arg("progress") = py::none(), py::arg("save") = false,
       (std::string("`vlight eval --auto [--save]`: evaluate() over the auto candidates "
                    "(without methods: the default set, kernel, kernel:24, delaunay@display, "
-                   "knn:4@display; flow when the package has its fields; neural with a model); "
+                   "knn:4@display; flow when the package has its fields; depth-shadows when it "
+                   "has a depth map; neural with a model); "
                    "the report's 'auto' names the cheapest method within the tolerance of the "
                    "best, and why. save: record it in the package's manifest (Relighter and "
                    "vlight render then use it when no method is given; a Package opened before "

@@ -19,7 +19,11 @@ namespace vlight::test {
 namespace {
 using namespace vlight::lightfield;
 
-std::map<std::string, double> dome_figures(const std::string& scene_file, const TempDir& dir) {
+// Each method's 8-bit sRGB PSNR; `ghosts` gets each one's ghost share.
+std::map<std::string, double> dome_figures(const std::string& scene_file, const TempDir& dir,
+                                           std::map<std::string, double>* ghosts_out = nullptr) {
+  std::map<std::string, double> ghosts_own;
+  std::map<std::string, double>& ghosts = ghosts_out ? *ghosts_out : ghosts_own;
   std::map<std::string, double> out;
   auto scene = capture::load_scene(std::filesystem::path(VLIGHT_SOURCE_DIR) / scene_file);
   EXPECT_TRUE(scene.ok()) << scene.message();
@@ -41,7 +45,8 @@ std::map<std::string, double> dome_figures(const std::string& scene_file, const 
   eval::EvalOptions o;
   o.protocol = eval::Protocol::kTruthPackage;
   o.truth_package = dir / "truth.vlight";
-  o.methods = {"delaunay", "delaunay@display", "kernel", "kernel:24", "kernel@linear"};
+  o.methods = {"delaunay",  "delaunay@display", "kernel",
+               "kernel:24", "kernel@linear",    "depth-shadows"};
   o.max_queries = 100;
   o.timing_runs = 1;
   o.progress = false;
@@ -52,6 +57,7 @@ std::map<std::string, double> dome_figures(const std::string& scene_file, const 
   for (const auto& m : report->methods) {
     EXPECT_TRUE(m.error.empty()) << m.method << ": " << m.error;
     out[m.method] = m.mean.psnr_srgb8_db;
+    if (m.ghost) ghosts[m.method] = *m.ghost;
     std::printf("%s: %-18s %.2f dB (8-bit sRGB)\n", scene_file.c_str(), m.method.c_str(),
                 m.mean.psnr_srgb8_db);
   }
@@ -60,11 +66,15 @@ std::map<std::string, double> dome_figures(const std::string& scene_file, const 
 
 // Measured: delaunay 20.37, delaunay@display 21.04, kernel 20.76, kernel:24 20.64,
 // kernel@linear 20.41. Hard shadows 20 degrees apart cannot be interpolated by any blend:
-// kernel gains only 0.4 dB here.
+// kernel gains only 0.4 dB here. depth-shadows, whose shadows come from the depth map, 23.72
+// (+3.35; ghosts 2.02 % against delaunay's 7.17 %; this scene and the pebble were its tuning).
 TEST(DomeBenchmark, TallReliefWithHardShadows) {
   TempDir dir;
-  auto f = dome_figures("samples/dome_scene.json", dir);
-  ASSERT_EQ(f.size(), 5u);
+  std::map<std::string, double> ghosts;
+  auto f = dome_figures("samples/dome_scene.json", dir, &ghosts);
+  ASSERT_EQ(f.size(), 6u);
+  EXPECT_GT(f["depth-shadows"], f["delaunay"] + 2.8);
+  EXPECT_LT(ghosts["depth-shadows"], 0.4 * ghosts["delaunay"]);
   EXPECT_GT(f["kernel"], f["delaunay"] + 0.2);
   EXPECT_GT(f["kernel:24"], f["kernel"] - 0.3);  // the compression figure holds here
   EXPECT_GT(f["kernel"], f["kernel@linear"] + 0.2);
@@ -73,11 +83,13 @@ TEST(DomeBenchmark, TallReliefWithHardShadows) {
 
 // Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 30.95,
 // kernel@linear 30.75. kernel is +2.7 dB over delaunay; 24 planes lose 2.8 dB of it here (the
-// glossy highlights are not of low rank over 49 lights).
+// glossy highlights are not of low rank over 49 lights). depth-shadows 31.09: shallow caps cast
+// no shadow it judges, so it is delaunay (held out: not tuned on).
 TEST(DomeBenchmark, ShallowReliefWithGloss) {
   TempDir dir;
   auto f = dome_figures("samples/relief_scene.json", dir);
-  ASSERT_EQ(f.size(), 5u);
+  ASSERT_EQ(f.size(), 6u);
+  EXPECT_GT(f["depth-shadows"], f["delaunay"] - 0.1);
   EXPECT_GT(f["kernel"], f["delaunay"] + 2.0);
   EXPECT_GT(f["kernel"], f["kernel@linear"] + 2.0);
   EXPECT_GT(f["kernel:24"], f["delaunay"] - 0.6);

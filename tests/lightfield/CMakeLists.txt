@@ -3,6 +3,7 @@ vlight_add_test(lightfield_tests
     blend_test.cpp
     flow_test.cpp
     compositor_test.cpp
+    depth_shadows_test.cpp
     exr_file_test.cpp
     frame_driver_test.cpp
     interpolants_test.cpp
