@@ -7,7 +7,9 @@
 // surface in front of the marched point. Where no selected image agrees (a shadow none of them
 // has, or the map is wrong), the pixel is delaunay's. Exact at captured lights (one image,
 // which agrees with itself). V is taken on a lattice of at most kVisibilityPixels pixels and
-// read at the nearest lattice pixel; each captured light's is made once, when first used.
+// read at the nearest lattice pixel; each captured light's is made once, when a frame first
+// needs it, and kept (a lattice's bytes a light: prepare() allocates then, and that frame takes
+// a march longer per light).
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
@@ -71,18 +73,20 @@ class DepthShadows final : public FrameProducer {
         // The surface's normal there (towards the camera), from the neighbours' points: where
         // it faces away from a light, the surface shades itself (an attached shadow, smooth in
         // the photographs), which the map's visibility does not judge.
-        auto point = [&](int x, int y) {
-          x = std::clamp(x, 0, width_ - 1), y = std::clamp(y, 0, height_ - 1);
+        auto point = [&](int x, int y) {  // none beyond the image
+          if (x < 0 || y < 0 || x >= width_ || y >= height_) return std::optional<glm::dvec3>();
           const double e = depth_[size_t(y) * width_ + x];
           return e > 0 ? std::optional<glm::dvec3>(
                              e * glm::normalize(glm::dvec3((x + 0.5 - cam.cx) / cam.fx,
                                                            (y + 0.5 - cam.cy) / cam.fy, 1.0)))
                        : std::nullopt;
         };
-        // One-sided differences, each towards the neighbour nearer in depth: across a depth
+        // One-sided differences over a lattice pixel (at least one pixel: the half-float map's
+        // steps are about a millimetre), each towards the neighbour nearer in depth: across a depth
         // edge the other side is another surface.
-        const auto c0 = point(px, py), l = point(px - 1, py), r = point(px + 1, py),
-                   u = point(px, py - 1), w = point(px, py + 1);
+        const int h = step_;
+        const auto c0 = point(px, py), l = point(px - h, py), r = point(px + h, py),
+                   u = point(px, py - h), w = point(px, py + h);
         auto side = [&](const std::optional<glm::dvec3>& a, const std::optional<glm::dvec3>& b) {
           if (!a && !b) return std::optional<glm::dvec3>();
           if (!a) return std::optional<glm::dvec3>(*b - *c0);
@@ -122,18 +126,23 @@ class DepthShadows final : public FrameProducer {
       }
       share_[count_] = float(w.weight);
       samples_[count_] = use;
-      visibility_[count_++] = &sample_visibility(use);
+      ++count_;
     }
     extra_ = 0;
     // One image (a captured light, or the only one loaded): nothing to choose between.
     if (count_ < 2 || !info->query.lit) return {};
+    for (int i = 0; i < count_; ++i) visibility_[i] = &sample_visibility(samples_[i]);
     const glm::dvec3 toward =
         directional_ ? glm::normalize(info->query.index_point) : glm::dvec3(0);
     march(directional_, light.position, toward, &query_visibility_);
     // The next nearest lights, for pixels where none of delaunay's agrees (a shadow the query
-    // has and none of them): inverse-square-distance weights. Not while frames must not wait
-    // for images (stand-ins).
+    // has and none of them), when there are such pixels: inverse-square-distance weights. Not
+    // while frames must not wait for images (stand-ins).
     if (stand_ins_) return {};
+    bool none_agrees = false;
+    for (size_t k = 0; k < query_visibility_.size() && !none_agrees; ++k)
+      none_agrees = delaunay_agreeing(k) == 0;
+    if (!none_agrees) return {};
     int idx[kSlots + 3];
     double dist[kSlots + 3];
     const int k = grid_.knn(info->query.index_point, kSlots + 3, idx, dist);
@@ -170,9 +179,12 @@ class DepthShadows final : public FrameProducer {
       int x = 0;
       while (x < width_) {
         const int vx = x / step_;
+        // A run: the same agreeing images and the same query visibility.
         const uint16_t mask = agreeing(vrow + size_t(vx));
+        const uint8_t state = query_visibility_[vrow + size_t(vx)];
         int end = std::min(width_, (vx + 1) * step_);
-        while (end < width_ && agreeing(vrow + size_t(end / step_)) == mask)
+        while (end < width_ && agreeing(vrow + size_t(end / step_)) == mask &&
+               query_visibility_[vrow + size_t(end / step_)] == state)
           end = std::min(width_, end + step_);
         const size_t b = at + size_t(x) * 3, e = at + size_t(end) * 3;
         if (mask == all_delaunay()) {
@@ -203,18 +215,22 @@ class DepthShadows final : public FrameProducer {
       lum[i] = 0.2126f * value[i][0] + 0.7152f * value[i][1] + 0.0722f * value[i][2];
     }
     float agree = 0, agree_share = 0;
+    int agreeing_images = 0;
     for (int i = 0; i < kSlots; ++i)
-      if (mask & (1u << i)) agree += share_[i] * lum[i], agree_share += share_[i];
+      if (mask & (1u << i))
+        agree += share_[i] * lum[i], agree_share += share_[i], ++agreeing_images;
     agree = agree_share > 0 ? agree / agree_share : 0.0f;
     float sum[3] = {0, 0, 0}, total = 0;
     for (int i = 0; i < kSlots; ++i) {
-      const bool agrees = mask & (1u << i);
-      if (!agrees && i >= count_) continue;  // an extra image that does not agree
+      const bool in_mask = mask & (1u << i);
+      if (!in_mask && i >= count_) continue;  // an extra image that does not agree
       const bool keep =
-          agrees || (lit ? !(lum[i] < kShadowRatio * agree) : !(lum[i] * kShadowRatio > agree));
+          in_mask || (lit ? !(lum[i] < kShadowRatio * agree) : !(lum[i] * kShadowRatio > agree));
       if (!keep) continue;
       // Delaunay's images kept beside extra ones weigh as the extras' mean share.
-      const float w = agrees || mask < (1u << kDelaunaySlots) ? share_[i] : agree_share;
+      const float w = in_mask || mask < (1u << kDelaunaySlots)
+                          ? share_[i]
+                          : agree_share / float(std::max(agreeing_images, 1));
       total += w;
       for (int c = 0; c < 3; ++c) sum[c] += w * value[i][c];
     }
@@ -222,27 +238,33 @@ class DepthShadows final : public FrameProducer {
   }
 
   size_t bytes_held() const override {
-    size_t b =
-        points_.size() * (sizeof(glm::dvec3) + sizeof(float) + 1) + depth_.size() * sizeof(float);
+    size_t b = points_.size() * (2 * sizeof(glm::dvec3) + sizeof(float) + 1) +
+               depth_.size() * sizeof(float) + sample_ready_.size() +
+               sample_visibility_.size() * sizeof(std::vector<uint8_t>);
     for (const auto& v : sample_visibility_) b += v.size();
     return b;
   }
 
  private:
+  // Whether slot `slot`'s visibility at lattice pixel k agrees with the query's.
+  bool agrees(int slot, size_t k) const {
+    const uint8_t q = query_visibility_[k], v = (*visibility_[slot])[k];
+    return v == q || v == kUnjudged || q == kUnjudged;
+  }
+  // Delaunay's images that agree at lattice pixel k (bit = slot).
+  uint16_t delaunay_agreeing(size_t k) const {
+    uint16_t mask = 0;
+    for (int i = 0; i < count_; ++i)
+      if (agrees(i, k)) mask |= uint16_t(1u << i);
+    return mask;
+  }
   // The images whose visibility at lattice pixel k agrees with the query's (bit = slot):
   // delaunay's that do; where none does, the extra ones that do; else all of delaunay's.
   uint16_t agreeing(size_t k) const {
-    const uint8_t q = query_visibility_[k];
-    auto agrees = [&](int slot) {
-      const uint8_t v = (*visibility_[slot])[k];
-      return v == q || v == kUnjudged || q == kUnjudged;
-    };
-    uint16_t mask = 0;
-    for (int i = 0; i < count_; ++i)
-      if (agrees(i)) mask |= uint16_t(1u << i);
+    uint16_t mask = delaunay_agreeing(k);
     if (mask) return mask;
     for (int i = kDelaunaySlots; i < kDelaunaySlots + extra_; ++i)
-      if (agrees(i)) mask |= uint16_t(1u << i);
+      if (agrees(i, k)) mask |= uint16_t(1u << i);
     return mask ? mask : all_delaunay();
   }
   uint16_t all_delaunay() const { return uint16_t((1u << count_) - 1u); }
