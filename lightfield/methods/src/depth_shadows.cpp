@@ -4,12 +4,14 @@
 //   S(x) = sum_i w_i m_i(x) s_i I_i(x) / sum_i w_i m_i(x),   m_i(x) = [V_i(x) = V_Q(x)],
 // V_L(x) whether the surface point the pixel sees (the depth map) is lit by light L: a
 // screen-space march from it towards L through the depth map, occluded where the map holds a
-// surface in front of the marched point. Where no selected image agrees (a shadow none of them
-// has, or the map is wrong), the pixel is delaunay's. Exact at captured lights (one image,
-// which agrees with itself). V is taken on a lattice of at most kVisibilityPixels pixels and
-// read at the nearest lattice pixel; each captured light's is made once, when a frame first
-// needs it, and kept (a lattice's bytes a light: prepare() allocates then, and that frame takes
-// a march longer per light).
+// surface in front of the marched point; unjudged (agreeing with anything) where the surface
+// faces away from L. A disagreeing photograph is still blended where it does not show the
+// shadow the map gives it. Where none of the three agrees (a shadow none of them has), the
+// next nearest lights that agree are blended; where none of those does, the pixel is
+// delaunay's. Exact at captured lights (one image). V is taken on a lattice of at most
+// kVisibilityPixels pixels and read at the nearest lattice pixel; each captured light's is made
+// once, when a frame first blends it, and kept (a lattice's bytes a light: prepare() allocates
+// then, and that frame takes a march longer per light).
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
