@@ -131,8 +131,10 @@ class DepthShadows final : public FrameProducer {
       ++count_;
     }
     extra_ = 0;
+    judged_ = false;
     // One image (a captured light, or the only one loaded): nothing to choose between.
     if (count_ < 2 || !info->query.lit) return {};
+    judged_ = true;
     for (int i = 0; i < count_; ++i) visibility_[i] = &sample_visibility(samples_[i]);
     const glm::dvec3 toward =
         directional_ ? glm::normalize(info->query.index_point) : glm::dvec3(0);
@@ -171,7 +173,7 @@ class DepthShadows final : public FrameProducer {
     const size_t row = size_t(width_) * 3;
     for (int y = y0; y < y1; ++y) {
       const size_t at = size_t(y) * row;
-      if (count_ < 2) {
+      if (!judged_) {  // nothing judged this frame: delaunay's blend
         blend_span(inputs_, count_, at, at + row, S);
         continue;
       }
@@ -357,6 +359,7 @@ class DepthShadows final : public FrameProducer {
   int samples_[kSlots] = {};
   const std::vector<uint8_t>* visibility_[kSlots] = {};
   int count_ = 0, extra_ = 0;
+  bool judged_ = false;  // this frame's visibility made (two images or more, the query lit)
   bool stand_ins_ = false;
 };
 
