@@ -119,13 +119,9 @@ class DepthShadows final : public FrameProducer {
       if (use < 0) continue;  // nothing loaded yet: this light is left out
       auto px = source_.pixels(use);
       if (!px) return px.error();
-      const glm::dvec3 s = source_.scale(use, light);
       BlendInput& in = inputs_[count_];
       in.pixels = *px;
-      for (int c = 0; c < 3; ++c) {
-        const float v = float(w.weight * s[c]);
-        in.weight[c] = std::isfinite(v) ? v : 0.0f;
-      }
+      scaled_weights(w.weight, source_.scale(use, light), in.weight);
       share_[count_] = float(w.weight);
       samples_[count_] = use;
       ++count_;
@@ -156,12 +152,8 @@ class DepthShadows final : public FrameProducer {
       if (!px) return px.error();
       const int slot = kDelaunaySlots + extra_++;
       const float share = float(1.0 / (dist[j] * dist[j] + 1e-12));
-      const glm::dvec3 s = source_.scale(idx[j], light);
       inputs_[slot].pixels = *px;
-      for (int c = 0; c < 3; ++c) {
-        const float v = float(share * s[c]);
-        inputs_[slot].weight[c] = std::isfinite(v) ? v : 0.0f;
-      }
+      scaled_weights(share, source_.scale(idx[j], light), inputs_[slot].weight);
       share_[slot] = std::isfinite(share) ? share : 0.0f;
       samples_[slot] = idx[j];
       visibility_[slot] = &sample_visibility(idx[j]);

@@ -154,10 +154,8 @@ class Flow final : public FrameProducer {
       const glm::dvec3 s = source_.scale(use, light);
       BlendInput& plain = plain_[count_++];
       plain.pixels = (*img)->pixels.data();
-      for (int c = 0; c < 3; ++c) {
-        const float v = float(w.weight * s[c]);
-        in.weight[c] = plain.weight[c] = std::isfinite(v) ? v : 0.0f;
-      }
+      scaled_weights(w.weight, s, in.weight);
+      std::copy(in.weight, in.weight + 3, plain.weight);
     }
     // The fields between the selected images (none with a stand-in: its fields are another's).
     for (int i = 0; i < count_; ++i)

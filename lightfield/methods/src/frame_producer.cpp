@@ -61,12 +61,7 @@ class WeightedImages final : public FrameProducer {
       if (!px) return px.error();
       BlendInput& in = inputs_[count_++];
       in.pixels = *px;
-      const glm::dvec3 s = source_.scale(use, light);
-      // Finite in float too (a tiny exposure can overflow it): the fused Eq. 1 relies on it.
-      for (int c = 0; c < 3; ++c) {
-        const float v = float(w.weight * s[c]);
-        in.weight[c] = std::isfinite(v) ? v : 0.0f;
-      }
+      scaled_weights(w.weight, source_.scale(use, light), in.weight);
     }
     return {};
   }

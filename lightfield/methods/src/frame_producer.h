@@ -4,6 +4,7 @@
 #pragma once
 
 #include <array>
+#include <cmath>
 #include <memory>
 #include <vector>
 
@@ -42,6 +43,15 @@ class ImageSource {
   const std::vector<int>* to_package_;
   bool stand_ins_;
 };
+
+// A blend input's per-channel weights, weight x scale (ImageSource::scale), finite in float too
+// (a tiny exposure can overflow it: the fused Eq. 1 relies on finite weights), else 0.
+inline void scaled_weights(double weight, const glm::dvec3& scale, float out[3]) {
+  for (int c = 0; c < 3; ++c) {
+    const float v = float(weight * scale[c]);
+    out[c] = std::isfinite(v) ? v : 0.0f;
+  }
+}
 
 // A weighted sum of whole captured images (S = sum_i w_i I_i), the weights from `interpolant`;
 // in display-referred values (light_space_images, every image read at start-up) when c.space
