@@ -64,8 +64,8 @@ std::map<std::string, double> dome_figures(const std::string& scene_file, const 
   return out;
 }
 
-// Measured: delaunay 20.37, delaunay@display 21.04, kernel 20.76, kernel:24 20.64,
-// kernel@linear 20.41. Hard shadows 20 degrees apart cannot be interpolated by any blend:
+// Measured: delaunay 20.37, delaunay@display 21.04, kernel 20.76, kernel:24 20.71 (planes of
+// the images rather than of the frames: 20.64), kernel@linear 20.41. Hard shadows 20 degrees apart cannot be interpolated by any blend:
 // kernel gains only 0.4 dB here. depth-shadows, whose shadows come from the depth map, 23.74
 // (+3.37; ghosts 1.99 % against delaunay's 7.17 %; this scene and the pebble were its tuning).
 TEST(DomeBenchmark, TallReliefWithHardShadows) {
@@ -81,9 +81,10 @@ TEST(DomeBenchmark, TallReliefWithHardShadows) {
   EXPECT_GT(f["delaunay@display"], f["delaunay"] + 0.4);
 }
 
-// Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 30.95,
-// kernel@linear 30.75. kernel is +2.7 dB over delaunay; 24 planes lose 2.8 dB of it here (the
-// glossy highlights are not of low rank over 49 lights). depth-shadows 31.09: shallow caps cast
+// Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 32.34, kernel@linear
+// 30.75. kernel is +2.7 dB over delaunay; 24 planes lose 1.45 dB of it here (the glossy
+// highlights are not of low rank over 49 lights; planes of the images rather than of the frames
+// between the lights lost 2.84). depth-shadows 31.09: shallow caps cast
 // no shadow it judges, so it is delaunay (held out: not tuned on).
 TEST(DomeBenchmark, ShallowReliefWithGloss) {
   TempDir dir;
@@ -92,7 +93,8 @@ TEST(DomeBenchmark, ShallowReliefWithGloss) {
   EXPECT_GT(f["depth-shadows"], f["delaunay"] - 0.1);
   EXPECT_GT(f["kernel"], f["delaunay"] + 2.0);
   EXPECT_GT(f["kernel"], f["kernel@linear"] + 2.0);
-  EXPECT_GT(f["kernel:24"], f["delaunay"] - 0.6);
+  EXPECT_GT(f["kernel:24"], f["kernel"] - 1.8);
+  EXPECT_GT(f["kernel:24"], f["delaunay"] + 0.9);
 }
 
 }  // namespace

@@ -92,16 +92,19 @@ inline constexpr int kGramLatticePixels = 1 << 18;
 Expected<std::vector<double>> working_gram(const MethodContext& c, FitSpace space);
 // The model with `planes` principal planes (0, or at least lights - 1: every image a plane);
 // `gram` is working_gram's, computed here when null. `codes` false keeps display-space planes
-// as half floats too (a model file's).
+// as half floats too (a model file's). `query_moment` (samples x samples, row-major), when
+// given, is E_Q[w w^T] of the interpolant's weights over its domain's queries: the planes then
+// keep the most of the frames over those queries instead of the most of the captured images.
 Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace space, int planes,
                                             const std::vector<double>* gram = nullptr,
-                                            bool codes = true);
+                                            bool codes = true,
+                                            const std::vector<double>* query_moment = nullptr);
 // The weighted method of `interpolant`, blended in `space` over light_space_model's planes:
 // S = intensity * decode(sum_p beta_p P_p) (display) or intensity * sum_p beta_p P_p (linear),
 // beta = coefficients * w. Reads every image at start-up.
 Expected<std::unique_ptr<FrameProducer>> light_space_images(
     const MethodContext& c, std::unique_ptr<Interpolant> interpolant, FitSpace space, int planes,
-    const std::vector<double>* gram = nullptr);
+    const std::vector<double>* gram = nullptr, const std::vector<double>* query_moment = nullptr);
 
 // A fitted per-pixel model (reflectance_model.h) of every light in use: the model, and its
 // producer (fitted here).

@@ -151,6 +151,71 @@ class KernelInterpolant final : public Interpolant {
   const std::vector<double>& C() const { return C_; }
   const std::vector<double>& b() const { return b_; }
 
+  // E_Q[w(Q) w(Q)^T] over the grid's samples (N x N, row-major; a direction's weight on its
+  // first sample), Q uniform over the lights' hull in layout space (where every query lands,
+  // clamped), on a lattice of about kQueryMoment points; directional layouts (azimuthal
+  // equidistant, radius = angle from the pole) weighed by sin(rho) / rho, uniform on the
+  // sphere. What kernel:K's planes are chosen to keep (light_space_model).
+  std::vector<double> query_moment() const {
+    constexpr int kQueryMoment = 4096;
+    const int n = int(dirs_.unique.size()), N = grid_.size();
+    std::vector<double> M(size_t(N) * N, 0.0);
+    if (n == 0) return M;
+    std::vector<glm::dvec3> queries;
+    std::vector<double> area;  // each query's share of the domain
+    const bool directional = grid_.domain().kind == DomainKind::kDirectional;
+    const std::vector<glm::dvec2>& hull = grid_.hull();
+    if (hull.size() >= 3) {
+      glm::dvec2 lo(HUGE_VAL), hi(-HUGE_VAL);
+      for (const glm::dvec2& h : hull) lo = glm::min(lo, h), hi = glm::max(hi, h);
+      const int side = int(std::sqrt(double(kQueryMoment)));
+      for (int y = 0; y < side; ++y)
+        for (int x = 0; x < side; ++x) {
+          const glm::dvec2 l = lo + (hi - lo) * glm::dvec2((x + 0.5) / side, (y + 0.5) / side);
+          bool inside = true;  // counter-clockwise hull: left of every edge
+          for (size_t e = 0; e < hull.size() && inside; ++e) {
+            const glm::dvec2 a = hull[e], b = hull[(e + 1) % hull.size()];
+            inside = (b.x - a.x) * (l.y - a.y) - (b.y - a.y) * (l.x - a.x) >= 0;
+          }
+          if (!inside) continue;
+          const double rho = glm::length(l);
+          queries.push_back(grid_.layout_to_index(l));
+          area.push_back(directional && rho > 1e-9 ? std::sin(rho) / rho : 1.0);
+        }
+    }
+    if (queries.size() < 16) {  // collinear lights or one: the lights themselves
+      queries.clear(), area.clear();
+      for (int g = 0; g < n; ++g) {
+        queries.push_back(grid_.index_coord(dirs_.first[size_t(g)]));
+        area.push_back(1.0);
+      }
+    }
+    const double inv = 1.0 / (2 * width_ * width_);
+    std::vector<double> Mu(size_t(n) * n, 0.0), phi(size_t{0} + n), w(size_t{0} + n);
+    double total = 0;
+    for (size_t q = 0; q < queries.size(); ++q) {
+      const glm::dvec3 Q = index_direction(grid_.domain(), queries[q]);
+      const double a = std::isfinite(area[q]) && area[q] > 0 ? area[q] : 0.0;
+      total += a;
+      for (int j = 0; j < n; ++j) {
+        const glm::dvec3 d = Q - dirs_.unique[size_t(j)];
+        phi[size_t(j)] = std::exp(-glm::dot(d, d) * inv);
+      }
+      for (int i = 0; i < n; ++i) {
+        double v = b_[size_t(i)];
+        for (int j = 0; j < n; ++j) v += C_[size_t(i) * n + j] * phi[size_t(j)];
+        w[size_t(i)] = std::isfinite(v) ? v : 0.0;
+      }
+      for (int i = 0; i < n; ++i)
+        for (int j = 0; j < n; ++j) Mu[size_t(i) * n + j] += a * w[size_t(i)] * w[size_t(j)];
+    }
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b < n; ++b)
+        M[size_t(dirs_.first[size_t(a)]) * N + dirs_.first[size_t(b)]] =
+            total > 0 ? Mu[size_t(a) * n + b] / total : 0.0;
+    return M;
+  }
+
   void weights(const LightQuery& q, Weights* out) const override {
     out->clear();
     if (!q.lit) return;
@@ -249,8 +314,10 @@ Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
   auto interpolant = fit_kernel(c, gram.empty() ? nullptr : &gram);
   if (c.space == FitSpace::kLinear && !compressed)
     return weighted_images(c, std::move(interpolant));
+  const std::vector<double> moment =
+      compressed ? interpolant->query_moment() : std::vector<double>();
   return light_space_images(c, std::move(interpolant), c.space, c.parameter,
-                            gram.empty() ? nullptr : &gram);
+                            gram.empty() ? nullptr : &gram, compressed ? &moment : nullptr);
 }
 
 // kernel:K as a model file: the light-space planes (half floats) with the basis
@@ -263,7 +330,9 @@ Expected<FittedModel> make_model(const MethodContext& c) {
   const std::vector<double> gram = std::move(*g);
   auto kernel = fit_kernel(c, &gram);
   const bool compressed = c.parameter > 0 && c.parameter < c.grid.size() - 1;
-  auto ls = light_space_model(c, c.space, compressed ? c.parameter : 0, &gram, /*codes=*/false);
+  const std::vector<double> moment = compressed ? kernel->query_moment() : std::vector<double>();
+  auto ls = light_space_model(c, c.space, compressed ? c.parameter : 0, &gram, /*codes=*/false,
+                              compressed ? &moment : nullptr);
   if (!ls) return ls.error();
   const Directions& dirs = kernel->directions();
   const int n = int(dirs.unique.size());

@@ -8,6 +8,10 @@
 // planes over the light axis, F_i ~ mu + sum_k V_ki P_k, P_k = sum_i V_ki (F_i - mu), V the
 // leading eigenvectors of the centred Gram matrix J G J (G = F F^T, J = I - 1 1^T / N). Since the
 // weights sum to 1, a frame is mu + sum_k (sum_i w_i V_ki) P_k: K + 1 planes instead of N images.
+// Given the interpolant's query moment M = E_Q[w(Q) w(Q)^T] over the domain, the planes are
+// instead those that keep the most of the frames themselves, sum_i w_i(Q) F_i over the queries,
+// rather than of the captured images (light_space_model below): the images' components that no
+// query between the lights shows are the ones dropped.
 // G is taken on a lattice of at most kGramLatticePixels pixels (every pixel of rti-icon's
 // 402x395); the planes on every pixel.
 #include <tbb/enumerable_thread_specific.h>
@@ -248,7 +252,8 @@ Expected<std::vector<double>> working_gram(const MethodContext& c, FitSpace spac
 }
 
 Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace space, int planes,
-                                            const std::vector<double>* gram, bool codes) {
+                                            const std::vector<double>* gram, bool codes,
+                                            const std::vector<double>* query_moment) {
   const auto start = std::chrono::steady_clock::now();
   auto r = readers(c, space);
   if (!r) return r.error();
@@ -289,7 +294,7 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
     own = std::move(*g);
     gram = &own;
   }
-  // The centred Gram matrix and its leading eigenvectors.
+  // The centred Gram matrix.
   cv::Mat G(n, n, CV_64F);
   std::vector<double> row_mean(size_t(n), 0.0);
   double all_mean = 0;
@@ -301,16 +306,41 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
     for (int j = 0; j < n; ++j)
       G.at<double>(i, j) =
           (*gram)[size_t(i) * n + j] - row_mean[size_t(i)] - row_mean[size_t(j)] + all_mean;
+  // The planes P_p = sum_i A_pi (F_i - mu) and the frame's coefficients B (beta = B w).
+  // Without a query moment: A = B = V, the leading eigenvectors of J G J. With one (M, n x n):
+  // the planes that best keep the frames themselves over the queries, the leading eigenvectors
+  // u_p of M^1/2 J G J M^1/2 (eigenvalues l_p): A_p = M^1/2 u_p, B_p = A_p J G J / l_p (the
+  // frame's projection on planes that are orthogonal with norms l_p).
+  cv::Mat root;  // M^1/2, or empty
+  if (query_moment && query_moment->size() == size_t(n) * n) {
+    cv::Mat Mm(n, n, CV_64F, const_cast<double*>(query_moment->data())), mv, mvec;
+    cv::eigen(Mm, mv, mvec);
+    root = cv::Mat::zeros(n, n, CV_64F);
+    for (int e = 0; e < n; ++e) {
+      const double r = std::sqrt(std::max(mv.at<double>(e), 0.0));
+      if (r > 0 && std::isfinite(r)) root += r * mvec.row(e).t() * mvec.row(e);
+    }
+  }
   cv::Mat values, vectors;
-  cv::eigen(G, values, vectors);  // descending; rows are the eigenvectors
+  cv::eigen(root.empty() ? G : cv::Mat(root * G * root), values, vectors);  // descending, rows
   int k = 0;
   while (k < planes && values.at<double>(k) > 1e-12 * std::max(values.at<double>(0), 1e-300)) ++k;
+  // (Distinct matrices: OpenCV writes a product into its destination's buffer when it fits.)
+  const cv::Mat U = vectors.rowRange(0, k).clone();
+  const cv::Mat A = root.empty() ? U : cv::Mat(U * root);  // rows: (M^1/2 u_p)^T
+  cv::Mat B = root.empty() ? U : cv::Mat(A * G);
+  if (!root.empty())
+    for (int p = 0; p < k; ++p)
+      for (int i = 0; i < n; ++i) B.at<double>(p, i) /= values.at<double>(p);
   // The coefficients: plane 0 is the mean (every light's coefficient 1), plane 1 + p the p-th
-  // principal plane (light i's coefficient V_pi).
+  // principal plane (light i's coefficient B_pi).
   model.coefficients.assign(size_t(k + 1) * n, 1.0f);
+  std::vector<float> build(size_t(k) * n);
   for (int p = 0; p < k; ++p)
-    for (int i = 0; i < n; ++i)
-      model.coefficients[size_t(p + 1) * n + i] = float(vectors.at<double>(p, i));
+    for (int i = 0; i < n; ++i) {
+      model.coefficients[size_t(p + 1) * n + i] = float(B.at<double>(p, i));
+      build[size_t(p) * n + i] = float(A.at<double>(p, i));
+    }
   model.planes.resize(size_t(k + 1));
   for (auto& p : model.planes) p = plane();
   tbb::enumerable_thread_specific<std::vector<float>> scratch(
@@ -331,11 +361,11 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
     }
     const size_t at = size_t(y) * row;
     for (size_t e = 0; e < row; ++e) model.planes[0].pixels[at + e] = to_plane(mean[e]);
-    // P_p = sum_i V_pi (F_i - mu), accumulated in the mean's place (no longer needed).
+    // P_p = sum_i A_pi (F_i - mu), accumulated in the mean's place (no longer needed).
     for (int p = 0; p < k; ++p) {
       std::fill(mean, mean + row, 0.0f);
       for (int i = 0; i < n; ++i) {
-        const float v = model.coefficients[size_t(p + 1) * n + i];
+        const float v = build[size_t(p) * n + i];
         const float* f = &buf[size_t(i) * row];
         for (size_t e = 0; e < row; ++e) mean[e] += v * f[e];
       }
@@ -384,9 +414,9 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
 
 Expected<std::unique_ptr<FrameProducer>> light_space_images(
     const MethodContext& c, std::unique_ptr<Interpolant> interpolant, FitSpace space, int planes,
-    const std::vector<double>* gram) {
+    const std::vector<double>* gram, const std::vector<double>* query_moment) {
   if (!interpolant) return Error{"internal: a weighted method without an interpolant"};
-  auto model = light_space_model(c, space, planes, gram);
+  auto model = light_space_model(c, space, planes, gram, /*codes=*/true, query_moment);
   if (!model) return model.error();
   return std::unique_ptr<FrameProducer>(
       new LightSpaceFrame(std::move(interpolant), std::move(*model)));
