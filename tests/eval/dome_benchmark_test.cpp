@@ -65,9 +65,10 @@ std::map<std::string, double> dome_figures(const std::string& scene_file, const 
 }
 
 // Measured: delaunay 20.37, delaunay@display 21.04, kernel 20.76, kernel:24 20.71 (planes of
-// the images rather than of the frames: 20.64), kernel@linear 20.41. Hard shadows 20 degrees apart cannot be interpolated by any blend:
-// kernel gains only 0.4 dB here. depth-shadows, whose shadows come from the depth map, 23.74
-// (+3.37; ghosts 1.99 % against delaunay's 7.17 %; this scene and the pebble were its tuning).
+// the images rather than of the frames: 20.64), kernel@linear 20.41. Hard shadows 20 degrees
+// apart cannot be interpolated by any blend: kernel gains only 0.4 dB here. depth-shadows, whose
+// shadows come from the depth map, 23.74 (+3.37; ghosts 1.99 % against delaunay's 7.17 %; this
+// scene and the pebble were its tuning).
 TEST(DomeBenchmark, TallReliefWithHardShadows) {
   TempDir dir;
   std::map<std::string, double> ghosts;
