@@ -525,8 +525,25 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
   }
   progress.finish();
 
-  // Timing (median after warm-up), memory, stability cases.
-  const VirtualLight timed = report.queries[0].light;
+  // Timing (median after warm-up), memory, stability cases. Leave-one-out's queries stand at
+  // captured lights, where the whole package's relighter returns a photograph (no per-pixel
+  // work for flow, depth-shadows or nearfield): it is timed halfway from the first query to the
+  // nearest other, between captured lights as a moving flashlight is.
+  VirtualLight timed = report.queries[0].light;
+  if (o.protocol == Protocol::kLeaveOneOut) {
+    double best = HUGE_VAL;
+    const VirtualLight& a = report.queries[0].light;
+    for (size_t j = 1; j < report.queries.size(); ++j) {
+      const VirtualLight& b = report.queries[j].light;
+      const double d = glm::length(b.position - a.position);
+      if (!(d > 1e-9 && d < best)) continue;
+      const glm::dvec3 da = a.direction / glm::length(a.direction),
+                       db = b.direction / glm::length(b.direction), dm = da + db;
+      best = d;
+      timed.position = 0.5 * (a.position + b.position);
+      timed.direction = glm::length(dm) > 1e-9 && std::isfinite(glm::length(dm)) ? dm : da;
+    }
+  }
   for (int k = 0; k < nm; ++k) {
     MethodResult& res = report.methods[k];
     if (!relighters[k]) continue;
