@@ -18,10 +18,10 @@ namespace fs = std::filesystem;
 constexpr int kW = 96, kH = 72;
 constexpr double kGround = 1.0, kTop = 0.7, kHalf = 0.03;  // the block: |x|, |y| < kHalf
 
-// What pixel (x, y)'s ray meets (the camera at the rig origin looking +z): the block's top or
-// the ground, and the distance along the ray.
-glm::dvec3 surface(int x, int y, double* depth) {
-  const Camera cam = Camera::from_fov(kW, kH, 20.0);
+// What pixel (x, y) of a w x h image sees (the camera at the rig origin looking +z): the
+// block's top or the ground, and the distance along the ray.
+glm::dvec3 surface(int x, int y, int w, int h, double* depth) {
+  const Camera cam = Camera::from_fov(w, h, 20.0);
   const glm::dvec3 r = cam.ray_direction_rig(x + 0.5, y + 0.5);
   const glm::dvec3 top = r * (kTop / r.z);
   const bool on_top = std::abs(top.x) < kHalf && std::abs(top.y) < kHalf;
@@ -32,16 +32,17 @@ glm::dvec3 surface(int x, int y, double* depth) {
 
 // The scene lit by a point light at `light`: the top 0.8, the ground 0.6, 0.05 in the block's
 // shadow (the segment to the light passes through the block), no fall-off.
-Image scene(const glm::dvec3& light) {
-  Image img(kW, kH, 3);
-  for (int y = 0; y < kH; ++y)
-    for (int x = 0; x < kW; ++x) {
+Image scene(const glm::dvec3& light, int w = kW, int h = kH) {
+  Image img(w, h, 3);
+  for (int y = 0; y < h; ++y)
+    for (int x = 0; x < w; ++x) {
       double d;
-      const glm::dvec3 p = surface(x, y, &d);
+      const glm::dvec3 p = surface(x, y, w, h, &d);
       float v = p.z < kGround - 1e-9 ? 0.8f : 0.6f;
       for (int k = 1; k < 256 && v == 0.6f; ++k) {
         const glm::dvec3 q = p + (light - p) * (double(k) / 256);
         if (q.z >= kTop && std::abs(q.x) < kHalf && std::abs(q.y) < kHalf) v = 0.05f;
+        if (q.z < kTop) break;  // above the block: nothing more to meet
       }
       for (int c = 0; c < 3; ++c) img.at(x, y, c) = v;
     }
@@ -56,18 +57,19 @@ double psnr(const Image& a, const Image& b) {
 
 class DepthShadowsTest : public ::testing::Test {
  protected:
-  void make(const fs::path& at, bool depth) {
-    auto w = PackageWriter::begin(at, test_manifest(grid_positions(3, 0.1), kW, kH));
+  void make(const fs::path& at, bool depth, int width = kW, int height = kH) {
+    auto w = PackageWriter::begin(at, test_manifest(grid_positions(3, 0.1), width, height));
     ASSERT_TRUE(w.ok());
     const auto pos = grid_positions(3, 0.1);
-    for (size_t i = 0; i < pos.size(); ++i) ASSERT_TRUE(w->add_image(int(i), scene(pos[i])).ok());
+    for (size_t i = 0; i < pos.size(); ++i)
+      ASSERT_TRUE(w->add_image(int(i), scene(pos[i], width, height)).ok());
     if (depth) {
-      Image d(kW, kH, 1);
-      for (int y = 0; y < kH; ++y)
-        for (int x = 0; x < kW; ++x) {
+      Image d(width, height, 1);
+      for (int y = 0; y < height; ++y)
+        for (int x = 0; x < width; ++x) {
           double v;
-          surface(x, y, &v);
-          d.pixels[size_t(y) * kW + x] = float(v);
+          surface(x, y, width, height, &v);
+          d.pixels[size_t(y) * width + x] = float(v);
         }
       ASSERT_TRUE(w->set_depth(d).ok());
     }
@@ -105,6 +107,25 @@ TEST_F(DepthShadowsTest, OneShadowWhereTheTruthHasIt) {
     std::printf("query (%.2f, %.2f): depth-shadows %.2f dB, delaunay %.2f dB (linear)\n", q.x, q.y,
                 ps, pd);
     EXPECT_GT(ps, pd + 2.5);  // measured +51.7 (exact), +6.7 and +3.0 dB
+  }
+}
+
+// Beyond 512 x 384 pixels the shadows are cast on a lattice (every third pixel at 1040 x 780)
+// and each pixel takes its lattice cell's rule: the same single shadow.
+TEST_F(DepthShadowsTest, OneShadowWhereTheTruthHasItOnALattice) {
+  constexpr int w = 1040, h = 780;
+  make(dir_ / "big.vlight", true, w, h);
+  for (glm::dvec3 q : {glm::dvec3(0.05, 0.0, 0), glm::dvec3(0.03, 0.06, 0)}) {
+    auto shadows = render(dir_ / "big.vlight", "depth-shadows", q);
+    auto blend = render(dir_ / "big.vlight", "delaunay", q);
+    ASSERT_TRUE(shadows.ok()) << shadows.message();
+    ASSERT_TRUE(blend.ok());
+    for (float v : shadows->pixels) ASSERT_TRUE(std::isfinite(v));
+    const Image truth = scene(q, w, h);
+    const double ps = psnr(*shadows, truth), pd = psnr(*blend, truth);
+    std::printf("1040x780, query (%.2f, %.2f): depth-shadows %.2f dB, delaunay %.2f dB (linear)\n",
+                q.x, q.y, ps, pd);
+    EXPECT_GT(ps, pd + 4.0);  // measured +12.7 and +6.6 dB
   }
 }
 
