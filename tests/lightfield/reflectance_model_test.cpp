@@ -332,6 +332,33 @@ TEST(ReflectanceModel, RelighterEvaluatesTheFitAndKeepsTheFailureCases) {
   for (float v : frame.pixels) ASSERT_TRUE(std::isfinite(v));
 }
 
+// Within a cache budget a fit streams the package's images through it, a chunk at a time,
+// instead of holding every image while it fits: the same model, bit for bit, and the cache
+// never holds more than the budget and one more image (holding all 25 is 8 times that).
+TEST(ReflectanceModel, AFitStaysWithinTheCacheBudget) {
+  TempDir dir;
+  write_test_package(dir / "p.vlight", grid_positions(5, 0.1), 16, 12);
+  auto whole = Package::open(dir / "p.vlight"), budgeted = Package::open(dir / "p.vlight");
+  ASSERT_TRUE(whole.ok() && budgeted.ok());
+  const uint64_t image = budgeted->image_bytes();
+  budgeted->set_cache_budget(2 * image + image / 2);  // chunks of one image
+  for (const char* method : {"ptm", "hsh:3"}) {
+    RelightOptions o;
+    o.method = *parse_method(method);
+    auto a = Relighter::create(*whole, o);
+    auto b = Relighter::create(*budgeted, o);
+    ASSERT_TRUE(a.ok() && b.ok()) << method;
+    ASSERT_NE(a->model(), nullptr);
+    ASSERT_NE(b->model(), nullptr);
+    ASSERT_EQ(a->model()->planes.size(), b->model()->planes.size());
+    for (size_t m = 0; m < a->model()->planes.size(); ++m)
+      EXPECT_EQ(a->model()->planes[m].pixels, b->model()->planes[m].pixels) << method << " " << m;
+  }
+  EXPECT_EQ(whole->cache_peak_bytes(), 25 * image);
+  EXPECT_LE(budgeted->cache_peak_bytes(), budgeted->cache_budget() + image);
+  EXPECT_GT(budgeted->evictions(), 0u);
+}
+
 TEST(ReflectanceModel, RenderModelWithoutAPackage) {
   Synthetic s = make_synthetic(spec_of("ptm"), FitSpace::kDisplay, 20);
   FitOptions o;

@@ -1237,6 +1237,7 @@ struct Package::Impl {
   std::atomic<uint64_t> budget{0};
   std::atomic<int> frames{0};
   std::atomic<uint64_t> evictions{0};
+  std::atomic<uint64_t> peak_bytes{0};  // the most cached_bytes has been
   std::mutex evict_mutex;
 
   // Evicts light images, lowest `score` first (default: least recently used), until the cache
@@ -1311,7 +1312,12 @@ struct Package::Impl {
       for (auto& h : img->pixels)
         if ((h & 0x7c00) == 0x7c00) h = 0;
     s.image = std::make_unique<HalfImage>(std::move(*img));
-    if (i < manifest.lights.size()) cached_bytes += s.image->bytes();
+    if (i < manifest.lights.size()) {
+      const uint64_t now = cached_bytes += s.image->bytes();
+      uint64_t peak = peak_bytes;
+      while (now > peak && !peak_bytes.compare_exchange_weak(peak, now)) {
+      }
+    }
     loaded[i] = true;
     return s.image.get();
   }
@@ -1476,6 +1482,7 @@ void Package::set_cache_budget(uint64_t bytes) {
 uint64_t Package::cache_budget() const { return impl_->budget; }
 uint64_t Package::cache_bytes() const { return impl_->cached_bytes; }
 uint64_t Package::evictions() const { return impl_->evictions; }
+uint64_t Package::cache_peak_bytes() const { return impl_->peak_bytes; }
 uint64_t Package::image_bytes() const {
   const Camera& c = impl_->manifest.camera;
   return uint64_t(c.width) * uint64_t(c.height) * 3 * sizeof(uint16_t);

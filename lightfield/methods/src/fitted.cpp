@@ -43,18 +43,7 @@ Expected<FittedModel> fit_lights_in_use(const MethodContext& c, const ModelSpec&
   fo.spec = spec;
   fo.space = c.space;
   fo.progress = c.progress;
-  auto in = fit_input(c.package);
-  if (!in) return in.error();
-  FitInput subset;
-  for (int i : c.to_package) {
-    subset.images.push_back(in->images[i]);
-    subset.directions_rti.push_back(in->directions_rti[i]);
-    subset.scales.push_back(in->scales[i]);
-  }
-  auto model = fit_model(subset, fo);
-  if (!model) return Error{c.package.path().string() + ": " + model.message()};
-  model->source = c.package.path().string();
-  return model;
+  return fit_package_lights(c.package, c.to_package, fo);  // within the cache's budget
 }
 
 Expected<std::unique_ptr<FrameProducer>> fitted_model(const MethodContext& c,

@@ -386,11 +386,22 @@ void to_fit_space(const HalfImage& image, const glm::dvec3& scale, FitSpace spac
 
 }  // namespace
 
-Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options) {
+namespace {
+
+// The images of the fit's lights k0 .. k1 - 1 (of `used`), valid while `fold` runs.
+using ChunkSource =
+    std::function<Status(int k0, int k1, const std::function<void(const HalfImage* const*)>& fold)>;
+
+// The least-squares fit of `input`'s lights (their images not read here: `source` gives them
+// in chunks of `chunk` lights, width x height each). One chunk: every image's band is read once
+// and folded into all the terms' sums, which stay in cache (terms x band floats). More: the
+// sums are float planes, added to chunk by chunk.
+Expected<FittedModel> fit_in_chunks(const FitInput& input, const FitOptions& options, int width,
+                                    int height, int chunk, const ChunkSource& source) {
   if (Status s = options.check(); !s) return s.error();
-  const int n_all = int(input.images.size());
+  const int n_all = int(input.directions_rti.size());
   if (n_all == 0) return Error{"no images to fit"};
-  if (int(input.directions_rti.size()) != n_all || int(input.scales.size()) != n_all)
+  if (int(input.scales.size()) != n_all)
     return Error{"fit input: one direction and one scale per image are needed"};
   std::vector<bool> excluded(n_all, false);
   for (int e : options.exclude)
@@ -403,12 +414,6 @@ Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options
   if (int(used.size()) < t)
     return Error{spec.name() + " needs at least " + std::to_string(t) + " lights, the fit has " +
                  std::to_string(used.size())};
-  const HalfImage& first = *input.images[used[0]];
-  for (int i : used) {
-    const HalfImage& im = *input.images[i];
-    if (im.width != first.width || im.height != first.height || im.channels != 3)
-      return Error{"fit input: image " + std::to_string(i) + " is not RGB of the first's size"};
-  }
   std::vector<glm::dvec3> dirs;
   for (int i : used) {
     const glm::dvec3 d = input.directions_rti[i];
@@ -419,75 +424,152 @@ Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options
   FittedModel model;
   model.spec = spec;
   model.space = options.space;
-  model.width = first.width;
-  model.height = first.height;
+  model.width = width;
+  model.height = height;
   model.fit_directions = dirs;
   std::vector<double> P;
   if (Status s = pseudo_inverse(spec, dirs, &P, &model.normal_inverse); !s) return s.error();
   const int n = int(used.size());
+  chunk = std::clamp(chunk, 1, n);
+  const bool chunked = chunk < n;
   std::vector<float> Pf(P.begin(), P.end());
   model.planes.resize(t);
+  const size_t row = size_t(width) * 3, total = row * size_t(height);
   for (HalfImage& p : model.planes) {
-    p.width = first.width;
-    p.height = first.height;
+    p.width = width;
+    p.height = height;
     p.channels = 3;
-    p.pixels.resize(first.pixels.size());
+    p.pixels.resize(total);
   }
+  std::vector<float> planes_sum(chunked ? size_t(t) * total : 0, 0.0f);
 
-  // Rows in bands: every image's band is read once and folded into all the terms' sums, which
-  // stay in cache (terms x band floats).
-  const size_t row = size_t(first.width) * 3;
   const int band_rows = std::max(1, int(4096 / row) + 1);
   struct Scratch {
     std::vector<float> values, sums;
   };
   tbb::enumerable_thread_specific<Scratch> scratch;
-  Progress progress("fit " + spec.name(), first.height, options.progress);
-  tbb::parallel_for(
-      tbb::blocked_range<int>(0, first.height, band_rows),
-      [&](auto r) {
-        Scratch& s = scratch.local();
-        const size_t begin = size_t(r.begin()) * row, end = size_t(r.end()) * row;
-        const size_t count = end - begin;
-        s.values.resize(count);
-        s.sums.assign(count * t, 0.0f);
-        for (int k = 0; k < n; ++k) {
-          const int i = used[k];
-          to_fit_space(*input.images[i], input.scales[i], options.space, begin, end,
-                       s.values.data());
-          const float* v = s.values.data();
-          for (int m = 0; m < t; ++m) {
-            const float w = Pf[size_t(m) * n + k];
-            float* sum = s.sums.data() + size_t(m) * count;
-            for (size_t j = 0; j < count; ++j) sum[j] += w * v[j];
-          }
-        }
-        for (int m = 0; m < t; ++m) {
-          const float* sum = s.sums.data() + size_t(m) * count;
-          uint16_t* dst = model.planes[m].pixels.data() + begin;
-          // Finite and within the half range (a sum beyond it would become infinity).
-          for (size_t j = 0; j < count; ++j)
-            dst[j] = float_to_half(std::isfinite(sum[j]) ? std::clamp(sum[j], -65504.0f, 65504.0f)
-                                                         : 0.0f);
-        }
-        progress.advance(r.end() - r.begin());
-      },
-      tbb::simple_partitioner());  // bands of band_rows rows exactly: the sums stay small
+  Progress progress("fit " + spec.name(), height * ((n + chunk - 1) / chunk), options.progress);
+  for (int k0 = 0; k0 < n; k0 += chunk) {
+    const int k1 = std::min(n, k0 + chunk);
+    const bool last = k1 == n;
+    std::string bad;  // an image of another size
+    Status read = source(k0, k1, [&](const HalfImage* const* images) {
+      for (int k = k0; k < k1; ++k) {
+        const HalfImage& im = *images[k - k0];
+        if (im.width != width || im.height != height || im.channels != 3 ||
+            im.pixels.size() != total)
+          bad = "fit input: image " + std::to_string(used[k]) + " is not RGB of the first's size";
+      }
+      if (!bad.empty()) return;
+      tbb::parallel_for(
+          tbb::blocked_range<int>(0, height, band_rows),
+          [&](auto r) {
+            Scratch& s = scratch.local();
+            const size_t begin = size_t(r.begin()) * row, end = size_t(r.end()) * row;
+            const size_t count = end - begin;
+            s.values.resize(count);
+            if (!chunked) s.sums.assign(count * t, 0.0f);
+            auto sums = [&](int m) {
+              return chunked ? planes_sum.data() + size_t(m) * total + begin
+                             : s.sums.data() + size_t(m) * count;
+            };
+            for (int k = k0; k < k1; ++k) {
+              const int i = used[k];
+              to_fit_space(*images[k - k0], input.scales[i], options.space, begin, end,
+                           s.values.data());
+              const float* v = s.values.data();
+              for (int m = 0; m < t; ++m) {
+                const float w = Pf[size_t(m) * n + k];
+                float* sum = sums(m);
+                for (size_t j = 0; j < count; ++j) sum[j] += w * v[j];
+              }
+            }
+            if (last)
+              for (int m = 0; m < t; ++m) {
+                const float* sum = sums(m);
+                uint16_t* dst = model.planes[m].pixels.data() + begin;
+                // Finite and within the half range (a sum beyond it would become infinity).
+                for (size_t j = 0; j < count; ++j)
+                  dst[j] = float_to_half(
+                      std::isfinite(sum[j]) ? std::clamp(sum[j], -65504.0f, 65504.0f) : 0.0f);
+              }
+            progress.advance(r.end() - r.begin());
+          },
+          tbb::simple_partitioner());  // bands of band_rows rows exactly: the sums stay small
+    });
+    if (!read) return read.error();
+    if (!bad.empty()) return Error{bad};
+  }
   progress.finish();
   return model;
 }
 
-Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exclude) {
+}  // namespace
+
+Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options) {
+  const int n_all = int(input.images.size());
+  if (n_all == 0) return Error{"no images to fit"};
+  if (int(input.directions_rti.size()) != n_all || int(input.scales.size()) != n_all)
+    return Error{"fit input: one direction and one scale per image are needed"};
+  const HalfImage* first = nullptr;
+  for (int i = 0; i < n_all && !first; ++i)
+    if (std::find(options.exclude.begin(), options.exclude.end(), i) == options.exclude.end())
+      first = input.images[i];
+  if (!first) first = input.images[0];
+  std::vector<const HalfImage*> images;
+  for (int i = 0; i < n_all; ++i)
+    if (std::find(options.exclude.begin(), options.exclude.end(), i) == options.exclude.end())
+      images.push_back(input.images[i]);
+  return fit_in_chunks(input, options, first->width, first->height, n_all,
+                       [&](int k0, int, const std::function<void(const HalfImage* const*)>& fold) {
+                         fold(images.data() + k0);
+                         return Status{};
+                       });
+}
+
+Expected<FittedModel> fit_package_lights(const Package& package, const std::vector<int>& lights,
+                                         const FitOptions& options) {
+  auto all = fit_geometry(package);
+  if (!all) return all.error();
+  FitInput in;
+  for (int i : lights) {
+    if (i < 0 || i >= package.size())
+      return Error{package.path().string() + ": the fit has no light " + std::to_string(i)};
+    in.directions_rti.push_back(all->directions_rti[size_t(i)]);
+    in.scales.push_back(all->scales[size_t(i)]);
+  }
+  std::vector<int> used;  // package indices of the lights fitted
+  for (int k = 0; k < int(lights.size()); ++k)
+    if (std::find(options.exclude.begin(), options.exclude.end(), k) == options.exclude.end())
+      used.push_back(lights[size_t(k)]);
+  // Within a budget, half of it a chunk (what is cached already stays until trimmed at the
+  // chunk's end), at least one image; without one, every image at once.
+  const uint64_t budget = package.cache_budget(),
+                 image = std::max<uint64_t>(1, package.image_bytes());
+  const int chunk = budget == 0 ? int(used.size()) : int(std::max<uint64_t>(1, budget / 2 / image));
+  const Camera& cam = package.manifest().camera;
+  auto model = fit_in_chunks(
+      in, options, cam.width, cam.height, chunk,
+      [&](int k0, int k1, const std::function<void(const HalfImage* const*)>& fold) -> Status {
+        const Package::FrameScope scope(package);  // the chunk's images stay while folded in
+        std::vector<const HalfImage*> images;
+        for (int k = k0; k < k1; ++k) {
+          auto img = package.image(used[size_t(k)]);
+          if (!img) return img.error();
+          images.push_back(*img);
+        }
+        fold(images.data());
+        return {};
+      });
+  if (!model) return Error{package.path().string() + ": " + model.message()};
+  model->source = package.path().string();
+  return model;
+}
+
+Expected<FitInput> fit_geometry(const Package& package) {
   const Manifest& m = package.manifest();
   FitInput in;
   for (int i = 0; i < package.size(); ++i) {
-    if (std::find(exclude.begin(), exclude.end(), i) != exclude.end()) {
-      in.images.push_back(nullptr);
-    } else {
-      auto img = package.image(i);
-      if (!img) return img.error();
-      in.images.push_back(*img);
-    }
     const LightSample& s = m.lights[i];
     const glm::dvec3 rig =
         m.domain.kind == DomainKind::kPlanar ? s.position - m.domain.object_center : s.direction;
@@ -499,23 +581,36 @@ Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exc
     }
     in.scales.push_back(scale);
   }
+  if (in.directions_rti.empty()) return Error{package.path().string() + ": no lights to fit"};
+  return in;
+}
+
+Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exclude) {
+  auto in = fit_geometry(package);
+  if (!in) return in.error();
+  for (int i = 0; i < package.size(); ++i) {
+    if (std::find(exclude.begin(), exclude.end(), i) != exclude.end()) {
+      in->images.push_back(nullptr);
+    } else {
+      auto img = package.image(i);
+      if (!img) return img.error();
+      in->images.push_back(*img);
+    }
+  }
   // Excluded images are never read: point them at a loaded one so the input stays rectangular.
   const HalfImage* any = nullptr;
-  for (const HalfImage* p : in.images)
+  for (const HalfImage* p : in->images)
     if (p) any = p;
-  for (const HalfImage*& p : in.images)
+  for (const HalfImage*& p : in->images)
     if (!p) p = any;
   if (!any) return Error{package.path().string() + ": no lights left to fit"};
   return in;
 }
 
 Expected<FittedModel> fit_model(const Package& package, const FitOptions& options) {
-  auto in = fit_input(package, options.exclude);
-  if (!in) return in.error();
-  auto model = fit_model(*in, options);
-  if (!model) return Error{package.path().string() + ": " + model.message()};
-  model->source = package.path().string();
-  return model;
+  std::vector<int> lights(size_t(package.size()));
+  for (int i = 0; i < package.size(); ++i) lights[size_t(i)] = i;
+  return fit_package_lights(package, lights, options);
 }
 
 Expected<Image> predict_left_out(const FittedModel& model, const Package& package, int index) {
@@ -525,8 +620,11 @@ Expected<Image> predict_left_out(const FittedModel& model, const Package& packag
   if (int(model.fit_directions.size()) != package.size() ||
       int(model.normal_inverse.size()) != t * t)
     return Error{"leave-one-out: the model is not a fit of all of this package's lights"};
-  auto in = fit_input(package);
+  auto in = fit_geometry(package);  // the one photograph needed, not every image
   if (!in) return in.error();
+  const Package::FrameScope scope(package);  // it stays while it is used
+  auto photo = package.image(index);
+  if (!photo) return photo.error();
   const glm::dvec3 dir = model.fit_directions[index];
   double b[kMaxModelTerms];
   basis_values(model.spec, dir, b);
@@ -535,7 +633,7 @@ Expected<Image> predict_left_out(const FittedModel& model, const Package& packag
     for (int j = 0; j < t; ++j) h += b[i] * model.normal_inverse[size_t(i) * t + j] * b[j];
   if (!(h < 1 - 1e-9))
     return Error{"leave-one-out: light " + std::to_string(index) + " alone determines the fit"};
-  const HalfImage& image = *in->images[index];
+  const HalfImage& image = **photo;
   const glm::dvec3 scale = in->scales[index];
   Image out(model.width, model.height, 3);
   // y_fit from the full model (in the fit space), y from the photograph.

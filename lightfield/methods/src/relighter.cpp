@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 
 #include "vlight/lightfield/compositor.h"
 #include "vlight/lightfield/spot.h"
@@ -187,10 +188,12 @@ Expected<FittedModel> build_model(const Package& package, const RelightOptions& 
 }
 
 Expected<Relighter> Relighter::create(const Package& package, const RelightOptions& options) {
-  // A fit, the flow fields' estimate and a display-space blend's planes read many images and
-  // hold them while they build: nothing is evicted meanwhile (a frame on another thread, the
-  // viewer's loader), whatever the budget.
-  const Package::FrameScope building(package);
+  // The flow fields' estimate and a display-space blend's planes read many images and hold
+  // them while they build: nothing is evicted meanwhile (a frame on another thread, the
+  // viewer's loader), whatever the budget. A fit streams its images through the budget instead
+  // (fit_package_lights), a chunk at a time.
+  std::optional<Package::FrameScope> building;
+  if (!(options.method.entry && options.method.entry->traits.fitted)) building.emplace(package);
   auto setup = method_setup(package, options);
   if (!setup) return setup.error();
   auto impl = std::make_unique<Impl>(std::move(setup->grid));

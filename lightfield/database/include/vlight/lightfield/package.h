@@ -214,9 +214,10 @@ class Package {
   };
   void set_cache_budget(uint64_t bytes);  // trims at once (when no frame is in flight)
   uint64_t cache_budget() const;
-  uint64_t cache_bytes() const;  // light images held
-  uint64_t evictions() const;    // light images evicted so far
-  uint64_t image_bytes() const;  // one light image's pixels (width x height x 3 halves)
+  uint64_t cache_bytes() const;       // light images held
+  uint64_t evictions() const;         // light images evicted so far
+  uint64_t cache_peak_bytes() const;  // the most light-image bytes held at once so far
+  uint64_t image_bytes() const;       // one light image's pixels (width x height x 3 halves)
   // Evicts lowest `score(light)` first (e.g. the farthest from where the light is going) until
   // within the budget; nothing when a frame is in flight. Safe from any thread holding no
   // pointer from image() outside a FrameScope.

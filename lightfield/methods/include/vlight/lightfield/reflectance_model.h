@@ -169,7 +169,16 @@ Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options
 // The package's lights as fit input (loads every image): planar lights give the direction from
 // the object centre to the light, directional ones their direction.
 Expected<FitInput> fit_input(const Package& package, const std::vector<int>& exclude = {});
-Expected<FittedModel> fit_model(const Package& package, const FitOptions& options);
+// The same without the images (fit_input's directions and scales; `images` empty).
+Expected<FitInput> fit_geometry(const Package& package);
+// The fit of the package's lights `lights` (package indices; options.exclude indexes into
+// `lights`), their images streamed through the package's cache: with a budget, in chunks of
+// half of it (at least one image), each chunk held only while it is folded into the sums (then
+// the cache is trimmed, as after a frame); without one, every image at once. With more than one
+// chunk the sums are float planes (terms x the image), beside the model's half planes.
+Expected<FittedModel> fit_package_lights(const Package& package, const std::vector<int>& lights,
+                                         const FitOptions& options);
+Expected<FittedModel> fit_model(const Package& package, const FitOptions& options);  // every light
 
 // Light `index`'s image as predicted by the fit of all the other lights, computed in closed
 // form from the fit of all lights (`model`, fitted on `package` with nothing excluded):
