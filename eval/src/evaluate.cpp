@@ -527,16 +527,19 @@ Expected<Report> evaluate(const Package& pkg, const EvalOptions& o) {
 
   // Timing (median after warm-up), memory, stability cases. Leave-one-out's queries stand at
   // captured lights, where the whole package's relighter returns a photograph (no per-pixel
-  // work for flow, depth-shadows or nearfield): it is timed halfway from the first query to the
-  // nearest other, between captured lights as a moving flashlight is.
+  // work for flow, depth-shadows or nearfield): it is timed halfway from the first query's
+  // light to the nearest other captured light (no captured light can stand at that midpoint:
+  // it would be nearer still), between captured lights as a moving flashlight is.
   VirtualLight timed = report.queries[0].light;
   if (o.protocol == Protocol::kLeaveOneOut) {
-    double best = HUGE_VAL;
+    const Manifest& m = pkg.manifest();
     const VirtualLight& a = report.queries[0].light;
-    for (size_t j = 1; j < report.queries.size(); ++j) {
-      const VirtualLight& b = report.queries[j].light;
+    double best = HUGE_VAL;
+    for (int j = 0; j < pkg.size(); ++j) {
+      if (j == report.queries[0].held_out) continue;
+      const VirtualLight b = light_of(m, j);
       const double d = glm::length(b.position - a.position);
-      if (!(d > 1e-9 && d < best)) continue;
+      if (!(d > 1e-9 && d < best)) continue;  // duplicates of the light: not between lights
       const glm::dvec3 da = a.direction / glm::length(a.direction),
                        db = b.direction / glm::length(b.direction), dm = da + db;
       best = d;

@@ -82,8 +82,8 @@ TEST(DomeBenchmark, TallReliefWithHardShadows) {
   EXPECT_GT(f["delaunay@display"], f["delaunay"] + 0.4);
 }
 
-// Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 32.34, kernel@linear
-// 30.75. kernel is +2.7 dB over delaunay; 24 planes lose 1.45 dB of it here (the glossy
+// Measured: delaunay 31.09, delaunay@display 30.89, kernel 33.79, kernel:24 32.35, kernel@linear
+// 30.75. kernel is +2.7 dB over delaunay; 24 planes lose 1.44 dB of it here (the glossy
 // highlights are not of low rank over 49 lights; planes of the images rather than of the frames
 // between the lights lost 2.84). depth-shadows 31.09: shallow caps cast
 // no shadow it judges, so it is delaunay (held out: not tuned on).

@@ -168,6 +168,31 @@ TEST(LightSpace, FailureCasesStayFinite) {
     }
 }
 
+// Images all alike (black, or one image at every light) leave no principal plane: kernel:K
+// is their mean, finite, in both spaces.
+TEST(LightSpace, ImagesAllAlikeLeaveOnlyTheMean) {
+  TempDir dir;
+  const Image one = test_image(kW, kH, 5);
+  write_package(dir / "black.vlight", [](int) { return Image(kW, kH, 3, 0.0f); });
+  write_package(dir / "same.vlight", [&](int) { return one; });
+  for (const char* name : {"black.vlight", "same.vlight"}) {
+    auto p = Package::open(dir / name);
+    ASSERT_TRUE(p.ok());
+    for (const char* m : {"kernel:2", "kernel:3@linear"}) {
+      Relighter r = relighter(*p, m);
+      for (auto l : {at(0.0, 0.0), at(0.07, -0.11)}) {
+        Image out;
+        ASSERT_TRUE(r.render(l, &out).ok()) << name << " " << m;
+        for (size_t j = 0; j < out.pixels.size(); ++j) {
+          ASSERT_TRUE(std::isfinite(out.pixels[j])) << name << " " << m;
+          const float want = name[0] == 'b' ? 0.0f : one.pixels[j];
+          ASSERT_NEAR(out.pixels[j], want, 0.01f + 0.01f * want) << name << " " << m;
+        }
+      }
+    }
+  }
+}
+
 // kernel:K as a model file (vlight export --model): written, read back and evaluated on its own
 // (render MODEL.exr), it gives the package's frame at the same light.
 TEST(KernelModel, TheModelFileRendersThePackagesFrame) {

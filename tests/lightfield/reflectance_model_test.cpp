@@ -332,31 +332,51 @@ TEST(ReflectanceModel, RelighterEvaluatesTheFitAndKeepsTheFailureCases) {
   for (float v : frame.pixels) ASSERT_TRUE(std::isfinite(v));
 }
 
-// Within a cache budget a fit streams the package's images through it, a chunk at a time,
-// instead of holding every image while it fits: the same model, bit for bit, and the cache
-// never holds more than the budget and one more image (holding all 25 is 8 times that).
+// Within a cache budget the images do not fit in, a fit streams them through it, half the
+// budget at a time, instead of holding every image while it fits: the same model, bit for bit,
+// and the cache never holds more than the budget and half of it (at least one image). A fit
+// whose float sums would cost more than the images (hsh:3: 9 terms, 18 images' worth, over 14
+// images) holds the images instead.
 TEST(ReflectanceModel, AFitStaysWithinTheCacheBudget) {
   TempDir dir;
   write_test_package(dir / "p.vlight", grid_positions(5, 0.1), 16, 12);
-  auto whole = Package::open(dir / "p.vlight"), budgeted = Package::open(dir / "p.vlight");
-  ASSERT_TRUE(whole.ok() && budgeted.ok());
-  const uint64_t image = budgeted->image_bytes();
-  budgeted->set_cache_budget(2 * image + image / 2);  // chunks of one image
-  for (const char* method : {"ptm", "hsh:3"}) {
+  struct Case {
+    const char* method;
+    double budget_images;  // the budget, in images
+    std::vector<int> lights;
+    bool streams;
+  };
+  const std::vector<Case> cases = {
+      {"ptm", 2.5, {}, true},    // chunks of one image
+      {"hsh:3", 7.0, {}, true},  // chunks of 3, the last of 1
+      {"ptm", 7.0, {0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 1}, true},  // a subset: 14
+      {"hsh:3", 2.5, {0, 2, 4, 6, 8, 10, 12, 14, 16, 18, 20, 22, 24, 1}, false},
+  };
+  for (const Case& c : cases) {
+    auto whole = Package::open(dir / "p.vlight"), budgeted = Package::open(dir / "p.vlight");
+    ASSERT_TRUE(whole.ok() && budgeted.ok());
+    const uint64_t image = budgeted->image_bytes();
+    budgeted->set_cache_budget(uint64_t(c.budget_images * double(image)));
     RelightOptions o;
-    o.method = *parse_method(method);
+    o.method = *parse_method(c.method);
+    o.lights = c.lights;
     auto a = Relighter::create(*whole, o);
     auto b = Relighter::create(*budgeted, o);
-    ASSERT_TRUE(a.ok() && b.ok()) << method;
+    ASSERT_TRUE(a.ok()) << c.method << ": " << a.message();
+    ASSERT_TRUE(b.ok()) << c.method << ": " << b.message();
     ASSERT_NE(a->model(), nullptr);
     ASSERT_NE(b->model(), nullptr);
     ASSERT_EQ(a->model()->planes.size(), b->model()->planes.size());
     for (size_t m = 0; m < a->model()->planes.size(); ++m)
-      EXPECT_EQ(a->model()->planes[m].pixels, b->model()->planes[m].pixels) << method << " " << m;
+      EXPECT_EQ(a->model()->planes[m].pixels, b->model()->planes[m].pixels) << c.method << m;
+    const uint64_t used = c.lights.empty() ? 25 : c.lights.size();
+    EXPECT_EQ(whole->cache_peak_bytes(), used * image) << c.method;
+    const uint64_t budget = budgeted->cache_budget();
+    if (c.streams)
+      EXPECT_LE(budgeted->cache_peak_bytes(), budget + std::max(image, budget / 2)) << c.method;
+    else
+      EXPECT_EQ(budgeted->cache_peak_bytes(), used * image) << c.method;
   }
-  EXPECT_EQ(whole->cache_peak_bytes(), 25 * image);
-  EXPECT_LE(budgeted->cache_peak_bytes(), budgeted->cache_budget() + image);
-  EXPECT_GT(budgeted->evictions(), 0u);
 }
 
 TEST(ReflectanceModel, RenderModelWithoutAPackage) {

@@ -153,11 +153,12 @@ class KernelInterpolant final : public Interpolant {
 
   // E_Q[w(Q) w(Q)^T] over the grid's samples (N x N, row-major; a direction's weight on its
   // first sample), Q uniform over the lights' hull in layout space (where every query lands,
-  // clamped), on a lattice of about kQueryMoment points; directional layouts (azimuthal
-  // equidistant, radius = angle from the pole) weighed by sin(rho) / rho, uniform on the
-  // sphere. What kernel:K's planes are chosen to keep (light_space_model).
+  // clamped): a lattice over the hull's bounding box fine enough that about kQueryMoment of
+  // its points fall inside; directional layouts (azimuthal equidistant, radius = angle from
+  // the pole) weighed by sin(rho) / rho, uniform on the sphere. What kernel:K's planes are
+  // chosen to keep (light_space_model).
   std::vector<double> query_moment() const {
-    constexpr int kQueryMoment = 4096;
+    constexpr int kQueryMoment = 4096, kMaxSide = 256;
     const int n = int(dirs_.unique.size()), N = grid_.size();
     std::vector<double> M(size_t(N) * N, 0.0);
     if (n == 0) return M;
@@ -167,8 +168,15 @@ class KernelInterpolant final : public Interpolant {
     const std::vector<glm::dvec2>& hull = grid_.hull();
     if (hull.size() >= 3) {
       glm::dvec2 lo(HUGE_VAL), hi(-HUGE_VAL);
-      for (const glm::dvec2& h : hull) lo = glm::min(lo, h), hi = glm::max(hi, h);
-      const int side = int(std::sqrt(double(kQueryMoment)));
+      double hull_area = 0;  // the shoelace formula
+      for (size_t e = 0; e < hull.size(); ++e) {
+        const glm::dvec2 a = hull[e], b = hull[(e + 1) % hull.size()];
+        lo = glm::min(lo, a), hi = glm::max(hi, a);
+        hull_area += 0.5 * (a.x * b.y - b.x * a.y);
+      }
+      const double box = (hi.x - lo.x) * (hi.y - lo.y);
+      const double fill = hull_area > 0 && box > 0 ? std::min(1.0, hull_area / box) : 1.0;
+      const int side = std::clamp(int(std::ceil(std::sqrt(kQueryMoment / fill))), 64, kMaxSide);
       for (int y = 0; y < side; ++y)
         for (int x = 0; x < side; ++x) {
           const glm::dvec2 l = lo + (hi - lo) * glm::dvec2((x + 0.5) / side, (y + 0.5) / side);
@@ -190,29 +198,33 @@ class KernelInterpolant final : public Interpolant {
         area.push_back(1.0);
       }
     }
+    // W's rows: sqrt(a_q) w(Q_q); then M = W^T W / sum a.
     const double inv = 1.0 / (2 * width_ * width_);
-    std::vector<double> Mu(size_t(n) * n, 0.0), phi(size_t{0} + n), w(size_t{0} + n);
+    cv::Mat W(int(queries.size()), n, CV_64F);
     double total = 0;
-    for (size_t q = 0; q < queries.size(); ++q) {
-      const glm::dvec3 Q = index_direction(grid_.domain(), queries[q]);
-      const double a = std::isfinite(area[q]) && area[q] > 0 ? area[q] : 0.0;
-      total += a;
+    tbb::parallel_for(0, int(queries.size()), [&](int q) {
+      const glm::dvec3 Q = index_direction(grid_.domain(), queries[size_t(q)]);
+      const double a = std::isfinite(area[size_t(q)]) && area[size_t(q)] > 0 ? area[size_t(q)] : 0;
+      double phi[kMaxWeights];
       for (int j = 0; j < n; ++j) {
         const glm::dvec3 d = Q - dirs_.unique[size_t(j)];
-        phi[size_t(j)] = std::exp(-glm::dot(d, d) * inv);
+        phi[j] = std::exp(-glm::dot(d, d) * inv);
       }
+      double* row = W.ptr<double>(q);
       for (int i = 0; i < n; ++i) {
         double v = b_[size_t(i)];
-        for (int j = 0; j < n; ++j) v += C_[size_t(i) * n + j] * phi[size_t(j)];
-        w[size_t(i)] = std::isfinite(v) ? v : 0.0;
+        for (int j = 0; j < n; ++j) v += C_[size_t(i) * n + j] * phi[j];
+        row[i] = std::isfinite(v) ? std::sqrt(a) * v : 0.0;
       }
-      for (int i = 0; i < n; ++i)
-        for (int j = 0; j < n; ++j) Mu[size_t(i) * n + j] += a * w[size_t(i)] * w[size_t(j)];
-    }
+    });
+    for (double a : area) total += std::isfinite(a) && a > 0 ? a : 0.0;
+    cv::Mat Mu;
+    cv::mulTransposed(W, Mu, /*aTa=*/true);
     for (int a = 0; a < n; ++a)
-      for (int b = 0; b < n; ++b)
-        M[size_t(dirs_.first[size_t(a)]) * N + dirs_.first[size_t(b)]] =
-            total > 0 ? Mu[size_t(a) * n + b] / total : 0.0;
+      for (int b = 0; b < n; ++b) {
+        const double v = total > 0 ? Mu.at<double>(a, b) / total : 0.0;
+        M[size_t(dirs_.first[size_t(a)]) * N + dirs_.first[size_t(b)]] = std::isfinite(v) ? v : 0.0;
+      }
     return M;
   }
 
@@ -321,8 +333,9 @@ Expected<std::unique_ptr<FrameProducer>> make(const MethodContext& c) {
 }
 
 // kernel:K as a model file: the light-space planes (half floats) with the basis
-// beta_p(l) = sum_g A[p][first g] w_g(l), the interpolant's weights w composed with the
-// compression's coefficients A (without compression, one plane per unique direction).
+// beta_p(l) = sum_g B[p][first g] w_g(l), the interpolant's weights w composed with the
+// compression's frame coefficients B (light_space_model's; without compression, one plane per
+// unique direction).
 Expected<FittedModel> make_model(const MethodContext& c) {
   if (Status s = within_weight_limit(c); !s) return s.error();
   auto g = working_gram(c, c.space);

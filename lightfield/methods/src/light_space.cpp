@@ -310,28 +310,38 @@ Expected<LightSpaceModel> light_space_model(const MethodContext& c, FitSpace spa
   // Without a query moment: A = B = V, the leading eigenvectors of J G J. With one (M, n x n):
   // the planes that best keep the frames themselves over the queries, the leading eigenvectors
   // u_p of M^1/2 J G J M^1/2 (eigenvalues l_p): A_p = M^1/2 u_p, B_p = A_p J G J / l_p (the
-  // frame's projection on planes that are orthogonal with norms l_p).
+  // frame's projection on planes that are orthogonal with squared norms l_p); each A_p then
+  // scaled to unit length and B_p by the inverse (the planes keep the range V's have).
   cv::Mat root;  // M^1/2, or empty
   if (query_moment && query_moment->size() == size_t(n) * n) {
     cv::Mat Mm(n, n, CV_64F, const_cast<double*>(query_moment->data())), mv, mvec;
     cv::eigen(Mm, mv, mvec);
-    root = cv::Mat::zeros(n, n, CV_64F);
+    cv::Mat scaled = mvec.clone();  // rows sqrt(mv_e) mvec_e: root = mvec^T scaled
     for (int e = 0; e < n; ++e) {
       const double r = std::sqrt(std::max(mv.at<double>(e), 0.0));
-      if (r > 0 && std::isfinite(r)) root += r * mvec.row(e).t() * mvec.row(e);
+      scaled.row(e) *= r > 0 && std::isfinite(r) ? r : 0.0;
     }
+    root = mvec.t() * scaled;
   }
   cv::Mat values, vectors;
   cv::eigen(root.empty() ? G : cv::Mat(root * G * root), values, vectors);  // descending, rows
   int k = 0;
   while (k < planes && values.at<double>(k) > 1e-12 * std::max(values.at<double>(0), 1e-300)) ++k;
-  // (Distinct matrices: OpenCV writes a product into its destination's buffer when it fits.)
-  const cv::Mat U = vectors.rowRange(0, k).clone();
-  const cv::Mat A = root.empty() ? U : cv::Mat(U * root);  // rows: (M^1/2 u_p)^T
-  cv::Mat B = root.empty() ? U : cv::Mat(A * G);
-  if (!root.empty())
-    for (int p = 0; p < k; ++p)
-      for (int i = 0; i < n; ++i) B.at<double>(p, i) /= values.at<double>(p);
+  // (Distinct matrices: OpenCV writes a product into its destination's buffer when it fits. No
+  // product of an empty matrix either, k = 0: images all alike, only the mean is left.)
+  cv::Mat A = vectors.rowRange(0, k).clone(), B = A;
+  if (!root.empty() && k > 0) {
+    A = cv::Mat(A * root);  // rows: (M^1/2 u_p)^T
+    B = cv::Mat(A * G);
+    for (int p = 0; p < k; ++p) {
+      const double len = cv::norm(A.row(p));
+      const double a = len > 0 && std::isfinite(len) ? 1.0 / len : 0.0;
+      for (int i = 0; i < n; ++i) {
+        A.at<double>(p, i) *= a;
+        B.at<double>(p, i) *= a > 0 ? len / values.at<double>(p) : 0.0;
+      }
+    }
+  }
   // The coefficients: plane 0 is the mean (every light's coefficient 1), plane 1 + p the p-th
   // principal plane (light i's coefficient B_pi).
   model.coefficients.assign(size_t(k + 1) * n, 1.0f);

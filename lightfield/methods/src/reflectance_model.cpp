@@ -388,9 +388,10 @@ void to_fit_space(const HalfImage& image, const glm::dvec3& scale, FitSpace spac
 
 namespace {
 
-// The images of the fit's lights k0 .. k1 - 1 (of `used`), valid while `fold` runs.
-using ChunkSource =
-    std::function<Status(int k0, int k1, const std::function<void(const HalfImage* const*)>& fold)>;
+// The images of the input's lights `lights[0 .. count)` (indices into the FitInput), valid
+// while `fold` runs.
+using ChunkSource = std::function<Status(const int* lights, int count,
+                                         const std::function<void(const HalfImage* const*)>& fold)>;
 
 // The least-squares fit of `input`'s lights (their images not read here: `source` gives them
 // in chunks of `chunk` lights, width x height each). One chunk: every image's band is read once
@@ -453,8 +454,8 @@ Expected<FittedModel> fit_in_chunks(const FitInput& input, const FitOptions& opt
     const int k1 = std::min(n, k0 + chunk);
     const bool last = k1 == n;
     std::string bad;  // an image of another size
-    Status read = source(k0, k1, [&](const HalfImage* const* images) {
-      for (int k = k0; k < k1; ++k) {
+    Status read = source(used.data() + k0, k1 - k0, [&](const HalfImage* const* images) {
+      for (int k = k0; k < k1 && bad.empty(); ++k) {
         const HalfImage& im = *images[k - k0];
         if (im.width != width || im.height != height || im.channels != 3 ||
             im.pixels.size() != total)
@@ -511,20 +512,23 @@ Expected<FittedModel> fit_model(const FitInput& input, const FitOptions& options
   if (n_all == 0) return Error{"no images to fit"};
   if (int(input.directions_rti.size()) != n_all || int(input.scales.size()) != n_all)
     return Error{"fit input: one direction and one scale per image are needed"};
-  const HalfImage* first = nullptr;
+  const HalfImage* first = nullptr;  // the first fitted image gives the size
   for (int i = 0; i < n_all && !first; ++i)
     if (std::find(options.exclude.begin(), options.exclude.end(), i) == options.exclude.end())
       first = input.images[i];
-  if (!first) first = input.images[0];
-  std::vector<const HalfImage*> images;
-  for (int i = 0; i < n_all; ++i)
-    if (std::find(options.exclude.begin(), options.exclude.end(), i) == options.exclude.end())
-      images.push_back(input.images[i]);
-  return fit_in_chunks(input, options, first->width, first->height, n_all,
-                       [&](int k0, int, const std::function<void(const HalfImage* const*)>& fold) {
-                         fold(images.data() + k0);
-                         return Status{};
-                       });
+  auto source = [&](const int* lights, int count,
+                    const std::function<void(const HalfImage* const*)>& fold) -> Status {
+    std::vector<const HalfImage*> images;
+    for (int k = 0; k < count; ++k) {
+      const HalfImage* im = input.images[size_t(lights[k])];
+      if (!im) return Error{"fit input: image " + std::to_string(lights[k]) + " is missing"};
+      images.push_back(im);
+    }
+    fold(images.data());
+    return {};
+  };
+  return fit_in_chunks(input, options, first ? first->width : 0, first ? first->height : 0, n_all,
+                       source);
 }
 
 Expected<FittedModel> fit_package_lights(const Package& package, const std::vector<int>& lights,
@@ -538,30 +542,40 @@ Expected<FittedModel> fit_package_lights(const Package& package, const std::vect
     in.directions_rti.push_back(all->directions_rti[size_t(i)]);
     in.scales.push_back(all->scales[size_t(i)]);
   }
-  std::vector<int> used;  // package indices of the lights fitted
+  // Within a budget the images do not fit in, chunks of half of it (at least one image; what
+  // is cached already stays until trimmed at a chunk's end), when the float sums (2 x terms
+  // images' worth) cost less than holding the images; otherwise every image at once.
+  size_t fitted = 0;
   for (int k = 0; k < int(lights.size()); ++k)
-    if (std::find(options.exclude.begin(), options.exclude.end(), k) == options.exclude.end())
-      used.push_back(lights[size_t(k)]);
-  // Within a budget, half of it a chunk (what is cached already stays until trimmed at the
-  // chunk's end), at least one image; without one, every image at once.
+    fitted += std::find(options.exclude.begin(), options.exclude.end(), k) == options.exclude.end();
   const uint64_t budget = package.cache_budget(),
                  image = std::max<uint64_t>(1, package.image_bytes());
-  const int chunk = budget == 0 ? int(used.size()) : int(std::max<uint64_t>(1, budget / 2 / image));
+  const bool stream =
+      budget > 0 && fitted * image > budget && 2 * uint64_t(options.spec.terms()) < fitted;
+  const uint64_t every = std::max<uint64_t>(fitted, 1);
+  const int chunk = int(stream ? std::clamp<uint64_t>(budget / 2 / image, 1, every) : every);
   const Camera& cam = package.manifest().camera;
+  std::string load_failed;
   auto model = fit_in_chunks(
       in, options, cam.width, cam.height, chunk,
-      [&](int k0, int k1, const std::function<void(const HalfImage* const*)>& fold) -> Status {
+      [&](const int* chosen, int count,
+          const std::function<void(const HalfImage* const*)>& fold) -> Status {
         const Package::FrameScope scope(package);  // the chunk's images stay while folded in
         std::vector<const HalfImage*> images;
-        for (int k = k0; k < k1; ++k) {
-          auto img = package.image(used[size_t(k)]);
-          if (!img) return img.error();
+        for (int k = 0; k < count; ++k) {
+          auto img = package.image(lights[size_t(chosen[k])]);
+          if (!img) {
+            load_failed = img.message();  // names the file already
+            return img.error();
+          }
           images.push_back(*img);
         }
         fold(images.data());
         return {};
       });
-  if (!model) return Error{package.path().string() + ": " + model.message()};
+  if (!model)
+    return Error{!load_failed.empty() ? load_failed
+                                      : package.path().string() + ": " + model.message()};
   model->source = package.path().string();
   return model;
 }
