@@ -8,6 +8,7 @@
 #include <OpenImageIO/imageio.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <limits>
@@ -155,6 +156,42 @@ TEST(ExrFile, DamagedFilesAreErrorsNamingTheFile) {
     }
   }
   EXPECT_FALSE(decode_exr("a.exr", good.data(), 3).ok());
+}
+
+// OpenEXR reads a channel list to its empty name and a fixed-size value by its type, whatever
+// the attribute's size says, and allocates what the content claims: a header whose sizes and
+// contents disagree is refused before OpenEXR sees it, naming the attribute (the fuzzer's
+// 592-byte file, tests/fuzz/corpus/exr/chlist-longer-than-its-size.exr, made OpenEXR allocate
+// 2 GB).
+TEST(ExrFile, AttributesWhoseSizeAndContentDisagreeAreRefused) {
+  TempDir dir;
+  Image img(8, 5, 3, 0.5f);
+  const fs::path f = dir / "a.exr";
+  ASSERT_TRUE(write_exr(f, img).ok());
+  std::ifstream in(f, std::ios::binary);
+  const std::vector<char> good((std::istreambuf_iterator<char>(in)), {});
+  ASSERT_TRUE(decode_exr("a.exr", good.data(), good.size()).ok());
+  auto size_field = [&](const std::string& attribute_and_kind) {
+    const auto it =
+        std::search(good.begin(), good.end(), attribute_and_kind.begin(), attribute_and_kind.end());
+    EXPECT_NE(it, good.end()) << attribute_and_kind;
+    return size_t(it - good.begin()) + attribute_and_kind.size();
+  };
+  const std::pair<std::string, std::string> cases[] = {
+      {std::string("channels\0chlist\0", 16), "channels (chlist"},
+      {std::string("compression\0compression\0", 24), "compression (compression"},
+  };
+  for (const auto& [field, named] : cases) {
+    std::vector<char> bad = good;
+    int32_t bytes;
+    const size_t at = size_field(field);
+    std::memcpy(&bytes, bad.data() + at, 4);
+    bytes += 1;  // one byte more than its content: OpenEXR would read on from elsewhere
+    std::memcpy(bad.data() + at, &bytes, 4);
+    auto r = decode_exr("a.exr", bad.data(), bad.size());
+    ASSERT_FALSE(r.ok()) << named;
+    EXPECT_EQ(r.message().rfind("a.exr: header attribute " + named, 0), 0u) << r.message();
+  }
 }
 
 }  // namespace

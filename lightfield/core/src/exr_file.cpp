@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cstring>
 #include <fstream>
+#include <map>
 #include <stdexcept>
 #include <tuple>
 
@@ -443,6 +444,53 @@ bool fast_decode(const void* data, size_t size, const ExrHeader& header,
   return true;
 }
 
+// The size an attribute value of a fixed-size OpenEXR type has (0: not one of those).
+size_t fixed_attribute_size(const std::string& kind) {
+  static const std::map<std::string, size_t> sizes = {
+      {"box2i", 16},   {"box2f", 16},    {"compression", 1}, {"chromaticities", 32},
+      {"double", 8},   {"envmap", 1},    {"float", 4},       {"int", 4},
+      {"keycode", 28}, {"lineOrder", 1}, {"m33f", 36},       {"m33d", 72},
+      {"m44f", 64},    {"m44d", 128},    {"rational", 8},    {"tiledesc", 9},
+      {"timecode", 8}, {"v2i", 8},       {"v2f", 8},         {"v2d", 16},
+      {"v3i", 12},     {"v3f", 12},      {"v3d", 24},        {"deepImageState", 1}};
+  const auto it = sizes.find(kind);
+  return it == sizes.end() ? 0 : it->second;
+}
+
+// "" when an attribute value of type `kind` is laid out as its `bytes` say. OpenEXR reads the
+// fixed-size types, a channel list (up to its empty name), a preview (its width x height) and
+// a string vector (each string's length) by their own content, not by the attribute's size,
+// and allocates what that content claims: where the two disagree it would read the next
+// attribute from elsewhere, or allocate gigabytes for a small file.
+std::string attribute_layout(const unsigned char* v, size_t bytes, const std::string& kind) {
+  if (const size_t fixed = fixed_attribute_size(kind); fixed && bytes != fixed)
+    return "a " + kind + " has " + std::to_string(fixed);
+  if (kind == "chlist") {
+    Reader c{v, bytes};
+    while (true) {
+      const std::string name = c.name();
+      if (!c.ok) return "the channel list runs past its size";
+      if (name.empty()) break;
+      if (bytes - c.at < 16) return "the channel list runs past its size";
+      c.at += 16;  // pixel type, pLinear and reserved, x and y sampling
+    }
+    if (c.at != bytes) return "the channel list ends before its size";
+  } else if (kind == "preview") {
+    uint32_t w = 0, h = 0;
+    if (bytes >= 8) std::memcpy(&w, v, 4), std::memcpy(&h, v + 4, 4);
+    if (bytes < 8 || uint64_t(w) * h * 4 + 8 != bytes) return "the preview is not its size";
+  } else if (kind == "stringvector") {
+    size_t at = 0;
+    while (at < bytes) {
+      int32_t len = -1;
+      if (bytes - at >= 4) std::memcpy(&len, v + at, 4);
+      if (len < 0 || size_t(len) > bytes - at - 4) return "a string runs past the vector's size";
+      at += 4 + size_t(len);
+    }
+  }
+  return "";
+}
+
 // Before OpenEXR sees a header (the first `size` bytes of a file of `total`): every attribute
 // within the file, its data window (and tiles) within vlight's limits, since OpenEXR allocates
 // what they claim before it reads (a 1 KB file claiming a 2 GB string or 2^30 rows). "" when
@@ -463,6 +511,9 @@ std::string preflight(const void* data, size_t size, size_t total) {
       return "header attribute " + attribute + " claims " + std::to_string(bytes) +
              " bytes, more than the file holds";
     if (size_t(bytes) > r.size - r.at) return "";
+    if (std::string e = attribute_layout(r.p + r.at, size_t(bytes), kind); !e.empty())
+      return "header attribute " + attribute + " (" + kind + ", " + std::to_string(bytes) +
+             " bytes): " + e;
     if (attribute == "dataWindow" && kind == "box2i" && bytes == 16) {
       int32_t box[4];
       std::memcpy(box, r.p + r.at, 16);
