@@ -181,6 +181,10 @@ Expected<FittedModel> build_model(const Package& package, const RelightOptions& 
     return Error{options.method.name() +
                  " is not a per-pixel model: only ptm, hsh:N and kernel[:K] have a model file "
                  "(neural's is trained: vlight export --method neural)"};
+  // kernel:K's planes read every image and hold them while they build (as in create below); a
+  // fit streams its own through the budget.
+  std::optional<Package::FrameScope> building;
+  if (!options.method.entry->traits.fitted) building.emplace(package);
   auto setup = method_setup(package, options);
   if (!setup) return setup.error();
   return options.method.entry->make_model(
