@@ -113,19 +113,9 @@ class DepthShadows final : public FrameProducer {
 
   Status prepare(const VirtualLight& light, FrameInfo* info) override {
     interpolant_->weights(info->query, &info->weights);
-    count_ = 0;
-    for (const Weight& w : info->weights) {
-      const int use = source_.image_sample(w.sample, info);
-      if (use < 0) continue;  // nothing loaded yet: this light is left out
-      auto px = source_.pixels(use);
-      if (!px) return px.error();
-      BlendInput& in = inputs_[count_];
-      in.pixels = *px;
-      scaled_weights(w.weight, source_.scale(use, light), in.weight);
-      share_[count_] = float(w.weight);
-      samples_[count_] = use;
-      ++count_;
-    }
+    auto count = source_.blend_inputs(info->weights, light, info, inputs_, samples_, share_);
+    if (!count) return count.error();
+    count_ = *count;
     extra_ = 0;
     judged_ = false;
     // One image (a captured light, or the only one loaded): nothing to choose between.

@@ -41,6 +41,24 @@ glm::dvec3 ImageSource::scale(int sample, const VirtualLight& light) const {
 
 const Camera& ImageSource::camera() const { return package_->manifest().camera; }
 
+Expected<int> ImageSource::blend_inputs(const Weights& weights, const VirtualLight& light,
+                                        FrameInfo* info, BlendInput* inputs, int* samples,
+                                        float* shares) const {
+  int count = 0;
+  for (const Weight& w : weights) {
+    const int use = image_sample(w.sample, info);
+    if (use < 0) continue;  // nothing loaded yet: this light is left out
+    auto px = pixels(use);
+    if (!px) return px.error();
+    inputs[count].pixels = *px;
+    scaled_weights(w.weight, scale(use, light), inputs[count].weight);
+    if (samples) samples[count] = use;
+    if (shares) shares[count] = float(w.weight);
+    ++count;
+  }
+  return count;
+}
+
 namespace {
 
 class WeightedImages final : public FrameProducer {
@@ -53,16 +71,9 @@ class WeightedImages final : public FrameProducer {
 
   Status prepare(const VirtualLight& light, FrameInfo* info) override {
     interpolant_->weights(info->query, &info->weights);
-    count_ = 0;
-    for (const Weight& w : info->weights) {
-      const int use = source_.image_sample(w.sample, info);
-      if (use < 0) continue;  // nothing loaded yet: this light is left out
-      auto px = source_.pixels(use);
-      if (!px) return px.error();
-      BlendInput& in = inputs_[count_++];
-      in.pixels = *px;
-      scaled_weights(w.weight, source_.scale(use, light), in.weight);
-    }
+    auto count = source_.blend_inputs(info->weights, light, info, inputs_);
+    if (!count) return count.error();
+    count_ = *count;
     return {};
   }
 

@@ -36,6 +36,13 @@ class ImageSource {
   // intensity over the intensity and exposure it was captured with (0 where not finite).
   glm::dvec3 scale(int sample, const VirtualLight& light) const;
   const Camera& camera() const;
+  // The blend inputs of `weights` for `light`: each sample's image (image_sample's, a stand-in
+  // recorded in `info`), weighted by its weight x scale (scaled_weights); samples with nothing
+  // loaded yet are left out. Per input also the sample used and its weight, where asked.
+  // Returns how many inputs were written (at most weights.count).
+  Expected<int> blend_inputs(const Weights& weights, const VirtualLight& light, FrameInfo* info,
+                             BlendInput* inputs, int* samples = nullptr,
+                             float* shares = nullptr) const;
 
  private:
   const Package* package_;
